@@ -1,0 +1,90 @@
+//! Argument parsing (clap derive) and dispatch: one module per subcommand,
+//! each with a single `run`.
+
+mod inspect;
+mod run;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// drilltwin: digital twin of a drill string, vibration classifiers and fatigue life, as Parquet datasets.
+#[derive(Debug, Parser)]
+#[command(name = "drilltwin", version, about)]
+pub struct Cli {
+    /// Output root for datasets.
+    #[arg(long, global = true, default_value = "out")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    /// Only print errors.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// More logging (-v info, -vv debug, -vvv trace).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+    /// Rerun stages even when their outputs are cached.
+    #[arg(long, global = true)]
+    pub force: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a pipeline (default: the built-in quickstart).
+    Run(run::Args),
+    /// Show a dataset's schema with units, rows, partitions and manifest.
+    Inspect(inspect::Args),
+}
+
+/// Sets up logging and threads, then runs the subcommand.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    init_logging(cli.quiet, cli.verbose);
+    if let Some(n) = cli.threads {
+        anyhow::ensure!(n > 0, "--threads must be at least 1");
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("configuring the thread pool")?;
+    }
+    let global = Global {
+        out: cli.out,
+        force: cli.force,
+        quiet: cli.quiet,
+    };
+    match cli.command {
+        Command::Run(args) => run::run(&global, args),
+        Command::Inspect(args) => inspect::run(&global, args),
+    }
+}
+
+/// Flags shared by every subcommand.
+pub struct Global {
+    /// Output root.
+    pub out: PathBuf,
+    /// `--force`.
+    pub force: bool,
+    /// `--quiet`.
+    pub quiet: bool,
+}
+
+fn init_logging(quiet: bool, verbose: u8) {
+    let default = match (quiet, verbose) {
+        (true, _) => "error",
+        (false, 0) => "warn",
+        (false, 1) => "info",
+        (false, 2) => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_env("DRILLTWIN_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+}

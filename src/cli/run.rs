@@ -1,0 +1,60 @@
+//! `drilltwin run [PIPELINE.toml]`.
+
+use anyhow::Context;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use drilltwin::pipeline::{self, RunOptions, StageRegistry, ValidPipeline};
+
+use super::Global;
+
+/// Arguments of `run`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Pipeline file; without it the built-in quickstart runs.
+    pub pipeline: Option<PathBuf>,
+    /// Rerun this stage and everything downstream of it.
+    #[arg(long)]
+    pub from: Option<String>,
+    /// Check the pipeline and print the stage order without running anything.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// Loads, checks and runs the pipeline, then prints the summary.
+pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
+    let registry = StageRegistry::builtin();
+    let pipeline = match &args.pipeline {
+        Some(path) => ValidPipeline::from_path(path, &registry)?,
+        None => ValidPipeline::quickstart(&registry)?,
+    };
+    if args.dry_run {
+        println!(
+            "pipeline `{}` ({}): {} stages",
+            pipeline.meta.name,
+            pipeline.source.file,
+            pipeline.stages.len()
+        );
+        for (i, s) in pipeline.stages.iter().enumerate() {
+            println!(
+                "{:>3}. {:<14} reads {:?} writes {:?}",
+                i + 1,
+                s.name(),
+                s.inputs(),
+                s.outputs()
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let opts = RunOptions {
+        out: global.out.clone(),
+        force: global.force,
+        from: args.from,
+    };
+    let summary = pipeline::run(&pipeline, &opts)
+        .with_context(|| format!("pipeline {}", pipeline.source.file))?;
+    if !global.quiet {
+        println!("{summary}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,426 @@
+//! Atomic, deterministic writing of hive-partitioned Parquet datasets.
+//!
+//! A [`DatasetWriter`] writes every file into a hidden sibling directory
+//! `.<name>.tmp-<pid>-<n>` and only [`DatasetWriter::commit`] puts it in place,
+//! with an atomic directory exchange (`renameat2(RENAME_EXCHANGE)`) when the
+//! dataset already exists. A writer that errors, is dropped or is killed
+//! leaves the previous complete dataset untouched; its leftovers are removed
+//! by the next writer of the same dataset.
+
+use arrow::array::RecordBatch;
+use arrow::datatypes::SchemaRef;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::DatasetError;
+use super::hash::{file_sha256, json_sha256, sha256_hex};
+use super::manifest::{
+    ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION,
+};
+use super::partition::partition_dir;
+use super::units::{DESCRIPTION_KEY, UNIT_KEY, field_unit};
+
+/// Rows per Parquet row group. Small enough that a writer per partition stays
+/// cheap in memory, large enough for good compression and fast scans.
+pub const ROW_GROUP_ROWS: usize = 128 * 1024;
+/// Rows per file before a partition rolls over to the next `part-NNNNN`.
+pub const FILE_ROWS: usize = 4 * 1024 * 1024;
+/// File-level key-value metadata key holding `{column: unit}` as JSON, for
+/// readers such as DuckDB that ignore Arrow field metadata.
+pub const UNITS_KV_KEY: &str = "drilltwin:units";
+
+/// Who produced a dataset, from what, with which configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Provenance {
+    /// Producing stage.
+    pub stage: String,
+    /// Checked stage configuration.
+    pub config: serde_json::Value,
+    /// Inputs with their content hashes.
+    pub inputs: Vec<InputRef>,
+}
+
+impl Provenance {
+    /// Provenance of a stage run.
+    pub fn new(
+        stage: impl Into<String>,
+        config: serde_json::Value,
+        mut inputs: Vec<InputRef>,
+    ) -> Self {
+        inputs.sort();
+        Provenance {
+            stage: stage.into(),
+            config,
+            inputs,
+        }
+    }
+
+    /// Hash that identifies the stage configuration for caching: the config
+    /// plus the stage name and crate version, since new code may change output.
+    pub fn config_hash(&self) -> String {
+        json_sha256(&serde_json::json!({
+            "stage": self.stage,
+            "crate_version": env!("CARGO_PKG_VERSION"),
+            "config": self.config,
+        }))
+    }
+}
+
+struct OpenPart {
+    writer: ArrowWriter<File>,
+    rel_path: String,
+    rows: usize,
+}
+
+/// Writes one dataset; see the module docs for the atomicity guarantee.
+pub struct DatasetWriter {
+    root: PathBuf,
+    name: String,
+    tmp: PathBuf,
+    schema: SchemaRef,
+    partition_keys: Vec<String>,
+    provenance: Provenance,
+    props: WriterProperties,
+    /// Open part per partition directory (relative path), kept ordered so that
+    /// closing and listing are deterministic.
+    open: BTreeMap<String, OpenPart>,
+    next_part: BTreeMap<String, usize>,
+    finished: Vec<FileEntry>,
+    committed: bool,
+}
+
+static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+impl DatasetWriter {
+    /// Starts writing dataset `name` under `root` with the given file schema
+    /// (partition columns excluded) and hive partition keys.
+    pub fn create(
+        root: &Path,
+        name: &str,
+        schema: SchemaRef,
+        partition_keys: &[&str],
+        provenance: Provenance,
+    ) -> Result<DatasetWriter, DatasetError> {
+        if name.is_empty() || name.starts_with('.') || name.contains(['/', '\\']) {
+            return Err(DatasetError::NotADataset {
+                path: root.join(name),
+                message: "dataset names must be plain, non-hidden directory names".into(),
+            });
+        }
+        for key in partition_keys {
+            if schema.field_with_name(key).is_ok() {
+                return Err(DatasetError::Schema {
+                    dataset: name.into(),
+                    message: format!("partition key `{key}` must not also be a file column"),
+                });
+            }
+        }
+        std::fs::create_dir_all(root).map_err(DatasetError::io(root))?;
+        recover(root, name)?;
+        remove_stale_tmp(root, name)?;
+        let tmp = root.join(format!(
+            ".{name}.tmp-{}-{}",
+            std::process::id(),
+            TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir(&tmp).map_err(DatasetError::io(&tmp))?;
+
+        let units: BTreeMap<&str, &str> = schema
+            .fields()
+            .iter()
+            .filter_map(|f| field_unit(f).map(|u| (f.name().as_str(), u)))
+            .collect();
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(
+                ZstdLevel::try_new(3).expect("valid zstd level"),
+            ))
+            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+            .set_created_by(format!("drilltwin {}", env!("CARGO_PKG_VERSION")))
+            .set_key_value_metadata(Some(vec![
+                KeyValue::new(
+                    UNITS_KV_KEY.to_string(),
+                    serde_json::to_string(&units).expect("units serialise"),
+                ),
+                KeyValue::new("drilltwin:dataset".to_string(), name.to_string()),
+                KeyValue::new(
+                    "drilltwin:schema_version".to_string(),
+                    SCHEMA_VERSION.to_string(),
+                ),
+            ]))
+            .build();
+        Ok(DatasetWriter {
+            root: root.to_path_buf(),
+            name: name.to_string(),
+            tmp,
+            schema,
+            partition_keys: partition_keys.iter().map(|k| k.to_string()).collect(),
+            provenance,
+            props,
+            open: BTreeMap::new(),
+            next_part: BTreeMap::new(),
+            finished: Vec::new(),
+            committed: false,
+        })
+    }
+
+    /// The file schema.
+    pub fn schema(&self) -> &SchemaRef {
+        &self.schema
+    }
+
+    /// Appends a batch to the partition given by one value per partition key.
+    ///
+    /// Rows land in files in call order, so callers that compute in parallel
+    /// must write in a deterministic order to get deterministic bytes.
+    pub fn write(&mut self, partition: &[&str], batch: &RecordBatch) -> Result<(), DatasetError> {
+        if partition.len() != self.partition_keys.len() {
+            return Err(DatasetError::Schema {
+                dataset: self.name.clone(),
+                message: format!(
+                    "{} partition values given for keys {:?}",
+                    partition.len(),
+                    self.partition_keys
+                ),
+            });
+        }
+        if batch.schema().fields() != self.schema.fields() {
+            return Err(DatasetError::Schema {
+                dataset: self.name.clone(),
+                message: format!(
+                    "batch schema {:?} differs from dataset schema {:?}",
+                    batch.schema(),
+                    self.schema
+                ),
+            });
+        }
+        if batch.num_rows() == 0 {
+            return Ok(());
+        }
+        let dir = partition_dir(&self.partition_keys, partition);
+        if !self.open.contains_key(&dir) {
+            let part = self.open_part(&dir)?;
+            self.open.insert(dir.clone(), part);
+        }
+        let part = self.open.get_mut(&dir).expect("just inserted");
+        let path = self.tmp.join(&part.rel_path);
+        part.writer
+            .write(batch)
+            .map_err(DatasetError::parquet(&path))?;
+        part.rows += batch.num_rows();
+        if part.rows >= FILE_ROWS {
+            let part = self.open.remove(&dir).expect("present");
+            self.close_part(part)?;
+        }
+        Ok(())
+    }
+
+    fn open_part(&mut self, dir: &str) -> Result<OpenPart, DatasetError> {
+        let n = self.next_part.entry(dir.to_string()).or_insert(0);
+        let file_name = format!("part-{:05}.parquet", *n);
+        *n += 1;
+        let rel_path = if dir.is_empty() {
+            file_name
+        } else {
+            format!("{dir}/{file_name}")
+        };
+        let path = self.tmp.join(&rel_path);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(DatasetError::io(parent))?;
+        }
+        let file = File::create(&path).map_err(DatasetError::io(&path))?;
+        let writer = ArrowWriter::try_new(file, self.schema.clone(), Some(self.props.clone()))
+            .map_err(DatasetError::parquet(&path))?;
+        Ok(OpenPart {
+            writer,
+            rel_path,
+            rows: 0,
+        })
+    }
+
+    fn close_part(&mut self, part: OpenPart) -> Result<(), DatasetError> {
+        let path = self.tmp.join(&part.rel_path);
+        let file = part
+            .writer
+            .into_inner()
+            .map_err(DatasetError::parquet(&path))?;
+        file.sync_all().map_err(DatasetError::io(&path))?;
+        let bytes = file.metadata().map_err(DatasetError::io(&path))?.len();
+        self.finished.push(FileEntry {
+            path: part.rel_path,
+            rows: part.rows as u64,
+            bytes,
+            sha256: file_sha256(&path)?,
+        });
+        Ok(())
+    }
+
+    /// Finishes every file, writes the manifest and moves the dataset into
+    /// place atomically, replacing any previous version.
+    pub fn commit(mut self) -> Result<Manifest, DatasetError> {
+        let open = std::mem::take(&mut self.open);
+        for (_, part) in open {
+            self.close_part(part)?;
+        }
+        self.finished.sort_by(|a, b| a.path.cmp(&b.path));
+        let mut partitions: BTreeMap<String, u64> = BTreeMap::new();
+        for f in &self.finished {
+            let dir = f
+                .path
+                .rsplit_once('/')
+                .map(|(d, _)| d.to_string())
+                .unwrap_or_default();
+            *partitions.entry(dir).or_default() += f.rows;
+        }
+        let identity: String = self
+            .finished
+            .iter()
+            .map(|f| format!("{}\t{}\n", f.path, f.sha256))
+            .collect();
+        let manifest = Manifest {
+            schema_version: SCHEMA_VERSION,
+            dataset: self.name.clone(),
+            stage: self.provenance.stage.clone(),
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            config: self.provenance.config.clone(),
+            config_hash: self.provenance.config_hash(),
+            inputs: self.provenance.inputs.clone(),
+            partition_keys: self.partition_keys.clone(),
+            rows: self.finished.iter().map(|f| f.rows).sum(),
+            partitions: partitions
+                .into_iter()
+                .map(|(path, rows)| PartitionEntry { path, rows })
+                .collect(),
+            files: self.finished.clone(),
+            columns: self
+                .schema
+                .fields()
+                .iter()
+                .map(|f| ColumnEntry {
+                    name: f.name().clone(),
+                    data_type: f.data_type().to_string(),
+                    unit: f.metadata().get(UNIT_KEY).cloned(),
+                    description: f
+                        .metadata()
+                        .get(DESCRIPTION_KEY)
+                        .cloned()
+                        .unwrap_or_default(),
+                })
+                .collect(),
+            content_hash: sha256_hex(identity.as_bytes()),
+            created_at: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+        };
+        let manifest_path = self.tmp.join(MANIFEST_FILE);
+        write_synced(&manifest_path, manifest.to_json().as_bytes())?;
+        sync_dir(&self.tmp)?;
+        let target = self.root.join(&self.name);
+        swap_into_place(&self.tmp, &target)?;
+        sync_dir(&self.root)?;
+        self.committed = true;
+        Ok(manifest)
+    }
+}
+
+impl Drop for DatasetWriter {
+    fn drop(&mut self) {
+        if !self.committed {
+            // Best effort: a failed writer must not leave a half dataset behind.
+            // The dataset in place is untouched either way.
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
+    use std::io::Write;
+    let mut f = File::create(path).map_err(DatasetError::io(path))?;
+    f.write_all(bytes).map_err(DatasetError::io(path))?;
+    f.sync_all().map_err(DatasetError::io(path))
+}
+
+fn sync_dir(dir: &Path) -> Result<(), DatasetError> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(DatasetError::io(dir))
+}
+
+/// Puts `tmp` at `target`. With an existing target the two directories are
+/// exchanged atomically, so readers see either the old or the new dataset and
+/// never neither; the old one is then deleted. File systems without
+/// `RENAME_EXCHANGE` fall back to two renames, with [`recover`] restoring the
+/// old dataset if the process dies in between.
+fn swap_into_place(tmp: &Path, target: &Path) -> Result<(), DatasetError> {
+    use rustix::fs::{CWD, RenameFlags, renameat_with};
+    if !target.exists() {
+        return std::fs::rename(tmp, target).map_err(DatasetError::io(target));
+    }
+    match renameat_with(CWD, tmp, CWD, target, RenameFlags::EXCHANGE) {
+        Ok(()) => {
+            // `tmp` now holds the previous version.
+            std::fs::remove_dir_all(tmp).map_err(DatasetError::io(tmp))
+        }
+        Err(_) => {
+            let name = target
+                .file_name()
+                .expect("dataset dir has a name")
+                .to_string_lossy()
+                .to_string();
+            let old = target.with_file_name(format!(".{name}.old-{}", std::process::id()));
+            std::fs::rename(target, &old).map_err(DatasetError::io(target))?;
+            std::fs::rename(tmp, target).map_err(DatasetError::io(target))?;
+            std::fs::remove_dir_all(&old).map_err(DatasetError::io(&old))
+        }
+    }
+}
+
+/// Restores a dataset left aside by an interrupted two-rename swap.
+pub(crate) fn recover(root: &Path, name: &str) -> Result<(), DatasetError> {
+    let target = root.join(name);
+    if target.exists() {
+        return Ok(());
+    }
+    let prefix = format!(".{name}.old-");
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        if entry.file_name().to_string_lossy().starts_with(&prefix)
+            && entry.path().join(MANIFEST_FILE).is_file()
+        {
+            std::fs::rename(entry.path(), &target).map_err(DatasetError::io(&target))?;
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Removes temporary directories of this dataset left by dead processes.
+fn remove_stale_tmp(root: &Path, name: &str) -> Result<(), DatasetError> {
+    let prefix = format!(".{name}.");
+    for entry in std::fs::read_dir(root)
+        .map_err(DatasetError::io(root))?
+        .flatten()
+    {
+        let file_name = entry.file_name().to_string_lossy().to_string();
+        let Some(rest) = file_name.strip_prefix(&prefix) else {
+            continue;
+        };
+        let pid = rest
+            .strip_prefix("tmp-")
+            .or_else(|| rest.strip_prefix("old-"))
+            .and_then(|r| r.split('-').next())
+            .and_then(|p| p.parse::<u32>().ok());
+        if let Some(pid) = pid {
+            let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+            if !alive {
+                let _ = std::fs::remove_dir_all(entry.path());
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,248 @@
+//! Executes a [`ValidPipeline`]: dependency order, caching, provenance, summary.
+
+use std::fmt;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use super::PipelineError;
+use super::spec::ValidPipeline;
+use super::stage::{StageContext, StageInput, input_ref};
+use crate::dataset::{DatasetError, Manifest, Provenance};
+
+/// How to run a pipeline.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output root (`out/` by default).
+    pub out: PathBuf,
+    /// Rerun every stage even when cached.
+    pub force: bool,
+    /// Rerun this stage and everything downstream of it.
+    pub from: Option<String>,
+}
+
+impl RunOptions {
+    /// Default options writing to `out`.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        RunOptions {
+            out: out.into(),
+            force: false,
+            from: None,
+        }
+    }
+}
+
+/// Whether a stage ran or was skipped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StageStatus {
+    /// The stage ran and wrote its datasets.
+    Ran,
+    /// Config and input hashes matched the existing manifests.
+    Cached,
+}
+
+/// One line of the run summary.
+#[derive(Debug, Clone)]
+pub struct StageReport {
+    /// Stage name.
+    pub stage: String,
+    /// Ran or cached.
+    pub status: StageStatus,
+    /// Rows in the stage's output datasets.
+    pub rows: u64,
+    /// Output datasets.
+    pub datasets: Vec<String>,
+    /// Wall time spent on the stage (checking the cache included).
+    pub wall: Duration,
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// Pipeline name.
+    pub pipeline: String,
+    /// Stages in execution order.
+    pub stages: Vec<StageReport>,
+    /// Total wall time.
+    pub wall: Duration,
+}
+
+impl fmt::Display for RunSummary {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        writeln!(f, "pipeline `{}`", self.pipeline)?;
+        writeln!(
+            f,
+            "{:<16} {:<7} {:>12} {:>9}  datasets",
+            "stage", "status", "rows", "wall_s"
+        )?;
+        for s in &self.stages {
+            let status = match s.status {
+                StageStatus::Ran => "ran",
+                StageStatus::Cached => "cached",
+            };
+            writeln!(
+                f,
+                "{:<16} {:<7} {:>12} {:>9.2}  {}",
+                s.stage,
+                status,
+                s.rows,
+                s.wall.as_secs_f64(),
+                s.datasets.join(", ")
+            )?;
+        }
+        let ran = self
+            .stages
+            .iter()
+            .filter(|s| s.status == StageStatus::Ran)
+            .count();
+        write!(
+            f,
+            "{} stages: {} ran, {} cached; {} rows written; {:.2} s",
+            self.stages.len(),
+            ran,
+            self.stages.len() - ran,
+            self.stages
+                .iter()
+                .filter(|s| s.status == StageStatus::Ran)
+                .map(|s| s.rows)
+                .sum::<u64>(),
+            self.wall.as_secs_f64()
+        )
+    }
+}
+
+/// Holds `<out>/.lock` for the duration of a run, so two processes never
+/// write the same output root at once.
+pub struct OutputLock {
+    _file: File,
+}
+
+impl OutputLock {
+    /// Takes the lock or fails at once with [`DatasetError::Locked`].
+    pub fn acquire(out: &Path) -> Result<OutputLock, DatasetError> {
+        std::fs::create_dir_all(out).map_err(DatasetError::io(out))?;
+        let path = out.join(".lock");
+        let file = File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(DatasetError::io(&path))?;
+        match file.try_lock() {
+            Ok(()) => Ok(OutputLock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => Err(DatasetError::Locked { path }),
+            Err(std::fs::TryLockError::Error(e)) => Err(DatasetError::Io { path, source: e }),
+        }
+    }
+}
+
+/// Runs the pipeline's stages in order, skipping cached ones.
+pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, PipelineError> {
+    let started = Instant::now();
+    let _lock = OutputLock::acquire(&opts.out)?;
+    let mut forced = vec![opts.force; pipeline.stages.len()];
+    if let Some(from) = &opts.from {
+        let i = pipeline
+            .stages
+            .iter()
+            .position(|s| s.name() == from)
+            .ok_or_else(|| PipelineError::UnknownFrom {
+                stage: from.clone(),
+                known: pipeline.stage_names(),
+            })?;
+        for j in pipeline.downstream_of(i) {
+            forced[j] = true;
+        }
+    }
+    let mut reports = Vec::new();
+    for (i, stage) in pipeline.stages.iter().enumerate() {
+        let t0 = Instant::now();
+        let name = stage.name().to_string();
+        let mut inputs = Vec::new();
+        for input in stage.inputs() {
+            match input_ref(&opts.out, &input)? {
+                Some(r) => inputs.push(r),
+                None => {
+                    let StageInput::Dataset(dataset) = input else {
+                        unreachable!("files always hash or error")
+                    };
+                    return Err(PipelineError::MissingInput {
+                        stage: name,
+                        dataset,
+                        out: opts.out.clone(),
+                    });
+                }
+            }
+        }
+        let provenance = Provenance::new(&name, stage.config(), inputs);
+        let outputs = stage.outputs();
+        let cached = if forced[i] {
+            None
+        } else {
+            cached_outputs(&opts.out, &outputs, &provenance)?
+        };
+        let (status, manifests) = match cached {
+            Some(manifests) => {
+                tracing::info!(stage = %name, "cached");
+                (StageStatus::Cached, manifests)
+            }
+            None => {
+                tracing::info!(stage = %name, "running");
+                let mut ctx = StageContext::new(&opts.out, provenance, outputs.clone());
+                stage.run(&mut ctx).map_err(|source| PipelineError::Stage {
+                    stage: name.clone(),
+                    source,
+                })?;
+                let manifests = ctx.into_committed();
+                for o in &outputs {
+                    if !manifests.iter().any(|m| &m.dataset == o) {
+                        return Err(PipelineError::MissingOutput {
+                            stage: name,
+                            dataset: o.clone(),
+                        });
+                    }
+                }
+                (StageStatus::Ran, manifests)
+            }
+        };
+        let report = StageReport {
+            stage: name,
+            status,
+            rows: manifests.iter().map(|m| m.rows).sum(),
+            datasets: outputs,
+            wall: t0.elapsed(),
+        };
+        tracing::info!(stage = %report.stage, rows = report.rows, wall_s = report.wall.as_secs_f64(), "done");
+        reports.push(report);
+    }
+    Ok(RunSummary {
+        pipeline: pipeline.meta.name.clone(),
+        stages: reports,
+        wall: started.elapsed(),
+    })
+}
+
+/// The existing manifests of all outputs if every one matches this run's
+/// stage, config hash and input hashes; `None` if anything must be rebuilt.
+fn cached_outputs(
+    out: &Path,
+    outputs: &[String],
+    provenance: &Provenance,
+) -> Result<Option<Vec<Manifest>>, PipelineError> {
+    let config_hash = provenance.config_hash();
+    let mut manifests = Vec::new();
+    for o in outputs {
+        // A manifest we cannot parse is treated as absent: the stage rebuilds it.
+        let Ok(Some(m)) = Manifest::read_optional(&out.join(o)) else {
+            return Ok(None);
+        };
+        if m.stage != provenance.stage
+            || m.config_hash != config_hash
+            || m.inputs != provenance.inputs
+        {
+            return Ok(None);
+        }
+        manifests.push(m);
+    }
+    Ok(Some(manifests))
+}

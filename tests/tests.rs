@@ -1,0 +1,7 @@
+//! The integration test binary (one binary, ripgrep-style).
+
+mod util;
+
+mod cli;
+mod dataset;
+mod pipeline;
