@@ -14,11 +14,7 @@ fn run_without_arguments_runs_the_builtin_quickstart() {
     let wd = Workdir::new();
     let o = wd.drilltwin(&["run"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stdout(&o).contains("pipeline `quickstart`"),
-        "{}",
-        stdout(&o)
-    );
+    assert!(stdout(&o).contains("pipeline `quickstart`"), "{}", stdout(&o));
     // A second run is fully cached.
     let o = wd.drilltwin(&["run"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -28,17 +24,11 @@ fn run_without_arguments_runs_the_builtin_quickstart() {
 #[test]
 fn a_bad_pipeline_file_exits_2_naming_file_key_and_line() {
     let wd = Workdir::new();
-    wd.write(
-        "bad.toml",
-        "[pipeline]\nname = 'x'\n\n[stages.nosuchstage]\nfoo = 1\n",
-    );
+    wd.write("bad.toml", "[pipeline]\nname = 'x'\n\n[stages.nosuchstage]\nfoo = 1\n");
     let o = wd.drilltwin(&["run", "bad.toml"]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(
-        e.contains("bad.toml:4") && e.contains("stages.nosuchstage") && e.contains("unknown stage"),
-        "{e}"
-    );
+    assert!(e.contains("bad.toml:4") && e.contains("stages.nosuchstage") && e.contains("unknown stage"), "{e}");
 }
 
 #[test]
@@ -57,22 +47,11 @@ fn inspect_shows_schema_units_rows_and_partitions_of_a_foreign_file() {
     let wd = Workdir::new();
     let dir = wd.join("hive/label=normal");
     std::fs::create_dir_all(&dir).unwrap();
-    let schema = Arc::new(Schema::new(vec![Field::new(
-        "hook_load_n",
-        DataType::Float64,
-        false,
-    )]));
-    let b = RecordBatch::try_new(
-        schema.clone(),
-        vec![Arc::new(Float64Array::from(vec![1.0, 2.0, 3.0]))],
-    )
-    .unwrap();
-    let mut w = parquet::arrow::ArrowWriter::try_new(
-        std::fs::File::create(dir.join("x.parquet")).unwrap(),
-        schema,
-        None,
-    )
-    .unwrap();
+    let schema = Arc::new(Schema::new(vec![Field::new("hook_load_n", DataType::Float64, false)]));
+    let b = RecordBatch::try_new(schema.clone(), vec![Arc::new(Float64Array::from(vec![1.0, 2.0, 3.0]))]).unwrap();
+    let mut w =
+        parquet::arrow::ArrowWriter::try_new(std::fs::File::create(dir.join("x.parquet")).unwrap(), schema, None)
+            .unwrap();
     w.write(&b).unwrap();
     w.close().unwrap();
     let o = wd.drilltwin(&["inspect", "hive", "--head", "2"]);
@@ -80,10 +59,7 @@ fn inspect_shows_schema_units_rows_and_partitions_of_a_foreign_file() {
     let s = stdout(&o);
     assert!(s.contains("rows      3"), "{s}");
     assert!(s.contains("partitioned by label"), "{s}");
-    assert!(
-        s.contains("hook_load_n") && s.contains("N (from name)"),
-        "{s}"
-    );
+    assert!(s.contains("hook_load_n") && s.contains("N (from name)"), "{s}");
     assert!(s.contains("manifest  none"), "{s}");
     let o = wd.drilltwin(&["inspect", "hive/label=normal/x.parquet"]);
     assert!(o.status.success(), "{}", stderr(&o));

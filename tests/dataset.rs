@@ -3,9 +3,7 @@
 use arrow::array::{Array, Float64Array, RecordBatch, StringArray};
 use arrow::datatypes::{DataType, Schema, SchemaRef};
 use drilltwin::dataset::units::{field_unit, plain_field, si_field};
-use drilltwin::dataset::{
-    Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, UNITS_KV_KEY,
-};
+use drilltwin::dataset::{Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, UNITS_KV_KEY};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use std::sync::Arc;
 
@@ -37,19 +35,14 @@ fn provenance(tag: &str) -> Provenance {
     Provenance::new(
         "simulate",
         serde_json::json!({ "tag": tag, "duration_s": 1.0 }),
-        vec![InputRef {
-            name: "file:strings/lab.toml".into(),
-            content_hash: "abc".into(),
-        }],
+        vec![InputRef { name: "file:strings/lab.toml".into(), content_hash: "abc".into() }],
     )
 }
 
 fn write_v(root: &std::path::Path, tag: &str, scale: f64) -> Manifest {
-    let mut w =
-        DatasetWriter::create(root, "surface", schema(), &["label"], provenance(tag)).unwrap();
+    let mut w = DatasetWriter::create(root, "surface", schema(), &["label"], provenance(tag)).unwrap();
     w.write(&["normal"], &batch("r1", 100, scale)).unwrap();
-    w.write(&["stick_slip_high"], &batch("r2", 50, scale))
-        .unwrap();
+    w.write(&["stick_slip_high"], &batch("r2", 50, scale)).unwrap();
     w.write(&["normal"], &batch("r3", 25, scale)).unwrap();
     w.commit().unwrap()
 }
@@ -60,15 +53,8 @@ fn round_trip_with_partitions_and_metadata() {
     let m = write_v(wd.path(), "a", 2.0);
     assert_eq!(m.rows, 175);
     assert_eq!(m.partition_keys, vec!["label"]);
-    let parts: Vec<(&str, u64)> = m
-        .partitions
-        .iter()
-        .map(|p| (p.path.as_str(), p.rows))
-        .collect();
-    assert_eq!(
-        parts,
-        vec![("label=normal", 125), ("label=stick_slip_high", 50)]
-    );
+    let parts: Vec<(&str, u64)> = m.partitions.iter().map(|p| (p.path.as_str(), p.rows)).collect();
+    assert_eq!(parts, vec![("label=normal", 125), ("label=stick_slip_high", 50)]);
     assert!(wd.join("surface/label=normal/part-00000.parquet").is_file());
     assert_eq!(m.columns[2].unit.as_deref(), Some("N*m"));
 
@@ -76,59 +62,25 @@ fn round_trip_with_partitions_and_metadata() {
     assert_eq!(ds.num_rows().unwrap(), 175);
     assert_eq!(ds.manifest.as_ref().unwrap(), &m);
     let file_schema = ds.file_schema().unwrap();
-    assert_eq!(
-        field_unit(file_schema.field_with_name("surface_torque_nm").unwrap()),
-        Some("N*m")
-    );
-    assert_eq!(
-        field_unit(file_schema.field_with_name("t_s").unwrap()),
-        Some("s")
-    );
+    assert_eq!(field_unit(file_schema.field_with_name("surface_torque_nm").unwrap()), Some("N*m"));
+    assert_eq!(field_unit(file_schema.field_with_name("t_s").unwrap()), Some("s"));
 
     let table = ds.read_table().unwrap();
     assert_eq!(table.num_rows(), 175);
-    let label = table
-        .column_by_name("label")
-        .unwrap()
-        .as_any()
-        .downcast_ref::<StringArray>()
-        .unwrap();
-    let run = table
-        .column_by_name("run_id")
-        .unwrap()
-        .as_any()
-        .downcast_ref::<StringArray>()
-        .unwrap();
+    let label = table.column_by_name("label").unwrap().as_any().downcast_ref::<StringArray>().unwrap();
+    let run = table.column_by_name("run_id").unwrap().as_any().downcast_ref::<StringArray>().unwrap();
     // Files are read in path order and rows within a partition in write order.
     assert_eq!((label.value(0), run.value(0)), ("normal", "r1"));
     assert_eq!((label.value(100), run.value(100)), ("normal", "r3"));
-    assert_eq!(
-        (label.value(174), run.value(174)),
-        ("stick_slip_high", "r2")
-    );
-    let q = table
-        .column_by_name("surface_torque_nm")
-        .unwrap()
-        .as_any()
-        .downcast_ref::<Float64Array>()
-        .unwrap();
+    assert_eq!((label.value(174), run.value(174)), ("stick_slip_high", "r2"));
+    let q = table.column_by_name("surface_torque_nm").unwrap().as_any().downcast_ref::<Float64Array>().unwrap();
     assert!((q.value(10) - 2.0 * (0.1f64 * 3.0).sin()).abs() < 1e-15);
 
     // Units are also in the file-level key-value metadata for DuckDB users.
     let f = std::fs::File::open(wd.join("surface/label=normal/part-00000.parquet")).unwrap();
     let reader = SerializedFileReader::new(f).unwrap();
-    let kv = reader
-        .metadata()
-        .file_metadata()
-        .key_value_metadata()
-        .unwrap();
-    let units = kv
-        .iter()
-        .find(|k| k.key == UNITS_KV_KEY)
-        .unwrap()
-        .value
-        .clone()
-        .unwrap();
+    let kv = reader.metadata().file_metadata().key_value_metadata().unwrap();
+    let units = kv.iter().find(|k| k.key == UNITS_KV_KEY).unwrap().value.clone().unwrap();
     assert!(units.contains(r#""surface_torque_nm":"N*m""#), "{units}");
 }
 
@@ -137,9 +89,7 @@ fn a_failed_writer_leaves_the_old_dataset_intact() {
     let wd = Workdir::new();
     let old = write_v(wd.path(), "a", 1.0);
     {
-        let mut w =
-            DatasetWriter::create(wd.path(), "surface", schema(), &["label"], provenance("b"))
-                .unwrap();
+        let mut w = DatasetWriter::create(wd.path(), "surface", schema(), &["label"], provenance("b")).unwrap();
         w.write(&["normal"], &batch("r9", 10, 5.0)).unwrap();
         // A second batch with the wrong shape fails midway.
         let bad = RecordBatch::try_new(
@@ -147,25 +97,14 @@ fn a_failed_writer_leaves_the_old_dataset_intact() {
             vec![Arc::new(StringArray::from(vec!["?"])) as Arc<dyn Array>],
         )
         .unwrap();
-        assert!(matches!(
-            w.write(&["normal"], &bad),
-            Err(DatasetError::Schema { .. })
-        ));
+        assert!(matches!(w.write(&["normal"], &bad), Err(DatasetError::Schema { .. })));
         // Dropped without commit.
     }
     let ds = Dataset::open(&wd.join("surface")).unwrap();
     assert_eq!(ds.manifest.as_ref().unwrap(), &old);
     assert_eq!(ds.read_table().unwrap().num_rows(), 175);
-    let leftovers: Vec<_> = std::fs::read_dir(wd.path())
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name())
-        .collect();
-    assert_eq!(
-        leftovers,
-        vec![std::ffi::OsString::from("surface")],
-        "no temp dirs remain"
-    );
+    let leftovers: Vec<_> = std::fs::read_dir(wd.path()).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert_eq!(leftovers, vec![std::ffi::OsString::from("surface")], "no temp dirs remain");
 }
 
 #[test]
@@ -176,13 +115,7 @@ fn a_killed_writers_leftovers_are_ignored_and_cleaned() {
     let stale = wd.join(".surface.tmp-999999999-0/label=normal");
     std::fs::create_dir_all(&stale).unwrap();
     std::fs::write(stale.join("part-00000.parquet"), b"truncated").unwrap();
-    assert_eq!(
-        Dataset::open(&wd.join("surface"))
-            .unwrap()
-            .manifest
-            .unwrap(),
-        old
-    );
+    assert_eq!(Dataset::open(&wd.join("surface")).unwrap().manifest.unwrap(), old);
     let new = write_v(wd.path(), "b", 1.0);
     assert_ne!(new.config_hash, old.config_hash);
     assert!(!wd.join(".surface.tmp-999999999-0").exists());
@@ -197,10 +130,7 @@ fn same_inputs_give_identical_bytes() {
     assert_eq!(tree_bytes(a.path()), tree_bytes(b.path()));
     assert_eq!(ma.content_hash, mb.content_hash);
     // Only the timestamp may differ in the manifest.
-    let strip = |m: &Manifest| Manifest {
-        created_at: String::new(),
-        ..m.clone()
-    };
+    let strip = |m: &Manifest| Manifest { created_at: String::new(), ..m.clone() };
     assert_eq!(strip(&ma), strip(&mb));
     // Different data, different identity.
     let c = Workdir::new();
@@ -210,9 +140,7 @@ fn same_inputs_give_identical_bytes() {
 #[test]
 fn partition_key_in_file_schema_is_rejected() {
     let wd = Workdir::new();
-    let err = DatasetWriter::create(wd.path(), "surface", schema(), &["run_id"], provenance("a"))
-        .err()
-        .unwrap();
+    let err = DatasetWriter::create(wd.path(), "surface", schema(), &["run_id"], provenance("a")).err().unwrap();
     assert!(err.to_string().contains("partition key `run_id`"), "{err}");
 }
 
@@ -231,15 +159,7 @@ fn foreign_hive_directory_and_plain_file_open() {
     assert_eq!(ds.partition_keys(), vec!["trip"]);
     assert_eq!(ds.num_rows().unwrap(), 7);
     let t = ds.read_table().unwrap();
-    assert_eq!(
-        t.column_by_name("trip")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .unwrap()
-            .value(0),
-        "T1"
-    );
+    assert_eq!(t.column_by_name("trip").unwrap().as_any().downcast_ref::<StringArray>().unwrap().value(0), "T1");
     let single = Dataset::open(&dir.join("data.parquet")).unwrap();
     assert_eq!(single.num_rows().unwrap(), 7);
 }
@@ -249,11 +169,7 @@ fn not_a_dataset_is_a_clear_error() {
     let wd = Workdir::new();
     std::fs::create_dir_all(wd.join("empty")).unwrap();
     let err = Dataset::open(&wd.join("empty")).unwrap_err();
-    assert!(
-        err.to_string()
-            .contains("no _manifest.json and no .parquet files"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("no _manifest.json and no .parquet files"), "{err}");
     let err = Dataset::open(&wd.join("missing")).unwrap_err();
     assert!(err.to_string().contains("missing"), "{err}");
 }

@@ -6,9 +6,7 @@
 use arrow::array::{Int64Array, RecordBatch};
 use arrow::datatypes::{DataType, Schema};
 use drilltwin::dataset::units::{plain_field, si_field};
-use drilltwin::pipeline::{
-    PipelineError, Stage, StageContext, StageError, StageInput, StageRegistry, StageSpec,
-};
+use drilltwin::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageRegistry, StageSpec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -21,9 +19,7 @@ pub struct Workdir {
 
 impl Workdir {
     pub fn new() -> Self {
-        Workdir {
-            dir: tempfile::tempdir().expect("tempdir"),
-        }
+        Workdir { dir: tempfile::tempdir().expect("tempdir") }
     }
     pub fn path(&self) -> &Path {
         self.dir.path()
@@ -58,10 +54,7 @@ pub fn tree_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
             if p.is_dir() {
                 walk(root, &p, out);
             } else if name != "_manifest.json" && name != ".lock" {
-                out.push((
-                    p.strip_prefix(root).unwrap().display().to_string(),
-                    std::fs::read(&p).unwrap(),
-                ));
+                out.push((p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
             }
         }
     }
@@ -92,10 +85,7 @@ impl CountStage {
     fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let p: CountParams = spec.config()?;
         if p.partitions <= 0 {
-            return Err(spec.problem(
-                &["partitions"],
-                format!("must be positive, got {}", p.partitions),
-            ));
+            return Err(spec.problem(&["partitions"], format!("must be positive, got {}", p.partitions)));
         }
         if p.rows < 0 {
             return Err(spec.problem(&["rows"], format!("must not be negative, got {}", p.rows)));
@@ -109,11 +99,7 @@ impl Stage for CountStage {
         "count"
     }
     fn inputs(&self) -> Vec<StageInput> {
-        self.0
-            .input_file
-            .iter()
-            .map(|p| StageInput::File(p.clone()))
-            .collect()
+        self.0.input_file.iter().map(|p| StageInput::File(p.clone())).collect()
     }
     fn outputs(&self) -> Vec<String> {
         vec!["numbers".into()]
@@ -172,22 +158,10 @@ impl Stage for SumStage {
     }
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let table = ctx.open("numbers")?.read_table()?;
-        let t = table
-            .column_by_name("t_s")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<Int64Array>()
-            .unwrap();
+        let t = table.column_by_name("t_s").unwrap().as_any().downcast_ref::<Int64Array>().unwrap();
         let total: i64 = t.iter().flatten().sum::<i64>() * self.0.scale.max(1);
-        let schema = Arc::new(Schema::new(vec![plain_field(
-            "total",
-            DataType::Int64,
-            "sum of t_s",
-        )]));
-        let b = RecordBatch::try_new(
-            schema.clone(),
-            vec![Arc::new(Int64Array::from(vec![total]))],
-        )?;
+        let schema = Arc::new(Schema::new(vec![plain_field("total", DataType::Int64, "sum of t_s")]));
+        let b = RecordBatch::try_new(schema.clone(), vec![Arc::new(Int64Array::from(vec![total]))])?;
         let mut w = ctx.writer("totals", schema, &[])?;
         w.write(&[], &b)?;
         ctx.commit(w)?;

@@ -25,21 +25,14 @@ pub struct Args {
 
 /// Prints schema with units, rows, partitions and manifest.
 pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
-    let path = if args.dataset.exists() {
-        args.dataset.clone()
-    } else {
-        global.out.join(&args.dataset)
-    };
+    let path = if args.dataset.exists() { args.dataset.clone() } else { global.out.join(&args.dataset) };
     let ds = Dataset::open(&path)?;
     let schema = ds.file_schema()?;
     println!("dataset   {}", path.display());
     println!("rows      {}", ds.num_rows()?);
     println!("files     {}", ds.files.len());
     if let Some(m) = &ds.manifest {
-        println!(
-            "stage     {} (drilltwin {}, schema v{})",
-            m.stage, m.crate_version, m.schema_version
-        );
+        println!("stage     {} (drilltwin {}, schema v{})", m.stage, m.crate_version, m.schema_version);
         println!("created   {}", m.created_at);
         println!("content   {}", m.content_hash);
         println!("config    {} {}", m.config_hash, m.config);
@@ -52,16 +45,9 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     let keys = ds.partition_keys();
     let partitions = ds.partitions();
     if !keys.is_empty() {
-        println!(
-            "partitioned by {} ({} partitions)",
-            keys.join(", "),
-            partitions.len()
-        );
-        let rows_of = |p: &str| {
-            ds.manifest
-                .as_ref()
-                .and_then(|m| m.partitions.iter().find(|e| e.path == p).map(|e| e.rows))
-        };
+        println!("partitioned by {} ({} partitions)", keys.join(", "), partitions.len());
+        let rows_of =
+            |p: &str| ds.manifest.as_ref().and_then(|m| m.partitions.iter().find(|e| e.path == p).map(|e| e.rows));
         for p in &partitions {
             match rows_of(p) {
                 Some(r) => println!("  {p}  ({r} rows)"),
@@ -70,32 +56,14 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     println!("columns");
-    let width = schema
-        .fields()
-        .iter()
-        .map(|f| f.name().len())
-        .max()
-        .unwrap_or(4)
-        .max(4);
+    let width = schema.fields().iter().map(|f| f.name().len()).max().unwrap_or(4).max(4);
     for f in schema.fields() {
         let unit = match units::field_unit(f) {
             Some(u) => u.to_string(),
-            None => unit_from_suffix(f.name())
-                .map(|u| format!("{u} (from name)"))
-                .unwrap_or_else(|| "-".into()),
+            None => unit_from_suffix(f.name()).map(|u| format!("{u} (from name)")).unwrap_or_else(|| "-".into()),
         };
-        let desc = f
-            .metadata()
-            .get(DESCRIPTION_KEY)
-            .map(String::as_str)
-            .unwrap_or("");
-        println!(
-            "  {:<width$}  {:<24} {:<18} {}",
-            f.name(),
-            f.data_type().to_string(),
-            unit,
-            desc
-        );
+        let desc = f.metadata().get(DESCRIPTION_KEY).map(String::as_str).unwrap_or("");
+        println!("  {:<width$}  {:<24} {:<18} {}", f.name(), f.data_type().to_string(), unit, desc);
     }
     for k in &keys {
         println!("  {k:<width$}  {:<24} {:<18} hive partition", "Utf8", "-");

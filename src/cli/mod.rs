@@ -46,16 +46,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     init_logging(cli.quiet, cli.verbose);
     if let Some(n) = cli.threads {
         anyhow::ensure!(n > 0, "--threads must be at least 1");
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("configuring the thread pool")?;
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("configuring the thread pool")?;
     }
-    let global = Global {
-        out: cli.out,
-        force: cli.force,
-        quiet: cli.quiet,
-    };
+    let global = Global { out: cli.out, force: cli.force, quiet: cli.quiet };
     match cli.command {
         Command::Run(args) => run::run(&global, args),
         Command::Inspect(args) => inspect::run(&global, args),
@@ -82,9 +75,6 @@ fn init_logging(quiet: bool, verbose: u8) {
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("DRILLTWIN_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        .try_init();
+    let _ =
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
 }

@@ -29,30 +29,14 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         None => ValidPipeline::quickstart(&registry)?,
     };
     if args.dry_run {
-        println!(
-            "pipeline `{}` ({}): {} stages",
-            pipeline.meta.name,
-            pipeline.source.file,
-            pipeline.stages.len()
-        );
+        println!("pipeline `{}` ({}): {} stages", pipeline.meta.name, pipeline.source.file, pipeline.stages.len());
         for (i, s) in pipeline.stages.iter().enumerate() {
-            println!(
-                "{:>3}. {:<14} reads {:?} writes {:?}",
-                i + 1,
-                s.name(),
-                s.inputs(),
-                s.outputs()
-            );
+            println!("{:>3}. {:<14} reads {:?} writes {:?}", i + 1, s.name(), s.inputs(), s.outputs());
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let opts = RunOptions {
-        out: global.out.clone(),
-        force: global.force,
-        from: args.from,
-    };
-    let summary = pipeline::run(&pipeline, &opts)
-        .with_context(|| format!("pipeline {}", pipeline.source.file))?;
+    let opts = RunOptions { out: global.out.clone(), force: global.force, from: args.from };
+    let summary = pipeline::run(&pipeline, &opts).with_context(|| format!("pipeline {}", pipeline.source.file))?;
     if !global.quiet {
         println!("{summary}");
     }

@@ -56,9 +56,7 @@ pub enum DatasetError {
         message: String,
     },
     /// Another process holds the output directory's lock.
-    #[error(
-        "{path}: locked by another drilltwin process; wait for it to finish or use another --out"
-    )]
+    #[error("{path}: locked by another drilltwin process; wait for it to finish or use another --out")]
     Locked {
         /// The lock file.
         path: PathBuf,
@@ -71,9 +69,7 @@ impl DatasetError {
         move |source| DatasetError::Io { path, source }
     }
 
-    pub(crate) fn parquet(
-        path: impl Into<PathBuf>,
-    ) -> impl FnOnce(parquet::errors::ParquetError) -> Self {
+    pub(crate) fn parquet(path: impl Into<PathBuf>) -> impl FnOnce(parquet::errors::ParquetError) -> Self {
         let path = path.into();
         move |source| DatasetError::Parquet { path, source }
     }

@@ -106,19 +106,12 @@ impl Manifest {
     pub fn read(dir: &Path) -> Result<Manifest, DatasetError> {
         let path = dir.join(MANIFEST_FILE);
         let text = std::fs::read_to_string(&path).map_err(DatasetError::io(&path))?;
-        serde_json::from_str(&text).map_err(|e| DatasetError::Manifest {
-            path,
-            message: e.to_string(),
-        })
+        serde_json::from_str(&text).map_err(|e| DatasetError::Manifest { path, message: e.to_string() })
     }
 
     /// Reads the manifest if the dataset exists, `None` if it does not.
     pub fn read_optional(dir: &Path) -> Result<Option<Manifest>, DatasetError> {
-        if dir.join(MANIFEST_FILE).is_file() {
-            Self::read(dir).map(Some)
-        } else {
-            Ok(None)
-        }
+        if dir.join(MANIFEST_FILE).is_file() { Self::read(dir).map(Some) } else { Ok(None) }
     }
 
     /// Pretty JSON, newline terminated.
@@ -130,9 +123,6 @@ impl Manifest {
 
     /// This dataset as an input reference for a downstream stage.
     pub fn as_input(&self) -> InputRef {
-        InputRef {
-            name: self.dataset.clone(),
-            content_hash: self.content_hash.clone(),
-        }
+        InputRef { name: self.dataset.clone(), content_hash: self.content_hash.clone() }
     }
 }

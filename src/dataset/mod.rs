@@ -30,8 +30,6 @@ pub mod units;
 mod writer;
 
 pub use error::DatasetError;
-pub use manifest::{
-    ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION,
-};
+pub use manifest::{ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION};
 pub use reader::{Dataset, DatasetFile, read_file};
 pub use writer::{DatasetWriter, FILE_ROWS, Provenance, ROW_GROUP_ROWS, UNITS_KV_KEY};

@@ -3,21 +3,15 @@
 
 /// The relative directory of a partition, `""` when there are no keys.
 pub fn partition_dir(keys: &[String], values: &[&str]) -> String {
-    keys.iter()
-        .zip(values)
-        .map(|(k, v)| format!("{k}={}", escape(v)))
-        .collect::<Vec<_>>()
-        .join("/")
+    keys.iter().zip(values).map(|(k, v)| format!("{k}={}", escape(v))).collect::<Vec<_>>().join("/")
 }
 
 /// Escapes a partition value for use in a path segment.
 pub fn escape(value: &str) -> String {
     let mut out = String::with_capacity(value.len());
     for (i, c) in value.chars().enumerate() {
-        let hostile = matches!(
-            c,
-            '/' | '\\' | '=' | '%' | ':' | '*' | '?' | '"' | '<' | '>' | '|' | '#'
-        ) || c.is_control()
+        let hostile = matches!(c, '/' | '\\' | '=' | '%' | ':' | '*' | '?' | '"' | '<' | '>' | '|' | '#')
+            || c.is_control()
             || (i == 0 && c == '.');
         if hostile {
             let mut buf = [0u8; 4];
@@ -58,11 +52,7 @@ pub fn unescape(segment: &str) -> String {
 /// Splits a relative directory into `(key, value)` pairs; segments that are
 /// not `key=value` are ignored (they are not hive partitions).
 pub fn parse_partition_path(rel_dir: &str) -> Vec<(String, String)> {
-    rel_dir
-        .split('/')
-        .filter_map(|seg| seg.split_once('='))
-        .map(|(k, v)| (k.to_string(), unescape(v)))
-        .collect()
+    rel_dir.split('/').filter_map(|seg| seg.split_once('=')).map(|(k, v)| (k.to_string(), unescape(v))).collect()
 }
 
 #[cfg(test)]

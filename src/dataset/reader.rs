@@ -49,10 +49,7 @@ impl Dataset {
                 manifest: None,
                 files: vec![DatasetFile {
                     path: path.to_path_buf(),
-                    rel_path: path
-                        .file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_default(),
+                    rel_path: path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
                     partition: Vec::new(),
                 }],
             });
@@ -78,22 +75,16 @@ impl Dataset {
                 message: "no _manifest.json and no .parquet files below it".into(),
             });
         }
-        Ok(Dataset {
-            root: path.to_path_buf(),
-            manifest,
-            files,
-        })
+        Ok(Dataset { root: path.to_path_buf(), manifest, files })
     }
 
     /// Partition keys: from the manifest, else from the first file's path.
     pub fn partition_keys(&self) -> Vec<String> {
         match &self.manifest {
             Some(m) => m.partition_keys.clone(),
-            None => self
-                .files
-                .first()
-                .map(|f| f.partition.iter().map(|(k, _)| k.clone()).collect())
-                .unwrap_or_default(),
+            None => {
+                self.files.first().map(|f| f.partition.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default()
+            }
         }
     }
 
@@ -102,12 +93,7 @@ impl Dataset {
         let mut dirs: Vec<String> = self
             .files
             .iter()
-            .map(|f| {
-                f.rel_path
-                    .rsplit_once('/')
-                    .map(|(d, _)| d.to_string())
-                    .unwrap_or_default()
-            })
+            .map(|f| f.rel_path.rsplit_once('/').map(|(d, _)| d.to_string()).unwrap_or_default())
             .collect();
         dirs.dedup();
         dirs
@@ -119,8 +105,7 @@ impl Dataset {
         match self.files.first() {
             Some(f) => {
                 let file = File::open(&f.path).map_err(DatasetError::io(&f.path))?;
-                let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-                    .map_err(DatasetError::parquet(&f.path))?;
+                let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(DatasetError::parquet(&f.path))?;
                 Ok(builder.schema().clone())
             }
             None => Ok(Arc::new(Schema::empty())),
@@ -144,10 +129,7 @@ impl Dataset {
     }
 
     /// Reads the files whose partition satisfies `keep`.
-    pub fn read_files(
-        &self,
-        keep: impl Fn(&DatasetFile) -> bool,
-    ) -> Result<Vec<RecordBatch>, DatasetError> {
+    pub fn read_files(&self, keep: impl Fn(&DatasetFile) -> bool) -> Result<Vec<RecordBatch>, DatasetError> {
         let mut out = Vec::new();
         for f in self.files.iter().filter(|f| keep(f)) {
             out.extend(read_file(f)?);
@@ -162,12 +144,8 @@ impl Dataset {
         let Some(first) = batches.first() else {
             return Ok(RecordBatch::new_empty(self.file_schema()?));
         };
-        arrow::compute::concat_batches(&first.schema(), &batches).map_err(|source| {
-            DatasetError::Arrow {
-                context: format!("concatenating {}", self.root.display()),
-                source,
-            }
-        })
+        arrow::compute::concat_batches(&first.schema(), &batches)
+            .map_err(|source| DatasetError::Arrow { context: format!("concatenating {}", self.root.display()), source })
     }
 }
 
@@ -179,15 +157,10 @@ pub fn read_file(f: &DatasetFile) -> Result<Vec<RecordBatch>, DatasetError> {
         .map_err(DatasetError::parquet(&f.path))?;
     let mut out = Vec::new();
     for batch in reader {
-        let batch = batch.map_err(|source| DatasetError::Arrow {
-            context: f.path.display().to_string(),
-            source,
-        })?;
+        let batch = batch.map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?;
         out.push(
-            with_partition_columns(batch, &f.partition).map_err(|source| DatasetError::Arrow {
-                context: f.path.display().to_string(),
-                source,
-            })?,
+            with_partition_columns(batch, &f.partition)
+                .map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?,
         );
     }
     Ok(out)
@@ -200,37 +173,19 @@ fn with_partition_columns(
     if partition.is_empty() {
         return Ok(batch);
     }
-    let mut fields: Vec<Field> = batch
-        .schema()
-        .fields()
-        .iter()
-        .map(|f| f.as_ref().clone())
-        .collect();
+    let mut fields: Vec<Field> = batch.schema().fields().iter().map(|f| f.as_ref().clone()).collect();
     let mut columns: Vec<ArrayRef> = batch.columns().to_vec();
     for (k, v) in partition {
         if fields.iter().any(|f| f.name() == k) {
             continue; // the file already carries it (non-hive writers do this)
         }
         fields.push(Field::new(k, DataType::Utf8, false));
-        columns.push(Arc::new(StringArray::from(vec![
-            v.as_str();
-            batch.num_rows()
-        ])));
+        columns.push(Arc::new(StringArray::from(vec![v.as_str(); batch.num_rows()])));
     }
-    RecordBatch::try_new(
-        Arc::new(Schema::new_with_metadata(
-            fields,
-            batch.schema().metadata().clone(),
-        )),
-        columns,
-    )
+    RecordBatch::try_new(Arc::new(Schema::new_with_metadata(fields, batch.schema().metadata().clone())), columns)
 }
 
-fn collect_parquet(
-    root: &Path,
-    dir: &Path,
-    out: &mut Vec<DatasetFile>,
-) -> Result<(), DatasetError> {
+fn collect_parquet(root: &Path, dir: &Path, out: &mut Vec<DatasetFile>) -> Result<(), DatasetError> {
     for entry in std::fs::read_dir(dir).map_err(DatasetError::io(dir))? {
         let entry = entry.map_err(DatasetError::io(dir))?;
         let name = entry.file_name().to_string_lossy().into_owned();
@@ -245,20 +200,9 @@ fn collect_parquet(
             collect_parquet(root, &path, out)?;
         } else if name.ends_with(".parquet") {
             let rel = path.strip_prefix(root).expect("below root");
-            let rel_path = rel
-                .iter()
-                .map(|s| s.to_string_lossy())
-                .collect::<Vec<_>>()
-                .join("/");
-            let rel_dir = rel_path
-                .rsplit_once('/')
-                .map(|(d, _)| d.to_string())
-                .unwrap_or_default();
-            out.push(DatasetFile {
-                path,
-                partition: parse_partition_path(&rel_dir),
-                rel_path,
-            });
+            let rel_path = rel.iter().map(|s| s.to_string_lossy()).collect::<Vec<_>>().join("/");
+            let rel_dir = rel_path.rsplit_once('/').map(|(d, _)| d.to_string()).unwrap_or_default();
+            out.push(DatasetFile { path, partition: parse_partition_path(&rel_dir), rel_path });
         }
     }
     Ok(())

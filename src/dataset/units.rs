@@ -39,22 +39,13 @@ pub const SUFFIX_UNITS: &[(&str, &str)] = &[
 
 /// The unit implied by a column name's suffix, if it has one.
 pub fn unit_from_suffix(name: &str) -> Option<&'static str> {
-    SUFFIX_UNITS
-        .iter()
-        .find(|(suffix, _)| name.ends_with(suffix))
-        .map(|(_, unit)| *unit)
+    SUFFIX_UNITS.iter().find(|(suffix, _)| name.ends_with(suffix)).map(|(_, unit)| *unit)
 }
 
 /// Builds an Arrow field with its unit and description in the field metadata.
 ///
 /// `unit` is `None` for columns without a unit (ids, labels, flags).
-pub fn field(
-    name: &str,
-    data_type: DataType,
-    nullable: bool,
-    unit: Option<&str>,
-    description: &str,
-) -> Field {
+pub fn field(name: &str, data_type: DataType, nullable: bool, unit: Option<&str>, description: &str) -> Field {
     let mut metadata = HashMap::new();
     if let Some(unit) = unit {
         metadata.insert(UNIT_KEY.to_string(), unit.to_string());
@@ -71,8 +62,7 @@ pub fn field(
 /// If the name has no known unit suffix: this is a programming error in a
 /// schema definition, caught by the schema tests, never by user data.
 pub fn si_field(name: &str, data_type: DataType, description: &str) -> Field {
-    let unit =
-        unit_from_suffix(name).unwrap_or_else(|| panic!("column `{name}` has no unit suffix"));
+    let unit = unit_from_suffix(name).unwrap_or_else(|| panic!("column `{name}` has no unit suffix"));
     field(name, data_type, false, Some(unit), description)
 }
 

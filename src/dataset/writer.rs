@@ -20,9 +20,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::DatasetError;
 use super::hash::{file_sha256, json_sha256, sha256_hex};
-use super::manifest::{
-    ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION,
-};
+use super::manifest::{ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION};
 use super::partition::partition_dir;
 use super::units::{DESCRIPTION_KEY, UNIT_KEY, field_unit};
 
@@ -48,17 +46,9 @@ pub struct Provenance {
 
 impl Provenance {
     /// Provenance of a stage run.
-    pub fn new(
-        stage: impl Into<String>,
-        config: serde_json::Value,
-        mut inputs: Vec<InputRef>,
-    ) -> Self {
+    pub fn new(stage: impl Into<String>, config: serde_json::Value, mut inputs: Vec<InputRef>) -> Self {
         inputs.sort();
-        Provenance {
-            stage: stage.into(),
-            config,
-            inputs,
-        }
+        Provenance { stage: stage.into(), config, inputs }
     }
 
     /// Hash that identifies the stage configuration for caching: the config
@@ -124,34 +114,20 @@ impl DatasetWriter {
         std::fs::create_dir_all(root).map_err(DatasetError::io(root))?;
         recover(root, name)?;
         remove_stale_tmp(root, name)?;
-        let tmp = root.join(format!(
-            ".{name}.tmp-{}-{}",
-            std::process::id(),
-            TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
+        let tmp =
+            root.join(format!(".{name}.tmp-{}-{}", std::process::id(), TMP_COUNTER.fetch_add(1, Ordering::Relaxed)));
         std::fs::create_dir(&tmp).map_err(DatasetError::io(&tmp))?;
 
-        let units: BTreeMap<&str, &str> = schema
-            .fields()
-            .iter()
-            .filter_map(|f| field_unit(f).map(|u| (f.name().as_str(), u)))
-            .collect();
+        let units: BTreeMap<&str, &str> =
+            schema.fields().iter().filter_map(|f| field_unit(f).map(|u| (f.name().as_str(), u))).collect();
         let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(
-                ZstdLevel::try_new(3).expect("valid zstd level"),
-            ))
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid zstd level")))
             .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
             .set_created_by(format!("drilltwin {}", env!("CARGO_PKG_VERSION")))
             .set_key_value_metadata(Some(vec![
-                KeyValue::new(
-                    UNITS_KV_KEY.to_string(),
-                    serde_json::to_string(&units).expect("units serialise"),
-                ),
+                KeyValue::new(UNITS_KV_KEY.to_string(), serde_json::to_string(&units).expect("units serialise")),
                 KeyValue::new("drilltwin:dataset".to_string(), name.to_string()),
-                KeyValue::new(
-                    "drilltwin:schema_version".to_string(),
-                    SCHEMA_VERSION.to_string(),
-                ),
+                KeyValue::new("drilltwin:schema_version".to_string(), SCHEMA_VERSION.to_string()),
             ]))
             .build();
         Ok(DatasetWriter {
@@ -182,21 +158,13 @@ impl DatasetWriter {
         if partition.len() != self.partition_keys.len() {
             return Err(DatasetError::Schema {
                 dataset: self.name.clone(),
-                message: format!(
-                    "{} partition values given for keys {:?}",
-                    partition.len(),
-                    self.partition_keys
-                ),
+                message: format!("{} partition values given for keys {:?}", partition.len(), self.partition_keys),
             });
         }
         if batch.schema().fields() != self.schema.fields() {
             return Err(DatasetError::Schema {
                 dataset: self.name.clone(),
-                message: format!(
-                    "batch schema {:?} differs from dataset schema {:?}",
-                    batch.schema(),
-                    self.schema
-                ),
+                message: format!("batch schema {:?} differs from dataset schema {:?}", batch.schema(), self.schema),
             });
         }
         if batch.num_rows() == 0 {
@@ -209,9 +177,7 @@ impl DatasetWriter {
         }
         let part = self.open.get_mut(&dir).expect("just inserted");
         let path = self.tmp.join(&part.rel_path);
-        part.writer
-            .write(batch)
-            .map_err(DatasetError::parquet(&path))?;
+        part.writer.write(batch).map_err(DatasetError::parquet(&path))?;
         part.rows += batch.num_rows();
         if part.rows >= FILE_ROWS {
             let part = self.open.remove(&dir).expect("present");
@@ -224,11 +190,7 @@ impl DatasetWriter {
         let n = self.next_part.entry(dir.to_string()).or_insert(0);
         let file_name = format!("part-{:05}.parquet", *n);
         *n += 1;
-        let rel_path = if dir.is_empty() {
-            file_name
-        } else {
-            format!("{dir}/{file_name}")
-        };
+        let rel_path = if dir.is_empty() { file_name } else { format!("{dir}/{file_name}") };
         let path = self.tmp.join(&rel_path);
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(DatasetError::io(parent))?;
@@ -236,19 +198,12 @@ impl DatasetWriter {
         let file = File::create(&path).map_err(DatasetError::io(&path))?;
         let writer = ArrowWriter::try_new(file, self.schema.clone(), Some(self.props.clone()))
             .map_err(DatasetError::parquet(&path))?;
-        Ok(OpenPart {
-            writer,
-            rel_path,
-            rows: 0,
-        })
+        Ok(OpenPart { writer, rel_path, rows: 0 })
     }
 
     fn close_part(&mut self, part: OpenPart) -> Result<(), DatasetError> {
         let path = self.tmp.join(&part.rel_path);
-        let file = part
-            .writer
-            .into_inner()
-            .map_err(DatasetError::parquet(&path))?;
+        let file = part.writer.into_inner().map_err(DatasetError::parquet(&path))?;
         file.sync_all().map_err(DatasetError::io(&path))?;
         let bytes = file.metadata().map_err(DatasetError::io(&path))?.len();
         self.finished.push(FileEntry {
@@ -270,18 +225,10 @@ impl DatasetWriter {
         self.finished.sort_by(|a, b| a.path.cmp(&b.path));
         let mut partitions: BTreeMap<String, u64> = BTreeMap::new();
         for f in &self.finished {
-            let dir = f
-                .path
-                .rsplit_once('/')
-                .map(|(d, _)| d.to_string())
-                .unwrap_or_default();
+            let dir = f.path.rsplit_once('/').map(|(d, _)| d.to_string()).unwrap_or_default();
             *partitions.entry(dir).or_default() += f.rows;
         }
-        let identity: String = self
-            .finished
-            .iter()
-            .map(|f| format!("{}\t{}\n", f.path, f.sha256))
-            .collect();
+        let identity: String = self.finished.iter().map(|f| format!("{}\t{}\n", f.path, f.sha256)).collect();
         let manifest = Manifest {
             schema_version: SCHEMA_VERSION,
             dataset: self.name.clone(),
@@ -292,10 +239,7 @@ impl DatasetWriter {
             inputs: self.provenance.inputs.clone(),
             partition_keys: self.partition_keys.clone(),
             rows: self.finished.iter().map(|f| f.rows).sum(),
-            partitions: partitions
-                .into_iter()
-                .map(|(path, rows)| PartitionEntry { path, rows })
-                .collect(),
+            partitions: partitions.into_iter().map(|(path, rows)| PartitionEntry { path, rows }).collect(),
             files: self.finished.clone(),
             columns: self
                 .schema
@@ -305,11 +249,7 @@ impl DatasetWriter {
                     name: f.name().clone(),
                     data_type: f.data_type().to_string(),
                     unit: f.metadata().get(UNIT_KEY).cloned(),
-                    description: f
-                        .metadata()
-                        .get(DESCRIPTION_KEY)
-                        .cloned()
-                        .unwrap_or_default(),
+                    description: f.metadata().get(DESCRIPTION_KEY).cloned().unwrap_or_default(),
                 })
                 .collect(),
             content_hash: sha256_hex(identity.as_bytes()),
@@ -344,9 +284,7 @@ fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
 }
 
 fn sync_dir(dir: &Path) -> Result<(), DatasetError> {
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(DatasetError::io(dir))
+    File::open(dir).and_then(|d| d.sync_all()).map_err(DatasetError::io(dir))
 }
 
 /// Puts `tmp` at `target`. With an existing target the two directories are
@@ -365,11 +303,7 @@ fn swap_into_place(tmp: &Path, target: &Path) -> Result<(), DatasetError> {
             std::fs::remove_dir_all(tmp).map_err(DatasetError::io(tmp))
         }
         Err(_) => {
-            let name = target
-                .file_name()
-                .expect("dataset dir has a name")
-                .to_string_lossy()
-                .to_string();
+            let name = target.file_name().expect("dataset dir has a name").to_string_lossy().to_string();
             let old = target.with_file_name(format!(".{name}.old-{}", std::process::id()));
             std::fs::rename(target, &old).map_err(DatasetError::io(target))?;
             std::fs::rename(tmp, target).map_err(DatasetError::io(target))?;
@@ -389,9 +323,7 @@ pub(crate) fn recover(root: &Path, name: &str) -> Result<(), DatasetError> {
         return Ok(());
     };
     for entry in entries.flatten() {
-        if entry.file_name().to_string_lossy().starts_with(&prefix)
-            && entry.path().join(MANIFEST_FILE).is_file()
-        {
+        if entry.file_name().to_string_lossy().starts_with(&prefix) && entry.path().join(MANIFEST_FILE).is_file() {
             std::fs::rename(entry.path(), &target).map_err(DatasetError::io(&target))?;
             break;
         }
@@ -402,10 +334,7 @@ pub(crate) fn recover(root: &Path, name: &str) -> Result<(), DatasetError> {
 /// Removes temporary directories of this dataset left by dead processes.
 fn remove_stale_tmp(root: &Path, name: &str) -> Result<(), DatasetError> {
     let prefix = format!(".{name}.");
-    for entry in std::fs::read_dir(root)
-        .map_err(DatasetError::io(root))?
-        .flatten()
-    {
+    for entry in std::fs::read_dir(root).map_err(DatasetError::io(root))?.flatten() {
         let file_name = entry.file_name().to_string_lossy().to_string();
         let Some(rest) = file_name.strip_prefix(&prefix) else {
             continue;

@@ -24,11 +24,7 @@ pub struct RunOptions {
 impl RunOptions {
     /// Default options writing to `out`.
     pub fn new(out: impl Into<PathBuf>) -> Self {
-        RunOptions {
-            out: out.into(),
-            force: false,
-            from: None,
-        }
+        RunOptions { out: out.into(), force: false, from: None }
     }
 }
 
@@ -70,11 +66,7 @@ pub struct RunSummary {
 impl fmt::Display for RunSummary {
     fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
         writeln!(f, "pipeline `{}`", self.pipeline)?;
-        writeln!(
-            f,
-            "{:<16} {:<7} {:>12} {:>9}  datasets",
-            "stage", "status", "rows", "wall_s"
-        )?;
+        writeln!(f, "{:<16} {:<7} {:>12} {:>9}  datasets", "stage", "status", "rows", "wall_s")?;
         for s in &self.stages {
             let status = match s.status {
                 StageStatus::Ran => "ran",
@@ -90,22 +82,14 @@ impl fmt::Display for RunSummary {
                 s.datasets.join(", ")
             )?;
         }
-        let ran = self
-            .stages
-            .iter()
-            .filter(|s| s.status == StageStatus::Ran)
-            .count();
+        let ran = self.stages.iter().filter(|s| s.status == StageStatus::Ran).count();
         write!(
             f,
             "{} stages: {} ran, {} cached; {} rows written; {:.2} s",
             self.stages.len(),
             ran,
             self.stages.len() - ran,
-            self.stages
-                .iter()
-                .filter(|s| s.status == StageStatus::Ran)
-                .map(|s| s.rows)
-                .sum::<u64>(),
+            self.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.rows).sum::<u64>(),
             self.wall.as_secs_f64()
         )
     }
@@ -122,12 +106,8 @@ impl OutputLock {
     pub fn acquire(out: &Path) -> Result<OutputLock, DatasetError> {
         std::fs::create_dir_all(out).map_err(DatasetError::io(out))?;
         let path = out.join(".lock");
-        let file = File::options()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(DatasetError::io(&path))?;
+        let file =
+            File::options().create(true).truncate(false).write(true).open(&path).map_err(DatasetError::io(&path))?;
         match file.try_lock() {
             Ok(()) => Ok(OutputLock { _file: file }),
             Err(std::fs::TryLockError::WouldBlock) => Err(DatasetError::Locked { path }),
@@ -146,10 +126,7 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             .stages
             .iter()
             .position(|s| s.name() == from)
-            .ok_or_else(|| PipelineError::UnknownFrom {
-                stage: from.clone(),
-                known: pipeline.stage_names(),
-            })?;
+            .ok_or_else(|| PipelineError::UnknownFrom { stage: from.clone(), known: pipeline.stage_names() })?;
         for j in pipeline.downstream_of(i) {
             forced[j] = true;
         }
@@ -163,24 +140,14 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             match input_ref(&opts.out, &input)? {
                 Some(r) => inputs.push(r),
                 None => {
-                    let StageInput::Dataset(dataset) = input else {
-                        unreachable!("files always hash or error")
-                    };
-                    return Err(PipelineError::MissingInput {
-                        stage: name,
-                        dataset,
-                        out: opts.out.clone(),
-                    });
+                    let StageInput::Dataset(dataset) = input else { unreachable!("files always hash or error") };
+                    return Err(PipelineError::MissingInput { stage: name, dataset, out: opts.out.clone() });
                 }
             }
         }
         let provenance = Provenance::new(&name, stage.config(), inputs);
         let outputs = stage.outputs();
-        let cached = if forced[i] {
-            None
-        } else {
-            cached_outputs(&opts.out, &outputs, &provenance)?
-        };
+        let cached = if forced[i] { None } else { cached_outputs(&opts.out, &outputs, &provenance)? };
         let (status, manifests) = match cached {
             Some(manifests) => {
                 tracing::info!(stage = %name, "cached");
@@ -189,17 +156,11 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             None => {
                 tracing::info!(stage = %name, "running");
                 let mut ctx = StageContext::new(&opts.out, provenance, outputs.clone());
-                stage.run(&mut ctx).map_err(|source| PipelineError::Stage {
-                    stage: name.clone(),
-                    source,
-                })?;
+                stage.run(&mut ctx).map_err(|source| PipelineError::Stage { stage: name.clone(), source })?;
                 let manifests = ctx.into_committed();
                 for o in &outputs {
                     if !manifests.iter().any(|m| &m.dataset == o) {
-                        return Err(PipelineError::MissingOutput {
-                            stage: name,
-                            dataset: o.clone(),
-                        });
+                        return Err(PipelineError::MissingOutput { stage: name, dataset: o.clone() });
                     }
                 }
                 (StageStatus::Ran, manifests)
@@ -215,11 +176,7 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         tracing::info!(stage = %report.stage, rows = report.rows, wall_s = report.wall.as_secs_f64(), "done");
         reports.push(report);
     }
-    Ok(RunSummary {
-        pipeline: pipeline.meta.name.clone(),
-        stages: reports,
-        wall: started.elapsed(),
-    })
+    Ok(RunSummary { pipeline: pipeline.meta.name.clone(), stages: reports, wall: started.elapsed() })
 }
 
 /// The existing manifests of all outputs if every one matches this run's
@@ -236,10 +193,7 @@ fn cached_outputs(
         let Ok(Some(m)) = Manifest::read_optional(&out.join(o)) else {
             return Ok(None);
         };
-        if m.stage != provenance.stage
-            || m.config_hash != config_hash
-            || m.inputs != provenance.inputs
-        {
+        if m.stage != provenance.stage || m.config_hash != config_hash || m.inputs != provenance.inputs {
             return Ok(None);
         }
         manifests.push(m);

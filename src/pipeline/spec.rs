@@ -65,12 +65,7 @@ impl StageSpec<'_> {
     }
 
     fn located(&self, p: ConfigProblem) -> PipelineError {
-        PipelineError::Config {
-            file: self.source.file.clone(),
-            line: p.line,
-            key: p.key,
-            message: p.message,
-        }
+        PipelineError::Config { file: self.source.file.clone(), line: p.line, key: p.key, message: p.message }
     }
 }
 
@@ -119,39 +114,21 @@ pub struct ValidPipeline {
 
 impl ValidPipeline {
     /// Reads and checks a pipeline file.
-    pub fn from_path(
-        path: &Path,
-        registry: &StageRegistry,
-    ) -> Result<ValidPipeline, PipelineError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::Read {
-            path: path.into(),
-            source,
-        })?;
-        Self::from_source(
-            TomlSource {
-                file: path.display().to_string(),
-                text,
-            },
-            registry,
-        )
+    pub fn from_path(path: &Path, registry: &StageRegistry) -> Result<ValidPipeline, PipelineError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::Read { path: path.into(), source })?;
+        Self::from_source(TomlSource { file: path.display().to_string(), text }, registry)
     }
 
     /// The built-in quickstart pipeline.
     pub fn quickstart(registry: &StageRegistry) -> Result<ValidPipeline, PipelineError> {
         Self::from_source(
-            TomlSource {
-                file: "<built-in pipelines/quickstart.toml>".into(),
-                text: QUICKSTART.into(),
-            },
+            TomlSource { file: "<built-in pipelines/quickstart.toml>".into(), text: QUICKSTART.into() },
             registry,
         )
     }
 
     /// Checks a pipeline from its text.
-    pub fn from_source(
-        source: TomlSource,
-        registry: &StageRegistry,
-    ) -> Result<ValidPipeline, PipelineError> {
+    pub fn from_source(source: TomlSource, registry: &StageRegistry) -> Result<ValidPipeline, PipelineError> {
         let located = |p: ConfigProblem| PipelineError::Config {
             file: source.file.clone(),
             line: p.line,
@@ -169,38 +146,24 @@ impl ValidPipeline {
             }
         }
         let meta: PipelineMeta =
-            source
-                .table(&["pipeline"])
-                .map_err(located)?
-                .ok_or_else(|| PipelineError::Config {
-                    file: source.file.clone(),
-                    line: None,
-                    key: "pipeline".into(),
-                    message: "missing [pipeline] table with at least `name`".into(),
-                })?;
+            source.table(&["pipeline"]).map_err(located)?.ok_or_else(|| PipelineError::Config {
+                file: source.file.clone(),
+                line: None,
+                key: "pipeline".into(),
+                message: "missing [pipeline] table with at least `name`".into(),
+            })?;
         let mut stages = Vec::new();
         for (name, line) in source.keys(&["stages"]).map_err(located)? {
-            let factory = registry
-                .factories
-                .get(&name)
-                .ok_or_else(|| PipelineError::Config {
-                    file: source.file.clone(),
-                    line: Some(line),
-                    key: format!("stages.{name}"),
-                    message: format!("unknown stage; known stages: {:?}", registry.names()),
-                })?;
-            stages.push(factory(&StageSpec {
-                source: &source,
-                name: &name,
-                meta: &meta,
-            })?);
+            let factory = registry.factories.get(&name).ok_or_else(|| PipelineError::Config {
+                file: source.file.clone(),
+                line: Some(line),
+                key: format!("stages.{name}"),
+                message: format!("unknown stage; known stages: {:?}", registry.names()),
+            })?;
+            stages.push(factory(&StageSpec { source: &source, name: &name, meta: &meta })?);
         }
         let stages = order(stages, &source.file)?;
-        Ok(ValidPipeline {
-            source,
-            meta,
-            stages,
-        })
+        Ok(ValidPipeline { source, meta, stages })
     }
 
     /// Names of the stages in execution order.
@@ -213,10 +176,7 @@ impl ValidPipeline {
         let mut produced: Vec<String> = self.stages[i].outputs();
         let mut out = vec![i];
         for (j, s) in self.stages.iter().enumerate().skip(i + 1) {
-            let reads = s
-                .inputs()
-                .iter()
-                .any(|inp| matches!(inp, StageInput::Dataset(d) if produced.contains(d)));
+            let reads = s.inputs().iter().any(|inp| matches!(inp, StageInput::Dataset(d) if produced.contains(d)));
             if reads {
                 out.push(j);
                 produced.extend(s.outputs());
@@ -229,11 +189,8 @@ impl ValidPipeline {
 /// Orders stages so that every producer runs before its consumers (Kahn's
 /// algorithm, ties broken by name so the order is deterministic).
 fn order(stages: Vec<Box<dyn Stage>>, file: &str) -> Result<Vec<Box<dyn Stage>>, PipelineError> {
-    let producer: BTreeMap<String, usize> = stages
-        .iter()
-        .enumerate()
-        .flat_map(|(i, s)| s.outputs().into_iter().map(move |o| (o, i)))
-        .collect();
+    let producer: BTreeMap<String, usize> =
+        stages.iter().enumerate().flat_map(|(i, s)| s.outputs().into_iter().map(move |o| (o, i))).collect();
     let deps: Vec<Vec<usize>> = stages
         .iter()
         .enumerate()
@@ -261,17 +218,11 @@ fn order(stages: Vec<Box<dyn Stage>>, file: &str) -> Result<Vec<Box<dyn Stage>>,
             None => {
                 return Err(PipelineError::Cycle {
                     file: file.into(),
-                    stages: (0..stages.len())
-                        .filter(|&i| !done[i])
-                        .map(|i| stages[i].name().to_string())
-                        .collect(),
+                    stages: (0..stages.len()).filter(|&i| !done[i]).map(|i| stages[i].name().to_string()).collect(),
                 });
             }
         }
     }
     let mut slots: Vec<Option<Box<dyn Stage>>> = stages.into_iter().map(Some).collect();
-    Ok(sequence
-        .into_iter()
-        .map(|i| slots[i].take().expect("each index once"))
-        .collect())
+    Ok(sequence.into_iter().map(|i| slots[i].take().expect("each index once")).collect())
 }

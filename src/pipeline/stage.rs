@@ -3,9 +3,7 @@
 use arrow::datatypes::SchemaRef;
 use std::path::{Path, PathBuf};
 
-use crate::dataset::{
-    Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, hash::file_sha256,
-};
+use crate::dataset::{Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, hash::file_sha256};
 
 /// Something a stage reads: a dataset of the output root, or a plain file
 /// (a string definition, a user history). Both are hashed for caching.
@@ -48,12 +46,7 @@ pub struct StageContext {
 
 impl StageContext {
     pub(crate) fn new(out: &Path, provenance: Provenance, outputs: Vec<String>) -> Self {
-        StageContext {
-            out: out.to_path_buf(),
-            provenance,
-            outputs,
-            committed: Vec::new(),
-        }
+        StageContext { out: out.to_path_buf(), provenance, outputs, committed: Vec::new() }
     }
 
     /// The output root.
@@ -74,19 +67,9 @@ impl StageContext {
         partition_keys: &[&str],
     ) -> Result<DatasetWriter, StageError> {
         if !self.outputs.iter().any(|o| o == dataset) {
-            return Err(format!(
-                "stage `{}` did not declare output `{dataset}`",
-                self.provenance.stage
-            )
-            .into());
+            return Err(format!("stage `{}` did not declare output `{dataset}`", self.provenance.stage).into());
         }
-        Ok(DatasetWriter::create(
-            &self.out,
-            dataset,
-            schema,
-            partition_keys,
-            self.provenance.clone(),
-        )?)
+        Ok(DatasetWriter::create(&self.out, dataset, schema, partition_keys, self.provenance.clone())?)
     }
 
     /// Commits a writer and records its manifest for the run summary.
@@ -104,15 +87,10 @@ impl StageContext {
 /// The content hash of an input as the cache sees it.
 pub(crate) fn input_ref(out: &Path, input: &StageInput) -> Result<Option<InputRef>, DatasetError> {
     match input {
-        StageInput::Dataset(name) => {
-            Ok(Manifest::read_optional(&out.join(name))?.map(|m| InputRef {
-                name: name.clone(),
-                content_hash: m.content_hash,
-            }))
+        StageInput::Dataset(name) => Ok(Manifest::read_optional(&out.join(name))?
+            .map(|m| InputRef { name: name.clone(), content_hash: m.content_hash })),
+        StageInput::File(path) => {
+            Ok(Some(InputRef { name: format!("file:{}", path.display()), content_hash: file_sha256(path)? }))
         }
-        StageInput::File(path) => Ok(Some(InputRef {
-            name: format!("file:{}", path.display()),
-            content_hash: file_sha256(path)?,
-        })),
     }
 }

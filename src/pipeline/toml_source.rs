@@ -31,23 +31,13 @@ impl TomlSource {
     /// or `None` when the table is absent. Errors carry TOML's own line and
     /// snippet because `T` is read straight from the document's deserializer.
     pub fn table<T: DeserializeOwned>(&self, path: &[&str]) -> Result<Option<T>, ConfigProblem> {
-        let de =
-            toml::de::Deserializer::parse(&self.text).map_err(|e| self.toml_problem(path, e))?;
-        Pick::<T> {
-            path,
-            _t: PhantomData,
-        }
-        .deserialize(de)
-        .map_err(|e| self.toml_problem(path, e))
+        let de = toml::de::Deserializer::parse(&self.text).map_err(|e| self.toml_problem(path, e))?;
+        Pick::<T> { path, _t: PhantomData }.deserialize(de).map_err(|e| self.toml_problem(path, e))
     }
 
     fn toml_problem(&self, path: &[&str], e: toml::de::Error) -> ConfigProblem {
         let line = e.span().map(|s| line_of_offset(&self.text, s.start));
-        ConfigProblem {
-            key: path.join("."),
-            line,
-            message: e.message().to_string(),
-        }
+        ConfigProblem { key: path.join("."), line, message: e.message().to_string() }
     }
 
     /// The 1-based line of a dotted key path, falling back to its nearest
@@ -76,11 +66,7 @@ impl TomlSource {
         let doc = toml::de::DeTable::parse(&self.text).map_err(|e| self.toml_problem(path, e))?;
         let mut table = doc.get_ref();
         for key in path {
-            match table
-                .iter()
-                .find(|(k, _)| k.get_ref().as_ref() == *key)
-                .map(|(_, v)| v.get_ref())
-            {
+            match table.iter().find(|(k, _)| k.get_ref().as_ref() == *key).map(|(_, v)| v.get_ref()) {
                 Some(toml::de::DeValue::Table(t)) => table = t,
                 Some(_) => {
                     return Err(ConfigProblem {
@@ -92,24 +78,12 @@ impl TomlSource {
                 None => return Ok(Vec::new()),
             }
         }
-        Ok(table
-            .iter()
-            .map(|(k, _)| {
-                (
-                    k.get_ref().to_string(),
-                    line_of_offset(&self.text, k.span().start),
-                )
-            })
-            .collect())
+        Ok(table.iter().map(|(k, _)| (k.get_ref().to_string(), line_of_offset(&self.text, k.span().start))).collect())
     }
 }
 
 fn line_of_offset(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
 /// Walks maps along `path` and deserialises the value found there.
@@ -139,10 +113,7 @@ impl<'de, T: DeserializeOwned> Visitor<'de> for Pick<'_, T> {
                 found = if self.path.len() == 1 {
                     Some(map.next_value::<T>()?)
                 } else {
-                    map.next_value_seed(Pick::<T> {
-                        path: &self.path[1..],
-                        _t: PhantomData,
-                    })?
+                    map.next_value_seed(Pick::<T> { path: &self.path[1..], _t: PhantomData })?
                 };
             } else {
                 map.next_value::<IgnoredAny>()?;
@@ -166,22 +137,13 @@ mod tests {
     }
 
     fn src(text: &str) -> TomlSource {
-        TomlSource {
-            file: "p.toml".into(),
-            text: text.into(),
-        }
+        TomlSource { file: "p.toml".into(), text: text.into() }
     }
 
     #[test]
     fn reads_nested_table() {
         let s = src("[pipeline]\nname='x'\n\n[stages.sim]\nduration_s = 2.5\nruns = 3\n");
-        assert_eq!(
-            s.table::<Cfg>(&["stages", "sim"]).unwrap(),
-            Some(Cfg {
-                duration_s: 2.5,
-                runs: 3
-            })
-        );
+        assert_eq!(s.table::<Cfg>(&["stages", "sim"]).unwrap(), Some(Cfg { duration_s: 2.5, runs: 3 }));
         assert_eq!(s.table::<Cfg>(&["stages", "other"]).unwrap(), None);
     }
 
