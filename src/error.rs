@@ -1,4 +1,7 @@
 use crate::dataset::DatasetError;
+use crate::fatigue::FatigueError;
+use crate::hmm::HmmError;
+use crate::physics::PhysicsError;
 use crate::pipeline::PipelineError;
 
 /// The crate's error: one variant per fallible module.
@@ -8,6 +11,15 @@ pub enum Error {
     /// Dataset layer.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
+    /// Fatigue computation.
+    #[error(transparent)]
+    Fatigue(#[from] FatigueError),
+    /// HMM training or scoring.
+    #[error(transparent)]
+    Hmm(#[from] HmmError),
+    /// Drill-string mechanics.
+    #[error(transparent)]
+    Physics(#[from] PhysicsError),
     /// Pipeline loading or execution.
     #[error(transparent)]
     Pipeline(#[from] PipelineError),

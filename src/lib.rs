@@ -16,6 +16,13 @@
 //! - [`dataset`]: write and read hive-partitioned Parquet datasets with
 //!   manifests, atomically and byte-deterministically.
 //! - [`pipeline`]: load, check and run `pipelines/*.toml`, with caching.
+//! - [`fatigue`]: stresses at connections, rainflow counting, mean-stress
+//!   correction, S–N curves and Miner damage (domain code, no I/O).
+//! - [`physics`]: the 3D lumped-segment drill-string mechanics (segments,
+//!   interface springs, wall contact with Stribeck friction, drilling fluid,
+//!   integrator, modal analysis; domain code, no I/O).
+//! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
+//!   classifier (domain code, no I/O).
 //!
 //! Domain modules never touch files or the command line; only `dataset`,
 //! `pipeline` (and the stages it runs) do.
@@ -24,6 +31,9 @@
 
 pub mod dataset;
 mod error;
+pub mod fatigue;
+pub mod hmm;
+pub mod physics;
 pub mod pipeline;
 pub mod progress;
 

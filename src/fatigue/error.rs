@@ -1,0 +1,103 @@
+//! Error type shared by every fatigue submodule.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in the fatigue library.
+///
+/// Messages say what to change, not only what failed.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum FatigueError {
+    /// A sample of a history is NaN or infinite.
+    #[error("{channel} sample {index} is {value}; remove or interpolate non-finite samples")]
+    NonFiniteSample {
+        /// Which history (e.g. "stress", "bending_x").
+        channel: &'static str,
+        /// Index of the offending sample in the slice that was passed in.
+        index: usize,
+        /// The offending value (NaN or ±inf).
+        value: f64,
+    },
+    /// A scalar parameter is out of its valid domain.
+    #[error("invalid {name} = {value}: {hint}")]
+    InvalidParameter {
+        /// Parameter name as written in the API or the TOML config.
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// What a valid value looks like.
+        hint: &'static str,
+    },
+    /// Two histories that must be sample-aligned have different lengths.
+    #[error("{what}: expected {expected} samples, found {found}; resample the channels onto one time base")]
+    LengthMismatch {
+        /// Which histories were compared.
+        what: &'static str,
+        /// Length of the reference history.
+        expected: usize,
+        /// Length of the mismatching history.
+        found: usize,
+    },
+    /// An S–N point table or a bin edge list is malformed.
+    #[error("invalid {what}: {reason}")]
+    InvalidTable {
+        /// Which table ("S–N table", "range bins", ...).
+        what: &'static str,
+        /// What is wrong and how to fix it.
+        reason: String,
+    },
+    /// The mean stress of a cycle reaches the static strength used by the mean-stress correction.
+    #[error(
+        "mean stress {mean_pa:.6e} Pa reaches the {limit_name} {limit_pa:.6e} Pa: the {method} correction \
+         has no finite equivalent amplitude (static failure); check the units of the strength (Pa) or use a \
+         different correction"
+    )]
+    MeanStressAtStrength {
+        /// Name of the correction ("Goodman", ...).
+        method: &'static str,
+        /// Mean stress of the cycle \[Pa\].
+        mean_pa: f64,
+        /// Name of the limiting strength ("ultimate strength S_ut", "yield strength S_y").
+        limit_name: &'static str,
+        /// The limiting strength \[Pa\].
+        limit_pa: f64,
+    },
+}
+
+/// Result alias for the fatigue library.
+pub type Result<T, E = FatigueError> = std::result::Result<T, E>;
+
+/// Returns the first non-finite sample of `xs` as an error.
+pub(crate) fn check_finite(channel: &'static str, xs: &[f64]) -> Result<()> {
+    // A non-short-circuiting scan per chunk vectorises; the common case (all finite) then costs
+    // one pass at memory speed.
+    if xs.chunks(256).all(|c| c.iter().fold(true, |ok, x| ok & x.is_finite())) {
+        return Ok(());
+    }
+    let (index, &value) = xs.iter().enumerate().find(|(_, x)| !x.is_finite()).unwrap_or((0, &f64::NAN));
+    Err(FatigueError::NonFiniteSample { channel, index, value })
+}
+
+/// Checks a scalar parameter is finite and strictly positive.
+pub(crate) fn check_positive(name: &'static str, value: f64, hint: &'static str) -> Result<()> {
+    if value.is_finite() && value > 0.0 { Ok(()) } else { Err(FatigueError::InvalidParameter { name, value, hint }) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_message_names_index() {
+        let err = check_finite("stress", &[0.0, 1.0, f64::NAN]).unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("sample 2 is NaN"), "{msg}");
+        assert!(msg.contains("remove or interpolate"), "{msg}");
+    }
+
+    #[test]
+    fn autotraits() {
+        fn ok<T: Send + Sync + Unpin + std::error::Error + 'static>() {}
+        ok::<FatigueError>();
+    }
+}

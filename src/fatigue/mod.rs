@@ -1,0 +1,69 @@
+//! Fatigue domain library: rainflow counting, mean-stress correction, S–N curves, Miner damage,
+//! stresses at a monitored location, equivalent stresses and critical-plane (Findley) assessment.
+//!
+//! Units: SI throughout. Stresses are in Pa, forces in N, moments in N·m, lengths in m, time in s.
+//! Life in hours is `f64::INFINITY` when the accumulated damage is zero.
+//!
+//! Which item for which job:
+//! - a stress history → cycles: [`count_cycles`] (ASTM), [`count_closed`] (repeating block),
+//!   [`RainflowCounter`] (chunks), [`CycleSink`] / [`CycleStats`] / [`RangeMeanMatrix`] (no `Vec`).
+//! - cycles → damage: [`SnCurve`] + [`MeanStress`] in a [`DamageModel`], then [`DamageSummary`].
+//! - six section loads → stresses: [`NominalStressRoute`] or [`InfluenceMatrix`], then
+//!   [`signed_von_mises`], [`shigley_combined`] or [`findley`].
+//! - the thesis's Appendix A hand calculation, as written and corrected: [`thesis_appendix_a`].
+//!
+//! # Example
+//!
+//! Damage rate of a bending history at the pipe surface, with the Shigley curve of a 460 MPa steel
+//! and Gerber's mean-stress correction, counted without materialising the cycles:
+//!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! use drilltwin::fatigue::*;
+//!
+//! let s_ut = 460e6; // Pa
+//! let s_e = shigley_endurance_limit(s_ut, &MarinFactors::surface_only(SurfaceFinish::MachinedOrColdDrawn))?;
+//! let model = DamageModel::new(
+//!     SnCurve::shigley(s_ut, s_e, 0.9)?,
+//!     MeanStress::new(MeanStressMethod::Gerber { ultimate_strength: s_ut }),
+//! )?;
+//! // 10 s at 1 kHz of 250 MPa bending on a 20 MPa mean.
+//! let stress: Vec<f64> = (0..10_000).map(|k| 20e6 + 250e6 * (0.05 * k as f64).sin()).collect();
+//! let mut acc = model.accumulator();
+//! count_with(&stress, RainflowParams::default(), &mut acc)?;
+//! let summary = DamageSummary::new(acc.finish()?, 10.0)?;
+//! assert!(summary.life_hours.is_finite() && summary.life_hours > 0.0);
+//! # Ok(())
+//! # }
+//! ```
+
+mod damage;
+mod equivalent;
+mod error;
+mod matrix;
+mod mean_stress;
+mod rainflow;
+mod sn_curve;
+mod stress;
+pub mod thesis_appendix_a;
+
+pub use damage::{DamageAccumulator, DamageModel, DamageSummary, miner_damage};
+pub use equivalent::{
+    FindleyParams, FindleyResult, PlaneShearAmplitude, ShigleyCombined, ShigleyLoads, findley, shigley_combined,
+    signed_von_mises, signed_von_mises_tensor,
+};
+pub use error::{FatigueError, Result};
+pub use matrix::{Bins, FromToMatrix, RangeMeanMatrix};
+pub use mean_stress::{CompressiveMean, MeanStress, MeanStressMethod};
+pub use rainflow::{
+    CountingMode, Cycle, CycleSink, CycleStats, LoopsAndResidue, RainflowCounter, RainflowParams, Reversal,
+    count_closed, count_cycles, count_cycles_with, count_with, four_point, reversals,
+};
+pub use sn_curve::{
+    DnvCurve, MarinFactors, SizeFactor, SnCurve, SnCurveSpec, SnPoint, StressMeasure, SurfaceFinish, TailRule,
+    code_aster_from_shigley, shigley_endurance_limit,
+};
+pub use stress::{
+    ComponentStresses, FibreLocation, InfluenceMatrix, LOAD_NAMES, LoadHistory, NominalComponents, NominalStressRoute,
+    StressConcentration, TransverseShear, TubeSection,
+};

@@ -1,0 +1,41 @@
+//! Gaussian-mixture hidden Markov models (GMM-HMM) for vibration classification.
+//!
+//! One model per vibration label is trained on windows of surface measurements and a window is
+//! classified by the label whose model gives the highest per-sample mean log-likelihood (thesis
+//! §6.6, Appendix C). Everything here is pure computation on `f64`: no I/O, no printing.
+//!
+//! Which type for which job:
+//! - [`GmmHmmParams`] → [`GmmHmmParams::check`] → [`GmmHmmValidParams::fit`] trains a [`GmmHmm`].
+//! - [`Sequence`] is the input: a row-major `T x D` view of one window.
+//! - [`GmmHmm`] scores ([`GmmHmm::log_likelihood`], [`GmmHmm::mean_log_likelihood`]), gives
+//!   posteriors ([`GmmHmm::predict_proba`]) and paths ([`GmmHmm::viterbi`]); its parameters
+//!   go in and out as flat vectors through [`GmmHmmParts`].
+//! - [`GmmHmmClassifier`] combines label models; [`calibrate_threshold`] sets its `unknown`
+//!   threshold from training scores.
+//! - [`forward_backward()`] and [`viterbi()`] run on explicit per-frame log-likelihoods.
+//!
+//! Numerics: emissions are log densities (Cholesky per component per iteration), the chain
+//! recursions are scaled after subtracting each frame's maximum log emission, with an exact
+//! log-sum-exp fallback, so an outlier never turns a window into `-inf` or NaN.
+
+// Index loops are the clearest way to write the small dense linear algebra here: several arrays
+// are indexed together with row-major offsets, and constant bounds let the compiler unroll.
+#![allow(clippy::needless_range_loop)]
+
+mod classifier;
+mod emission;
+mod error;
+mod forward_backward;
+mod kmeans;
+mod model;
+mod params;
+mod sequence;
+mod viterbi;
+
+pub use classifier::{Classification, GmmHmmClassifier, UnknownRule, calibrate_threshold};
+pub use error::{HmmError, Result};
+pub use forward_backward::{Posteriors, forward_backward};
+pub use model::{FitReport, GmmHmm, GmmHmmParts, RestartReport};
+pub use params::{CovarianceFloor, CovarianceType, GmmHmmParams, GmmHmmValidParams};
+pub use sequence::Sequence;
+pub use viterbi::{ViterbiPath, viterbi};

@@ -1,0 +1,196 @@
+//! Wellbore contact: radial spring–damper outside the clearance and Stribeck friction (eq. 6.1–6.4).
+
+use serde::Deserialize;
+
+/// Stribeck friction law of eq. 6.1–6.4, scaled by the normal force.
+///
+/// `F(v) = √(2e)·(F_brk − F_C)·exp(−(v/v_St)²)·v/v_St + F_C·tanh(v/v_Coul) + f·v` with
+/// `F_brk = μ_s·N`, `F_C = μ_k·N`, `v_St = v_brk·√2` (eq. 6.2), `v_Coul = v_brk/10` (eq. 6.3),
+/// `v = v_R − v_C` (eq. 6.4, slip speed of the contact point relative to the wall).
+///
+/// Regularisation: the law is smooth and odd, with finite slope at v = 0
+/// (`dF/dv(0) = √(2e)(F_brk−F_C)/v_St + F_C/v_Coul + f`), so there is no stick state; the `tanh`
+/// term with `v_Coul = v_brk/10` is the regularisation. That slope is stiff (μN/v_Coul); the simulator applies the
+/// friction as a linearly implicit damper ([`ContactParams::evaluate_implicit`]) so the explicit step stays stable.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StribeckFriction {
+    /// Static (breakaway) friction coefficient μ_s = F_brk/N (dimensionless).
+    pub static_coefficient: f64,
+    /// Kinetic (Coulomb) friction coefficient μ_k = F_C/N (dimensionless).
+    pub kinetic_coefficient: f64,
+    /// Breakaway friction velocity v_brk (m/s).
+    pub breakaway_velocity: f64,
+    /// Viscous friction coefficient f (N·s/m), independent of N.
+    #[serde(default)]
+    pub viscous: f64,
+}
+
+impl Default for StribeckFriction {
+    fn default() -> Self {
+        Self { static_coefficient: 0.3, kinetic_coefficient: 0.25, breakaway_velocity: 0.02, viscous: 0.0 }
+    }
+}
+
+const SQRT_2E: f64 = 2.331_643_981_597_124; // √(2e)
+
+impl StribeckFriction {
+    /// Friction force magnitude (N) for normal force `n` (N) and signed slip velocity `v` (m/s).
+    pub fn force(&self, n: f64, v: f64) -> f64 {
+        let v_st = self.breakaway_velocity * std::f64::consts::SQRT_2;
+        let v_coul = self.breakaway_velocity / 10.0;
+        let f_brk = self.static_coefficient * n;
+        let f_c = self.kinetic_coefficient * n;
+        let x = v / v_st;
+        SQRT_2E * (f_brk - f_c) * (-x * x).exp() * x + f_c * (v / v_coul).tanh() + self.viscous * v
+    }
+
+    /// F(v)/v (N·s/m) for a slip speed `s ≥ 0` (m/s), with the limit at `s → 0`.
+    pub fn force_over_speed(&self, n: f64, s: f64) -> f64 {
+        let v_st = self.breakaway_velocity * std::f64::consts::SQRT_2;
+        let v_coul = self.breakaway_velocity / 10.0;
+        let f_brk = self.static_coefficient * n;
+        let f_c = self.kinetic_coefficient * n;
+        let x = s / v_st;
+        let y = s / v_coul;
+        let tanh_over = if y < 1e-6 { 1.0 - y * y / 3.0 } else { y.tanh() / y };
+        SQRT_2E * (f_brk - f_c) * (-x * x).exp() / v_st + f_c * tanh_over / v_coul + self.viscous
+    }
+
+    /// Slope dF/dv at v = 0 (N·s/m) for normal force `n`.
+    pub fn slope_at_zero(&self, n: f64) -> f64 {
+        self.force_over_speed(n, 0.0)
+    }
+}
+
+/// Wall contact parameters: linear radial spring and damper once eccentricity exceeds clearance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactParams {
+    /// Radial contact stiffness k_w (N/m); Table 4.1: 1e6 N/m (erratum: printed 1e-6).
+    pub stiffness: f64,
+    /// Radial contact damping (N·s/m); acts only while in contact and never pulls.
+    pub damping: f64,
+    /// Friction law at the contact point.
+    pub friction: StribeckFriction,
+}
+
+/// Result of one contact evaluation of one segment, in the inertial frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactForce {
+    /// Normal force magnitude N ≥ 0 (N).
+    pub normal: f64,
+    /// Force on the segment centre, x component (N).
+    pub fx: f64,
+    /// Force on the segment centre, y component (N).
+    pub fy: f64,
+    /// Axial friction force (N).
+    pub fz: f64,
+    /// Friction torque about the string axis (N·m).
+    pub torque: f64,
+    /// Penetration δ = e − clearance (m), > 0 in contact.
+    pub penetration: f64,
+}
+
+impl ContactParams {
+    /// Contact of a segment whose centre is at (x, y) with velocity (vx, vy, vz), spin rate `spin` (rad/s),
+    /// touching radius `r_c` (m) and radial clearance `clearance` (m).
+    ///
+    /// Contact-point slip: tangential `v_t = v·e_t + φ̇·r_c` (e_t = ẑ × e_r), axial `v_z`; friction opposes
+    /// the 2-D slip vector with magnitude F(|slip|) of [`StribeckFriction`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn evaluate(
+        &self,
+        x: f64,
+        y: f64,
+        vx: f64,
+        vy: f64,
+        vz: f64,
+        spin: f64,
+        r_c: f64,
+        clearance: f64,
+    ) -> ContactForce {
+        self.evaluate_implicit(x, y, vx, vy, vz, spin, r_c, clearance, 0.0)
+    }
+
+    /// As [`ContactParams::evaluate`], with the friction treated as a linearly implicit damper for a step h:
+    /// the friction is `−g·slip` with `g = F(|slip|)/|slip|`; it is applied as `g/(1 + g·h/m_eff)` where
+    /// `h_over_m = h·(1/m + r_c²/J_p)` is the step times the contact point's inverse effective mass. For a pure damper
+    /// this equals a backward-Euler step (unconditionally stable near zero slip, where the regularised Stribeck slope
+    /// is stiffest); when `g·h/m_eff ≪ 1` (sliding) it is the explicit law. `h_over_m = 0` gives the plain law.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn evaluate_implicit(
+        &self,
+        x: f64,
+        y: f64,
+        vx: f64,
+        vy: f64,
+        vz: f64,
+        spin: f64,
+        r_c: f64,
+        clearance: f64,
+        h_over_m: f64,
+    ) -> ContactForce {
+        let r2 = x * x + y * y;
+        if r2 <= clearance * clearance {
+            return ContactForce::default();
+        }
+        let r = r2.sqrt();
+        let (erx, ery) = (x / r, y / r);
+        let pen = r - clearance;
+        let vr = vx * erx + vy * ery;
+        let n = (self.stiffness * pen + self.damping * vr).max(0.0);
+        // tangential unit vector e_t = z × e_r = (−e_ry, e_rx)
+        let (etx, ety) = (-ery, erx);
+        let vt = vx * etx + vy * ety + spin * r_c;
+        let s = (vt * vt + vz * vz).sqrt();
+        let g0 = self.friction.force_over_speed(n, s);
+        let g = g0 / (1.0 + g0 * h_over_m);
+        let ft = -g * vt;
+        let fz = -g * vz;
+        ContactForce {
+            normal: n,
+            fx: -n * erx + ft * etx,
+            fy: -n * ery + ft * ety,
+            fz,
+            torque: ft * r_c,
+            penetration: pen,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn stribeck_shape() {
+        let f = StribeckFriction {
+            static_coefficient: 0.5,
+            kinetic_coefficient: 0.3,
+            breakaway_velocity: 0.1,
+            viscous: 0.0,
+        };
+        let n = 100.0;
+        // odd, peak ≈ F_brk near v_brk, tends to F_C at high speed
+        assert_relative_eq!(f.force(n, -0.05), -f.force(n, 0.05));
+        let peak = (1..400).map(|i| f.force(n, i as f64 * 1e-3)).fold(0.0, f64::max);
+        assert!((peak - 50.0).abs() < 2.0, "peak {peak}");
+        assert_relative_eq!(f.force(n, 5.0), 30.0, max_relative = 1e-3);
+        assert_relative_eq!(f.force_over_speed(n, 0.02) * 0.02, f.force(n, 0.02), max_relative = 1e-12);
+        assert!(f.force_over_speed(n, 0.0).is_finite());
+    }
+
+    #[test]
+    fn contact_pushes_inward_and_friction_opposes_slip() {
+        let c = ContactParams { stiffness: 1e6, damping: 0.0, friction: StribeckFriction::default() };
+        assert_eq!(c.evaluate(0.001, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 0.01), ContactForce::default());
+        let f = c.evaluate(0.011, 0.0, 0.0, 0.0, 0.0, 10.0, 0.05, 0.01);
+        assert_relative_eq!(f.normal, 1e3, max_relative = 1e-9);
+        assert!(f.fx < 0.0);
+        // spin +z at contact point on +x side moves +y: friction on segment is −y, torque negative
+        assert!(f.fy < 0.0 && f.torque < 0.0);
+    }
+}

@@ -1,0 +1,227 @@
+//! String definitions (`strings/*.toml`): parse, validate, build; invalid specs name the key.
+//! In the main crate the files live in `datasets/strings/`: change [`STRINGS_DIR`].
+
+use crate::physics::modal::{Family, natural_frequencies, natural_frequencies_at, static_equilibrium};
+use crate::physics::*;
+
+/// Folder of the TOML string definitions, relative to the crate root.
+const STRINGS_DIR: &str = "datasets/strings";
+
+fn load(name: &str) -> StringSpec {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(STRINGS_DIR).join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    toml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn parse(text: &str) -> Result<StringSpec, toml::de::Error> {
+    toml::from_str(text)
+}
+
+#[test]
+fn lab_rig_parses_and_builds() {
+    let spec = load("lab_rig.toml");
+    spec.check().unwrap();
+    let s = spec.build().unwrap();
+    assert_eq!(s.n_segments(), 9);
+    assert!(s.elements().iter().any(|e| e.kind == ElementKind::FlexibleCoupling && e.coupling.is_some()));
+    assert!(s.interfaces().iter().any(|i| i.coupling.is_some()));
+    assert!(s.length() > 1.0 && s.length() < 5.0);
+    // soft coupling: first torsional mode at the P8 stick-slip scale (≈ 1–5 Hz)
+    let f = natural_frequencies(&s, Family::Torsional).unwrap();
+    assert!(f[0] > 0.5 && f[0] < 10.0, "lab rig f1 torsional = {}", f[0]);
+}
+
+#[test]
+fn ch3_string_parses_and_builds() {
+    let s = load("ch3_fluid_string.toml").build().unwrap();
+    assert_eq!(s.n_segments(), 22);
+    let fl = s.fluid().unwrap();
+    assert_eq!(fl.lateral_damping, LateralDampingModel::Eq36);
+    // d_min at zero eccentricity = 36.46 mm (Table 3.2 geometry)
+    let w = s.well().unwrap();
+    assert!((w.radius - s.elements()[0].outer_radius - 0.03646).abs() < 1e-9);
+}
+
+#[test]
+fn ch5_field_string_parses_and_places_stabilizers() {
+    let s = load("ch5_field_string.toml").build().unwrap();
+    assert_eq!(s.n_segments(), 150 + 20 + 4 + 2);
+    let pipe: f64 = s.elements().iter().filter(|e| e.kind == ElementKind::DrillPipe).map(|e| e.length).sum();
+    assert!((pipe - 1491.0).abs() < 0.01, "pipe length {pipe}");
+    let bha = s.length() - pipe;
+    assert!((bha - 64.4).abs() < 1e-6, "BHA length {bha}");
+    // distances from the bit to the bottom of each stabilizer
+    let mut below = 0.0;
+    let mut d = Vec::new();
+    for e in s.elements().iter().rev() {
+        if e.kind == ElementKind::Stabilizer {
+            d.push(below);
+        }
+        below += e.length;
+    }
+    assert_eq!(d.len(), 2);
+    assert!((d[0] - 23.32).abs() < 2.35 / 2.0 + 1e-9, "D2 placed at {}", d[0]);
+    assert!((d[1] - 61.4).abs() < 2.35 / 2.0 + 1.5, "D1 placed at {}", d[1]);
+    assert!(s.elements().iter().filter(|e| e.kind == ElementKind::Stabilizer).all(|e| e.compliance.axial == 1.2e-10));
+}
+
+/// Coarser pipe lumping keeps the frequencies of interest: with 50 pipe elements (29.8 m) instead of 150 (9.94 m)
+/// the first three axial and torsional frequencies and the first three lateral frequencies (tension-stiffened,
+/// about the static equilibrium) agree within 1 %.
+#[test]
+fn field_string_pipe_lumping_converges() {
+    let fine = load("ch5_field_string.toml");
+    let mut coarse = fine.clone();
+    coarse.elements[0].count = Some(50);
+    coarse.elements[0].length = 1491.0 / 50.0;
+    let scale = coarse.elements[0].length / fine.elements[0].length;
+    let c = coarse.elements[0].compliance.unwrap();
+    coarse.elements[0].compliance = Some(Compliances {
+        axial: c.axial * scale,
+        shear: c.shear * scale,
+        bending: c.bending * scale,
+        torsional: c.torsional * scale,
+    });
+    let (sf, sc) = (fine.build().unwrap(), coarse.build().unwrap());
+    for fam in [Family::Axial, Family::Torsional] {
+        let (a, b) = (natural_frequencies(&sf, fam).unwrap(), natural_frequencies(&sc, fam).unwrap());
+        for k in 0..3 {
+            assert!((a[k] - b[k]).abs() / a[k] < 0.01, "{fam:?} mode {}: {} vs {}", k + 1, a[k], b[k]);
+        }
+    }
+    let (ef, ec) = (static_equilibrium(&sf).unwrap(), static_equilibrium(&sc).unwrap());
+    let (a, b) = (
+        natural_frequencies_at(&sf, Family::Lateral, &ef).unwrap(),
+        natural_frequencies_at(&sc, Family::Lateral, &ec).unwrap(),
+    );
+    for k in 0..3 {
+        assert!((a[k] - b[k]).abs() / a[k] < 0.01, "lateral mode {}: {} vs {}", k + 1, a[k], b[k]);
+    }
+}
+
+const MINIMAL: &str = r#"
+name = "t"
+[materials.steel]
+youngs_modulus = 2.0e11
+shear_modulus = 7.7e10
+density = 7850.0
+[top]
+lateral = "pinned"
+axial = "fixed"
+[[elements]]
+kind = "drill_pipe"
+length = 10.0
+outer_diameter = 0.127
+inner_diameter = 0.108
+material = "steel"
+"#;
+
+fn err_key(text: &str) -> String {
+    match parse(text).unwrap().check().unwrap_err() {
+        PhysicsError::InvalidSpec { key, .. } => key,
+        other => panic!("unexpected {other}"),
+    }
+}
+
+#[test]
+fn minimal_spec_is_valid() {
+    parse(MINIMAL).unwrap().check().unwrap();
+}
+
+#[test]
+fn invalid_specs_name_the_key() {
+    assert_eq!(err_key(&MINIMAL.replace("length = 10.0", "length = 0.0")), "elements[0].length");
+    assert_eq!(err_key(&MINIMAL.replace("length = 10.0", "length = -3.0")), "elements[0].length");
+    assert_eq!(
+        err_key(&MINIMAL.replace("inner_diameter = 0.108", "inner_diameter = 0.127")),
+        "elements[0].inner_diameter"
+    );
+    assert_eq!(
+        err_key(&MINIMAL.replace("inner_diameter = 0.108", "inner_diameter = 0.2")),
+        "elements[0].inner_diameter"
+    );
+    assert_eq!(err_key(&MINIMAL.replace("material = \"steel\"", "material = \"unobtainium\"")), "elements[0].material");
+    assert_eq!(
+        err_key(&MINIMAL.replace("axial = \"fixed\"", "axial = \"fixed\"\ntorsion = \"speed\"")),
+        "top.speed_rpm"
+    );
+    assert_eq!(
+        err_key(&format!("{MINIMAL}\n[well]\ndiameter = 0.1\ncontact_stiffness = 1e6\n")),
+        "elements[0].contact_diameter"
+    );
+    assert_eq!(err_key(&format!("{MINIMAL}\n[well]\ndiameter = -0.3\ncontact_stiffness = 1e6\n")), "well.diameter");
+    assert_eq!(
+        err_key(&MINIMAL.replace("youngs_modulus = 2.0e11", "youngs_modulus = -1.0")),
+        "elements[0].material.youngs_modulus"
+    );
+}
+
+#[test]
+fn unknown_kinds_and_fields_are_rejected_by_the_parser() {
+    let e = parse(&MINIMAL.replace("kind = \"drill_pipe\"", "kind = \"drill_banana\"")).unwrap_err().to_string();
+    assert!(e.contains("drill_banana") && e.contains("unknown variant"), "{e}");
+    let e = parse(&MINIMAL.replace("length = 10.0", "length = 10.0\nlenght = 3.0")).unwrap_err().to_string();
+    assert!(e.contains("lenght"), "{e}");
+    let e = parse(&MINIMAL.replace("material = \"steel\"", "")).unwrap_err().to_string();
+    assert!(e.contains("material"), "{e}");
+}
+
+/// Thesis §3.3 scenario on the chapter 3 string: 60 rpm top drive, mass imbalance at element 11, lateral impulse
+/// at element 10. Runs cleanly, reaches the wall, and the eq. 3.6 (eccentricity-dependent) damping gives a different
+/// bending-moment history than a constant damping ratio.
+#[test]
+fn ch3_scenario_runs_and_fluid_model_matters() {
+    let run = |model: LateralDampingModel| -> (f64, usize) {
+        let mut spec = load("ch3_fluid_string.toml");
+        if let Some(f) = spec.fluid.as_mut() {
+            f.lateral_damping = model;
+            f.constant_damping_ratio = 0.05;
+        }
+        let s = spec.build().unwrap();
+        let w = 2.0 * std::f64::consts::PI;
+        let mut st = static_equilibrium(&s).unwrap();
+        st.set_spin_rate(w);
+        let mut sim = Simulator::new(s, IntegrationParams { output_rate: 200.0, ..Default::default() }).unwrap();
+        sim.set_state(st).unwrap();
+        let impulse = LoadFn(|t: f64, _s: &StringState, f: &mut Forces| {
+            if (0.1..0.12).contains(&t) {
+                f.add_force(9, [2.0e4, 0.0, 0.0]);
+            }
+        });
+        let mut loads = (MassImbalance { segment: 10, mass_eccentricity: 2.0, phase: 0.0 }, impulse);
+        let mut peak: f64 = 0.0;
+        let mut contacts = 0;
+        sim.simulate(3.0, &mut loads, |s| {
+            peak = peak.max(s.interface_loads(11).unwrap().bending_magnitude());
+            contacts += (0..22).filter(|&i| s.string().contact_force(s.state(), i).normal > 0.0).count();
+        })
+        .unwrap();
+        (peak, contacts)
+    };
+    let (m_eq36, c_eq36) = run(LateralDampingModel::Eq36);
+    let (m_const, _) = run(LateralDampingModel::Constant);
+    assert!(m_eq36.is_finite() && m_eq36 > 0.0);
+    assert!(c_eq36 > 0, "the impulse and imbalance should bring the string to the wall");
+    assert!((m_eq36 - m_const).abs() / m_const > 1e-3, "eq36 {m_eq36} vs constant {m_const}");
+}
+
+/// Stabilizers (blade diameter close to gauge) are the first to touch the wall when the BHA is displaced uniformly.
+#[test]
+fn stabilizers_touch_first() {
+    let s = load("ch5_field_string.toml").build().unwrap();
+    let mut st = static_equilibrium(&s).unwrap();
+    let stab_clear = s
+        .segments()
+        .iter()
+        .zip(s.elements())
+        .filter(|(_, e)| e.kind == ElementKind::Stabilizer)
+        .map(|(g, _)| g.clearance)
+        .fold(f64::INFINITY, f64::min);
+    for i in 0..s.n_segments() {
+        *st.pos_mut(i, DOF_X) = stab_clear + 1e-3;
+    }
+    for (i, e) in s.elements().iter().enumerate() {
+        let touching = s.contact_force(&st, i).normal > 0.0;
+        assert_eq!(touching, e.kind == ElementKind::Stabilizer, "element {i} {:?}", e.kind);
+    }
+}
