@@ -3,6 +3,8 @@ use crate::fatigue::FatigueError;
 use crate::hmm::HmmError;
 use crate::physics::PhysicsError;
 use crate::pipeline::PipelineError;
+use crate::recordings::RecordingError;
+use crate::scenario::ScenarioError;
 
 /// The crate's error: one variant per fallible module.
 #[derive(Debug, thiserror::Error)]
@@ -20,6 +22,12 @@ pub enum Error {
     /// Drill-string mechanics.
     #[error(transparent)]
     Physics(#[from] PhysicsError),
+    /// MCAP recordings.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    /// Scenarios, drive and bit–rock models.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
     /// Pipeline loading or execution.
     #[error(transparent)]
     Pipeline(#[from] PipelineError),

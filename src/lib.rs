@@ -21,6 +21,11 @@
 //! - [`physics`]: the 3D lumped-segment drill-string mechanics (segments,
 //!   interface springs, wall contact with Stribeck friction, drilling fluid,
 //!   integrator, modal analysis; domain code, no I/O).
+//! - [`scenario`]: what makes the twin vibrate (top drive, hoist, bit–rock
+//!   law, cam and formation excitation, imbalance), the ten labels with their
+//!   severity metrics, scenario sets and virtual sensors (domain code, no I/O).
+//! - [`recordings`]: MCAP recordings: summary, decoding (JSON, ROS 2 CDR),
+//!   mapping to surface channels, alignment onto a common clock.
 //! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
 //!   classifier (domain code, no I/O).
 //!
@@ -36,5 +41,7 @@ pub mod hmm;
 pub mod physics;
 pub mod pipeline;
 pub mod progress;
+pub mod recordings;
+pub mod scenario;
 
 pub use error::{Error, Result};

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Rust vs Python (mcap PyPI package) MCAP read throughput on one synthetic
+# JSON recording (zstd chunks). Works from any crate that has the
+# mcap_read_bench example:
+#   MCAP_BENCH_MANIFEST=/path/to/Cargo.toml bench/mcap_peer.sh
+# Env: MCAP_BENCH_MESSAGES (default 1000000), MCAP_BENCH_FILE, MCAP_BENCH_REPEAT (default 3),
+#      MCAP_BENCH_ENCODING (json | cdr; default json; cdr = std_msgs/msg/Float64).
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+MANIFEST="${MCAP_BENCH_MANIFEST:-${1:-$HERE/../Cargo.toml}}"
+N="${MCAP_BENCH_MESSAGES:-1000000}"
+REPEAT="${MCAP_BENCH_REPEAT:-3}"
+ENCODING="${MCAP_BENCH_ENCODING:-json}"
+FILE="${MCAP_BENCH_FILE:-$HERE/.data/bench_${ENCODING}_zstd_${N}.mcap}"
+VENV="$HERE/.venv"
+
+if [ ! -x "$VENV/bin/python" ]; then
+  python3.11 -m venv "$VENV"
+  "$VENV/bin/pip" install --quiet mcap zstandard lz4
+fi
+PY="$VENV/bin/python"
+mkdir -p "$(dirname "$FILE")"
+if [ ! -s "$FILE" ]; then
+  echo "generating $FILE ($N messages)..." >&2
+  "$PY" "$HERE/mcap_peer.py" generate "$FILE" --messages "$N" --channels 5 --encoding "$ENCODING"
+fi
+
+echo "host: $(nproc) cores, $(lscpu | grep 'Model name' | sed 's/.*: *//')" >&2
+PY_JSON="$("$PY" "$HERE/mcap_peer.py" read "$FILE" --repeat "$REPEAT")"
+cargo build --quiet --release --manifest-path "$MANIFEST" --example mcap_read_bench
+# JSON files use bench/mcap_bench_mapping.toml (field `value`, with unit conversions);
+# CDR files use the example's automatic Float64 `data` mapping.
+MAPPING_ARG=()
+[ "$ENCODING" = json ] && MAPPING_ARG=("$HERE/mcap_bench_mapping.toml")
+RS_JSON="$(cargo run --quiet --release --manifest-path "$MANIFEST" --example mcap_read_bench -- "$FILE" "${MAPPING_ARG[@]}" --repeat "$REPEAT")"
+echo "$PY_JSON"
+echo "$RS_JSON"
+"$PY" - "$PY_JSON" "$RS_JSON" <<'PYEOF'
+import json, sys
+p, r = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+assert p["messages_decoded"] == r["messages_decoded"], (p, r)
+print(json.dumps({"python_messages_per_s": p["messages_per_s"], "rust_messages_per_s": r["messages_per_s"],
+                  "ratio_rust_over_python": round(r["messages_per_s"] / p["messages_per_s"], 2)}))
+PYEOF

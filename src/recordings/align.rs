@@ -1,0 +1,157 @@
+//! Alignment of channel series onto one uniform clock, with gap records.
+//!
+//! Method: the grid is `t_k = t_start + k / rate_hz` over the span every
+//! channel covers (`t_start` = latest first sample, `t_end` = earliest last
+//! sample), so no column is extrapolated. Each channel is then resampled:
+//!
+//! * [`AlignMethod::Linear`]: linear interpolation between the samples
+//!   bracketing `t_k`;
+//! * [`AlignMethod::AsOf`]: the last sample at or before `t_k`.
+//!
+//! A **gap** is an interval between consecutive samples longer than
+//! `gap_factor × nominal period` (nominal period = `1/nominal_rate_hz` from the
+//! mapping, else the median sample interval). Gaps are returned as
+//! [`GapRecord`]s and grid points strictly inside a gap are NaN: a sensor
+//! dropout must stay visible to the feature stage, not be bridged by a straight line.
+
+use super::error::{RecordingError, Result};
+use super::mapping::{AlignMethod, AlignParams, SurfaceChannel};
+use super::reader::ChannelSeries;
+
+/// An interval with no samples on one channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GapRecord {
+    /// Channel.
+    pub channel: SurfaceChannel,
+    /// Time of the last sample before the gap, s (same origin as the series).
+    pub start_s: f64,
+    /// Time of the first sample after the gap, s.
+    pub end_s: f64,
+    /// Nominal period used for the test, s.
+    pub nominal_period_s: f64,
+}
+
+impl GapRecord {
+    /// Gap length, s.
+    pub fn duration_s(&self) -> f64 {
+        self.end_s - self.start_s
+    }
+}
+
+/// Channels resampled onto one grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlignedFrame {
+    /// Grid times, s.
+    pub t_s: Vec<f64>,
+    /// Column channels, same order as `columns`.
+    pub channels: Vec<SurfaceChannel>,
+    /// One column per channel, `t_s.len()` values each; NaN inside gaps.
+    pub columns: Vec<Vec<f64>>,
+    /// All gaps found, by channel then time (including gaps outside the grid span).
+    pub gaps: Vec<GapRecord>,
+}
+
+impl AlignedFrame {
+    /// Column of a channel.
+    pub fn column(&self, channel: SurfaceChannel) -> Option<&[f64]> {
+        self.channels.iter().position(|&c| c == channel).map(|i| self.columns[i].as_slice())
+    }
+}
+
+/// Median of positive consecutive differences; `None` with fewer than 2 distinct times.
+pub fn median_period(t_s: &[f64]) -> Option<f64> {
+    let mut d: Vec<f64> = t_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+    if d.is_empty() {
+        return None;
+    }
+    d.sort_by(f64::total_cmp);
+    Some(d[d.len() / 2])
+}
+
+/// Gaps `(start, end)` in a sorted time vector: intervals `> gap_factor * nominal_period_s`.
+pub fn find_gaps(t_s: &[f64], nominal_period_s: f64, gap_factor: f64) -> Vec<(f64, f64)> {
+    let limit = gap_factor * nominal_period_s;
+    t_s.windows(2).filter(|w| w[1] - w[0] > limit).map(|w| (w[0], w[1])).collect()
+}
+
+/// Resamples `series` onto a common grid (see the module doc for the method).
+pub fn align(series: &[ChannelSeries], params: &AlignParams) -> Result<AlignedFrame> {
+    if !(params.rate_hz.is_finite() && params.rate_hz > 0.0) {
+        return Err(RecordingError::Align { reason: format!("rate_hz must be > 0, got {}", params.rate_hz) });
+    }
+    if series.is_empty() {
+        return Err(RecordingError::Align { reason: "no channel series to align".into() });
+    }
+    let mut start = f64::NEG_INFINITY;
+    let mut end = f64::INFINITY;
+    let mut gaps = Vec::new();
+    let mut limits = Vec::with_capacity(series.len());
+    for s in series {
+        let (Some(&first), Some(&last)) = (s.t_s.first(), s.t_s.last()) else {
+            return Err(RecordingError::Align {
+                reason: format!("channel `{}` (topic {}) has no samples", s.channel, s.topic),
+            });
+        };
+        if s.t_s.len() != s.value.len() {
+            return Err(RecordingError::Align {
+                reason: format!("channel `{}`: {} times but {} values", s.channel, s.t_s.len(), s.value.len()),
+            });
+        }
+        start = start.max(first);
+        end = end.min(last);
+        let period =
+            s.nominal_rate_hz.map(|r| 1.0 / r).or_else(|| median_period(&s.t_s)).unwrap_or(1.0 / params.rate_hz);
+        for (a, b) in find_gaps(&s.t_s, period, params.gap_factor) {
+            gaps.push(GapRecord { channel: s.channel, start_s: a, end_s: b, nominal_period_s: period });
+        }
+        limits.push(params.gap_factor * period);
+    }
+    if end < start {
+        return Err(RecordingError::Align {
+            reason: format!("channels do not overlap in time (latest start {start:.6} s > earliest end {end:.6} s)"),
+        });
+    }
+    let dt = 1.0 / params.rate_hz;
+    // Small epsilon so an end exactly on the grid is included despite rounding.
+    let n = ((end - start) * params.rate_hz + 1e-9).floor() as usize + 1;
+    let t_s: Vec<f64> = (0..n).map(|k| start + k as f64 * dt).collect();
+    let columns =
+        series.iter().zip(&limits).map(|(s, &limit)| resample(&s.t_s, &s.value, &t_s, limit, params.method)).collect();
+    Ok(AlignedFrame { t_s, channels: series.iter().map(|s| s.channel).collect(), columns, gaps })
+}
+
+/// Resamples one sorted series at sorted `grid` times; NaN where the bracketing
+/// interval exceeds `gap_limit_s` (or outside the series).
+pub fn resample(t: &[f64], v: &[f64], grid: &[f64], gap_limit_s: f64, method: AlignMethod) -> Vec<f64> {
+    let mut out = Vec::with_capacity(grid.len());
+    let mut i = 0usize; // invariant: t[i] <= tk (once tk >= t[0])
+    for &tk in grid {
+        while i + 1 < t.len() && t[i + 1] <= tk {
+            i += 1;
+        }
+        if t.is_empty() || tk < t[0] {
+            out.push(f64::NAN);
+            continue;
+        }
+        if i + 1 >= t.len() {
+            // At or past the last sample: exact hit only (no extrapolation).
+            let hit = tk == t[i] || (method == AlignMethod::AsOf && tk - t[i] <= gap_limit_s);
+            out.push(if hit { v[i] } else { f64::NAN });
+            continue;
+        }
+        let (t0, t1) = (t[i], t[i + 1]);
+        if tk == t0 {
+            out.push(v[i]);
+            continue;
+        }
+        if t1 - t0 > gap_limit_s {
+            out.push(f64::NAN);
+            continue;
+        }
+        out.push(match method {
+            AlignMethod::AsOf => v[i],
+            AlignMethod::Linear => v[i] + (v[i + 1] - v[i]) * (tk - t0) / (t1 - t0),
+        });
+    }
+    out
+}

@@ -1,0 +1,111 @@
+//! Error type of the recordings layer.
+//!
+//! Every variant names the file it came from (a bulk run reads thousands of
+//! recordings, so an error without a path is useless) and, where one exists,
+//! the topic, MCAP channel id and message sequence / log time.
+
+use std::path::PathBuf;
+
+/// Result alias defaulting to [`RecordingError`].
+pub type Result<T, E = RecordingError> = std::result::Result<T, E>;
+
+/// Errors raised while opening, planning, decoding or aligning a recording.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordingError {
+    /// The file could not be read from disk.
+    #[error("{}: cannot read recording: {source}", path.display())]
+    Io {
+        /// File being read.
+        path: PathBuf,
+        /// Underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The bytes are not an MCAP file (wrong/missing magic, truncated, too short).
+    #[error("{}: not a valid MCAP file: {reason}", path.display())]
+    NotMcap {
+        /// File being read.
+        path: PathBuf,
+        /// What was expected and what was found.
+        reason: String,
+    },
+    /// The mcap crate rejected a record.
+    #[error("{}: MCAP error while {context}: {source}", path.display())]
+    Mcap {
+        /// File being read.
+        path: PathBuf,
+        /// What the reader was doing (e.g. "reading the summary section").
+        context: String,
+        /// Underlying mcap error.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// A mapped channel uses a schema / message encoding no decoder handles.
+    #[error(
+        "{}: topic `{topic}` (channel id {channel_id}) has schema `{schema_name}` with message \
+         encoding `{message_encoding}`, which no decoder handles; supported: JSON (jsonschema) and \
+         ROS 2 CDR std_msgs/msg/Float32, Float64, sensor_msgs/msg/Imu, sensor_msgs/msg/JointState",
+        path.display()
+    )]
+    UnsupportedChannel {
+        /// File being read.
+        path: PathBuf,
+        /// MCAP topic.
+        topic: String,
+        /// MCAP channel id.
+        channel_id: u16,
+        /// Schema name (empty if the channel has no schema).
+        schema_name: String,
+        /// Channel message encoding.
+        message_encoding: String,
+    },
+    /// The mapping's field does not fit the decoder chosen for the channel.
+    #[error("{}: topic `{topic}` (channel id {channel_id}): {reason}", path.display())]
+    BadField {
+        /// File being read.
+        path: PathBuf,
+        /// MCAP topic.
+        topic: String,
+        /// MCAP channel id.
+        channel_id: u16,
+        /// Why the field is not usable.
+        reason: String,
+    },
+    /// Mapped messages existed but none decoded; the file is rejected as a whole.
+    #[error(
+        "{}: none of the {failures} mapped messages decoded; first failure: topic `{topic}` \
+         (channel id {channel_id}) sequence {sequence} log time {log_time_ns} ns: {reason}",
+        path.display()
+    )]
+    NothingDecoded {
+        /// File being read.
+        path: PathBuf,
+        /// Number of failed messages.
+        failures: usize,
+        /// Topic of the first failure.
+        topic: String,
+        /// Channel id of the first failure.
+        channel_id: u16,
+        /// Message sequence number of the first failure.
+        sequence: u32,
+        /// Log time of the first failure (ns).
+        log_time_ns: u64,
+        /// Decoder's reason for the first failure.
+        reason: String,
+    },
+    /// The mapping file is invalid; `key` is the TOML key path to fix.
+    #[error("invalid mapping: `{key}`: {reason}")]
+    Mapping {
+        /// Key path, e.g. `channels[1].unit` or `alignment.rate_hz`.
+        key: String,
+        /// What is wrong and what is accepted.
+        reason: String,
+    },
+    /// Alignment could not produce a grid.
+    #[error("cannot align channels: {reason}")]
+    Align {
+        /// Why (e.g. no overlapping time span).
+        reason: String,
+    },
+}

@@ -1,0 +1,373 @@
+//! Mapping files (`datasets/mappings/*.toml`): which topic and field feed which
+//! surface channel, in which unit, and how channels are aligned.
+//!
+//! ```toml
+//! [alignment]
+//! rate_hz = 100.0        # common grid rate, Hz (> 0)
+//! gap_factor = 3.0       # a gap is an interval > gap_factor x nominal period (> 1)
+//! method = "linear"      # "linear" (interpolation) or "as_of" (last value at or before)
+//!
+//! [[channels]]
+//! channel = "rotary_speed"          # motor_current | axial_acceleration | rotary_speed | hook_load | surface_torque
+//! topic = "/top_drive/joint_states"
+//! field = "velocity[top_drive]"     # decoder-specific, see `decode`
+//! unit = "rpm"                      # named unit, converted to SI (rpm -> rad/s = x 2π/60)
+//! time = "log_time"                 # or "header_stamp"
+//! nominal_rate_hz = 50.0            # optional; default: median sample interval
+//!
+//! [[channels]]
+//! channel = "hook_load"
+//! topic = "/surface/hook_load"
+//! field = "value"
+//! scale = 1000.0                    # instead of `unit`: SI = raw * scale + offset
+//! offset = 0.0
+//! ```
+//!
+//! [`MappingSpec`] is the raw serde form (unknown keys rejected); [`MappingSpec::check`]
+//! validates every field, naming the TOML key in the error, and returns a
+//! [`ValidMapping`]. The crate itself does not parse TOML: callers deserialize
+//! with the `toml` crate (or any serde format) and then call `check()`.
+
+use serde::{Deserialize, Serialize};
+
+use super::error::{RecordingError, Result};
+
+/// Surface measurement channels of a drilling rig, each with a fixed SI unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum SurfaceChannel {
+    /// Top-drive motor current, A.
+    MotorCurrent,
+    /// Axial acceleration at surface, m/s².
+    AxialAcceleration,
+    /// Rotary (top-drive) speed, rad/s.
+    RotarySpeed,
+    /// Hook load, N.
+    HookLoad,
+    /// Surface torque, N·m.
+    SurfaceTorque,
+}
+
+impl SurfaceChannel {
+    /// All channels, in column order.
+    pub const ALL: [Self; 5] =
+        [Self::MotorCurrent, Self::AxialAcceleration, Self::RotarySpeed, Self::HookLoad, Self::SurfaceTorque];
+
+    /// Name used in mapping files and column names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MotorCurrent => "motor_current",
+            Self::AxialAcceleration => "axial_acceleration",
+            Self::RotarySpeed => "rotary_speed",
+            Self::HookLoad => "hook_load",
+            Self::SurfaceTorque => "surface_torque",
+        }
+    }
+
+    /// SI unit of the channel's values after conversion.
+    pub fn si_unit(self) -> &'static str {
+        match self {
+            Self::MotorCurrent => "A",
+            Self::AxialAcceleration => "m/s^2",
+            Self::RotarySpeed => "rad/s",
+            Self::HookLoad => "N",
+            Self::SurfaceTorque => "N*m",
+        }
+    }
+
+    /// Parses a mapping-file name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+impl std::fmt::Display for SurfaceChannel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Named units: (name, SI unit it converts to, factor). Factors are exact
+/// definitions (g0 = 9.80665, lbf = 4.4482216152605 N, ft = 0.3048 m).
+const UNITS: &[(&str, &str, f64)] = &[
+    ("A", "A", 1.0),
+    ("mA", "A", 1e-3),
+    ("kA", "A", 1e3),
+    ("m/s^2", "m/s^2", 1.0),
+    ("m/s2", "m/s^2", 1.0),
+    ("g", "m/s^2", 9.80665),
+    ("rad/s", "rad/s", 1.0),
+    ("rpm", "rad/s", std::f64::consts::TAU / 60.0),
+    ("deg/s", "rad/s", std::f64::consts::PI / 180.0),
+    ("N", "N", 1.0),
+    ("kN", "N", 1e3),
+    ("lbf", "N", 4.448_221_615_260_5),
+    ("klbf", "N", 4_448.221_615_260_5),
+    ("kgf", "N", 9.80665),
+    ("N*m", "N*m", 1.0),
+    ("N.m", "N*m", 1.0),
+    ("Nm", "N*m", 1.0),
+    ("kN*m", "N*m", 1e3),
+    ("kN.m", "N*m", 1e3),
+    ("kNm", "N*m", 1e3),
+    ("ft*lbf", "N*m", 0.3048 * 4.448_221_615_260_5),
+    ("ft.lbf", "N*m", 0.3048 * 4.448_221_615_260_5),
+    ("kft*lbf", "N*m", 304.8 * 4.448_221_615_260_5),
+];
+
+/// Which clock stamps a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeSource {
+    /// MCAP message log time (recorder receive time). Default: every message
+    /// has it and all channels share the recorder's clock.
+    #[default]
+    LogTime,
+    /// `header.stamp` (sensor acquisition time) for types with a header; use
+    /// when transport latency jitter matters more than clock agreement.
+    HeaderStamp,
+}
+
+/// Resampling method of the alignment stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlignMethod {
+    /// Linear interpolation between the two samples bracketing each grid time.
+    #[default]
+    Linear,
+    /// As-of join: the last sample at or before each grid time.
+    AsOf,
+}
+
+/// `[alignment]` table (raw).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AlignmentSpec {
+    /// Grid rate, Hz. Default 100.
+    pub rate_hz: f64,
+    /// Gap threshold as a multiple of the nominal sample period. Default 3.
+    pub gap_factor: f64,
+    /// Resampling method. Default linear.
+    pub method: AlignMethod,
+}
+
+impl Default for AlignmentSpec {
+    fn default() -> Self {
+        Self { rate_hz: 100.0, gap_factor: 3.0, method: AlignMethod::Linear }
+    }
+}
+
+/// One `[[channels]]` entry (raw).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelSpec {
+    /// Surface channel name (see [`SurfaceChannel::name`]).
+    pub channel: String,
+    /// MCAP topic.
+    pub topic: String,
+    /// Field inside the message (decoder-specific; see `decode`).
+    pub field: String,
+    /// Named source unit (e.g. `rpm`, `kN`); exclusive with `scale`/`offset`.
+    #[serde(default)]
+    pub unit: Option<String>,
+    /// SI = raw * scale + offset. Default 1.
+    #[serde(default)]
+    pub scale: Option<f64>,
+    /// SI = raw * scale + offset, in SI units. Default 0.
+    #[serde(default)]
+    pub offset: Option<f64>,
+    /// Clock used for this channel. Default log time.
+    #[serde(default)]
+    pub time: TimeSource,
+    /// Nominal sample rate, Hz (for gap detection). Default: median interval.
+    #[serde(default)]
+    pub nominal_rate_hz: Option<f64>,
+}
+
+/// A mapping file (raw serde form).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MappingSpec {
+    /// Alignment settings.
+    #[serde(default)]
+    pub alignment: AlignmentSpec,
+    /// Channel mappings.
+    #[serde(default)]
+    pub channels: Vec<ChannelSpec>,
+}
+
+/// Affine conversion to SI: `si = raw * scale + offset`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnitConversion {
+    /// Multiplier.
+    pub scale: f64,
+    /// Additive term, SI units.
+    pub offset: f64,
+}
+
+impl UnitConversion {
+    /// Identity (source already SI).
+    pub const IDENTITY: Self = Self { scale: 1.0, offset: 0.0 };
+
+    /// Converts a raw value to SI.
+    #[inline]
+    pub fn apply(&self, raw: f64) -> f64 {
+        raw * self.scale + self.offset
+    }
+
+    /// Conversion for a named unit to `si_unit`, if known and of that dimension.
+    pub fn named(unit: &str, si_unit: &str) -> Option<Self> {
+        UNITS.iter().find(|(n, si, _)| *n == unit && *si == si_unit).map(|&(_, _, scale)| Self { scale, offset: 0.0 })
+    }
+}
+
+/// Checked alignment parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlignParams {
+    /// Grid rate, Hz (> 0, finite).
+    pub rate_hz: f64,
+    /// Gap factor (> 1, finite).
+    pub gap_factor: f64,
+    /// Method.
+    pub method: AlignMethod,
+}
+
+/// One checked channel mapping.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidChannel {
+    /// Target channel.
+    pub channel: SurfaceChannel,
+    /// MCAP topic.
+    pub topic: String,
+    /// Field.
+    pub field: String,
+    /// Conversion to SI.
+    pub conversion: UnitConversion,
+    /// Clock.
+    pub time: TimeSource,
+    /// Nominal rate, Hz, if configured.
+    pub nominal_rate_hz: Option<f64>,
+}
+
+/// A checked mapping.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidMapping {
+    /// Alignment parameters.
+    pub alignment: AlignParams,
+    /// Channel mappings, one per surface channel at most.
+    pub channels: Vec<ValidChannel>,
+}
+
+fn bad(key: impl Into<String>, reason: impl Into<String>) -> RecordingError {
+    RecordingError::Mapping { key: key.into(), reason: reason.into() }
+}
+
+impl MappingSpec {
+    /// Validates every field; the error names the offending key.
+    ///
+    /// Not compiled as a doctest because this module is moved between crates
+    /// (the crate path differs); the same checks run in the unit tests
+    /// (`bad_mappings_name_the_key`, `rpm_is_exactly_two_pi_over_sixty`).
+    ///
+    /// ```ignore
+    /// use drilltwin::recordings::{MappingSpec, SurfaceChannel, RecordingError};
+    /// let spec: MappingSpec = toml::from_str(r#"
+    ///     [[channels]]
+    ///     channel = "rotary_speed"
+    ///     topic = "/rig/rpm"
+    ///     field = "data"
+    ///     unit = "rpm"
+    /// "#).unwrap();
+    /// let valid = spec.check().unwrap();
+    /// assert_eq!(valid.channels[0].channel, SurfaceChannel::RotarySpeed);
+    /// assert_eq!(valid.channels[0].conversion.apply(60.0), std::f64::consts::TAU);
+    ///
+    /// let mut bad = spec.clone();
+    /// bad.alignment.rate_hz = 0.0;
+    /// match bad.check() {
+    ///     Err(RecordingError::Mapping { key, .. }) => assert_eq!(key, "alignment.rate_hz"),
+    ///     other => panic!("{other:?}"),
+    /// }
+    /// ```
+    pub fn check(&self) -> Result<ValidMapping> {
+        let a = &self.alignment;
+        if !(a.rate_hz.is_finite() && a.rate_hz > 0.0) {
+            return Err(bad("alignment.rate_hz", format!("must be a finite rate > 0 Hz, got {}", a.rate_hz)));
+        }
+        if !(a.gap_factor.is_finite() && a.gap_factor > 1.0) {
+            return Err(bad(
+                "alignment.gap_factor",
+                format!(
+                    "must be finite and > 1 (a gap is longer than gap_factor x the nominal period), got {}",
+                    a.gap_factor
+                ),
+            ));
+        }
+        if self.channels.is_empty() {
+            return Err(bad("channels", "no [[channels]] entries; map at least one topic"));
+        }
+        let mut out: Vec<ValidChannel> = Vec::with_capacity(self.channels.len());
+        for (i, c) in self.channels.iter().enumerate() {
+            let key = |k: &str| format!("channels[{i}].{k}");
+            let channel = SurfaceChannel::from_name(&c.channel).ok_or_else(|| {
+                let names: Vec<&str> = SurfaceChannel::ALL.iter().map(|c| c.name()).collect();
+                bad(key("channel"), format!("unknown channel `{}`; expected one of {}", c.channel, names.join(", ")))
+            })?;
+            if out.iter().any(|o| o.channel == channel) {
+                return Err(bad(key("channel"), format!("channel `{channel}` is mapped twice")));
+            }
+            if c.topic.is_empty() {
+                return Err(bad(key("topic"), "must not be empty"));
+            }
+            if c.field.is_empty() {
+                return Err(bad(key("field"), "must not be empty"));
+            }
+            let conversion = match (&c.unit, c.scale, c.offset) {
+                (Some(_), Some(_), _) => {
+                    return Err(bad(key("scale"), "give either `unit` or `scale`/`offset`, not both"));
+                }
+                (Some(_), None, Some(_)) => {
+                    return Err(bad(key("offset"), "give either `unit` or `scale`/`offset`, not both"));
+                }
+                (Some(u), None, None) => UnitConversion::named(u, channel.si_unit()).ok_or_else(|| {
+                    let ok: Vec<&str> = UNITS.iter().filter(|x| x.1 == channel.si_unit()).map(|x| x.0).collect();
+                    bad(
+                        key("unit"),
+                        format!(
+                            "unit `{u}` cannot be converted to {} for `{channel}`; accepted: {}",
+                            channel.si_unit(),
+                            ok.join(", ")
+                        ),
+                    )
+                })?,
+                (None, scale, offset) => {
+                    let scale = scale.unwrap_or(1.0);
+                    let offset = offset.unwrap_or(0.0);
+                    if !(scale.is_finite() && scale != 0.0) {
+                        return Err(bad(key("scale"), format!("must be finite and non-zero, got {scale}")));
+                    }
+                    if !offset.is_finite() {
+                        return Err(bad(key("offset"), format!("must be finite, got {offset}")));
+                    }
+                    UnitConversion { scale, offset }
+                }
+            };
+            if let Some(r) = c.nominal_rate_hz
+                && !(r.is_finite() && r > 0.0)
+            {
+                return Err(bad(key("nominal_rate_hz"), format!("must be a finite rate > 0 Hz, got {r}")));
+            }
+            out.push(ValidChannel {
+                channel,
+                topic: c.topic.clone(),
+                field: c.field.clone(),
+                conversion,
+                time: c.time,
+                nominal_rate_hz: c.nominal_rate_hz,
+            });
+        }
+        Ok(ValidMapping {
+            alignment: AlignParams { rate_hz: a.rate_hz, gap_factor: a.gap_factor, method: a.method },
+            channels: out,
+        })
+    }
+}

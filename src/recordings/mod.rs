@@ -1,0 +1,48 @@
+//! MCAP ingestion: recordings of drilling rigs → per-channel SI series → one aligned clock.
+//!
+//! # Format
+//! MCAP is a container of timestamped messages on *channels* (topic + message
+//! encoding + schema). ROS 2 recordings use profile `ros2`, schema encoding
+//! `ros2msg` and message encoding `cdr`; JSON recordings use `jsonschema`/`json`.
+//! Messages sit in (optionally zstd/lz4 compressed) chunks; an optional summary
+//! section at the end carries per-channel counts and chunk indexes.
+//!
+//! # Layers (data flow)
+//! 1. [`McapFile`] (`mcap_file`): open, validate framing, [`RecordingSummary`]
+//!    (id = SHA-256 of the content, counts from statistics or by streaming).
+//! 2. [`MappingSpec`] → [`MappingSpec::check`] → [`ValidMapping`] (`mapping`):
+//!    topic + field → [`SurfaceChannel`], unit → SI.
+//! 3. [`ReadPlan`] (`plan`): which [`Decoder`] handles which channel; printable dry run.
+//! 4. [`read_recording`] / [`read_mcap`] (`reader`): decode (`decode`) into
+//!    [`ChannelSeries`] + [`DecodeFailure`]s.
+//! 5. [`align()`] (`align`): uniform grid + [`GapRecord`]s.
+//!
+//! Only step 1 touches a path; decoders and alignment work on slices.
+//!
+//! # Which type for which job
+//! * "What is in this file?" → [`McapFile::open`] + [`McapFile::summary`].
+//! * "Give me SI series for my channels" → [`read_recording`].
+//! * "Give me one table at 100 Hz" → [`read_recording`] then [`align()`].
+
+pub mod align;
+pub mod decode;
+pub mod error;
+pub mod mapping;
+pub mod mcap_file;
+pub mod plan;
+pub mod reader;
+
+pub use align::{AlignedFrame, GapRecord, align};
+pub use decode::{DecodeError, Decoder, Sample};
+pub use error::{RecordingError, Result};
+pub use mapping::{
+    AlignMethod, AlignParams, ChannelSpec, MappingSpec, SurfaceChannel, TimeSource, UnitConversion, ValidMapping,
+};
+pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, TopicSummary};
+pub use plan::{ChannelAssignment, ReadPlan};
+pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, read_mcap, read_recording};
+
+#[cfg(test)]
+mod test_writer;
+#[cfg(test)]
+mod tests;
