@@ -1,5 +1,7 @@
 use crate::dataset::DatasetError;
+use crate::evaluate::EvaluateError;
 use crate::fatigue::FatigueError;
+use crate::features::FeatureError;
 use crate::hmm::HmmError;
 use crate::physics::PhysicsError;
 use crate::pipeline::PipelineError;
@@ -13,6 +15,12 @@ pub enum Error {
     /// Dataset layer.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
+    /// Feature extraction.
+    #[error(transparent)]
+    Features(#[from] FeatureError),
+    /// Evaluation.
+    #[error(transparent)]
+    Evaluate(#[from] EvaluateError),
     /// Fatigue computation.
     #[error(transparent)]
     Fatigue(#[from] FatigueError),

@@ -26,6 +26,10 @@
 //!   severity metrics, scenario sets and virtual sensors (domain code, no I/O).
 //! - [`recordings`]: MCAP recordings: summary, decoding (JSON, ROS 2 CDR),
 //!   mapping to surface channels, alignment onto a common clock.
+//! - [`features`]: windows, derived channels, z-score scaling, noise and
+//!   sensor-fault injection, grouped stratified folds (domain code, no I/O).
+//! - [`evaluate`]: confusion matrices, metrics, heatmaps, regression checks
+//!   (domain code; renders images into memory).
 //! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
 //!   classifier (domain code, no I/O).
 //!
@@ -36,7 +40,9 @@
 
 pub mod dataset;
 mod error;
+pub mod evaluate;
 pub mod fatigue;
+pub mod features;
 pub mod hmm;
 pub mod physics;
 pub mod pipeline;

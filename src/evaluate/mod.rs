@@ -1,0 +1,21 @@
+//! Evaluation layer: confusion matrices with an `unknown` prediction column,
+//! per-label and macro metrics, long-form rows for tables, heatmaps (PNG/SVG,
+//! rendered in memory) and a baseline regression check for nightly runs.
+//!
+//! Labels are plain strings so this module does not depend on the label enum
+//! of the dataset layer; [`VIBRATION_LABELS`] lists the ten drilltwin labels.
+
+mod confusion;
+mod error;
+mod heatmap;
+mod regression;
+mod report;
+
+pub use confusion::{ConfusionMatrix, UNKNOWN, VIBRATION_LABELS};
+pub use error::{EvaluateError, Result};
+pub use heatmap::{HeatmapParams, render_png, render_svg};
+pub use regression::{BaselineSummary, LevelComparison, LevelStatus, RegressionReport, check_regression};
+pub use report::{
+    ConfusionRow, CrossValReport, MACRO_AVG, MetricsRow, MetricsSummary, NoiseLevelMetrics, SUMMARY_SCHEMA_VERSION,
+    metrics_rows,
+};

@@ -1,0 +1,26 @@
+//! Feature layer: cut multichannel surface signals into windows, z-score them,
+//! inject seeded noise and sensor faults, and split windows into grouped,
+//! stratified cross-validation folds.
+//!
+//! Dataflow: [`Signals`] → [`WindowValidParams::cut`] → [`WindowSet`] →
+//! ([`ValidNoiseSpec::apply`]) → [`StandardScaler`] fitted on the training
+//! folds from [`FoldValidParams::split`].
+
+mod error;
+mod faults;
+mod folds;
+mod noise;
+mod params;
+mod scaler;
+mod window;
+
+pub use error::{FeatureError, Result};
+pub use faults::{apply_drift, apply_dropout, apply_spikes};
+pub use folds::FoldAssignment;
+pub use noise::{NoiseSpec, ValidNoiseSpec, noise_rng, noise_stream};
+pub use params::{FoldParams, FoldValidParams, WindowParams, WindowValidParams, seconds_to_samples};
+pub use scaler::{ScalerRow, StandardScaler};
+pub use window::{
+    AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel, HOOK_LOAD, HOOK_LOAD_DETRENDED, MOTOR_CURRENT, ROTARY_SPEED,
+    ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE, Signals, Window, WindowSet,
+};

@@ -1,0 +1,406 @@
+//! Multichannel signals, derived channels and fixed-length windows.
+
+use serde::{Deserialize, Serialize};
+
+use super::error::{FeatureError, Result};
+use super::params::{WindowValidParams, seconds_to_samples};
+
+/// Motor current, A.
+pub const MOTOR_CURRENT: &str = "motor_current_a";
+/// Axial acceleration at the surface, m/s².
+pub const AXIAL_ACCEL: &str = "axial_accel_m_s2";
+/// Rotary (top-drive) speed, rad/s.
+pub const ROTARY_SPEED: &str = "rotary_speed_rad_s";
+/// Hook load, N.
+pub const HOOK_LOAD: &str = "hook_load_n";
+/// Surface torque, N·m.
+pub const SURFACE_TORQUE: &str = "surface_torque_nm";
+/// The five surface channels the thesis classifies from, in canonical order.
+pub const STANDARD_CHANNELS: [&str; 5] = [MOTOR_CURRENT, AXIAL_ACCEL, ROTARY_SPEED, HOOK_LOAD, SURFACE_TORQUE];
+
+/// Derived channel: time derivative of rotary speed, rad/s².
+pub const ROTARY_SPEED_DERIVATIVE: &str = "rotary_speed_deriv_rad_s2";
+/// Derived channel: trailing rolling RMS of axial acceleration, m/s².
+pub const AXIAL_ACCEL_RMS: &str = "axial_accel_rms_m_s2";
+/// Derived channel: hook load minus its trailing moving mean, N.
+pub const HOOK_LOAD_DETRENDED: &str = "hook_load_detrended_n";
+
+/// A channel computed from a raw channel over the whole signal, before windowing.
+///
+/// All derived channels are causal (they only look backwards), so a window's
+/// derived values never depend on samples after the window ends; the first
+/// samples use the partial history that exists.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum DerivedChannel {
+    /// [`ROTARY_SPEED_DERIVATIVE`]: backward difference `(x[i] − x[i−1]) · fs`
+    /// of [`ROTARY_SPEED`]; sample 0 copies sample 1 (0 for a one-sample signal).
+    /// Stick-slip shows up as large periodic accelerations.
+    RotarySpeedDerivative,
+    /// [`AXIAL_ACCEL_RMS`]: RMS of [`AXIAL_ACCEL`] over the trailing
+    /// `window_s` seconds (rounded to samples like window lengths, at least 1).
+    /// Bit bounce shows up as a raised RMS level.
+    AxialAccelRms {
+        /// Rolling window, s.
+        window_s: f64,
+    },
+    /// [`HOOK_LOAD_DETRENDED`]: [`HOOK_LOAD`] minus its trailing moving mean
+    /// over `window_s` seconds. Removes the slow drift as weight is transferred
+    /// to the bit and keeps the axial oscillation.
+    HookLoadDetrended {
+        /// Moving-mean window, s.
+        window_s: f64,
+    },
+}
+
+impl DerivedChannel {
+    /// Output channel name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::RotarySpeedDerivative => ROTARY_SPEED_DERIVATIVE,
+            Self::AxialAccelRms { .. } => AXIAL_ACCEL_RMS,
+            Self::HookLoadDetrended { .. } => HOOK_LOAD_DETRENDED,
+        }
+    }
+    /// Raw channel it is computed from.
+    pub fn source(&self) -> &'static str {
+        match self {
+            Self::RotarySpeedDerivative => ROTARY_SPEED,
+            Self::AxialAccelRms { .. } => AXIAL_ACCEL,
+            Self::HookLoadDetrended { .. } => HOOK_LOAD,
+        }
+    }
+    /// Validates the rolling window length.
+    pub fn check(&self) -> Result<()> {
+        match self {
+            Self::RotarySpeedDerivative => Ok(()),
+            Self::AxialAccelRms { window_s } | Self::HookLoadDetrended { window_s } => {
+                if window_s.is_finite() && *window_s > 0.0 {
+                    Ok(())
+                } else {
+                    Err(FeatureError::InvalidParam {
+                        param: "derived.window_s",
+                        reason: format!("{} needs a positive window in seconds, got {window_s}", self.name()),
+                    })
+                }
+            }
+        }
+    }
+    /// Computes the derived channel from its source samples.
+    pub fn compute(&self, x: &[f64], sample_rate_hz: f64) -> Vec<f64> {
+        match self {
+            Self::RotarySpeedDerivative => {
+                let mut d = vec![0.0; x.len()];
+                for i in 1..x.len() {
+                    d[i] = (x[i] - x[i - 1]) * sample_rate_hz;
+                }
+                if x.len() > 1 {
+                    d[0] = d[1];
+                }
+                d
+            }
+            Self::AxialAccelRms { window_s } => {
+                let n = seconds_to_samples(*window_s, sample_rate_hz).max(1);
+                trailing_mean(&x.iter().map(|v| v * v).collect::<Vec<_>>(), n)
+                    .into_iter()
+                    .map(|m| m.max(0.0).sqrt())
+                    .collect()
+            }
+            Self::HookLoadDetrended { window_s } => {
+                let n = seconds_to_samples(*window_s, sample_rate_hz).max(1);
+                let m = trailing_mean(x, n);
+                x.iter().zip(m).map(|(v, m)| v - m).collect()
+            }
+        }
+    }
+}
+
+/// Mean of the last `n` samples (fewer at the start). Uses prefix sums, which
+/// are exact enough in f64 for run lengths of ~1e7 samples.
+fn trailing_mean(x: &[f64], n: usize) -> Vec<f64> {
+    let mut prefix = Vec::with_capacity(x.len() + 1);
+    prefix.push(0.0);
+    let mut acc = 0.0;
+    for v in x {
+        acc += v;
+        prefix.push(acc);
+    }
+    (0..x.len())
+        .map(|i| {
+            let lo = (i + 1).saturating_sub(n);
+            (prefix[i + 1] - prefix[lo]) / (i + 1 - lo) as f64
+        })
+        .collect()
+}
+
+/// A multichannel signal sampled uniformly: `channels × T`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signals {
+    names: Vec<String>,
+    data: Vec<Vec<f64>>,
+    sample_rate_hz: f64,
+}
+
+impl Signals {
+    /// Builds a signal set, checking shapes and finiteness.
+    ///
+    /// Errors: names/data count mismatch, unequal channel lengths, duplicate
+    /// names, a non-positive sample rate, or a NaN/inf (naming the channel and
+    /// sample index, so the bad recording can be found).
+    pub fn new(names: Vec<String>, data: Vec<Vec<f64>>, sample_rate_hz: f64) -> Result<Self> {
+        if names.len() != data.len() {
+            return Err(FeatureError::ShapeMismatch {
+                what: "channel names vs data rows".into(),
+                expected: names.len(),
+                found: data.len(),
+            });
+        }
+        if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+            return Err(FeatureError::InvalidParam {
+                param: "sample_rate_hz",
+                reason: format!("must be positive, got {sample_rate_hz}"),
+            });
+        }
+        for (i, n) in names.iter().enumerate() {
+            if names[..i].contains(n) {
+                return Err(FeatureError::InvalidParam {
+                    param: "names",
+                    reason: format!("channel `{n}` appears twice in the input"),
+                });
+            }
+        }
+        let t = data.first().map_or(0, Vec::len);
+        for (name, row) in names.iter().zip(&data) {
+            if row.len() != t {
+                return Err(FeatureError::ShapeMismatch { what: name.clone(), expected: t, found: row.len() });
+            }
+            if let Some((sample, &value)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(FeatureError::NonFinite { channel: name.clone(), sample, value });
+            }
+        }
+        Ok(Self { names, data, sample_rate_hz })
+    }
+    /// Channel names.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+    /// Sample rate, Hz.
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.sample_rate_hz
+    }
+    /// Number of samples per channel.
+    pub fn len(&self) -> usize {
+        self.data.first().map_or(0, Vec::len)
+    }
+    /// True if there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Samples of the named channel.
+    pub fn channel(&self, name: &str) -> Result<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.data[i].as_slice())
+            .ok_or_else(|| FeatureError::UnknownChannel { channel: name.into(), available: self.names.clone() })
+    }
+    /// Mutable channel rows, e.g. to inject run-level noise before windowing.
+    /// Callers must keep values finite; windowing does not re-check.
+    pub fn data_mut(&mut self) -> &mut [Vec<f64>] {
+        &mut self.data
+    }
+}
+
+/// One fixed-length window: `channels × length` samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Window {
+    /// Index of the window within its run (0-based); useful as a noise stream id.
+    pub index: usize,
+    /// First sample of the window in the source signal.
+    pub start: usize,
+    /// Samples, one row per output channel.
+    pub data: Vec<Vec<f64>>,
+}
+
+impl Window {
+    /// Number of samples per channel.
+    pub fn len(&self) -> usize {
+        self.data.first().map_or(0, Vec::len)
+    }
+    /// True for a window without samples (never produced by windowing).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Number of channels.
+    pub fn n_channels(&self) -> usize {
+        self.data.len()
+    }
+    /// Time-major frames (`length × channels`), the layout HMMs consume.
+    pub fn frames(&self) -> Vec<Vec<f64>> {
+        (0..self.len()).map(|t| self.data.iter().map(|row| row[t]).collect()).collect()
+    }
+}
+
+/// All windows cut from one signal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowSet {
+    /// Output channel names (raw selection, then derived), matching `Window::data` rows.
+    pub channels: Vec<String>,
+    /// Sample rate of the source, Hz.
+    pub sample_rate_hz: f64,
+    /// Window length, samples.
+    pub length: usize,
+    /// Hop, samples.
+    pub hop: usize,
+    /// The windows, in time order.
+    pub windows: Vec<Window>,
+    /// Samples at the end not covered by any window (all of them if the
+    /// signal is shorter than one window).
+    pub dropped_samples: usize,
+}
+
+impl WindowValidParams {
+    /// Cuts `signals` into windows.
+    ///
+    /// Window `i` covers samples `[i·hop, i·hop + length)`; only complete
+    /// windows are kept. A signal shorter than one window yields zero windows
+    /// (not an error) and `dropped_samples = T`. Errors: a selected or source
+    /// channel is missing, or length/hop round to zero samples.
+    pub fn cut(&self, signals: &Signals) -> Result<WindowSet> {
+        let fs = signals.sample_rate_hz();
+        let (length, hop) = self.samples(fs)?;
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        for name in self.channels() {
+            rows.push(signals.channel(name)?.to_vec());
+        }
+        for d in self.derived() {
+            rows.push(d.compute(signals.channel(d.source())?, fs));
+        }
+        let t = signals.len();
+        let n = if t < length { 0 } else { (t - length) / hop + 1 };
+        let covered = if n == 0 { 0 } else { (n - 1) * hop + length };
+        let windows = (0..n)
+            .map(|i| {
+                let start = i * hop;
+                Window { index: i, start, data: rows.iter().map(|r| r[start..start + length].to_vec()).collect() }
+            })
+            .collect();
+        Ok(WindowSet {
+            channels: self.output_channels(),
+            sample_rate_hz: fs,
+            length,
+            hop,
+            windows,
+            dropped_samples: t - covered,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::WindowParams;
+    use approx::assert_abs_diff_eq;
+
+    fn ramp_signals(t: usize, fs: f64) -> Signals {
+        let names = STANDARD_CHANNELS.iter().map(|s| s.to_string()).collect();
+        let data = (0..5).map(|c| (0..t).map(|i| (c * 1000 + i) as f64).collect()).collect();
+        Signals::new(names, data, fs).unwrap()
+    }
+
+    #[test]
+    fn window_count_and_dropped() {
+        let s = ramp_signals(25, 10.0);
+        let p = WindowParams::new().length_s(1.0).hop_s(0.5).check().unwrap();
+        let w = p.cut(&s).unwrap();
+        // windows start at 0,5,10,15 (15+10=25 fits)
+        assert_eq!(w.windows.len(), 4);
+        assert_eq!(w.dropped_samples, 0);
+        assert_eq!(w.windows[3].start, 15);
+        assert_eq!(w.windows[1].data[2][0], 2005.0);
+        let s = ramp_signals(23, 10.0);
+        let w = p.cut(&s).unwrap();
+        assert_eq!(w.windows.len(), 3);
+        assert_eq!(w.dropped_samples, 3);
+    }
+
+    #[test]
+    fn too_short_gives_zero_windows() {
+        let s = ramp_signals(7, 10.0);
+        let p = WindowParams::new().length_s(1.0).check().unwrap();
+        let w = p.cut(&s).unwrap();
+        assert!(w.windows.is_empty());
+        assert_eq!(w.dropped_samples, 7);
+    }
+
+    #[test]
+    fn nan_names_channel_and_index() {
+        let mut data = vec![vec![0.0; 10]; 2];
+        data[1][4] = f64::NAN;
+        let e = Signals::new(vec!["a".into(), "b".into()], data, 1.0).unwrap_err();
+        assert!(matches!(&e, FeatureError::NonFinite { channel, sample: 4, .. } if channel == "b"));
+        assert!(e.to_string().contains("`b` at sample 4"));
+    }
+
+    #[test]
+    fn ragged_rejected() {
+        let e = Signals::new(vec!["a".into(), "b".into()], vec![vec![0.0; 3], vec![0.0; 2]], 1.0).unwrap_err();
+        assert!(matches!(e, FeatureError::ShapeMismatch { .. }));
+    }
+
+    #[test]
+    fn channel_selection_and_unknown() {
+        let s = ramp_signals(20, 10.0);
+        let p = WindowParams::new().channels([HOOK_LOAD, MOTOR_CURRENT]).length_s(1.0).check().unwrap();
+        let w = p.cut(&s).unwrap();
+        assert_eq!(w.channels, vec![HOOK_LOAD.to_string(), MOTOR_CURRENT.to_string()]);
+        assert_eq!(w.windows[0].data[0][0], 3000.0);
+        let p = WindowParams::new().channels(["bogus"]).check().unwrap();
+        assert!(matches!(p.cut(&s), Err(FeatureError::UnknownChannel { .. })));
+    }
+
+    #[test]
+    fn derived_channels() {
+        let fs = 10.0;
+        let s = ramp_signals(40, fs);
+        let p = WindowParams::new()
+            .channels([ROTARY_SPEED])
+            .length_s(1.0)
+            .derived(vec![
+                DerivedChannel::RotarySpeedDerivative,
+                DerivedChannel::AxialAccelRms { window_s: 0.2 },
+                DerivedChannel::HookLoadDetrended { window_s: 0.3 },
+            ])
+            .check()
+            .unwrap();
+        let w = p.cut(&s).unwrap();
+        assert_eq!(w.channels[1], ROTARY_SPEED_DERIVATIVE);
+        // ramp of slope 1 per sample → derivative fs
+        assert!(w.windows[0].data[1].iter().all(|&d| (d - fs).abs() < 1e-9));
+        // rms of [1000+i-1, 1000+i] over 2 samples
+        let x: f64 = 1001.0;
+        let y: f64 = 1002.0;
+        assert_abs_diff_eq!(w.windows[0].data[2][2], ((x * x + y * y) / 2.0).sqrt(), epsilon = 1e-9);
+        // detrended ramp over 3 samples: x - mean(x-2..x) = 1 once history is full
+        assert_abs_diff_eq!(w.windows[0].data[3][5], 1.0, epsilon = 1e-9);
+        assert_abs_diff_eq!(w.windows[0].data[3][0], 0.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn invalid_derived_window() {
+        let e = WindowParams::new().derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.0 }]).check().unwrap_err();
+        assert!(e.to_string().contains("derived.window_s"));
+    }
+
+    #[test]
+    fn frames_transpose() {
+        let w = Window { index: 0, start: 0, data: vec![vec![1.0, 2.0], vec![3.0, 4.0]] };
+        assert_eq!(w.frames(), vec![vec![1.0, 3.0], vec![2.0, 4.0]]);
+    }
+
+    #[test]
+    fn derived_serde() {
+        let d: DerivedChannel = serde_json::from_str(r#"{"kind":"axial_accel_rms","window_s":0.5}"#).unwrap();
+        assert_eq!(d, DerivedChannel::AxialAccelRms { window_s: 0.5 });
+    }
+}
