@@ -49,5 +49,6 @@ pub mod pipeline;
 pub mod progress;
 pub mod recordings;
 pub mod scenario;
+pub mod stages;
 
 pub use error::{Error, Result};

@@ -229,3 +229,19 @@ fn interrupted_run_then_rerun_equals_uninterrupted() {
     run(&load(&fast).unwrap(), &RunOptions::new(&clean)).unwrap();
     assert_eq!(tree_bytes(&out), tree_bytes(&clean));
 }
+
+#[test]
+fn only_runs_the_stage_and_its_upstream() {
+    let wd = Workdir::new();
+    let text = pipeline_text(2, 0, 1, 0);
+    let only_count = RunOptions { only: Some("count".into()), ..RunOptions::new(wd.join("out")) };
+    let s = run(&load(&text).unwrap(), &only_count).unwrap();
+    assert_eq!(s.stages.iter().map(|s| s.stage.as_str()).collect::<Vec<_>>(), vec!["count"]);
+    assert!(!wd.join("out/totals").exists());
+    let only_sum = RunOptions { only: Some("sum".into()), ..RunOptions::new(wd.join("out")) };
+    let s = run(&load(&text).unwrap(), &only_sum).unwrap();
+    assert_eq!(
+        s.stages.iter().map(|s| (s.stage.as_str(), s.status)).collect::<Vec<_>>(),
+        vec![("count", Cached), ("sum", Ran)]
+    );
+}

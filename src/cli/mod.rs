@@ -3,6 +3,8 @@
 
 mod inspect;
 mod run;
+#[allow(dead_code)] // used by the stage subcommands as they land
+mod stage;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};

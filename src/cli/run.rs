@@ -35,7 +35,7 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let opts = RunOptions { out: global.out.clone(), force: global.force, from: args.from };
+    let opts = RunOptions { out: global.out.clone(), force: global.force, from: args.from, only: None };
     let summary = pipeline::run(&pipeline, &opts).with_context(|| format!("pipeline {}", pipeline.source.file))?;
     if !global.quiet {
         println!("{summary}");

@@ -47,8 +47,8 @@ pub enum PipelineError {
         /// Output root searched.
         out: PathBuf,
     },
-    /// `--from` names a stage that is not in the pipeline.
-    #[error("--from `{stage}`: no such stage in this pipeline (stages: {known:?})")]
+    /// `--from` or a stage subcommand names a stage that is not in the pipeline.
+    #[error("stage `{stage}` is not in this pipeline (stages: {known:?})")]
     UnknownFrom {
         /// The name given.
         stage: String,

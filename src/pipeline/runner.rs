@@ -19,12 +19,14 @@ pub struct RunOptions {
     pub force: bool,
     /// Rerun this stage and everything downstream of it.
     pub from: Option<String>,
+    /// Run only this stage and what it needs upstream (the stage subcommands).
+    pub only: Option<String>,
 }
 
 impl RunOptions {
     /// Default options writing to `out`.
     pub fn new(out: impl Into<PathBuf>) -> Self {
-        RunOptions { out: out.into(), force: false, from: None }
+        RunOptions { out: out.into(), force: false, from: None, only: None }
     }
 }
 
@@ -131,8 +133,22 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             forced[j] = true;
         }
     }
+    let selected: Vec<usize> = match &opts.only {
+        Some(only) => {
+            let i = pipeline
+                .stages
+                .iter()
+                .position(|s| s.name() == only)
+                .ok_or_else(|| PipelineError::UnknownFrom { stage: only.clone(), known: pipeline.stage_names() })?;
+            pipeline.upstream_of(i)
+        }
+        None => (0..pipeline.stages.len()).collect(),
+    };
     let mut reports = Vec::new();
     for (i, stage) in pipeline.stages.iter().enumerate() {
+        if !selected.contains(&i) {
+            continue;
+        }
         let t0 = Instant::now();
         let name = stage.name().to_string();
         let mut inputs = Vec::new();

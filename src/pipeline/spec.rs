@@ -86,7 +86,8 @@ impl StageRegistry {
 
     /// Every stage shipped with drilltwin.
     pub fn builtin() -> Self {
-        let r = Self::empty();
+        let mut r = Self::empty();
+        crate::stages::register_builtin(&mut r);
         r
     }
 
@@ -169,6 +170,31 @@ impl ValidPipeline {
     /// Names of the stages in execution order.
     pub fn stage_names(&self) -> Vec<String> {
         self.stages.iter().map(|s| s.name().to_string()).collect()
+    }
+
+    /// Indices of stage `i` and the stages it (transitively) reads from, in
+    /// execution order: what must run for stage `i` alone.
+    pub(crate) fn upstream_of(&self, i: usize) -> Vec<usize> {
+        let mut needed: Vec<String> = self.stages[i]
+            .inputs()
+            .into_iter()
+            .filter_map(|inp| match inp {
+                StageInput::Dataset(d) => Some(d),
+                StageInput::File(_) => None,
+            })
+            .collect();
+        let mut out = vec![i];
+        for j in (0..i).rev() {
+            if self.stages[j].outputs().iter().any(|o| needed.contains(o)) {
+                out.push(j);
+                needed.extend(self.stages[j].inputs().into_iter().filter_map(|inp| match inp {
+                    StageInput::Dataset(d) => Some(d),
+                    StageInput::File(_) => None,
+                }));
+            }
+        }
+        out.sort_unstable();
+        out
     }
 
     /// Indices of the stages that (transitively) consume outputs of stage `i`.
