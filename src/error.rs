@@ -3,6 +3,7 @@ use crate::evaluate::EvaluateError;
 use crate::fatigue::FatigueError;
 use crate::features::FeatureError;
 use crate::hmm::HmmError;
+use crate::life::LifeError;
 use crate::physics::PhysicsError;
 use crate::pipeline::PipelineError;
 use crate::recordings::RecordingError;
@@ -27,6 +28,9 @@ pub enum Error {
     /// HMM training or scoring.
     #[error(transparent)]
     Hmm(#[from] HmmError),
+    /// Fatigue prognosis.
+    #[error(transparent)]
+    Life(#[from] LifeError),
     /// Drill-string mechanics.
     #[error(transparent)]
     Physics(#[from] PhysicsError),

@@ -30,6 +30,9 @@
 //!   sensor-fault injection, grouped stratified folds (domain code, no I/O).
 //! - [`evaluate`]: confusion matrices, metrics, heatmaps, regression checks
 //!   (domain code; renders images into memory).
+//! - [`life`]: damage and remaining life from classified windows and the
+//!   damage-rate database, with percentiles and a sequence-aware option
+//!   (domain code, no I/O).
 //! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
 //!   classifier (domain code, no I/O).
 //!
@@ -44,6 +47,7 @@ pub mod evaluate;
 pub mod fatigue;
 pub mod features;
 pub mod hmm;
+pub mod life;
 pub mod physics;
 pub mod pipeline;
 pub mod progress;
