@@ -3,7 +3,7 @@
 
 mod inspect;
 mod run;
-#[allow(dead_code)] // used by the stage subcommands as they land
+mod simulate;
 mod stage;
 
 use anyhow::Context;
@@ -41,6 +41,8 @@ pub enum Command {
     Run(run::Args),
     /// Show a dataset's schema with units, rows, partitions and manifest.
     Inspect(inspect::Args),
+    /// Simulate the scenario sweep of a pipeline's `[stages.simulate]` (runs, surface, loads, downhole).
+    Simulate(simulate::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -54,6 +56,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run::run(&global, args),
         Command::Inspect(args) => inspect::run(&global, args),
+        Command::Simulate(args) => simulate::run(&global, args),
     }
 }
 

@@ -63,6 +63,7 @@ mod sensors;
 mod spec;
 mod stick_slip;
 mod top_drive;
+mod twin;
 
 pub use bit_rock::{BitResponse, BitRockLaw, DepthOfCutBit, StribeckBit};
 pub use error::{Result, ScenarioError};
@@ -82,6 +83,7 @@ pub use stick_slip::{StickSlipCycle, single_dof_stick_slip};
 pub use top_drive::{
     DcMotor, SpeedController, TopDrive, TopDriveParams, TopDriveRates, TopDriveState, torsional_impedance,
 };
+pub use twin::{Bottom, Twin, TwinError, TwinLoads, TwinRecord, TwinSettings, named_interface};
 
 #[cfg(test)]
 mod tests {

@@ -4,7 +4,9 @@
 
 use crate::pipeline::StageRegistry;
 
+pub mod simulate;
+
 /// Adds every shipped stage to `registry`.
 pub fn register_builtin(registry: &mut StageRegistry) {
-    let _ = registry;
+    registry.register("simulate", simulate::SimulateStage::factory);
 }

@@ -1,0 +1,400 @@
+//! The digital twin of one run: a [`ScenarioSample`] wired into the [`physics`](crate::physics) mechanics.
+//!
+//! [`TwinLoads`] implements [`ExternalLoads`] and combines, every step:
+//! - the top drive ([`TopDrive`]: PI speed loop + DC motor) as a torque on the top segment, whose
+//!   [`TopDriveParams::output_inertia`] is added to the top element's polar inertia;
+//! - the hoist ([`Hoist`]: lab platform or field hook load) as an axial force on the top segment;
+//! - the bottom contact: a unilateral penalty spring between the bit face and a bottom profile (flat,
+//!   the lab cam [`CamProfile`], or the field [`FormationExcitation`]); its force is the WOB;
+//! - the bit–rock law ([`StribeckBit`]) as a resisting torque on the bit segment, driven by that WOB;
+//! - a rotating mass imbalance ([`MassImbalance`]) on the whirl segment.
+//!
+//! [`Twin`] owns the simulator and the loads and records [`TwinRecord`]s (dense truth at the
+//! simulator's output rate). Library code: no I/O.
+
+use crate::physics::{
+    AxialKind, DOF_SPIN, DOF_X, DOF_Y, DOF_Z, DrillString, ElementKind, ExternalLoads, Forces, IntegrationParams,
+    InterfaceLoads, MassImbalance, PhysicsError, Simulator, StringSpec, StringState, TorsionKind, check_energy,
+};
+
+use super::bit_rock::StribeckBit;
+use super::error::ScenarioError;
+use super::excitation::{BottomProfile, CamProfile, FormationExcitation};
+use super::hoist::{Hoist, HoistMode};
+use super::spec::{Rig, ScenarioSample};
+use super::top_drive::{TopDrive, TopDriveParams};
+
+/// Why a twin could not be built or run.
+#[derive(Debug, thiserror::Error)]
+pub enum TwinError {
+    /// The mechanics rejected the string or diverged (NaN, speed or energy limit).
+    #[error("physics: {0}")]
+    Physics(#[from] PhysicsError),
+    /// A scenario-layer model rejected its parameters.
+    #[error("scenario: {0}")]
+    Scenario(#[from] ScenarioError),
+    /// The string definition does not fit the twin (e.g. no bit element).
+    #[error("string: {0}")]
+    String(String),
+}
+
+/// The bottom the bit rests on.
+#[derive(Debug, Clone)]
+pub enum Bottom {
+    /// Flat bottom (height 0).
+    Flat,
+    /// Lab rig cam profile.
+    Cam(CamProfile),
+    /// Field formation profile.
+    Formation(FormationExcitation),
+}
+
+impl Bottom {
+    fn contact_force(&self, angle: f64, omega: f64, elevation: f64, vel_up: f64, k: f64, c: f64) -> f64 {
+        match self {
+            Bottom::Flat => {
+                CamProfile { lift: 0.0, ..CamProfile::lab_rig() }.contact_force(angle, omega, elevation, vel_up, k, c)
+            }
+            Bottom::Cam(p) => p.contact_force(angle, omega, elevation, vel_up, k, c),
+            Bottom::Formation(p) => p.contact_force(angle, omega, elevation, vel_up, k, c),
+        }
+    }
+}
+
+/// Settings of the twin that are not part of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinSettings {
+    /// Effective bit radius for the friction torque (m); `None` = 2/3 of the bit's outer radius
+    /// (uniform pressure on a flat face).
+    pub bit_radius: Option<f64>,
+    /// Bottom contact stiffness (N/m); `None` = the string's `bottom.axial_stiffness`, else 1e6.
+    pub bottom_stiffness: Option<f64>,
+    /// Damping ratio of the bottom contact on the bit mass (–).
+    pub bottom_damping_ratio: f64,
+    /// Formation roughness RMS as a fraction of the lobe amplitude (–).
+    pub formation_roughness: f64,
+    /// Top-drive parameters; `None` = [`TopDriveParams::lab_rig`] or [`TopDriveParams::field`] by rig.
+    pub top_drive: Option<TopDriveParams>,
+    /// Field hoist line stiffness (N/m).
+    pub line_stiffness: f64,
+}
+
+impl Default for TwinSettings {
+    fn default() -> Self {
+        Self {
+            bit_radius: None,
+            bottom_stiffness: None,
+            bottom_damping_ratio: 0.3,
+            formation_roughness: 0.2,
+            top_drive: None,
+            line_stiffness: 1e6,
+        }
+    }
+}
+
+/// The external loads of one run (see the module docs).
+#[derive(Debug, Clone)]
+pub struct TwinLoads {
+    /// Top drive (torque on segment 0).
+    pub top_drive: TopDrive,
+    /// Hoist (axial force on segment 0).
+    pub hoist: Hoist,
+    /// Bit–rock friction law at the bit segment.
+    pub bit: StribeckBit,
+    /// Bottom profile under the bit.
+    pub bottom: Bottom,
+    /// Bottom contact stiffness (N/m) and damping (N·s/m).
+    pub bottom_stiffness: f64,
+    /// Bottom contact damping (N·s/m).
+    pub bottom_damping: f64,
+    /// Rotating imbalance (segment, m_u·e), if any.
+    pub imbalance: Option<MassImbalance>,
+    /// Index of the bit segment.
+    pub bit_segment: usize,
+    /// WOB (N, compression positive) at the last force evaluation.
+    pub wob: f64,
+    /// Bit torque (N·m, resisting, signed like the bit speed) at the last force evaluation.
+    pub bit_torque: f64,
+    t_prev: f64,
+}
+
+impl ExternalLoads for TwinLoads {
+    fn apply(&mut self, t: f64, state: &StringState, forces: &mut Forces) {
+        forces.add_torque(0, self.top_drive.torque(&self.top_drive.state));
+        forces.add_force(0, [0.0, 0.0, self.hoist.top_force(state.pos(0, DOF_Z))]);
+        let b = self.bit_segment;
+        // z is downward positive; the bottom profile works with elevations (upward positive).
+        let (angle, omega) = (state.pos(b, DOF_SPIN), state.vel(b, DOF_SPIN));
+        let w = self.bottom.contact_force(
+            angle,
+            omega,
+            -state.pos(b, DOF_Z),
+            -state.vel(b, DOF_Z),
+            self.bottom_stiffness,
+            self.bottom_damping,
+        );
+        let tb = self.bit.torque(omega, w);
+        forces.add_force(b, [0.0, 0.0, -w]);
+        forces.add_torque(b, -tb);
+        if let Some(m) = &mut self.imbalance {
+            m.apply(t, state, forces);
+        }
+        self.wob = w;
+        self.bit_torque = tb;
+    }
+
+    fn accept(&mut self, state: &StringState) {
+        let dt = state.t - self.t_prev;
+        if dt > 0.0 {
+            self.top_drive.step(dt, state.vel(0, DOF_SPIN));
+            self.hoist.step(dt);
+        }
+        self.t_prev = state.t;
+    }
+}
+
+/// One dense sample of a run's truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinRecord {
+    /// Time (s).
+    pub t: f64,
+    /// Armature current (A).
+    pub motor_current: f64,
+    /// Top-segment spin angle (rad) and speed (rad/s).
+    pub top_angle: f64,
+    /// Top-segment spin speed (rad/s).
+    pub top_speed: f64,
+    /// Top-segment axial velocity (m/s, downward positive).
+    pub top_axial_velocity: f64,
+    /// Hook load (N): upward force the hoist carries (negative = platform pushing down).
+    pub hook_load: f64,
+    /// Torque in the interface below the top segment (N·m).
+    pub surface_torque: f64,
+    /// Bit spin speed (rad/s).
+    pub bit_speed: f64,
+    /// WOB (N).
+    pub wob: f64,
+    /// Bit torque (N·m).
+    pub bit_torque: f64,
+    /// Lateral displacement of the whirl segment, x and y (m).
+    pub lateral: [f64; 2],
+    /// Any segment in wall contact.
+    pub contact: bool,
+    /// Loads at the requested interfaces, in request order.
+    pub loads: Vec<InterfaceLoads>,
+}
+
+/// A ready-to-run twin: simulator, loads and the segment roles.
+#[derive(Debug, Clone)]
+pub struct Twin {
+    /// The mechanics.
+    pub sim: Simulator,
+    /// The external loads.
+    pub loads: TwinLoads,
+    /// Segment whose lateral motion is the whirl truth (the imbalance segment).
+    pub whirl_segment: usize,
+}
+
+impl Twin {
+    /// Build the twin of `sample` on string `spec`: the top becomes torque-driven (torsion free, the top
+    /// drive's inertia added), axially free (the hoist pushes), the bottom axially free (the bottom
+    /// contact pushes back), wall friction and mud from the sample. The start state spins at the setpoint
+    /// with the top drive in steady state against the kinetic bit torque.
+    pub fn build(
+        spec: &StringSpec,
+        sample: &ScenarioSample,
+        settings: &TwinSettings,
+        params: IntegrationParams,
+    ) -> Result<Twin, TwinError> {
+        let mut spec = spec.clone();
+        let td_params = settings.top_drive.clone().unwrap_or(match sample.rig {
+            Rig::LabRig => TopDriveParams::lab_rig(),
+            Rig::FieldString => TopDriveParams::field(),
+        });
+        td_params.check()?;
+        let bottom_stiffness = settings.bottom_stiffness.or(spec.bottom.axial_stiffness).unwrap_or(1e6);
+        spec.top.torsion = TorsionKind::Free;
+        spec.top.speed_rpm = None;
+        spec.top.torsion_stiffness = None;
+        spec.top.torsion_damping = None;
+        spec.top.axial = AxialKind::Free;
+        spec.bottom.axial = AxialKind::Free;
+        if let Some(w) = spec.well.as_mut() {
+            let f = w.friction.get_or_insert(crate::physics::StribeckFriction {
+                static_coefficient: sample.wall_friction,
+                kinetic_coefficient: sample.wall_friction,
+                breakaway_velocity: 0.02,
+                viscous: 0.0,
+            });
+            let ratio = if f.kinetic_coefficient > 0.0 { f.static_coefficient / f.kinetic_coefficient } else { 1.0 };
+            f.kinetic_coefficient = sample.wall_friction;
+            f.static_coefficient = sample.wall_friction * ratio.max(1.0);
+        }
+        if let Some(fl) = spec.fluid.as_mut() {
+            fl.density = sample.mud_density_kg_m3;
+            fl.consistency = sample.mud_viscosity_pa_s;
+        }
+        // The top element's inertia: its own (from the spec or geometry) plus the drive's output inertia.
+        let probe = spec.build()?;
+        let top_j = probe.segments()[0].polar_inertia;
+        let first = spec.elements.first_mut().ok_or_else(|| TwinError::String("no elements".into()))?;
+        first.polar_inertia = Some(top_j + td_params.output_inertia());
+        let string = spec.build()?;
+        let n = string.n_segments();
+        let kinds: Vec<ElementKind> = string.elements().iter().map(|e| e.kind).collect();
+        if kinds.len() != n {
+            return Err(TwinError::String(format!("{} elements but {n} segments", kinds.len())));
+        }
+        let bit_segment = n - 1;
+        let bit_el = &string.elements()[bit_segment];
+        let bit_radius = settings.bit_radius.unwrap_or(2.0 / 3.0 * bit_el.outer_radius);
+        // Whirl segment: the lowest collar (lab rig: the coupling holder), else the segment above the bit.
+        let whirl_segment =
+            kinds.iter().rposition(|k| matches!(k, ElementKind::DrillCollar)).unwrap_or(bit_segment.saturating_sub(1));
+        let weight: f64 = string.segments().iter().map(|s| s.net_weight).sum();
+        let hoist_mode = match sample.rig {
+            Rig::LabRig => {
+                // Static WOB = weight + k (c − z_top); z_top settles near the bottom penetration W/k_b.
+                let k = spec_top_stiffness(&spec).unwrap_or(2e6);
+                let c = ((sample.wob_n - weight) / k + sample.wob_n / bottom_stiffness).max(0.0);
+                HoistMode::Platform { stiffness: k, compression: c, string_weight: weight.max(0.0) }
+            }
+            Rig::FieldString => HoistMode::HookLoad {
+                buoyed_weight: weight.max(0.0),
+                wob_setpoint: sample.wob_n,
+                line_stiffness: settings.line_stiffness,
+                feed_rate: 0.0,
+            },
+        };
+        let hoist = Hoist::new(hoist_mode)?;
+        let mut sim = Simulator::new(string, params)?;
+        let dt = sim.dt();
+        let bit_j = sim.string().segments()[bit_segment].polar_inertia;
+        let bit_mass = sim.string().segments()[bit_segment].mass;
+        // Regularisation speed: keep the friction slope W r μ_s/ω_reg a stable explicit damper
+        // (c·h/J ≤ 0.25) at three times the nominal WOB, and ≪ the Stribeck speed.
+        let w_max = 3.0 * sample.wob_n.max(1.0);
+        let reg = (4.0 * w_max * bit_radius * sample.mu_static * dt / bit_j).max(0.02);
+        let bit = sample.stribeck_bit(bit_radius, reg)?;
+        let bottom = match (sample.cam_profile(), sample.formation(settings.formation_roughness)?) {
+            (Some(c), _) => Bottom::Cam(c),
+            (None, Some(f)) => Bottom::Formation(f),
+            (None, None) => Bottom::Flat,
+        };
+        let omega = sample.rpm_rad_s();
+        let mut top_drive = TopDrive::new(td_params, omega)?;
+        top_drive.state = top_drive.steady_state(bit.torque(omega, sample.wob_n));
+        let imbalance = (sample.imbalance_kg_m > 0.0).then_some(MassImbalance {
+            segment: whirl_segment,
+            mass_eccentricity: sample.imbalance_kg_m,
+            phase: 0.0,
+        });
+        let mut start = sim.state().clone();
+        start.set_spin_rate(omega);
+        sim.set_state(start)?;
+        let loads = TwinLoads {
+            top_drive,
+            hoist,
+            bit,
+            bottom,
+            bottom_stiffness,
+            bottom_damping: 2.0 * settings.bottom_damping_ratio * (bottom_stiffness * bit_mass).sqrt(),
+            imbalance,
+            bit_segment,
+            wob: 0.0,
+            bit_torque: 0.0,
+            t_prev: 0.0,
+        };
+        Ok(Twin { sim, loads, whirl_segment })
+    }
+
+    /// Advance `warmup` seconds without recording, then record `duration` seconds at the simulator's
+    /// output rate, with loads at `interfaces`. Errors (divergence) abort the run.
+    pub fn run(&mut self, warmup: f64, duration: f64, interfaces: &[usize]) -> Result<Vec<TwinRecord>, TwinError> {
+        for &i in interfaces {
+            if i >= self.sim.string().n_interfaces() {
+                return Err(TwinError::String(format!(
+                    "interface {i} out of range (string has {})",
+                    self.sim.string().n_interfaces()
+                )));
+            }
+        }
+        self.sim.advance(warmup, &mut self.loads)?;
+        let rate = self.sim.params().output_rate;
+        let n_samples = (duration * rate - 1e-9).ceil().max(0.0) as usize;
+        let steps = self.sim.plan().steps_per_sample;
+        let masses: Vec<f64> = self.sim.string().segments().iter().map(|s| s.mass).collect();
+        let ws = self.whirl_segment;
+        let n = self.sim.string().n_segments();
+        let top_interface = 1.min(self.sim.string().n_interfaces() - 1);
+        let mut out = Vec::with_capacity(n_samples);
+        for _ in 0..n_samples {
+            for _ in 0..steps {
+                self.sim.step(&mut self.loads)?;
+            }
+            let s = &self.sim;
+            let st = s.state();
+            if s.params().max_energy.is_some() {
+                check_energy(s.energy().total(), st, &masses, s.params())?;
+            }
+            let contact = (0..n).any(|i| s.string().contact_force(st, i).penetration > 0.0);
+            let loads_at = interfaces.iter().map(|&i| s.interface_loads(i)).collect::<Result<Vec<_>, _>>()?;
+            let z_top = st.pos(0, DOF_Z);
+            out.push(TwinRecord {
+                t: st.t,
+                motor_current: self.loads.top_drive.state.current,
+                top_angle: st.pos(0, DOF_SPIN),
+                top_speed: st.vel(0, DOF_SPIN),
+                top_axial_velocity: st.vel(0, DOF_Z),
+                hook_load: self.loads.hoist.hook_load(z_top),
+                surface_torque: s.interface_loads(top_interface)?.torque,
+                bit_speed: st.vel(n - 1, DOF_SPIN),
+                wob: self.loads.wob,
+                bit_torque: self.loads.bit_torque,
+                lateral: [st.pos(ws, DOF_X), st.pos(ws, DOF_Y)],
+                contact,
+                loads: loads_at,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// The interface index of a named location on `string` (interface `i` joins segments `i − 1` and `i`):
+///
+/// - `bit_sub`: the interface just above the bit (the lowest segment);
+/// - `coupling`: the interface below the flexible coupling (lab rig);
+/// - `pipe_mid`: the interface at the top of the median drill-pipe segment;
+/// - `collar_connection_k` (k = 1…5): the top of collar k counted upward from the bit, collars being
+///   groups of four consecutive collar segments (the field string's 5 × 4 lumping);
+/// - `pipe_tool_joint`: the interface at the top of the lowest drill-pipe (or tool-joint) segment,
+///   i.e. the first pipe joint above the BHA.
+///
+/// `None` when the string has no such location.
+pub fn named_interface(string: &DrillString, name: &str) -> Option<usize> {
+    let kinds: Vec<ElementKind> = string.elements().iter().map(|e| e.kind).collect();
+    let n = kinds.len();
+    let pipe: Vec<usize> = (0..n).filter(|&i| matches!(kinds[i], ElementKind::DrillPipe)).collect();
+    match name {
+        "bit_sub" => (n >= 2).then_some(n - 1),
+        "coupling" => kinds.iter().position(|k| matches!(k, ElementKind::FlexibleCoupling)).map(|i| i + 1),
+        "pipe_mid" => pipe.get(pipe.len() / 2).copied().filter(|&i| i > 0),
+        "pipe_tool_joint" => (0..n)
+            .rev()
+            .find(|&i| matches!(kinds[i], ElementKind::DrillPipe | ElementKind::ToolJoint))
+            .filter(|&i| i > 0),
+        _ => {
+            let k: usize = name.strip_prefix("collar_connection_")?.parse().ok()?;
+            let collars: Vec<usize> = (0..n).filter(|&i| matches!(kinds[i], ElementKind::DrillCollar)).collect();
+            if k == 0 || collars.len() < 4 * k {
+                return None;
+            }
+            // Collar k from the bit: segments collars[len − 4k .. len − 4(k−1)]; its top interface.
+            Some(collars[collars.len() - 4 * k])
+        }
+    }
+}
+
+fn spec_top_stiffness(spec: &StringSpec) -> Option<f64> {
+    spec.top.axial_stiffness
+}

@@ -1,0 +1,224 @@
+//! The `simulate` stage: determinism, failed runs, configuration errors, scenario signatures and
+//! surface-channel separability on the lab rig.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use arrow::array::{Array, BooleanArray, Float64Array, StringArray};
+use arrow::record_batch::RecordBatch;
+use drilltwin::dataset::Dataset;
+use drilltwin::pipeline::{RunOptions, StageRegistry, TomlSource, ValidPipeline, run};
+
+use crate::util::{Workdir, tree_bytes};
+
+fn crate_path(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p).display().to_string()
+}
+
+fn pipeline_text(extra: &str) -> String {
+    format!(
+        r#"[pipeline]
+name = "t"
+seed = 7
+[stages.simulate]
+string = "{}"
+scenarios = "{}"
+warmup_s = 1.0
+sample_rate_hz = 500.0
+locations = ["bit_sub", "coupling", "pipe_mid"]
+{extra}
+"#,
+        crate_path("datasets/strings/lab_rig.toml"),
+        crate_path("datasets/scenarios/lab_rig.toml")
+    )
+}
+
+fn pipeline(text: &str) -> Result<ValidPipeline, drilltwin::pipeline::PipelineError> {
+    ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: text.into() }, &StageRegistry::builtin())
+}
+
+fn simulate_into(text: &str, out: &Path, threads: usize) {
+    let p = pipeline(text).expect("valid pipeline");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| run(&p, &RunOptions::new(out))).expect("simulate runs");
+}
+
+fn table(out: &Path, name: &str) -> RecordBatch {
+    Dataset::open(&out.join(name)).unwrap().read_table().unwrap()
+}
+
+fn strings(b: &RecordBatch, c: &str) -> Vec<Option<String>> {
+    let a = b.column_by_name(c).unwrap().as_any().downcast_ref::<StringArray>().unwrap();
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
+}
+
+fn floats(b: &RecordBatch, c: &str) -> Vec<f64> {
+    let a = b.column_by_name(c).unwrap().as_any().downcast_ref::<Float64Array>().unwrap();
+    (0..a.len()).map(|i| if a.is_valid(i) { a.value(i) } else { f64::NAN }).collect()
+}
+
+#[test]
+fn same_seed_same_bytes_with_one_and_two_threads() {
+    let text = pipeline_text(
+        "runs_per_scenario = 2\nduration_s = 1.0\nlabels = [\"normal\", \"stick_slip_high\", \"whirl_medium\"]",
+    );
+    let w = Workdir::new();
+    let (a, b) = (w.join("a"), w.join("b"));
+    simulate_into(&text, &a, 1);
+    simulate_into(&text, &b, 2);
+    let (ta, tb) = (tree_bytes(&a), tree_bytes(&b));
+    assert!(
+        ta.iter().any(|(p, _)| p.starts_with("surface/label=")),
+        "{:?}",
+        ta.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    assert_eq!(ta, tb);
+    let runs = table(&a, "runs");
+    assert_eq!(runs.num_rows(), 6);
+    let ids = strings(&runs, "run_id");
+    let mut sorted = ids.clone();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(sorted, ids, "run ids unique and sorted");
+}
+
+#[test]
+fn diverged_runs_are_failed_and_write_no_samples() {
+    // A 1 µJ energy ceiling: any spinning string exceeds it at the first sample.
+    let text = pipeline_text(
+        "runs_per_scenario = 1\nduration_s = 0.5\nmax_energy_j = 1e-6\nlabels = [\"normal\", \"whirl_low\"]",
+    );
+    let w = Workdir::new();
+    let out = w.join("o");
+    simulate_into(&text, &out, 2);
+    let runs = table(&out, "runs");
+    assert_eq!(runs.num_rows(), 2);
+    assert!(strings(&runs, "status").iter().all(|s| s.as_deref() == Some("failed")));
+    for r in strings(&runs, "failure_reason") {
+        let r = r.expect("a reason");
+        assert!(r.contains("energy"), "{r}");
+    }
+    assert!(strings(&runs, "label").iter().all(|l| l.is_none()), "failed runs carry no measured label");
+    let agrees = runs.column_by_name("label_agrees").unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
+    assert!((0..agrees.len()).all(|i| !agrees.value(i)));
+    for name in ["surface", "loads", "downhole"] {
+        assert_eq!(table(&out, name).num_rows(), 0, "{name}");
+    }
+}
+
+#[test]
+fn bad_configuration_names_the_key() {
+    let e = pipeline(&pipeline_text("runs_per_scenario = 0\nduration_s = 1.0")).err().unwrap().to_string();
+    assert!(e.contains("runs_per_scenario"), "{e}");
+    let e = pipeline(&pipeline_text("runs_per_scenario = 1\nduration_s = -1.0")).err().unwrap().to_string();
+    assert!(e.contains("duration_s"), "{e}");
+    let e = pipeline(&pipeline_text("runs_per_scenario = 1\nduration_s = 1.0\nrpms = 3")).err().unwrap().to_string();
+    assert!(e.contains("rpms"), "{e}");
+    let e = pipeline(&pipeline_text("runs_per_scenario = 1\nduration_s = 1.0\nlabels = [\"wobble\"]"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("labels") && e.contains("wobble"), "{e}");
+    let text = pipeline_text("runs_per_scenario = 1\nduration_s = 1.0").replace("\"coupling\"", "\"nowhere\"");
+    let e = pipeline(&text).err().unwrap().to_string();
+    assert!(e.contains("locations") && e.contains("nowhere"), "{e}");
+    // An out-of-range scenario parameter: the error names the scenario file key and the parameter.
+    let w = Workdir::new();
+    let bad = std::fs::read_to_string(crate_path("datasets/scenarios/lab_rig.toml")).unwrap().replacen(
+        "rpm = { min = 90.0",
+        "rpm = { min = -90.0",
+        1,
+    );
+    let path = w.write("bad.toml", &bad);
+    let text = pipeline_text("runs_per_scenario = 1\nduration_s = 1.0")
+        .replace(&crate_path("datasets/scenarios/lab_rig.toml"), &path.display().to_string());
+    let e = pipeline(&text).err().unwrap().to_string();
+    assert!(e.contains("scenarios") && e.contains("rpm.min") && e.contains("lab_normal"), "{e}");
+}
+
+/// Per-scenario downhole metrics and surface statistics of a 3-runs-per-label sweep.
+struct Sweep {
+    runs: RecordBatch,
+    surface: RecordBatch,
+}
+
+fn sweep() -> Sweep {
+    let w = Workdir::new();
+    let out = w.join("o");
+    simulate_into(&pipeline_text("runs_per_scenario = 3\nduration_s = 3.0"), &out, 2);
+    Sweep { runs: table(&out, "runs"), surface: table(&out, "surface") }
+}
+
+fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+fn by_scenario(s: &Sweep, metric: &str) -> BTreeMap<String, f64> {
+    let names = strings(&s.runs, "intended_label");
+    let vals = floats(&s.runs, metric);
+    let mut m: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for (n, v) in names.into_iter().zip(vals) {
+        m.entry(n.unwrap()).or_default().push(v);
+    }
+    m.into_iter().map(|(k, v)| (k, mean(&v))).collect()
+}
+
+#[test]
+fn scenario_signatures_and_surface_separability() {
+    let s = sweep();
+    let labels = strings(&s.runs, "label");
+    let intended = strings(&s.runs, "intended_label");
+    let mut table: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+    for (l, i) in labels.iter().zip(&intended) {
+        let e = table.entry(i.clone().unwrap()).or_default();
+        e.1 += 1;
+        if l == i {
+            e.0 += 1;
+        }
+    }
+    eprintln!("agreement (intended: agree/total): {table:?}");
+    let ssi = by_scenario(&s, "ssi");
+    let wf = by_scenario(&s, "wob_fluctuation");
+    let cr = by_scenario(&s, "contact_rate");
+    let stick = by_scenario(&s, "sticking_fraction");
+    eprintln!("ssi {ssi:?}\nwob_fluctuation {wf:?}\ncontact_rate {cr:?}\nsticking {stick:?}");
+    // Stick-slip: the bit stops periodically at high severity; SSI rises low → high (REFERENCE P9).
+    assert!(ssi["stick_slip_low"] < ssi["stick_slip_medium"] && ssi["stick_slip_medium"] < ssi["stick_slip_high"]);
+    assert!(ssi["stick_slip_high"] >= 1.0 && stick["stick_slip_high"] > 0.05);
+    assert!(ssi["normal"] < 0.3);
+    // Bit bounce: WOB fluctuation rises with the cam lift.
+    assert!(wf["bit_bounce_low"] < wf["bit_bounce_medium"] && wf["bit_bounce_medium"] < wf["bit_bounce_high"]);
+    assert!(wf["bit_bounce_low"] > wf["normal"]);
+    // Whirl: wall contact rises with the imbalance.
+    assert!(cr["whirl_low"] < cr["whirl_medium"] && cr["whirl_medium"] <= cr["whirl_high"]);
+    assert!(cr["whirl_low"] > cr["normal"]);
+    // Surface separability: per-label (measured) mean/std of motor current or axial acceleration differ
+    // from normal by more than the spread between normal runs.
+    let sl = strings(&s.surface, "label");
+    let cur = floats(&s.surface, "motor_current_a");
+    let acc = floats(&s.surface, "axial_accel_m_s2");
+    let mut stats: BTreeMap<String, [Vec<f64>; 2]> = BTreeMap::new();
+    for ((l, c), a) in sl.iter().zip(&cur).zip(&acc) {
+        let e = stats.entry(l.clone().unwrap()).or_default();
+        e[0].push(*c);
+        e[1].push(*a);
+    }
+    let sd = |x: &[f64]| {
+        let m = mean(x);
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+    };
+    let normal = stats.get("normal").expect("some runs measured normal");
+    let (n_cur_sd, n_acc_sd) = (sd(&normal[0]), sd(&normal[1]));
+    for (label, v) in &stats {
+        if label == "normal" {
+            continue;
+        }
+        let (c_sd, a_sd) = (sd(&v[0]), sd(&v[1]));
+        let dm = (mean(&v[0]) - mean(&normal[0])).abs();
+        eprintln!(
+            "{label}: current mean diff {dm:.3} sd {c_sd:.3} (normal {n_cur_sd:.3}); accel sd {a_sd:.3} (normal {n_acc_sd:.3})"
+        );
+        let separable = c_sd > 1.5 * n_cur_sd || a_sd > 1.5 * n_acc_sd || dm > 3.0 * n_cur_sd;
+        assert!(separable, "{label} not separable from normal on the surface channels");
+    }
+}
