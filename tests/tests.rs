@@ -5,3 +5,4 @@ mod util;
 mod cli;
 mod dataset;
 mod pipeline;
+mod ml;

@@ -1,10 +1,12 @@
 //! Argument parsing (clap derive) and dispatch: one module per subcommand,
 //! each with a single `run`.
 
+mod evaluate;
+mod features;
 mod inspect;
 mod run;
-#[allow(dead_code)] // used by the stage subcommands as they land
 mod stage;
+mod train;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -41,6 +43,12 @@ pub enum Command {
     Run(run::Args),
     /// Show a dataset's schema with units, rows, partitions and manifest.
     Inspect(inspect::Args),
+    /// Cut surface signals into windows, folds, noise levels and scalers (`windows`, `scalers`).
+    Features(features::Args),
+    /// Fit one GMM-HMM per label, fold and noise level (`models`, `training_curves`).
+    Train(train::Args),
+    /// Cross-validated confusion matrices, metrics, heatmaps and metrics.json; `--baseline` checks regressions.
+    Evaluate(evaluate::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -54,6 +62,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run::run(&global, args),
         Command::Inspect(args) => inspect::run(&global, args),
+        Command::Features(args) => features::run(&global, args),
+        Command::Train(args) => train::run(&global, args),
+        Command::Evaluate(args) => evaluate::run(&global, args),
     }
 }
 

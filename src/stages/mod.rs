@@ -2,9 +2,16 @@
 //! files), calls domain code, and writes datasets through the
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
+pub mod evaluate;
+pub mod features;
+pub mod ml_data;
+pub mod train;
+
 use crate::pipeline::StageRegistry;
 
 /// Adds every shipped stage to `registry`.
 pub fn register_builtin(registry: &mut StageRegistry) {
-    let _ = registry;
+    registry.register("features", features::FeaturesStage::factory);
+    registry.register("train", train::TrainStage::factory);
+    registry.register("evaluate", evaluate::EvaluateStage::factory);
 }

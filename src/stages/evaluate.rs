@@ -1,0 +1,274 @@
+//! `evaluate` stage: `windows`, `models` → `confusion`, `metrics`, plus the stage-owned files
+//! `<out>/figures/confusion_<noise>.{png,svg}` and `<out>/metrics.json`.
+//!
+//! Every test window of fold `f` is classified by the models of fold `f` (trained without it):
+//! argmax of the per-sample mean log-likelihood, `unknown` below the winning label's calibrated
+//! threshold. Sensor-fault windows are classified by the clean (`none`) models. An optional
+//! baseline turns a macro-F1 drop beyond `margin` into a stage error, raised before the
+//! datasets are committed so the failure repeats on every rerun. See docs/stages/ml.md.
+
+use arrow::array::RecordBatch;
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use super::ml_data::{
+    FOLD_POOLED, ModelRecord, WindowsTable, floats, ints, label_key, read_models, read_windows, strings, write_atomic,
+};
+use crate::dataset::units::plain_field;
+use crate::evaluate::{
+    BaselineSummary, ConfusionMatrix, CrossValReport, HeatmapParams, MetricsSummary, NoiseLevelMetrics,
+    check_regression, metrics_rows, render_png, render_svg,
+};
+use crate::features::NoiseSpec;
+use crate::hmm::{GmmHmmClassifier, Sequence, UnknownRule};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+
+/// Configuration of `[stages.evaluate]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluateConfig {
+    /// Baseline `metrics.json` (or `{ macro_f1 = { level = value } }`) to compare against (default none).
+    #[serde(default)]
+    pub baseline: Option<PathBuf>,
+    /// Allowed macro-F1 drop per noise level (default 0.02).
+    #[serde(default = "default_margin")]
+    pub margin: f64,
+    /// Write the PNG and SVG heatmaps (default true).
+    #[serde(default = "default_true")]
+    pub figures: bool,
+}
+
+fn default_margin() -> f64 {
+    0.02
+}
+fn default_true() -> bool {
+    true
+}
+
+/// The `evaluate` stage.
+pub struct EvaluateStage {
+    config: EvaluateConfig,
+}
+
+impl EvaluateStage {
+    /// Builds the stage from `[stages.evaluate]`, checking every key.
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let config: EvaluateConfig = spec.config()?;
+        if !(config.margin.is_finite() && config.margin >= 0.0) {
+            return Err(spec.problem(&["margin"], format!("must be a macro-F1 difference >= 0, got {}", config.margin)));
+        }
+        if let Some(p) = &config.baseline
+            && !p.is_file()
+        {
+            return Err(spec.problem(&["baseline"], format!("baseline file {} does not exist", p.display())));
+        }
+        Ok(Box::new(EvaluateStage { config }))
+    }
+}
+
+/// Schema of `confusion`.
+pub fn confusion_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"),
+        plain_field("true_label", DataType::Utf8, "label of the run the window was cut from"),
+        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
+        plain_field("count", DataType::Int64, "windows"),
+    ]))
+}
+
+/// Schema of `metrics`.
+pub fn metrics_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"),
+        plain_field("label", DataType::Utf8, "label, or `macro_avg`"),
+        plain_field("precision", DataType::Float64, "TP / predicted (macro mean on macro_avg)"),
+        plain_field("recall", DataType::Float64, "TP / support, unknown counts as a miss"),
+        plain_field("f1", DataType::Float64, "harmonic mean of precision and recall"),
+        plain_field("support", DataType::Int64, "windows with this true label (all on macro_avg)"),
+        plain_field("accuracy", DataType::Float64, "accuracy of the fold's matrix (unknown = wrong)"),
+        plain_field("macro_f1", DataType::Float64, "macro-F1 of the fold's matrix over present labels"),
+    ]))
+}
+
+fn classifier(models: &[ModelRecord]) -> Result<GmmHmmClassifier<String>, StageError> {
+    let labels = models.iter().map(|m| m.label.clone()).collect();
+    let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
+    Ok(GmmHmmClassifier::new(labels, models.iter().map(|m| m.model.clone()).collect())?
+        .with_unknown_rule(UnknownRule::PerLabel { thresholds })?)
+}
+
+/// Classifies the windows of one level with `models_of(fold)` and returns one matrix per fold.
+fn evaluate_level(
+    windows: &WindowsTable,
+    level: &str,
+    labels: &[String],
+    models: &BTreeMap<(String, String), Vec<ModelRecord>>,
+    model_level: &str,
+) -> Result<Vec<ConfusionMatrix>, StageError> {
+    let d = windows.channels.len();
+    let lw = &windows.levels[level];
+    let mut out = Vec::new();
+    for f in 0..windows.k() {
+        let mut cm = ConfusionMatrix::new(labels.to_vec())?;
+        let ws = lw.folds.get(&f).map(Vec::as_slice).unwrap_or(&[]);
+        if !ws.is_empty() {
+            let ms = models.get(&(model_level.to_string(), f.to_string())).ok_or_else(|| {
+                format!("models: no models for noise={model_level} fold={f}; rerun train")
+            })?;
+            if let Some(m) = ms.iter().find(|m| m.channels != windows.channels) {
+                return Err(format!("models noise={model_level} fold={f} label={}: channels {:?} differ from windows {:?}", m.label, m.channels, windows.channels).into());
+            }
+            let clf = classifier(ms)?;
+            let preds: Vec<Option<usize>> = ws
+                .par_iter()
+                .map(|w| -> Result<Option<usize>, StageError> {
+                    let c = clf.classify(&Sequence::new(&w.frames, d)?)?;
+                    Ok(c.label)
+                })
+                .collect::<Result<_, _>>()?;
+            for (w, p) in ws.iter().zip(preds) {
+                let predicted = p.map_or(crate::evaluate::UNKNOWN, |i| clf.labels()[i].as_str());
+                cm.add(&w.label, predicted)?;
+            }
+        }
+        out.push(cm);
+    }
+    Ok(out)
+}
+
+fn fold_name(fold: Option<usize>) -> String {
+    fold.map_or(FOLD_POOLED.to_string(), |f| f.to_string())
+}
+
+impl Stage for EvaluateStage {
+    fn name(&self) -> &str {
+        "evaluate"
+    }
+    fn inputs(&self) -> Vec<StageInput> {
+        let mut v = vec![StageInput::Dataset("windows".into()), StageInput::Dataset("models".into())];
+        if let Some(b) = &self.config.baseline {
+            v.push(StageInput::File(b.clone()));
+        }
+        v
+    }
+    fn outputs(&self) -> Vec<String> {
+        vec!["confusion".into(), "metrics".into()]
+    }
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).expect("config serialises")
+    }
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let windows = read_windows(&ctx.open("windows")?)?;
+        let models = read_models(&ctx.open("models")?)?;
+        let mut labels: Vec<String> = windows
+            .levels
+            .values()
+            .flat_map(|l| l.folds.values().flatten().map(|w| w.label.clone()))
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        labels.sort_by_key(|l| label_key(l));
+        let clean = NoiseSpec::None.level_name();
+        let mut reports: Vec<(String, bool, CrossValReport)> = Vec::new();
+        for level in windows.level_order() {
+            let fault = windows.levels[&level].fault;
+            let model_level = if fault { clean.as_str() } else { level.as_str() };
+            let folds = evaluate_level(&windows, &level, &labels, &models, model_level)?;
+            reports.push((level, fault, CrossValReport::from_folds(folds)?));
+        }
+        let fault_pooled: Vec<&ConfusionMatrix> = reports.iter().filter(|r| r.1).map(|r| r.2.pooled()).collect();
+        let all_faults = if fault_pooled.is_empty() { None } else { Some(ConfusionMatrix::sum(fault_pooled)?) };
+        let levels: Vec<NoiseLevelMetrics> = reports
+            .iter()
+            .map(|(level, fault, r)| {
+                let faults = if *fault {
+                    Some(r.pooled())
+                } else if *level == clean {
+                    all_faults.as_ref()
+                } else {
+                    None
+                };
+                NoiseLevelMetrics::from_confusion(level.clone(), r.pooled(), faults)
+            })
+            .collect();
+        let summary = MetricsSummary::new(levels)?;
+        for l in &summary.levels {
+            tracing::info!(noise = %l.noise_level, macro_f1 = l.macro_f1, accuracy = l.accuracy, unknown_rate = l.unknown_rate, "evaluated");
+        }
+        let json = serde_json::to_string_pretty(&summary)?;
+        write_atomic(&ctx.out().join("metrics.json"), format!("{json}\n").as_bytes())?;
+        if self.config.figures {
+            for (level, _, r) in &reports {
+                let params = HeatmapParams {
+                    title: format!("Confusion matrix, noise {level}, summed over {} folds", r.folds().len()),
+                    ..HeatmapParams::default()
+                };
+                let dir = ctx.out().join("figures");
+                write_atomic(&dir.join(format!("confusion_{level}.png")), &render_png(r.pooled(), &params)?)?;
+                write_atomic(&dir.join(format!("confusion_{level}.svg")), render_svg(r.pooled(), &params)?.as_bytes())?;
+            }
+        }
+        if let Some(path) = &self.config.baseline {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("reading baseline {}: {e}", path.display()))?;
+            let baseline = match serde_json::from_str::<MetricsSummary>(&text) {
+                Ok(s) => BaselineSummary::from(&s),
+                Err(_) => serde_json::from_str::<BaselineSummary>(&text).map_err(|e| {
+                    format!("baseline {}: neither a metrics.json nor {{\"macro_f1\": {{level: value}}}}: {e}", path.display())
+                })?,
+            };
+            let report = check_regression(&baseline, &summary, self.config.margin)?;
+            for l in &report.levels {
+                tracing::info!(noise = %l.noise_level, baseline = l.baseline_macro_f1, current = ?l.current_macro_f1, status = ?l.status, "baseline");
+            }
+            report.into_result()?;
+        }
+
+        let cs = confusion_schema();
+        let ms = metrics_schema();
+        let mut cw = ctx.writer("confusion", cs.clone(), &["noise"])?;
+        let mut mw = ctx.writer("metrics", ms.clone(), &["noise"])?;
+        for (level, _, r) in &reports {
+            let rows = r.confusion_rows();
+            let b = RecordBatch::try_new(
+                cs.clone(),
+                vec![
+                    strings(rows.iter().map(|r| fold_name(r.fold))),
+                    strings(rows.iter().map(|r| r.true_label.as_str())),
+                    strings(rows.iter().map(|r| r.predicted_label.as_str())),
+                    ints(rows.iter().map(|r| r.count as i64).collect()),
+                ],
+            )?;
+            cw.write(&[level], &b)?;
+            let mats: Vec<(Option<usize>, &ConfusionMatrix)> =
+                r.folds().iter().enumerate().map(|(i, m)| (Some(i), m)).chain([(None, r.pooled())]).collect();
+            let mut rows = Vec::new();
+            let mut macro_f1 = Vec::new();
+            for (fold, m) in mats {
+                let rs = metrics_rows(m, fold);
+                macro_f1.extend(std::iter::repeat_n(m.macro_f1(), rs.len()));
+                rows.extend(rs);
+            }
+            let b = RecordBatch::try_new(
+                ms.clone(),
+                vec![
+                    strings(rows.iter().map(|r| fold_name(r.fold))),
+                    strings(rows.iter().map(|r| r.label.as_str())),
+                    floats(rows.iter().map(|r| r.precision).collect()),
+                    floats(rows.iter().map(|r| r.recall).collect()),
+                    floats(rows.iter().map(|r| r.f1).collect()),
+                    ints(rows.iter().map(|r| r.support as i64).collect()),
+                    floats(rows.iter().map(|r| r.accuracy).collect()),
+                    floats(macro_f1),
+                ],
+            )?;
+            mw.write(&[level], &b)?;
+        }
+        ctx.commit(cw)?;
+        ctx.commit(mw)?;
+        Ok(())
+    }
+}

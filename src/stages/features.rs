@@ -1,0 +1,402 @@
+//! `features` stage: `surface` → `windows`, `scalers`.
+//!
+//! Cuts every run into windows, assigns grouped stratified folds by run, fits one z-score
+//! scaler per fold on the clean training windows, and writes each window once per noise level
+//! (and sensor fault), scaled by the scaler of its own test fold. See docs/stages/ml.md.
+
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use super::ml_data::{
+    FOLD_ALL, bools, col_f64, col_str, floats, ints, label_key, list_f64, list_f64_type, partition_value, strings,
+};
+use crate::dataset::read_file;
+use crate::dataset::units::{field, plain_field, si_field};
+use crate::features::{
+    DerivedChannel, FeatureError, FoldParams, NoiseSpec, STANDARD_CHANNELS, Signals, StandardScaler, ValidNoiseSpec,
+    Window, WindowParams, WindowValidParams,
+};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+
+/// Configuration of `[stages.features]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeaturesConfig {
+    /// Window length, s (default 2.0).
+    #[serde(default = "default_length_s")]
+    pub length_s: f64,
+    /// Hop between window starts, s (default 1.0).
+    #[serde(default = "default_hop_s")]
+    pub hop_s: f64,
+    /// Surface channels to keep, in column order (default: all five).
+    #[serde(default = "default_channels")]
+    pub channels: Vec<String>,
+    /// Derived channels appended after `channels` (default none).
+    #[serde(default)]
+    pub derived: Vec<DerivedChannel>,
+    /// Number of cross-validation folds, ≥ 2 (default 5).
+    #[serde(default = "default_k")]
+    pub k: usize,
+    /// Accept labels with fewer runs than folds (default false).
+    #[serde(default)]
+    pub allow_sparse_labels: bool,
+    /// Noise levels models are trained and tested on (default none, uniform 5, 10, 20 %).
+    #[serde(default = "default_noise")]
+    pub noise: Vec<NoiseSpec>,
+    /// Sensor faults applied to clean windows, for evaluation only (default none).
+    #[serde(default)]
+    pub faults: Vec<NoiseSpec>,
+    /// Seed of folds and noise (default: the pipeline seed).
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+fn default_length_s() -> f64 {
+    2.0
+}
+fn default_hop_s() -> f64 {
+    1.0
+}
+fn default_channels() -> Vec<String> {
+    STANDARD_CHANNELS.iter().map(|s| s.to_string()).collect()
+}
+fn default_k() -> usize {
+    5
+}
+fn default_noise() -> Vec<NoiseSpec> {
+    std::iter::once(NoiseSpec::None)
+        .chain([5.0, 10.0, 20.0].map(|percent| NoiseSpec::Uniform { percent, one_sided: false }))
+        .collect()
+}
+
+/// The `features` stage.
+pub struct FeaturesStage {
+    config: FeaturesConfig,
+    window: WindowValidParams,
+    noise: Vec<ValidNoiseSpec>,
+    faults: Vec<ValidNoiseSpec>,
+    seed: u64,
+}
+
+fn feature_problem(spec: &StageSpec, e: FeatureError) -> PipelineError {
+    match e {
+        FeatureError::InvalidParam { param, reason } => {
+            let key = param.split('.').next().unwrap_or(param);
+            spec.problem(&[key], reason)
+        }
+        other => spec.problem(&[], other.to_string()),
+    }
+}
+
+impl FeaturesStage {
+    /// Builds the stage from `[stages.features]`, checking every key.
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let mut config: FeaturesConfig = spec.config()?;
+        for c in &config.channels {
+            if !STANDARD_CHANNELS.contains(&c.as_str()) {
+                return Err(spec.problem(
+                    &["channels"],
+                    format!("unknown channel `{c}`; the surface dataset has {STANDARD_CHANNELS:?}"),
+                ));
+            }
+        }
+        let window = WindowParams::new()
+            .length_s(config.length_s)
+            .hop_s(config.hop_s)
+            .channels(config.channels.clone())
+            .derived(config.derived.clone())
+            .check()
+            .map_err(|e| feature_problem(spec, e))?;
+        FoldParams::new().k(config.k).check().map_err(|e| feature_problem(spec, e))?;
+        if config.noise.is_empty() {
+            return Err(spec.problem(&["noise"], "list at least one noise level, e.g. [{ kind = \"none\" }]"));
+        }
+        let outputs = window.output_channels();
+        let mut names: Vec<String> = Vec::new();
+        let mut check = |list: &[NoiseSpec], key: &str, want_fault: bool| -> Result<Vec<ValidNoiseSpec>, PipelineError> {
+            list.iter()
+                .map(|n| {
+                    let v = n.check().map_err(|e| spec.problem(&[key], e.to_string()))?;
+                    if n.is_fault() != want_fault {
+                        let msg = if want_fault {
+                            format!("`{}` is not a sensor fault; put noise levels in `noise`", n.level_name())
+                        } else {
+                            format!("`{}` is a sensor fault; put it in `faults` (faults are evaluated, never trained on)", n.level_name())
+                        };
+                        return Err(spec.problem(&[key], msg));
+                    }
+                    if let NoiseSpec::Dropout { channel: Some(c), .. }
+                    | NoiseSpec::Spikes { channel: Some(c), .. }
+                    | NoiseSpec::Drift { channel: Some(c), .. } = n
+                        && !outputs.contains(c)
+                    {
+                        return Err(spec.problem(&[key], format!("fault channel `{c}` is not a window channel {outputs:?}")));
+                    }
+                    let name = n.level_name();
+                    if names.contains(&name) {
+                        return Err(spec.problem(&[key], format!("level `{name}` is listed twice")));
+                    }
+                    names.push(name);
+                    Ok(v)
+                })
+                .collect()
+        };
+        let noise = check(&config.noise, "noise", false)?;
+        let faults = check(&config.faults, "faults", true)?;
+        if !faults.is_empty() && !config.noise.contains(&NoiseSpec::None) {
+            return Err(spec.problem(
+                &["faults"],
+                "faults are tested on models trained on clean windows; add { kind = \"none\" } to `noise`",
+            ));
+        }
+        let seed = config.seed.unwrap_or(spec.meta.seed);
+        config.seed = Some(seed);
+        Ok(Box::new(FeaturesStage { config, window, noise, faults, seed }))
+    }
+}
+
+/// Schema of `windows` for the given channel names.
+pub fn windows_schema(channels: &[String]) -> SchemaRef {
+    let mut fields = vec![
+        plain_field("window_id", DataType::Utf8, "window id: `<run_id>/w<window index, 6 digits>`"),
+        plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"),
+        plain_field("label", DataType::Utf8, "measured vibration label of the run"),
+        plain_field("window", DataType::Int64, "window index within the run (0-based)"),
+        si_field("t_start_s", DataType::Float64, "time of the window's first sample within the run"),
+        plain_field("fault", DataType::Boolean, "true for sensor-fault levels (evaluation only)"),
+    ];
+    for c in channels {
+        fields.push(field(
+            c,
+            list_f64_type(),
+            false,
+            Some("1"),
+            &format!("z-scored `{c}` samples, scaled with `scalers` fold = this window's fold (raw = value·std + mean)"),
+        ));
+    }
+    Arc::new(Schema::new(fields))
+}
+
+/// Schema of `scalers`.
+pub fn scalers_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("channel", DataType::Utf8, "window channel"),
+        plain_field("mean", DataType::Float64, "training mean, in the channel's own unit"),
+        plain_field("std", DataType::Float64, "training population std (1 if constant), in the channel's own unit"),
+        plain_field("constant", DataType::Boolean, "channel was constant in training (std replaced by 1)"),
+    ]))
+}
+
+/// A run of the surface dataset: its label and channel samples.
+struct Run {
+    label: String,
+    t: Vec<f64>,
+    data: BTreeMap<String, Vec<f64>>,
+}
+
+/// One clean window plus where it came from.
+struct Cut {
+    run_id: String,
+    label: String,
+    t_start_s: f64,
+    window: Window,
+}
+
+/// Seed of the noise of one run: SHA-256 of `(pipeline seed, run_id)`; window `i` then uses
+/// stream `i`. Independent of processing order and thread count, and common to all noise
+/// levels (common random numbers: 10 % noise is exactly twice the 5 % draw).
+pub fn run_noise_seed(seed: u64, run_id: &str) -> u64 {
+    let mut h = Sha256::new();
+    h.update(seed.to_le_bytes());
+    h.update(run_id.as_bytes());
+    let d = h.finalize();
+    u64::from_le_bytes(d[..8].try_into().expect("32-byte digest"))
+}
+
+impl FeaturesStage {
+    fn read_runs(&self, ctx: &StageContext) -> Result<BTreeMap<String, Run>, StageError> {
+        let ds = ctx.open("surface")?;
+        let mut needed: Vec<String> = self.window.channels().to_vec();
+        for d in self.window.derived() {
+            if !needed.iter().any(|n| n == d.source()) {
+                needed.push(d.source().to_string());
+            }
+        }
+        let mut runs: BTreeMap<String, Run> = BTreeMap::new();
+        for f in &ds.files {
+            let what = format!("surface {}", f.rel_path);
+            let label = partition_value(f, "label")?.to_string();
+            for b in read_file(f)? {
+                let ids = col_str(&b, "run_id", &what)?;
+                let t = col_f64(&b, "t_s", &what)?;
+                let cols = needed.iter().map(|c| col_f64(&b, c, &what)).collect::<Result<Vec<_>, _>>()?;
+                for i in 0..b.num_rows() {
+                    let id = ids.value(i);
+                    let run = runs.entry(id.to_string()).or_insert_with(|| Run {
+                        label: label.clone(),
+                        t: Vec::new(),
+                        data: needed.iter().map(|c| (c.clone(), Vec::new())).collect(),
+                    });
+                    if run.label != label {
+                        return Err(format!("{what}: run `{id}` appears under labels `{}` and `{label}`", run.label).into());
+                    }
+                    run.t.push(t.value(i));
+                    for (c, col) in needed.iter().zip(&cols) {
+                        run.data.get_mut(c).expect("inserted").push(col.value(i));
+                    }
+                }
+            }
+        }
+        if runs.is_empty() {
+            return Err("surface: the dataset has no rows; run the simulate stage first".into());
+        }
+        Ok(runs)
+    }
+
+    fn cut_run(&self, run_id: &str, run: &Run) -> Result<Vec<Cut>, StageError> {
+        let n = run.t.len();
+        if n < 2 {
+            return Ok(Vec::new());
+        }
+        let duration = run.t[n - 1] - run.t[0];
+        if !(duration > 0.0) {
+            return Err(format!("surface run `{run_id}`: t_s does not increase").into());
+        }
+        let dt = duration / (n - 1) as f64;
+        for i in 1..n {
+            let step = run.t[i] - run.t[i - 1];
+            if !(step > 0.0) || (step - dt).abs() > 1e-3 * dt {
+                return Err(format!(
+                    "surface run `{run_id}`: t_s is not uniform (step {step} s at row {i}, expected {dt} s); rows must be in time order"
+                )
+                .into());
+            }
+        }
+        let names: Vec<String> = run.data.keys().cloned().collect();
+        let data: Vec<Vec<f64>> = run.data.values().cloned().collect();
+        let signals = Signals::new(names, data, 1.0 / dt).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+        let set = self.window.cut(&signals).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+        Ok(set
+            .windows
+            .into_iter()
+            .map(|w| Cut { run_id: run_id.to_string(), label: run.label.clone(), t_start_s: run.t[w.start], window: w })
+            .collect())
+    }
+}
+
+impl Stage for FeaturesStage {
+    fn name(&self) -> &str {
+        "features"
+    }
+    fn inputs(&self) -> Vec<StageInput> {
+        vec![StageInput::Dataset("surface".into())]
+    }
+    fn outputs(&self) -> Vec<String> {
+        vec!["windows".into(), "scalers".into()]
+    }
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).expect("config serialises")
+    }
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let runs = self.read_runs(ctx)?;
+        let runs_vec: Vec<(&String, &Run)> = runs.iter().collect();
+        let per_run = runs_vec.par_iter().map(|(id, r)| self.cut_run(id, r)).collect::<Result<Vec<_>, _>>()?;
+        let short: Vec<&str> =
+            runs_vec.iter().zip(&per_run).filter(|(_, c)| c.is_empty()).map(|((id, _), _)| id.as_str()).collect();
+        if !short.is_empty() {
+            tracing::warn!(runs = short.len(), "runs shorter than one window give no windows: {short:?}");
+        }
+        let mut cuts: Vec<Cut> = per_run.into_iter().flatten().collect();
+        if cuts.is_empty() {
+            let longest = runs.values().map(|r| r.t.last().unwrap_or(&0.0) - r.t.first().unwrap_or(&0.0)).fold(0.0, f64::max);
+            return Err(format!(
+                "`stages.features.length_s` = {} s is longer than every run (longest {longest:.3} s): zero windows; shorten length_s",
+                self.config.length_s
+            )
+            .into());
+        }
+        cuts.sort_by(|a, b| (label_key(&a.label), &a.run_id, a.window.index).cmp(&(label_key(&b.label), &b.run_id, b.window.index)));
+
+        let folds = FoldParams::new()
+            .k(self.config.k)
+            .seed(self.seed)
+            .allow_sparse_labels(self.config.allow_sparse_labels)
+            .check()?;
+        let labels: Vec<&str> = cuts.iter().map(|c| c.label.as_str()).collect();
+        let groups: Vec<&str> = cuts.iter().map(|c| c.run_id.as_str()).collect();
+        let assignment = folds.split(&labels, &groups).map_err(|e| format!("`stages.features.k`: {e}"))?;
+        let fold_of = assignment.fold_of_window();
+        let k = self.config.k;
+        let channels = self.window.output_channels();
+
+        // Scalers: fold f on the clean windows of the other folds; `all` on every window.
+        let mut scalers: Vec<(String, StandardScaler)> = Vec::new();
+        for f in 0..k {
+            let train = (0..cuts.len()).filter(|&i| fold_of[i] != f).map(|i| &cuts[i].window);
+            scalers.push((f.to_string(), StandardScaler::fit(&channels, train)?));
+        }
+        scalers.push((FOLD_ALL.to_string(), StandardScaler::fit(&channels, cuts.iter().map(|c| &c.window))?));
+        scalers.sort_by(|a, b| a.0.cmp(&b.0));
+        let schema = scalers_schema();
+        let mut w = ctx.writer("scalers", schema.clone(), &["fold"])?;
+        for (fold, s) in &scalers {
+            let rows = s.rows();
+            let b = arrow::array::RecordBatch::try_new(
+                schema.clone(),
+                vec![
+                    strings(rows.iter().map(|r| r.channel.as_str())),
+                    floats(rows.iter().map(|r| r.mean).collect()),
+                    floats(rows.iter().map(|r| r.std).collect()),
+                    bools(rows.iter().map(|r| r.constant).collect()),
+                ],
+            )?;
+            w.write(&[fold], &b)?;
+        }
+        ctx.commit(w)?;
+
+        let by_fold: BTreeMap<usize, &StandardScaler> =
+            scalers.iter().filter_map(|(f, s)| f.parse().ok().map(|f: usize| (f, s))).collect();
+        let seeds: Vec<u64> = cuts.iter().map(|c| run_noise_seed(self.seed, &c.run_id)).collect();
+        let schema = windows_schema(&channels);
+        let mut w = ctx.writer("windows", schema.clone(), &["noise", "fold"])?;
+        let levels: Vec<(&ValidNoiseSpec, bool)> =
+            self.noise.iter().map(|n| (n, false)).chain(self.faults.iter().map(|n| (n, true))).collect();
+        let bar = crate::progress::bar(levels.len() as u64, "features");
+        for (spec, fault) in levels {
+            let level = spec.spec().level_name();
+            let noisy: Vec<Vec<Vec<f64>>> = (0..cuts.len())
+                .into_par_iter()
+                .map(|i| -> Result<Vec<Vec<f64>>, StageError> {
+                    let mut win = cuts[i].window.clone();
+                    spec.apply(&channels, &mut win.data, seeds[i], cuts[i].window.index as u64)?;
+                    by_fold[&fold_of[i]].transform(&mut win)?;
+                    Ok(win.data)
+                })
+                .collect::<Result<_, _>>()?;
+            for f in 0..k {
+                let idx: Vec<usize> = (0..cuts.len()).filter(|&i| fold_of[i] == f).collect();
+                let mut cols = vec![
+                    strings(idx.iter().map(|&i| format!("{}/w{:06}", cuts[i].run_id, cuts[i].window.index))),
+                    strings(idx.iter().map(|&i| cuts[i].run_id.as_str())),
+                    strings(idx.iter().map(|&i| cuts[i].label.as_str())),
+                    ints(idx.iter().map(|&i| cuts[i].window.index as i64).collect()),
+                    floats(idx.iter().map(|&i| cuts[i].t_start_s).collect()),
+                    bools(vec![fault; idx.len()]),
+                ];
+                for c in 0..channels.len() {
+                    cols.push(list_f64(idx.iter().map(|&i| noisy[i][c].as_slice())));
+                }
+                let b = arrow::array::RecordBatch::try_new(schema.clone(), cols)?;
+                w.write(&[&level, &f.to_string()], &b)?;
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        ctx.commit(w)?;
+        Ok(())
+    }
+}

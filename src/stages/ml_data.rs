@@ -1,0 +1,393 @@
+//! Shared I/O of the `features`, `train` and `evaluate` stages (and later
+//! `classify`): Arrow column access with errors that name dataset and column,
+//! list-column builders, the readers of `windows`, `scalers` and `models`, and
+//! atomic writes of stage-owned files (figures, `metrics.json`).
+//!
+//! Layout contract (see docs/stages/ml.md): a window is stored once, in the
+//! `fold=<f>` partition of the fold it is a *test* window of, with every channel
+//! z-scored by the scaler of fold `f` (fitted on the clean windows of the other
+//! folds). Training for fold `g` re-expresses a window of fold `f ≠ g` in
+//! scaler `g` with the exact affine map [`Rescale`].
+
+use arrow::array::{Array, ArrayRef, AsArray, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow::buffer::OffsetBuffer;
+use arrow::datatypes::{DataType, Field, Float64Type};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use crate::dataset::{Dataset, DatasetFile, read_file};
+use crate::evaluate::VIBRATION_LABELS;
+use crate::features::{NoiseSpec, ScalerRow, StandardScaler};
+use crate::hmm::{CovarianceType, GmmHmm, GmmHmmParts};
+use crate::pipeline::StageError;
+
+/// Fold key of the scaler and models fitted on every window (used by `classify`).
+pub const FOLD_ALL: &str = "all";
+/// Fold key of the rows summed over all test folds in `confusion` and `metrics`.
+pub const FOLD_POOLED: &str = "pooled";
+
+/// The element field of `List<Float64>` columns (non-null values).
+pub fn f64_item() -> Arc<Field> {
+    Arc::new(Field::new("item", DataType::Float64, false))
+}
+/// The element field of `List<Utf8>` columns.
+pub fn utf8_item() -> Arc<Field> {
+    Arc::new(Field::new("item", DataType::Utf8, false))
+}
+/// `List<Float64>` data type.
+pub fn list_f64_type() -> DataType {
+    DataType::List(f64_item())
+}
+
+/// Builds a `List<Float64>` array, one list per row.
+pub fn list_f64<'a>(rows: impl IntoIterator<Item = &'a [f64]>) -> ArrayRef {
+    let rows: Vec<&[f64]> = rows.into_iter().collect();
+    let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
+    let values = Float64Array::from_iter_values(rows.iter().flat_map(|r| r.iter().copied()));
+    Arc::new(ListArray::new(f64_item(), offsets, Arc::new(values), None))
+}
+
+/// Builds a `List<Utf8>` array, one list per row.
+pub fn list_utf8(rows: &[Vec<String>]) -> ArrayRef {
+    let offsets = OffsetBuffer::from_lengths(rows.iter().map(Vec::len));
+    let values = StringArray::from_iter_values(rows.iter().flatten());
+    Arc::new(ListArray::new(utf8_item(), offsets, Arc::new(values), None))
+}
+
+/// Shorthand constructors for owned columns.
+pub fn strings<S: AsRef<str>>(v: impl IntoIterator<Item = S>) -> ArrayRef {
+    Arc::new(StringArray::from_iter_values(v))
+}
+/// `Float64` column.
+pub fn floats(v: Vec<f64>) -> ArrayRef {
+    Arc::new(Float64Array::from(v))
+}
+/// `Int64` column.
+pub fn ints(v: Vec<i64>) -> ArrayRef {
+    Arc::new(Int64Array::from(v))
+}
+/// `Boolean` column.
+pub fn bools(v: Vec<bool>) -> ArrayRef {
+    Arc::new(BooleanArray::from(v))
+}
+
+fn column<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ArrayRef, StageError> {
+    batch.column_by_name(name).ok_or_else(|| format!("{what}: missing column `{name}`").into())
+}
+
+fn bad_type(what: &str, name: &str, expected: &str, found: &DataType) -> StageError {
+    format!("{what}: column `{name}` must be {expected}, found {found}").into()
+}
+
+/// A `Float64` column, or an error naming `what` (dataset/file) and the column.
+pub fn col_f64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Float64Array, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "Float64", c.data_type()))
+}
+/// An `Int64` column.
+pub fn col_i64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Int64Array, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_primitive_opt::<arrow::datatypes::Int64Type>().ok_or_else(|| bad_type(what, name, "Int64", c.data_type()))
+}
+/// A `Utf8` column.
+pub fn col_str<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a StringArray, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_string_opt::<i32>().ok_or_else(|| bad_type(what, name, "Utf8", c.data_type()))
+}
+/// A `Boolean` column.
+pub fn col_bool<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a BooleanArray, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_boolean_opt().ok_or_else(|| bad_type(what, name, "Boolean", c.data_type()))
+}
+/// A `List<_>` column.
+pub fn col_list<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ListArray, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_list_opt::<i32>().ok_or_else(|| bad_type(what, name, "List", c.data_type()))
+}
+/// Row `i` of a `List<Float64>` column as a vector.
+pub fn list_row_f64(list: &ListArray, i: usize, what: &str, name: &str) -> Result<Vec<f64>, StageError> {
+    let v = list.value(i);
+    let a = v.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "List<Float64>", v.data_type()))?;
+    if a.null_count() > 0 {
+        return Err(format!("{what}: column `{name}` row {i} holds nulls").into());
+    }
+    Ok(a.values().to_vec())
+}
+
+/// The value of hive key `key` of a dataset file.
+pub fn partition_value<'a>(f: &'a DatasetFile, key: &str) -> Result<&'a str, StageError> {
+    f.partition
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+        .ok_or_else(|| format!("{}: file is not under a `{key}=` partition", f.path.display()).into())
+}
+
+/// Sort key of a label: the ten drilltwin labels in canonical order, then any other label by name.
+pub fn label_key(label: &str) -> (usize, String) {
+    (VIBRATION_LABELS.iter().position(|l| *l == label).unwrap_or(VIBRATION_LABELS.len()), label.to_string())
+}
+
+/// Sort key of a fold partition value: numeric folds in order, then `all`/others by name.
+pub fn fold_key(fold: &str) -> (u64, String) {
+    (fold.parse::<u64>().unwrap_or(u64::MAX), fold.to_string())
+}
+
+/// Writes `bytes` to `path` atomically: a hidden temp file in the same directory, then rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
+    let dir = path.parent().ok_or_else(|| format!("{}: no parent directory", path.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("renaming {} to {}: {e}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+/// One window read back from `windows`.
+#[derive(Debug, Clone)]
+pub struct WindowRecord {
+    /// `<run_id>/w<index>`.
+    pub window_id: String,
+    /// Simulation run.
+    pub run_id: String,
+    /// Measured label of the run.
+    pub label: String,
+    /// Start time within the run, s.
+    pub t_start_s: f64,
+    /// Row-major `T × D` samples (the layout [`crate::hmm::Sequence`] views), scaled by the
+    /// scaler of the window's own fold.
+    pub frames: Vec<f64>,
+}
+
+/// The windows of one noise level.
+#[derive(Debug, Clone, Default)]
+pub struct LevelWindows {
+    /// True for sensor-fault levels (evaluation only, never trained on).
+    pub fault: bool,
+    /// Test fold → its windows, in stored order.
+    pub folds: BTreeMap<usize, Vec<WindowRecord>>,
+}
+
+/// The whole `windows` dataset in memory.
+#[derive(Debug, Clone, Default)]
+pub struct WindowsTable {
+    /// Channel (list column) names, in column order: the `D` of the frames.
+    pub channels: Vec<String>,
+    /// Noise level name → windows; iterate with [`WindowsTable::level_order`].
+    pub levels: BTreeMap<String, LevelWindows>,
+    /// Level names in the order the features stage configured them (clean noise levels, then faults).
+    pub order: Vec<String>,
+}
+
+impl WindowsTable {
+    /// Level names: configured order, then any level found only on disk.
+    pub fn level_order(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.order.iter().filter(|l| self.levels.contains_key(*l)).cloned().collect();
+        let rest: Vec<String> = self.levels.keys().filter(|l| !v.contains(l)).cloned().collect();
+        v.extend(rest);
+        v
+    }
+    /// Number of test folds (largest fold index + 1).
+    pub fn k(&self) -> usize {
+        self.levels.values().flat_map(|l| l.folds.keys()).max().map_or(0, |m| m + 1)
+    }
+}
+
+/// Fixed (non-channel) columns of `windows`.
+pub const WINDOW_META_COLUMNS: [&str; 6] = ["window_id", "run_id", "label", "window", "t_start_s", "fault"];
+
+/// Reads `windows` (partitioned by noise, fold).
+pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
+    let mut table = WindowsTable::default();
+    if let Some(m) = &ds.manifest {
+        for key in ["noise", "faults"] {
+            if let Some(list) = m.config.get(key) {
+                let specs: Vec<NoiseSpec> = serde_json::from_value(list.clone())
+                    .map_err(|e| format!("windows manifest: config `{key}` is not a noise list: {e}"))?;
+                table.order.extend(specs.iter().map(NoiseSpec::level_name));
+            }
+        }
+    }
+    for f in &ds.files {
+        let what = f.path.display().to_string();
+        let noise = partition_value(f, "noise")?.to_string();
+        let fold_s = partition_value(f, "fold")?;
+        let fold: usize =
+            fold_s.parse().map_err(|_| format!("{what}: fold partition `{fold_s}` is not a fold number"))?;
+        for b in read_file(f)? {
+            let channels: Vec<String> = b
+                .schema()
+                .fields()
+                .iter()
+                .filter(|fl| matches!(fl.data_type(), DataType::List(_)))
+                .map(|fl| fl.name().clone())
+                .collect();
+            if table.channels.is_empty() {
+                table.channels = channels.clone();
+            } else if table.channels != channels {
+                return Err(format!("{what}: channels {channels:?} differ from {:?}", table.channels).into());
+            }
+            let ids = col_str(&b, "window_id", &what)?;
+            let runs = col_str(&b, "run_id", &what)?;
+            let labels = col_str(&b, "label", &what)?;
+            let t0 = col_f64(&b, "t_start_s", &what)?;
+            let fault = col_bool(&b, "fault", &what)?;
+            let lists = channels.iter().map(|c| col_list(&b, c, &what)).collect::<Result<Vec<_>, _>>()?;
+            let level = table.levels.entry(noise.clone()).or_default();
+            let out = level.folds.entry(fold).or_default();
+            for i in 0..b.num_rows() {
+                level.fault = fault.value(i);
+                let rows = channels
+                    .iter()
+                    .zip(&lists)
+                    .map(|(c, l)| list_row_f64(l, i, &what, c))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let t = rows[0].len();
+                if let Some(c) = rows.iter().position(|r| r.len() != t) {
+                    return Err(format!("{what}: row {i}: channel `{}` has {} samples, expected {t}", channels[c], rows[c].len()).into());
+                }
+                let d = rows.len();
+                let mut frames = vec![0.0; t * d];
+                for (c, r) in rows.iter().enumerate() {
+                    for (s, v) in r.iter().enumerate() {
+                        frames[s * d + c] = *v;
+                    }
+                }
+                out.push(WindowRecord {
+                    window_id: ids.value(i).to_string(),
+                    run_id: runs.value(i).to_string(),
+                    label: labels.value(i).to_string(),
+                    t_start_s: t0.value(i),
+                    frames,
+                });
+            }
+        }
+    }
+    Ok(table)
+}
+
+/// Reads `scalers` (partitioned by fold) into fold key → scaler.
+pub fn read_scalers(ds: &Dataset) -> Result<BTreeMap<String, StandardScaler>, StageError> {
+    let mut rows: BTreeMap<String, Vec<ScalerRow>> = BTreeMap::new();
+    for f in &ds.files {
+        let what = f.path.display().to_string();
+        let fold = partition_value(f, "fold")?.to_string();
+        for b in read_file(f)? {
+            let ch = col_str(&b, "channel", &what)?;
+            let mean = col_f64(&b, "mean", &what)?;
+            let std = col_f64(&b, "std", &what)?;
+            let constant = col_bool(&b, "constant", &what)?;
+            let e = rows.entry(fold.clone()).or_default();
+            for i in 0..b.num_rows() {
+                e.push(ScalerRow {
+                    channel: ch.value(i).to_string(),
+                    mean: mean.value(i),
+                    std: std.value(i),
+                    constant: constant.value(i),
+                });
+            }
+        }
+    }
+    rows.into_iter()
+        .map(|(fold, r)| {
+            StandardScaler::from_rows(r).map(|s| (fold.clone(), s)).map_err(|e| format!("scalers fold={fold}: {e}").into())
+        })
+        .collect()
+}
+
+/// The exact affine map from one fold's z-scores to another's:
+/// `y = x · std_from / std_to + (mean_from − mean_to) / std_to` per channel.
+#[derive(Debug, Clone)]
+pub struct Rescale {
+    scale: Vec<f64>,
+    shift: Vec<f64>,
+}
+
+impl Rescale {
+    /// The map from `from`-scaled to `to`-scaled values. Errors if the channel lists differ.
+    pub fn new(from: &StandardScaler, to: &StandardScaler, channels: &[String]) -> Result<Self, StageError> {
+        for s in [from, to] {
+            let names: Vec<&str> = s.rows().iter().map(|r| r.channel.as_str()).collect();
+            if names != channels.iter().map(String::as_str).collect::<Vec<_>>() {
+                return Err(format!("scaler channels {names:?} do not match window channels {channels:?}").into());
+            }
+        }
+        let (scale, shift) =
+            from.rows().iter().zip(to.rows()).map(|(f, t)| (f.std / t.std, (f.mean - t.mean) / t.std)).unzip();
+        Ok(Self { scale, shift })
+    }
+    /// Applies the map to row-major frames.
+    pub fn apply(&self, frames: &[f64]) -> Vec<f64> {
+        let d = self.scale.len();
+        frames.iter().enumerate().map(|(i, x)| x * self.scale[i % d] + self.shift[i % d]).collect()
+    }
+}
+
+/// One trained label model read back from `models`.
+#[derive(Debug, Clone)]
+pub struct ModelRecord {
+    /// Label the model was trained on.
+    pub label: String,
+    /// Feature channels, in frame order.
+    pub channels: Vec<String>,
+    /// The model.
+    pub model: GmmHmm,
+    /// Calibrated `unknown` threshold, nats per sample.
+    pub unknown_threshold: f64,
+}
+
+/// Reads `models` into `(noise, fold)` → models in canonical label order.
+pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelRecord>>, StageError> {
+    let mut out: BTreeMap<(String, String), Vec<ModelRecord>> = BTreeMap::new();
+    for f in &ds.files {
+        let what = f.path.display().to_string();
+        let key = (partition_value(f, "noise")?.to_string(), partition_value(f, "fold")?.to_string());
+        for b in read_file(f)? {
+            let label = col_str(&b, "label", &what)?;
+            let q = col_i64(&b, "n_states", &what)?;
+            let m = col_i64(&b, "n_mix", &what)?;
+            let ct = col_str(&b, "covariance_type", &what)?;
+            let chans = col_list(&b, "channels", &what)?;
+            let lists: Vec<&ListArray> = ["startprob", "transmat", "weights", "means", "covars"]
+                .iter()
+                .map(|c| col_list(&b, c, &what))
+                .collect::<Result<_, _>>()?;
+            let thr = col_f64(&b, "unknown_threshold", &what)?;
+            for i in 0..b.num_rows() {
+                let row = |j: usize, name: &str| list_row_f64(lists[j], i, &what, name);
+                let channels: Vec<String> =
+                    chans.value(i).as_string::<i32>().iter().map(|s| s.unwrap_or_default().to_string()).collect();
+                let covariance_type = match ct.value(i) {
+                    "full" => CovarianceType::Full,
+                    "diagonal" => CovarianceType::Diagonal,
+                    other => return Err(format!("{what}: row {i}: unknown covariance_type `{other}`").into()),
+                };
+                let parts = GmmHmmParts {
+                    n_states: usize::try_from(q.value(i)).map_err(|_| format!("{what}: row {i}: bad n_states"))?,
+                    n_mix: usize::try_from(m.value(i)).map_err(|_| format!("{what}: row {i}: bad n_mix"))?,
+                    n_features: channels.len(),
+                    covariance_type,
+                    start: row(0, "startprob")?,
+                    transitions: row(1, "transmat")?,
+                    weights: row(2, "weights")?,
+                    means: row(3, "means")?,
+                    covariances: row(4, "covars")?,
+                };
+                let model = GmmHmm::from_parts(parts)
+                    .map_err(|e| format!("{what}: row {i} (label `{}`): {e}", label.value(i)))?;
+                out.entry(key.clone()).or_default().push(ModelRecord {
+                    label: label.value(i).to_string(),
+                    channels,
+                    model,
+                    unknown_threshold: thr.value(i),
+                });
+            }
+        }
+    }
+    for v in out.values_mut() {
+        v.sort_by_key(|r| label_key(&r.label));
+    }
+    Ok(out)
+}

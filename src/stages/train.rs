@@ -1,0 +1,243 @@
+//! `train` stage: `windows`, `scalers` → `models`, `training_curves`.
+//!
+//! For every clean-or-noisy level × fold (0..k and `all`) × label, fits one GMM-HMM on that
+//! label's training windows (all folds but the test fold, re-expressed in the fold's scaler)
+//! and calibrates its `unknown` threshold. Fits run in parallel; rows are written sorted by
+//! (noise, fold, label). See docs/stages/ml.md.
+
+use arrow::array::RecordBatch;
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+use super::ml_data::{
+    FOLD_ALL, Rescale, bools, floats, fold_key, ints, label_key, list_f64, list_f64_type, list_utf8, read_scalers,
+    read_windows, strings, utf8_item,
+};
+use crate::dataset::units::plain_field;
+use crate::hmm::{CovarianceType, GmmHmm, GmmHmmParams, GmmHmmValidParams, HmmError, Sequence, calibrate_threshold};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+
+/// Configuration of `[stages.train]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// GMM-HMM hyper-parameters (`[stages.train.model]`; thesis defaults Q = 4, M = 2, full, 40 iterations).
+    #[serde(default)]
+    pub model: GmmHmmParams,
+    /// Seed of every fit's restarts (default: the pipeline seed). `model.seed` must stay unset.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Quantile of a label's own training scores used as its `unknown` threshold (default 0.01).
+    #[serde(default = "default_quantile")]
+    pub unknown_quantile: f64,
+}
+
+fn default_quantile() -> f64 {
+    0.01
+}
+
+/// The `train` stage.
+pub struct TrainStage {
+    config: TrainConfig,
+    params: GmmHmmValidParams,
+}
+
+impl TrainStage {
+    /// Builds the stage from `[stages.train]`, checking every key.
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let mut config: TrainConfig = spec.config()?;
+        if config.model.seed != GmmHmmParams::default().seed {
+            return Err(spec.problem(&["model", "seed"], "set `stages.train.seed` instead (default: the pipeline seed)"));
+        }
+        let seed = config.seed.unwrap_or(spec.meta.seed);
+        config.seed = Some(seed);
+        config.model.seed = seed;
+        let params = config.model.clone().check().map_err(|e| match e {
+            HmmError::InvalidParam { name, reason } => spec.problem(&["model", name], reason),
+            other => spec.problem(&["model"], other.to_string()),
+        })?;
+        if !(0.0..=1.0).contains(&config.unknown_quantile) {
+            return Err(spec.problem(
+                &["unknown_quantile"],
+                format!("must be a quantile in [0, 1], got {}", config.unknown_quantile),
+            ));
+        }
+        Ok(Box::new(TrainStage { config, params }))
+    }
+}
+
+/// Schema of `models`.
+pub fn models_schema() -> SchemaRef {
+    let l = list_f64_type;
+    Arc::new(Schema::new(vec![
+        plain_field("label", DataType::Utf8, "label the model was trained on"),
+        plain_field("n_states", DataType::Int64, "hidden states Q"),
+        plain_field("n_mix", DataType::Int64, "Gaussian components per state M"),
+        plain_field("n_features", DataType::Int64, "features D (= length of channels)"),
+        plain_field("channels", DataType::List(utf8_item()), "feature channels in frame order"),
+        plain_field("covariance_type", DataType::Utf8, "`full` or `diagonal`"),
+        plain_field("startprob", l(), "initial state probabilities, shape Q"),
+        plain_field("transmat", l(), "transition matrix, row-major Q×Q: [i·Q + j] = P(j | i)"),
+        plain_field("weights", l(), "mixture weights, row-major Q×M: [i·M + k]"),
+        plain_field("means", l(), "component means, row-major Q×M×D: [(i·M + k)·D + d]"),
+        plain_field("covars", l(), "covariances, full Q×M×D×D [((i·M + k)·D + r)·D + c]; diagonal Q×M×D"),
+        plain_field("train_loglik", DataType::Float64, "log-likelihood of the training windows under the model, nats"),
+        plain_field("iterations", DataType::Int64, "EM iterations of the kept restart"),
+        plain_field("converged", DataType::Boolean, "kept restart stopped on the relative tolerance"),
+        plain_field("best_restart", DataType::Int64, "index of the kept restart"),
+        plain_field("n_windows", DataType::Int64, "training windows"),
+        plain_field("unknown_threshold", DataType::Float64, "calibrated unknown threshold, nats per sample"),
+    ]))
+}
+
+/// Schema of `training_curves`.
+pub fn curves_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("label", DataType::Utf8, "label of the model"),
+        plain_field("restart", DataType::Int64, "restart index"),
+        plain_field("iteration", DataType::Int64, "EM iteration (0-based)"),
+        plain_field("loglik", DataType::Float64, "training log-likelihood before that iteration's M-step, nats"),
+    ]))
+}
+
+struct Task {
+    noise: String,
+    fold: String,
+    label: String,
+    windows: Vec<Vec<f64>>,
+}
+
+struct Trained {
+    model: GmmHmm,
+    threshold: f64,
+    n_windows: usize,
+}
+
+fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, quantile: f64) -> Result<Trained, StageError> {
+    let ctx = |e: HmmError| format!("training noise={} fold={} label={}: {e}", t.noise, t.fold, t.label);
+    let seqs = t.windows.iter().map(|w| Sequence::new(w, d)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
+    let model = params.fit(&seqs).map_err(ctx)?;
+    let scores = seqs.iter().map(|s| model.mean_log_likelihood(s)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
+    let threshold = calibrate_threshold(&scores, quantile).map_err(ctx)?;
+    Ok(Trained { model, threshold, n_windows: seqs.len() })
+}
+
+impl Stage for TrainStage {
+    fn name(&self) -> &str {
+        "train"
+    }
+    fn inputs(&self) -> Vec<StageInput> {
+        vec![StageInput::Dataset("windows".into()), StageInput::Dataset("scalers".into())]
+    }
+    fn outputs(&self) -> Vec<String> {
+        vec!["models".into(), "training_curves".into()]
+    }
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).expect("config serialises")
+    }
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let windows = read_windows(&ctx.open("windows")?)?;
+        let scalers = read_scalers(&ctx.open("scalers")?)?;
+        let channels = windows.channels.clone();
+        let d = channels.len();
+        let k = windows.k();
+        let mut fold_keys: Vec<String> = (0..k).map(|f| f.to_string()).collect();
+        fold_keys.push(FOLD_ALL.into());
+        fold_keys.sort_by_key(|f| fold_key(f));
+        let mut tasks: Vec<Task> = Vec::new();
+        for (noise, level) in &windows.levels {
+            if level.fault {
+                continue;
+            }
+            for fold in &fold_keys {
+                let to = scalers.get(fold).ok_or_else(|| format!("scalers: no fold `{fold}`; rerun features"))?;
+                let mut by_label: std::collections::BTreeMap<(usize, String), Vec<Vec<f64>>> = Default::default();
+                for (f, ws) in &level.folds {
+                    if f.to_string() == *fold {
+                        continue;
+                    }
+                    let from = scalers.get(&f.to_string()).ok_or_else(|| format!("scalers: no fold `{f}`"))?;
+                    let map = Rescale::new(from, to, &channels)?;
+                    for w in ws {
+                        by_label.entry(label_key(&w.label)).or_default().push(map.apply(&w.frames));
+                    }
+                }
+                for ((_, label), ws) in by_label {
+                    tasks.push(Task { noise: noise.clone(), fold: fold.clone(), label, windows: ws });
+                }
+            }
+        }
+        if tasks.is_empty() {
+            return Err("windows: no clean or noisy training windows (only sensor faults?)".into());
+        }
+        let bar = crate::progress::bar(tasks.len() as u64, "train");
+        let quantile = self.config.unknown_quantile;
+        let trained: Vec<Trained> = tasks
+            .par_iter()
+            .map(|t| {
+                let r = fit_one(t, d, &self.params, quantile);
+                bar.inc(1);
+                r
+            })
+            .collect::<Result<_, _>>()?;
+        bar.finish_and_clear();
+
+        let ms = models_schema();
+        let cs = curves_schema();
+        let mut mw = ctx.writer("models", ms.clone(), &["noise", "fold"])?;
+        let mut cw = ctx.writer("training_curves", cs.clone(), &["noise", "fold"])?;
+        let mut i = 0;
+        while i < tasks.len() {
+            let j = (i..tasks.len()).find(|&j| tasks[j].noise != tasks[i].noise || tasks[j].fold != tasks[i].fold).unwrap_or(tasks.len());
+            let (ts, rs) = (&tasks[i..j], &trained[i..j]);
+            let parts: Vec<_> = rs.iter().map(|r| r.model.to_parts()).collect();
+            let reports: Vec<_> = rs.iter().map(|r| r.model.fit_report().cloned().unwrap_or_default()).collect();
+            let cov = |c: CovarianceType| match c {
+                CovarianceType::Full => "full",
+                CovarianceType::Diagonal => "diagonal",
+            };
+            let b = RecordBatch::try_new(
+                ms.clone(),
+                vec![
+                    strings(ts.iter().map(|t| t.label.as_str())),
+                    ints(parts.iter().map(|p| p.n_states as i64).collect()),
+                    ints(parts.iter().map(|p| p.n_mix as i64).collect()),
+                    ints(parts.iter().map(|p| p.n_features as i64).collect()),
+                    list_utf8(&vec![channels.clone(); ts.len()]),
+                    strings(parts.iter().map(|p| cov(p.covariance_type))),
+                    list_f64(parts.iter().map(|p| p.start.as_slice())),
+                    list_f64(parts.iter().map(|p| p.transitions.as_slice())),
+                    list_f64(parts.iter().map(|p| p.weights.as_slice())),
+                    list_f64(parts.iter().map(|p| p.means.as_slice())),
+                    list_f64(parts.iter().map(|p| p.covariances.as_slice())),
+                    floats(reports.iter().map(|r| r.restarts.get(r.best_restart).map_or(f64::NAN, |b| b.final_log_likelihood)).collect()),
+                    ints(reports.iter().map(|r| r.restarts.get(r.best_restart).map_or(0, |b| b.log_likelihoods.len() as i64)).collect()),
+                    bools(reports.iter().map(|r| r.restarts.get(r.best_restart).is_some_and(|b| b.converged)).collect()),
+                    ints(reports.iter().map(|r| r.best_restart as i64).collect()),
+                    ints(rs.iter().map(|r| r.n_windows as i64).collect()),
+                    floats(rs.iter().map(|r| r.threshold).collect()),
+                ],
+            )?;
+            mw.write(&[&ts[0].noise, &ts[0].fold], &b)?;
+            let (mut label, mut restart, mut iter, mut ll) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for (t, rep) in ts.iter().zip(&reports) {
+                for r in &rep.restarts {
+                    for (it, v) in r.log_likelihoods.iter().enumerate() {
+                        label.push(t.label.as_str());
+                        restart.push(r.restart as i64);
+                        iter.push(it as i64);
+                        ll.push(*v);
+                    }
+                }
+            }
+            let b = RecordBatch::try_new(cs.clone(), vec![strings(label), ints(restart), ints(iter), floats(ll)])?;
+            cw.write(&[&ts[0].noise, &ts[0].fold], &b)?;
+            i = j;
+        }
+        ctx.commit(mw)?;
+        ctx.commit(cw)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,269 @@
+//! features → train → evaluate on a synthetic `surface` dataset (the simulate stage is not
+//! needed): ten labels, each a distinct signal family (label-specific offsets, sine frequency
+//! and amplitude, plus seeded noise), several runs per label.
+
+use arrow::array::{AsArray, RecordBatch};
+use arrow::datatypes::{DataType, Float64Type, Schema};
+use drilltwin::dataset::units::{plain_field, si_field};
+use drilltwin::dataset::{Dataset, DatasetWriter, Provenance};
+use drilltwin::evaluate::{MetricsSummary, VIBRATION_LABELS};
+use drilltwin::features::STANDARD_CHANNELS;
+use drilltwin::pipeline::{self, RunOptions, StageRegistry, TomlSource, ValidPipeline};
+use rand::{RngExt, SeedableRng};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::sync::Arc;
+
+use crate::util::{Workdir, tree_bytes};
+
+const FS_HZ: f64 = 20.0;
+const RUN_S: f64 = 12.0;
+
+/// Writes `<out>/surface` with `runs` runs per label.
+fn write_surface(out: &Path, runs: usize) {
+    let mut fields = vec![plain_field("run_id", DataType::Utf8, "run"), si_field("t_s", DataType::Float64, "time")];
+    for c in STANDARD_CHANNELS {
+        fields.push(si_field(c, DataType::Float64, "channel"));
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let mut w = DatasetWriter::create(out, "surface", schema.clone(), &["label"], Provenance::new("simulate", serde_json::json!({}), vec![]))
+        .unwrap();
+    let n = (RUN_S * FS_HZ) as usize;
+    for (l, label) in VIBRATION_LABELS.iter().enumerate() {
+        for r in 0..runs {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64((l * 100 + r) as u64);
+            let lf = l as f64;
+            let freq = 0.5 + 0.35 * lf;
+            let phase: f64 = rng.random::<f64>() * 6.28;
+            let t: Vec<f64> = (0..n).map(|i| i as f64 / FS_HZ).collect();
+            let mut cols: Vec<Vec<f64>> = Vec::new();
+            for c in 0..5 {
+                let cf = c as f64;
+                // Offsets step by 3 per label on each channel (in different directions), noise 0.2.
+                let offset = 100.0 * (cf + 1.0) + 3.0 * lf * if c % 2 == 0 { 1.0 } else { -1.0 } + 1.5 * ((lf * (cf + 2.0)) % 3.0);
+                let amp = 0.5 + 0.15 * ((lf + cf) % 4.0);
+                cols.push(
+                    t.iter()
+                        .map(|&x| offset + amp * (6.283 * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5))
+                        .collect(),
+                );
+            }
+            let id = format!("{label}-{r:02}");
+            let mut arrays: Vec<arrow::array::ArrayRef> = vec![
+                Arc::new(arrow::array::StringArray::from(vec![id.as_str(); n])),
+                Arc::new(arrow::array::Float64Array::from(t.clone())),
+            ];
+            for c in cols {
+                arrays.push(Arc::new(arrow::array::Float64Array::from(c)));
+            }
+            w.write(&[label], &RecordBatch::try_new(schema.clone(), arrays).unwrap()).unwrap();
+        }
+    }
+    w.commit().unwrap();
+}
+
+const PIPELINE: &str = r#"
+[pipeline]
+name = "ml-test"
+seed = 7
+
+[stages.features]
+length_s = 2.0
+hop_s = 2.0
+k = 3
+noise = [{ kind = "none" }, { kind = "uniform", percent = 1 }]
+faults = [{ kind = "spikes", count = 3, k_std = 5.0 }]
+
+[stages.train]
+unknown_quantile = 0.0
+[stages.train.model]
+n_states = 2
+n_mix = 1
+max_iter = 8
+n_restarts = 1
+
+[stages.evaluate]
+"#;
+
+fn run_pipeline(out: &Path, text: &str) -> Result<pipeline::RunSummary, String> {
+    let p = ValidPipeline::from_source(TomlSource { file: "ml.toml".into(), text: text.into() }, &StageRegistry::builtin())
+        .map_err(|e| e.to_string())?;
+    pipeline::run(&p, &RunOptions::new(out)).map_err(|e| format!("{e:#}"))
+}
+
+fn load_error(text: &str) -> String {
+    match ValidPipeline::from_source(TomlSource { file: "ml.toml".into(), text: text.into() }, &StageRegistry::builtin()) {
+        Ok(_) => panic!("expected a config error"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn summary(out: &Path) -> MetricsSummary {
+    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn end_to_end_classifies_separated_synthetic_labels() {
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 4);
+    let s = run_pipeline(&out, PIPELINE).unwrap();
+    assert_eq!(s.stages.iter().map(|s| s.stage.as_str()).collect::<Vec<_>>(), ["features", "train", "evaluate"]);
+    let m = summary(&out);
+    assert_eq!(m.schema_version, drilltwin::evaluate::SUMMARY_SCHEMA_VERSION);
+    let names: Vec<&str> = m.levels.iter().map(|l| l.noise_level.as_str()).collect();
+    assert_eq!(names, ["none", "uniform_1pct", "spikes_3x5std"]);
+    // 10 labels × 4 runs × 6 windows, each window tested once.
+    for l in &m.levels {
+        assert_eq!(l.n_windows, 240, "{}", l.noise_level);
+    }
+    // Offsets 3 apart against ±1 sines: the classes barely overlap, so a working pipeline is near-perfect.
+    let none = m.level("none").unwrap();
+    assert!(none.macro_f1 >= 0.95, "macro-F1 {}", none.macro_f1);
+    assert!(m.level("uniform_1pct").unwrap().macro_f1 >= 0.9);
+    assert!(none.fault_accuracy.is_some());
+    assert!(m.level("spikes_3x5std").unwrap().fault_accuracy.is_some());
+    assert!((0.0..=1.0).contains(&none.unknown_rate));
+    // Heatmaps per level; the PNG decodes to the default size.
+    for l in &names {
+        let png = out.join(format!("figures/confusion_{l}.png"));
+        let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+        let info = dec.read_info().unwrap().info().clone();
+        assert_eq!((info.width, info.height), (1000, 900));
+        let svg = std::fs::read_to_string(out.join(format!("figures/confusion_{l}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") || svg.contains("<svg"));
+    }
+    // Confusion rows: per level 3 folds + pooled, 10 × 11 cells each; pooled counts = windows.
+    let conf = Dataset::open(&out.join("confusion")).unwrap().read_table().unwrap();
+    assert_eq!(conf.num_rows(), 3 * 4 * 110);
+    // Models: 10 labels × (3 folds + all) × 2 trained levels; faults are never trained.
+    let models = Dataset::open(&out.join("models")).unwrap().read_table().unwrap();
+    assert_eq!(models.num_rows(), 80);
+    let noise = models.column_by_name("noise").unwrap().as_string::<i32>();
+    assert!(noise.iter().all(|n| n != Some("spikes_3x5std")));
+    // A second run is fully cached.
+    let s = run_pipeline(&out, PIPELINE).unwrap();
+    assert!(s.stages.iter().all(|s| s.status == pipeline::StageStatus::Cached));
+}
+
+#[test]
+fn no_run_contributes_windows_to_two_folds_and_scalers_use_training_windows_only() {
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 3);
+    let text = PIPELINE.replace("[stages.evaluate]\n", "");
+    run_pipeline(&out, &text).unwrap();
+    let t = Dataset::open(&out.join("windows")).unwrap().read_table().unwrap();
+    let run = t.column_by_name("run_id").unwrap().as_string::<i32>();
+    let fold = t.column_by_name("fold").unwrap().as_string::<i32>();
+    let noise = t.column_by_name("noise").unwrap().as_string::<i32>();
+    let mut folds_of: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for i in 0..t.num_rows() {
+        folds_of.entry(run.value(i).into()).or_default().insert(fold.value(i).into());
+    }
+    assert_eq!(folds_of.len(), 30);
+    for (r, f) in &folds_of {
+        assert_eq!(f.len(), 1, "run {r} is in folds {f:?}");
+    }
+    // Scaler of fold f, recomputed by hand from the raw surface samples of the runs outside
+    // fold f (window length = hop = 2 s over 12 s runs covers every sample exactly once).
+    let surf = Dataset::open(&out.join("surface")).unwrap().read_table().unwrap();
+    let srun = surf.column_by_name("run_id").unwrap().as_string::<i32>();
+    let sc = Dataset::open(&out.join("scalers")).unwrap().read_table().unwrap();
+    for f in ["0", "1", "2", "all"] {
+        for c in STANDARD_CHANNELS {
+            let x = surf.column_by_name(c).unwrap().as_primitive::<Float64Type>();
+            let vals: Vec<f64> = (0..surf.num_rows())
+                .filter(|&i| f == "all" || !folds_of[srun.value(i)].contains(f))
+                .map(|i| x.value(i))
+                .collect();
+            let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+            let std = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+            let ch = sc.column_by_name("channel").unwrap().as_string::<i32>();
+            let fo = sc.column_by_name("fold").unwrap().as_string::<i32>();
+            let i = (0..sc.num_rows()).find(|&i| ch.value(i) == c && fo.value(i) == f).unwrap();
+            let m = sc.column_by_name("mean").unwrap().as_primitive::<Float64Type>().value(i);
+            let s = sc.column_by_name("std").unwrap().as_primitive::<Float64Type>().value(i);
+            assert!((m - mean).abs() < 1e-9 * mean.abs().max(1.0), "fold {f} {c}: {m} vs {mean}");
+            assert!((s - std).abs() < 1e-9 * std, "fold {f} {c}: {s} vs {std}");
+        }
+    }
+    // Clean windows of fold f are scaled with scaler f: de-scaling the first sample gives the raw value.
+    let ch0 = t.column_by_name(STANDARD_CHANNELS[0]).unwrap().as_list::<i32>();
+    let t0 = t.column_by_name("t_start_s").unwrap().as_primitive::<Float64Type>();
+    let i = (0..t.num_rows()).find(|&i| noise.value(i) == "none" && t0.value(i) == 2.0).unwrap();
+    let f = fold.value(i);
+    let ch = sc.column_by_name("channel").unwrap().as_string::<i32>();
+    let fo = sc.column_by_name("fold").unwrap().as_string::<i32>();
+    let j = (0..sc.num_rows()).find(|&j| ch.value(j) == STANDARD_CHANNELS[0] && fo.value(j) == f).unwrap();
+    let (m, s) = (
+        sc.column_by_name("mean").unwrap().as_primitive::<Float64Type>().value(j),
+        sc.column_by_name("std").unwrap().as_primitive::<Float64Type>().value(j),
+    );
+    let z = ch0.value(i).as_primitive::<Float64Type>().value(0);
+    let raw_col = surf.column_by_name(STANDARD_CHANNELS[0]).unwrap().as_primitive::<Float64Type>();
+    let st = surf.column_by_name("t_s").unwrap().as_primitive::<Float64Type>();
+    let k = (0..surf.num_rows()).find(|&k| srun.value(k) == run.value(i) && st.value(k) == 2.0).unwrap();
+    assert!((z * s + m - raw_col.value(k)).abs() < 1e-9 * m.abs());
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_bytes() {
+    let wd = Workdir::new();
+    wd.write("ml.toml", PIPELINE);
+    let mut trees = Vec::new();
+    for threads in ["1", "2"] {
+        let out = format!("out{threads}");
+        write_surface(&wd.join(&out), 3);
+        let o = wd.drilltwin(&["--threads", threads, "--out", &out, "evaluate", "--pipeline", "ml.toml"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut t = Vec::new();
+        for d in ["windows", "scalers", "models", "training_curves", "confusion", "metrics"] {
+            t.push((d, tree_bytes(&wd.join(&out).join(d))));
+        }
+        t.push(("metrics.json", vec![(String::new(), std::fs::read(wd.join(&out).join("metrics.json")).unwrap())]));
+        trees.push(t);
+    }
+    assert!(trees[0] == trees[1], "outputs differ between 1 and 2 threads");
+}
+
+#[test]
+fn baseline_regression_sets_the_exit_code() {
+    let wd = Workdir::new();
+    wd.write("ml.toml", PIPELINE);
+    write_surface(&wd.join("out"), 3);
+    // A baseline no real run can reach: macro-F1 ≤ 1 < 1.5 − margin.
+    wd.write("high.json", r#"{"macro_f1": {"none": 1.5}}"#);
+    let o = wd.drilltwin(&["evaluate", "--pipeline", "ml.toml", "--baseline", "high.json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("none"));
+    // Its own metrics.json as the baseline passes.
+    std::fs::copy(wd.join("out/metrics.json"), wd.join("base.json")).unwrap();
+    let o = wd.drilltwin(&["evaluate", "--pipeline", "ml.toml", "--baseline", "base.json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The same check from the pipeline's `baseline` key fails the run.
+    let text = PIPELINE.replace("[stages.evaluate]\n", "[stages.evaluate]\nbaseline = \"high.json\"\nmargin = 0.1\n");
+    wd.write("ml_base.toml", &text);
+    let o = wd.drilltwin(&["run", "ml_base.toml"]);
+    assert_ne!(o.status.code(), Some(0));
+}
+
+#[test]
+fn bad_config_errors_name_the_key() {
+    let e = load_error(&PIPELINE.replace("k = 3", "k = 1"));
+    assert!(e.contains("stages.features.k") && e.contains("2 folds"), "{e}");
+    let e = load_error(&PIPELINE.replace("hop_s = 2.0", "hop_s = 2.0\nchannels = [\"motor_current_a\", \"bogus_n\"]"));
+    assert!(e.contains("stages.features.channels") && e.contains("bogus_n"), "{e}");
+    let e = load_error(&PIPELINE.replace("n_mix = 1", "n_mix = 0"));
+    assert!(e.contains("stages.train.model.n_mix"), "{e}");
+    let e = load_error(&PIPELINE.replace("faults = [", "faults = [{ kind = \"uniform\", percent = 3 }, "));
+    assert!(e.contains("stages.features.faults"), "{e}");
+    let e = load_error(&PIPELINE.replace("[stages.evaluate]\n", "[stages.evaluate]\nmargin = -1\n"));
+    assert!(e.contains("stages.evaluate.margin"), "{e}");
+    // Windows longer than every run: a clear runtime error naming length_s.
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 3);
+    let e = run_pipeline(&out, &PIPELINE.replace("length_s = 2.0", "length_s = 60.0")).unwrap_err();
+    assert!(e.contains("length_s") && e.contains("zero windows"), "{e}");
+}
