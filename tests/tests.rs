@@ -4,5 +4,6 @@ mod util;
 
 mod cli;
 mod dataset;
+mod ml;
 mod pipeline;
 mod simulate;

@@ -1,10 +1,13 @@
 //! Argument parsing (clap derive) and dispatch: one module per subcommand,
 //! each with a single `run`.
 
+mod evaluate;
+mod features;
 mod inspect;
 mod run;
 mod simulate;
 mod stage;
+mod train;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -43,6 +46,12 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Simulate the scenario sweep of a pipeline's `[stages.simulate]` (runs, surface, loads, downhole).
     Simulate(simulate::Args),
+    /// Cut surface signals into windows, folds, noise levels and scalers (`windows`, `scalers`).
+    Features(features::Args),
+    /// Fit one GMM-HMM per label, fold and noise level (`models`, `training_curves`).
+    Train(train::Args),
+    /// Cross-validated confusion matrices, metrics, heatmaps and metrics.json; `--baseline` checks regressions.
+    Evaluate(evaluate::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -57,6 +66,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(args) => run::run(&global, args),
         Command::Inspect(args) => inspect::run(&global, args),
         Command::Simulate(args) => simulate::run(&global, args),
+        Command::Features(args) => features::run(&global, args),
+        Command::Train(args) => train::run(&global, args),
+        Command::Evaluate(args) => evaluate::run(&global, args),
     }
 }
 

@@ -76,7 +76,11 @@ mod tests {
 
     fn model() -> DamageModel {
         // Basquin S_a = a N^b with a = 1000 MPa, b = -0.1: N(S_a) = (S_a/a)^(1/b).
-        DamageModel::new(SnCurve::basquin(1000e6, -0.1, StressMeasure::Amplitude).unwrap(), MeanStress::new(MeanStressMethod::None)).unwrap()
+        DamageModel::new(
+            SnCurve::basquin(1000e6, -0.1, StressMeasure::Amplitude).unwrap(),
+            MeanStress::new(MeanStressMethod::None),
+        )
+        .unwrap()
     }
 
     fn cycles_to_failure(amplitude_pa: f64) -> f64 {

@@ -2,6 +2,11 @@
 //! files), calls domain code, and writes datasets through the
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
+pub mod evaluate;
+pub mod features;
+pub mod ml_data;
+pub mod train;
+
 use crate::pipeline::StageRegistry;
 
 pub mod simulate;
@@ -9,4 +14,7 @@ pub mod simulate;
 /// Adds every shipped stage to `registry`.
 pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("simulate", simulate::SimulateStage::factory);
+    registry.register("features", features::FeaturesStage::factory);
+    registry.register("train", train::TrainStage::factory);
+    registry.register("evaluate", evaluate::EvaluateStage::factory);
 }
