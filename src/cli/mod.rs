@@ -1,9 +1,9 @@
 //! Argument parsing (clap derive) and dispatch: one module per subcommand,
 //! each with a single `run`.
 
+mod ingest;
 mod inspect;
 mod run;
-#[allow(dead_code)] // used by the stage subcommands as they land
 mod stage;
 
 use anyhow::Context;
@@ -41,6 +41,8 @@ pub enum Command {
     Run(run::Args),
     /// Show a dataset's schema with units, rows, partitions and manifest.
     Inspect(inspect::Args),
+    /// Ingest MCAP recordings: a directory with a mapping, or a pipeline's ingest stage.
+    Ingest(ingest::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -54,7 +56,14 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run::run(&global, args),
         Command::Inspect(args) => inspect::run(&global, args),
+        Command::Ingest(args) => ingest::run(&global, args),
     }
+}
+
+/// 0 when everything succeeded, 1 when a stage finished but some of its items
+/// (e.g. recordings) failed. Fatal errors exit with 2 (see `main`).
+pub fn exit_code(summary: &drilltwin::pipeline::RunSummary) -> ExitCode {
+    if summary.failed_items() > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
 }
 
 /// Flags shared by every subcommand.

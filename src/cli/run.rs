@@ -40,5 +40,5 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     if !global.quiet {
         println!("{summary}");
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(super::exit_code(&summary))
 }

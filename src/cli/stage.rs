@@ -43,5 +43,5 @@ pub fn run_stage(global: &Global, source: TomlSource, name: &str) -> anyhow::Res
     if !global.quiet {
         println!("{summary}");
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(super::exit_code(&summary))
 }

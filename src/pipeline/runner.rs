@@ -52,6 +52,9 @@ pub struct StageReport {
     pub datasets: Vec<String>,
     /// Wall time spent on the stage (checking the cache included).
     pub wall: Duration,
+    /// Items the stage could not process while it still finished (e.g. bad
+    /// recordings); 0 for a cached stage.
+    pub failed_items: u64,
 }
 
 /// What a run did.
@@ -63,6 +66,13 @@ pub struct RunSummary {
     pub stages: Vec<StageReport>,
     /// Total wall time.
     pub wall: Duration,
+}
+
+impl RunSummary {
+    /// Failed items over all stages (the CLI exits with 1 when > 0).
+    pub fn failed_items(&self) -> u64 {
+        self.stages.iter().map(|s| s.failed_items).sum()
+    }
 }
 
 impl fmt::Display for RunSummary {
@@ -93,7 +103,11 @@ impl fmt::Display for RunSummary {
             self.stages.len() - ran,
             self.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.rows).sum::<u64>(),
             self.wall.as_secs_f64()
-        )
+        )?;
+        for s in self.stages.iter().filter(|s| s.failed_items > 0) {
+            write!(f, "\nstage `{}`: {} items failed (see its datasets)", s.stage, s.failed_items)?;
+        }
+        Ok(())
     }
 }
 
@@ -164,22 +178,22 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         let provenance = Provenance::new(&name, stage.config(), inputs);
         let outputs = stage.outputs();
         let cached = if forced[i] { None } else { cached_outputs(&opts.out, &outputs, &provenance)? };
-        let (status, manifests) = match cached {
+        let (status, manifests, failed_items) = match cached {
             Some(manifests) => {
                 tracing::info!(stage = %name, "cached");
-                (StageStatus::Cached, manifests)
+                (StageStatus::Cached, manifests, 0)
             }
             None => {
                 tracing::info!(stage = %name, "running");
                 let mut ctx = StageContext::new(&opts.out, provenance, outputs.clone());
                 stage.run(&mut ctx).map_err(|source| PipelineError::Stage { stage: name.clone(), source })?;
-                let manifests = ctx.into_committed();
+                let (manifests, failed_items) = ctx.finish();
                 for o in &outputs {
                     if !manifests.iter().any(|m| &m.dataset == o) {
                         return Err(PipelineError::MissingOutput { stage: name, dataset: o.clone() });
                     }
                 }
-                (StageStatus::Ran, manifests)
+                (StageStatus::Ran, manifests, failed_items)
             }
         };
         let report = StageReport {
@@ -188,6 +202,7 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             rows: manifests.iter().map(|m| m.rows).sum(),
             datasets: outputs,
             wall: t0.elapsed(),
+            failed_items,
         };
         tracing::info!(stage = %report.stage, rows = report.rows, wall_s = report.wall.as_secs_f64(), "done");
         reports.push(report);

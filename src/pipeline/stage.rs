@@ -3,7 +3,10 @@
 use arrow::datatypes::SchemaRef;
 use std::path::{Path, PathBuf};
 
-use crate::dataset::{Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, hash::file_sha256};
+use crate::dataset::{
+    Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance,
+    hash::{file_sha256, sha256_hex},
+};
 
 /// Something a stage reads: a dataset of the output root, or a plain file
 /// (a string definition, a user history). Both are hashed for caching.
@@ -13,6 +16,16 @@ pub enum StageInput {
     Dataset(String),
     /// A file, by path (relative to the working directory).
     File(PathBuf),
+    /// A set of files (e.g. every recording under a directory) declared as ONE
+    /// input named `files:<label>`: its content hash is the SHA-256 of the
+    /// sorted `path<TAB>sha256` lines, the files hashed in parallel. One
+    /// manifest entry instead of thousands.
+    Files {
+        /// Names the input in manifests (e.g. the directory scanned).
+        label: String,
+        /// The files; order does not matter.
+        paths: Vec<PathBuf>,
+    },
 }
 
 /// Boxed error type stages return; the runner wraps it with the stage name.
@@ -42,11 +55,12 @@ pub struct StageContext {
     provenance: Provenance,
     outputs: Vec<String>,
     committed: Vec<Manifest>,
+    failed_items: u64,
 }
 
 impl StageContext {
     pub(crate) fn new(out: &Path, provenance: Provenance, outputs: Vec<String>) -> Self {
-        StageContext { out: out.to_path_buf(), provenance, outputs, committed: Vec::new() }
+        StageContext { out: out.to_path_buf(), provenance, outputs, committed: Vec::new(), failed_items: 0 }
     }
 
     /// The output root.
@@ -79,8 +93,15 @@ impl StageContext {
         Ok(self.committed.last().expect("just pushed"))
     }
 
-    pub(crate) fn into_committed(self) -> Vec<Manifest> {
-        self.committed
+    /// Records `n` items (e.g. recordings) that failed while the stage as a
+    /// whole succeeded; the run summary reports them and the CLI exits with 1.
+    pub fn record_item_failures(&mut self, n: u64) {
+        self.failed_items += n;
+    }
+
+    /// Committed manifests and the number of failed items.
+    pub(crate) fn finish(self) -> (Vec<Manifest>, u64) {
+        (self.committed, self.failed_items)
     }
 }
 
@@ -91,6 +112,17 @@ pub(crate) fn input_ref(out: &Path, input: &StageInput) -> Result<Option<InputRe
             .map(|m| InputRef { name: name.clone(), content_hash: m.content_hash })),
         StageInput::File(path) => {
             Ok(Some(InputRef { name: format!("file:{}", path.display()), content_hash: file_sha256(path)? }))
+        }
+        StageInput::Files { label, paths } => {
+            use rayon::prelude::*;
+            let mut paths: Vec<&PathBuf> = paths.iter().collect();
+            paths.sort();
+            paths.dedup();
+            let lines = paths
+                .par_iter()
+                .map(|p| Ok(format!("{}\t{}\n", p.display(), file_sha256(p)?)))
+                .collect::<Result<Vec<String>, DatasetError>>()?;
+            Ok(Some(InputRef { name: format!("files:{label}"), content_hash: sha256_hex(lines.concat().as_bytes()) }))
         }
     }
 }

@@ -42,7 +42,7 @@ pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, TopicSumm
 pub use plan::{ChannelAssignment, ReadPlan};
 pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, read_mcap, read_recording};
 
-#[cfg(test)]
-mod test_writer;
+#[doc(hidden)]
+pub mod testing;
 #[cfg(test)]
 mod tests;

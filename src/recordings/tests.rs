@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::test_writer::*;
+use super::testing::*;
 use super::*;
 
 /// Directory of the rosbag2 sample files: `$DRILLTWIN_MCAP_SAMPLES`, else

@@ -1,5 +1,9 @@
-//! Test-only MCAP writer: synthetic JSON and ROS 2 CDR recordings with any
-//! compression, with or without a summary section / chunks.
+//! Test support (hidden from the docs): an MCAP writer for synthetic JSON and
+//! ROS 2 CDR recordings with any compression, with or without a summary
+//! section / chunks. Used by the unit tests, the integration tests and the
+//! fixture/benchmark generators; not part of the library API. Its functions
+//! panic on writer errors, which only a bug here can cause (they write to memory).
+#![allow(missing_docs)]
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -88,6 +92,7 @@ pub struct CdrWriter {
     buf: Vec<u8>,
 }
 
+#[allow(clippy::new_without_default)]
 impl CdrWriter {
     pub fn new() -> Self {
         Self { buf: vec![0x00, 0x01, 0x00, 0x00] }

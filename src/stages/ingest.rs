@@ -1,0 +1,562 @@
+//! `ingest`: MCAP recordings → `recordings`, `recording_surface`, `recording_gaps`.
+//!
+//! Every recording is read through one mapping file (`datasets/mappings/*.toml`,
+//! format in `recordings::mapping`), converted to SI and aligned onto one clock
+//! by `recordings::align` (grid at `alignment.rate_hz` over the span all present
+//! channels cover; linear interpolation or as-of, as the mapping says). Gaps
+//! are recorded, never filled: a grid point inside a gap is null and flagged
+//! `in_gap`. Files are processed in parallel; a bad file does not stop the
+//! batch: it gets a `recordings` row with status `failed` and the reason, no
+//! surface rows, and counts as a failed item (the CLI then exits with 1).
+//! Column reference: docs/stages/ingest.md.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow::array::{
+    ArrayRef, BooleanArray, Float64Array, Int64Array, ListBuilder, RecordBatch, StringArray, StringBuilder,
+};
+use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::hash::file_sha256;
+use crate::dataset::units::{field, plain_field, si_field};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use crate::recordings::{MappingSpec, McapFile, Recording, SurfaceChannel, ValidMapping, align, read_mcap};
+
+/// Where the recordings are: a directory scanned recursively for `*.mcap`, or explicit files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RecordingsSource {
+    /// A directory, scanned recursively (hidden entries skipped), files sorted by path.
+    Dir(PathBuf),
+    /// An explicit list of files.
+    Files(Vec<PathBuf>),
+}
+
+/// How a recording's trip id is derived.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum TripRule {
+    /// The parent directory relative to the recordings root (`root/T1/a.mcap` →
+    /// `T1`, `root/T1/day2/a.mcap` → `T1/day2`); files directly in the root get
+    /// the root directory's name; with an explicit file list, the parent
+    /// directory's name.
+    #[default]
+    ParentDir,
+    /// The file name without its extension (one trip per recording).
+    FileStem,
+    /// The same trip id for every recording.
+    Constant(String),
+}
+
+/// `[stages.ingest]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IngestConfig {
+    /// Directory (recursive `*.mcap`) or list of files.
+    pub recordings: RecordingsSource,
+    /// Mapping file (topics/fields → surface channels, units, alignment).
+    pub mapping: PathBuf,
+    /// Trip id rule. Default `parent_dir`.
+    #[serde(default)]
+    pub trip_id: TripRule,
+    /// Stop the whole stage (nothing written, exit 2) at the first bad file
+    /// instead of recording it as failed. Default false.
+    #[serde(default)]
+    pub fail_on_error: bool,
+}
+
+/// The ingest stage.
+pub struct IngestStage {
+    config: IngestConfig,
+    mapping: ValidMapping,
+}
+
+/// Reads and checks a mapping file.
+pub fn load_mapping(path: &Path) -> Result<ValidMapping, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read mapping {}: {e}", path.display()))?;
+    let spec: MappingSpec = toml::from_str(&text).map_err(|e| format!("mapping {}: {e}", path.display()))?;
+    spec.check().map_err(|e| format!("mapping {}: {e}", path.display()))
+}
+
+impl IngestStage {
+    /// Builds the stage from its pipeline table (reads and checks the mapping).
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let config: IngestConfig = spec.config()?;
+        if let TripRule::Constant(c) = &config.trip_id
+            && c.is_empty()
+        {
+            return Err(spec.problem(&["trip_id"], "constant trip id must not be empty"));
+        }
+        if let RecordingsSource::Files(files) = &config.recordings
+            && files.is_empty()
+        {
+            return Err(spec.problem(&["recordings"], "empty list; give a directory or at least one file"));
+        }
+        let mapping = load_mapping(&config.mapping).map_err(|m| spec.problem(&["mapping"], m))?;
+        if mapping.channels.is_empty() {
+            return Err(spec.problem(&["mapping"], "the mapping has no [[channels]]; nothing would be ingested"));
+        }
+        Ok(Box::new(IngestStage { config, mapping }))
+    }
+
+    /// The recordings to ingest, sorted by path, each with its trip id.
+    fn files(&self) -> Result<Vec<(PathBuf, String)>, String> {
+        match &self.config.recordings {
+            RecordingsSource::Dir(root) => {
+                if !root.is_dir() {
+                    return Err(format!(
+                        "recordings directory {} does not exist or is not a directory",
+                        root.display()
+                    ));
+                }
+                let mut files = Vec::new();
+                scan(root, &mut files)?;
+                files.sort();
+                Ok(files
+                    .into_iter()
+                    .map(|p| {
+                        let t = self.trip(Some(root), &p);
+                        (p, t)
+                    })
+                    .collect())
+            }
+            RecordingsSource::Files(list) => {
+                let mut files = list.clone();
+                files.sort();
+                files.dedup();
+                Ok(files
+                    .into_iter()
+                    .map(|p| {
+                        let t = self.trip(None, &p);
+                        (p, t)
+                    })
+                    .collect())
+            }
+        }
+    }
+
+    fn trip(&self, root: Option<&Path>, path: &Path) -> String {
+        let name = |p: &Path| {
+            std::path::absolute(p).ok().and_then(|a| a.file_name().map(|n| n.to_string_lossy().into_owned()))
+        };
+        match &self.config.trip_id {
+            TripRule::Constant(c) => c.clone(),
+            TripRule::FileStem => path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            TripRule::ParentDir => {
+                let parent = path.parent().unwrap_or(Path::new(""));
+                let rel = root.and_then(|r| parent.strip_prefix(r).ok()).filter(|r| !r.as_os_str().is_empty());
+                match (rel, root) {
+                    (Some(rel), _) => {
+                        rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
+                    }
+                    (None, Some(r)) => name(r).unwrap_or_default(),
+                    (None, None) => name(parent).unwrap_or_default(),
+                }
+            }
+        }
+    }
+}
+
+/// Recursive `*.mcap` listing; hidden entries (`.name`) are skipped.
+fn scan(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), String> {
+    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+    for e in entries {
+        let e = e.map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+        if e.file_name().to_string_lossy().starts_with('.') {
+            continue;
+        }
+        let p = e.path();
+        if p.is_dir() {
+            scan(&p, out)?;
+        } else if p.extension().is_some_and(|x| x == "mcap") {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+/// Column name of a surface channel in `recording_surface`.
+pub fn surface_column(c: SurfaceChannel) -> &'static str {
+    match c {
+        SurfaceChannel::MotorCurrent => "motor_current_a",
+        SurfaceChannel::AxialAcceleration => "axial_accel_m_s2",
+        SurfaceChannel::RotarySpeed => "rotary_speed_rad_s",
+        SurfaceChannel::HookLoad => "hook_load_n",
+        SurfaceChannel::SurfaceTorque => "surface_torque_nm",
+    }
+}
+
+/// Schema of `recordings`.
+pub fn recordings_schema() -> SchemaRef {
+    let mut f = vec![
+        field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file content (null if unreadable)"),
+        plain_field("path", DataType::Utf8, "file path as scanned"),
+        plain_field("trip_id", DataType::Utf8, "trip the recording belongs to"),
+        plain_field("status", DataType::Utf8, "ok | partial | failed"),
+        field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
+        field("start_time_ns", DataType::Int64, true, Some("ns"), "earliest message log time, ns since the Unix epoch"),
+        field("end_time_ns", DataType::Int64, true, Some("ns"), "latest message log time, ns since the Unix epoch"),
+        field("duration_s", DataType::Float64, true, Some("s"), "end - start"),
+        field("aligned_start_time_ns", DataType::Int64, true, Some("ns"), "log time of t_s = 0 in recording_surface"),
+        field(
+            "channels_found",
+            DataType::List(Arc::new(Field::new("item", DataType::Utf8, true))),
+            false,
+            None,
+            "surface channels with samples",
+        ),
+    ];
+    for c in SurfaceChannel::ALL {
+        f.push(field(&format!("{}_rate_hz", c.name()), DataType::Float64, true, Some("Hz"), "mean sample rate"));
+    }
+    f.extend([
+        field("messages", DataType::Int64, true, None, "messages in the file (all topics)"),
+        plain_field("decoded_messages", DataType::Int64, "mapped messages decoded into samples"),
+        plain_field("decode_failures", DataType::Int64, "mapped messages that did not decode"),
+        plain_field("samples", DataType::Int64, "rows written to recording_surface"),
+        plain_field("gaps", DataType::Int64, "gap records over all channels"),
+        si_field("gap_s", DataType::Float64, "total gap duration over all channels"),
+    ]);
+    Arc::new(Schema::new(f))
+}
+
+/// Schema of `recording_surface` (partitioned by `trip_id`).
+pub fn surface_schema() -> SchemaRef {
+    let mut f = vec![
+        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the file content"),
+        si_field("t_s", DataType::Float64, "time since the recording's aligned start"),
+    ];
+    for c in SurfaceChannel::ALL {
+        f.push(field(
+            surface_column(c),
+            DataType::Float64,
+            true,
+            Some(c.si_unit()),
+            "null where the channel is missing or inside a gap",
+        ));
+    }
+    f.push(plain_field("in_gap", DataType::Boolean, "some present channel is inside a gap"));
+    Arc::new(Schema::new(f))
+}
+
+/// Schema of `recording_gaps`.
+pub fn gaps_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the file content"),
+        plain_field("channel", DataType::Utf8, "surface channel"),
+        si_field("start_s", DataType::Float64, "last sample before the gap, same clock as recording_surface.t_s"),
+        si_field("end_s", DataType::Float64, "first sample after the gap"),
+        si_field("nominal_period_s", DataType::Float64, "nominal sample period used for the test"),
+    ]))
+}
+
+/// What ingesting one file produced.
+struct Outcome {
+    path: String,
+    trip_id: String,
+    recording_id: Option<String>,
+    status: &'static str,
+    error: Option<String>,
+    start_ns: Option<i64>,
+    end_ns: Option<i64>,
+    aligned_start_ns: Option<i64>,
+    channels: Vec<String>,
+    rates: [Option<f64>; 5],
+    messages: Option<i64>,
+    decoded: i64,
+    decode_failures: i64,
+    samples: i64,
+    gaps: Vec<(SurfaceChannel, f64, f64, f64)>,
+    surface: Option<RecordBatch>,
+}
+
+impl Outcome {
+    fn failed(path: &Path, trip_id: &str, recording_id: Option<String>, error: String) -> Self {
+        Outcome {
+            path: path.display().to_string(),
+            trip_id: trip_id.to_string(),
+            recording_id,
+            status: "failed",
+            error: Some(error),
+            start_ns: None,
+            end_ns: None,
+            aligned_start_ns: None,
+            channels: Vec::new(),
+            rates: [None; 5],
+            messages: None,
+            decoded: 0,
+            decode_failures: 0,
+            samples: 0,
+            gaps: Vec::new(),
+            surface: None,
+        }
+    }
+}
+
+fn ns(v: u64) -> i64 {
+    i64::try_from(v).unwrap_or(i64::MAX)
+}
+
+/// Ingests one file; never panics on its content, every problem becomes a `failed` outcome.
+fn ingest_one(path: &Path, trip_id: &str, mapping: &ValidMapping, schema: &SchemaRef) -> Outcome {
+    let file = match McapFile::open(path) {
+        Ok(f) => f,
+        Err(e) => return Outcome::failed(path, trip_id, file_sha256(path).ok(), e.to_string()),
+    };
+    let id = file.recording_id();
+    let rec = match read_mcap(&file, mapping) {
+        Ok(r) => r,
+        Err(e) => return Outcome::failed(path, trip_id, Some(id), e.to_string()),
+    };
+    drop(file);
+    let mut out = Outcome::failed(path, trip_id, Some(id.clone()), String::new());
+    out.start_ns = Some(ns(rec.summary.start_log_time_ns));
+    out.end_ns = Some(ns(rec.summary.end_log_time_ns));
+    out.messages = Some(ns(rec.summary.message_count));
+    out.decode_failures = rec.failures.len() as i64;
+    match surface(&rec, mapping, &id, schema, &mut out) {
+        Ok(()) => out,
+        Err(e) => {
+            out.error = Some(format!("{}: {e}", path.display()));
+            out.surface = None;
+            out.samples = 0;
+            out.decoded = 0;
+            out.aligned_start_ns = None;
+            out.channels.clear();
+            out.rates = [None; 5];
+            out.gaps.clear();
+            out
+        }
+    }
+}
+
+/// Aligns a decoded recording and fills the outcome's surface rows and stats.
+fn surface(
+    rec: &Recording,
+    mapping: &ValidMapping,
+    id: &str,
+    schema: &SchemaRef,
+    out: &mut Outcome,
+) -> Result<(), String> {
+    let series: Vec<_> = rec.series.iter().filter(|s| !s.t_s.is_empty()).cloned().collect();
+    if series.is_empty() {
+        let topics: Vec<&str> = mapping.channels.iter().map(|c| c.topic.as_str()).collect();
+        return Err(if rec.plan.assignments.is_empty() {
+            let file_topics: Vec<&str> = rec.summary.topics.iter().map(|t| t.topic.as_str()).collect();
+            format!(
+                "no mapped topics: none of the mapping's topics {topics:?} is in the file (file topics: {file_topics:?})"
+            )
+        } else {
+            format!("mapped topics {topics:?} are present but have no messages")
+        });
+    }
+    let frame = align(&series, &mapping.alignment).map_err(|e| e.to_string())?;
+    let origin = frame.t_s.first().copied().unwrap_or(0.0);
+    out.aligned_start_ns = Some(ns(rec.t0_ns).saturating_add((origin * 1e9).round() as i64));
+    for s in &series {
+        out.channels.push(s.channel.name().to_string());
+        if let Some(i) = SurfaceChannel::ALL.iter().position(|&c| c == s.channel) {
+            out.rates[i] = s.stats.mean_rate_hz;
+        }
+        out.decoded += s.stats.count as i64;
+    }
+    out.gaps =
+        frame.gaps.iter().map(|g| (g.channel, g.start_s - origin, g.end_s - origin, g.nominal_period_s)).collect();
+    let n = frame.t_s.len();
+    let mut in_gap = vec![false; n];
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(vec![id; n])),
+        Arc::new(Float64Array::from(frame.t_s.iter().map(|t| t - origin).collect::<Vec<_>>())),
+    ];
+    for c in SurfaceChannel::ALL {
+        let col: Vec<Option<f64>> = match frame.column(c) {
+            Some(v) => v
+                .iter()
+                .zip(in_gap.iter_mut())
+                .map(|(&x, g)| {
+                    if x.is_nan() {
+                        *g = true;
+                        None
+                    } else {
+                        Some(x)
+                    }
+                })
+                .collect(),
+            None => vec![None; n],
+        };
+        columns.push(Arc::new(Float64Array::from(col)));
+    }
+    columns.push(Arc::new(BooleanArray::from(in_gap)));
+    out.surface = Some(RecordBatch::try_new(schema.clone(), columns).map_err(|e| e.to_string())?);
+    out.samples = n as i64;
+
+    let mut problems = Vec::new();
+    for (c, topic) in &rec.plan.missing {
+        problems.push(format!("channel {c} missing (topic {topic} not in file)"));
+    }
+    for s in rec.series.iter().filter(|s| s.t_s.is_empty()) {
+        problems.push(format!("channel {} missing (topic {} has no messages)", s.channel, s.topic));
+    }
+    if let Some(f) = rec.failures.first() {
+        problems.push(format!(
+            "{} mapped messages did not decode; first: topic {} sequence {} log time {} ns: {}",
+            rec.failures.len(),
+            f.topic,
+            f.sequence,
+            f.log_time_ns,
+            f.reason
+        ));
+    }
+    if problems.is_empty() {
+        out.status = "ok";
+        out.error = None;
+    } else {
+        out.status = "partial";
+        out.error = Some(problems.join("; "));
+    }
+    Ok(())
+}
+
+fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
+    let s = |f: fn(&Outcome) -> Option<&str>| -> ArrayRef {
+        Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>()))
+    };
+    let i = |f: fn(&Outcome) -> Option<i64>| -> ArrayRef {
+        Arc::new(Int64Array::from(rows.iter().map(f).collect::<Vec<_>>()))
+    };
+    let mut channels = ListBuilder::new(StringBuilder::new());
+    for r in rows {
+        for c in &r.channels {
+            channels.values().append_value(c);
+        }
+        channels.append(true);
+    }
+    let mut cols: Vec<ArrayRef> = vec![
+        s(|r| r.recording_id.as_deref()),
+        s(|r| Some(&r.path)),
+        s(|r| Some(&r.trip_id)),
+        s(|r| Some(r.status)),
+        s(|r| r.error.as_deref()),
+        i(|r| r.start_ns),
+        i(|r| r.end_ns),
+        Arc::new(Float64Array::from(
+            rows.iter().map(|r| Some((r.end_ns? - r.start_ns?) as f64 * 1e-9)).collect::<Vec<_>>(),
+        )),
+        i(|r| r.aligned_start_ns),
+        Arc::new(channels.finish()),
+    ];
+    for k in 0..SurfaceChannel::ALL.len() {
+        cols.push(Arc::new(Float64Array::from(rows.iter().map(|r| r.rates[k]).collect::<Vec<_>>())));
+    }
+    cols.extend([
+        i(|r| r.messages),
+        i(|r| Some(r.decoded)),
+        i(|r| Some(r.decode_failures)),
+        i(|r| Some(r.samples)),
+        i(|r| Some(r.gaps.len() as i64)),
+        Arc::new(Float64Array::from(
+            rows.iter().map(|r| r.gaps.iter().map(|g| g.2 - g.1).sum::<f64>()).collect::<Vec<_>>(),
+        )) as ArrayRef,
+    ]);
+    Ok(RecordBatch::try_new(recordings_schema(), cols)?)
+}
+
+fn gaps_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
+    let (mut id, mut ch, mut a, mut b, mut p) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for r in rows {
+        let mut gaps = r.gaps.clone();
+        gaps.sort_by(|x, y| x.0.name().cmp(y.0.name()).then(x.1.total_cmp(&y.1)));
+        for (c, s, e, per) in gaps {
+            id.push(r.recording_id.clone().unwrap_or_default());
+            ch.push(c.name());
+            a.push(s);
+            b.push(e);
+            p.push(per);
+        }
+    }
+    Ok(RecordBatch::try_new(
+        gaps_schema(),
+        vec![
+            Arc::new(StringArray::from(id)),
+            Arc::new(StringArray::from(ch)),
+            Arc::new(Float64Array::from(a)),
+            Arc::new(Float64Array::from(b)),
+            Arc::new(Float64Array::from(p)),
+        ],
+    )?)
+}
+
+impl Stage for IngestStage {
+    fn name(&self) -> &str {
+        "ingest"
+    }
+
+    fn inputs(&self) -> Vec<StageInput> {
+        let label = match &self.config.recordings {
+            RecordingsSource::Dir(d) => d.display().to_string(),
+            RecordingsSource::Files(_) => "recordings".into(),
+        };
+        // A listing error here yields an empty set; `run` reports it.
+        let paths = self.files().unwrap_or_default().into_iter().map(|(p, _)| p).collect();
+        vec![StageInput::File(self.config.mapping.clone()), StageInput::Files { label, paths }]
+    }
+
+    fn outputs(&self) -> Vec<String> {
+        vec!["recordings".into(), "recording_surface".into(), "recording_gaps".into()]
+    }
+
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).unwrap_or_default()
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let files = self.files()?;
+        let schema = surface_schema();
+        let bar = crate::progress::bar(files.len() as u64, "ingest");
+        let mut rows: Vec<Outcome> = files
+            .par_iter()
+            .map(|(p, trip)| {
+                let o = ingest_one(p, trip, &self.mapping, &schema);
+                bar.inc(1);
+                o
+            })
+            .collect();
+        bar.finish_and_clear();
+        rows.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
+        let failed: Vec<&Outcome> = rows.iter().filter(|r| r.status == "failed").collect();
+        for f in &failed {
+            tracing::warn!("{}: failed: {}", f.path, f.error.as_deref().unwrap_or(""));
+        }
+        if self.config.fail_on_error
+            && let Some(f) = failed.first()
+        {
+            return Err(format!(
+                "{} of {} recordings failed (fail_on_error = true); first: {}",
+                failed.len(),
+                rows.len(),
+                f.error.as_deref().unwrap_or("")
+            )
+            .into());
+        }
+        let n_failed = failed.len() as u64;
+
+        let mut w = ctx.writer("recordings", recordings_schema(), &[])?;
+        w.write(&[], &recordings_batch(&rows)?)?;
+        ctx.commit(w)?;
+        let mut w = ctx.writer("recording_surface", schema, &["trip_id"])?;
+        for r in &rows {
+            if let Some(b) = &r.surface {
+                w.write(&[&r.trip_id], b)?;
+            }
+        }
+        ctx.commit(w)?;
+        let mut w = ctx.writer("recording_gaps", gaps_schema(), &[])?;
+        w.write(&[], &gaps_batch(&rows)?)?;
+        ctx.commit(w)?;
+        ctx.record_item_failures(n_failed);
+        Ok(())
+    }
+}

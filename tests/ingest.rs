@@ -1,0 +1,336 @@
+//! The `ingest` stage end to end: good, partial, corrupt and unmapped
+//! recordings, units, gaps, determinism, caching, exit codes.
+
+use std::path::Path;
+
+use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
+use drilltwin::dataset::Dataset;
+use drilltwin::pipeline::{self, RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline};
+use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap};
+
+use crate::util::{Workdir, tree_bytes};
+
+/// 2023-11-14T22:13:20Z, a realistic epoch log time.
+const T0_NS: u64 = 1_700_000_000_000_000_000;
+const STEP_NS: u64 = 100_000_000; // 10 Hz
+
+const MAPPING: &str = r#"
+[alignment]
+rate_hz = 10.0
+gap_factor = 3.0
+method = "linear"
+
+[[channels]]
+channel = "motor_current"
+topic = "/mc"
+field = "value"
+unit = "A"
+
+[[channels]]
+channel = "rotary_speed"
+topic = "/rs"
+field = "data"
+unit = "rpm"
+
+[[channels]]
+channel = "hook_load"
+topic = "/hl"
+field = "value"
+unit = "kN"
+"#;
+
+/// A 10 s, 10 Hz recording: motor current 5 + 0.1 k A (JSON), rotary speed
+/// 60 rpm (CDR Float64), hook load 100 kN (JSON). `skip` drops motor-current
+/// samples with index in the range (a sensor dropout); `hook` false leaves the
+/// hook-load topic out.
+fn good(skip: std::ops::Range<u64>, hook: bool, layout: Layout) -> Vec<u8> {
+    let n = 101u64;
+    let t = |k: u64| T0_NS + k * STEP_NS;
+    let mut chans = vec![
+        TestChannel {
+            topic: "/mc".into(),
+            kind: "json",
+            messages: (0..n)
+                .filter(|k| !skip.contains(k))
+                .map(|k| (t(k), Payload::Json(5.0 + 0.1 * k as f64)))
+                .collect(),
+        },
+        TestChannel {
+            topic: "/rs".into(),
+            kind: "float64",
+            messages: (0..n).map(|k| (t(k), Payload::Float64(60.0))).collect(),
+        },
+    ];
+    if hook {
+        chans.push(TestChannel {
+            topic: "/hl".into(),
+            kind: "json",
+            messages: (0..n).map(|k| (t(k), Payload::Json(100.0))).collect(),
+        });
+    }
+    write_mcap(&chans, layout)
+}
+
+const ZSTD: Layout = Layout { comp: Comp::Zstd, summary: true, chunks: true };
+const NO_SUMMARY: Layout = Layout { comp: Comp::Lz4, summary: false, chunks: true };
+
+fn put(wd: &Workdir, rel: &str, bytes: &[u8]) {
+    let p = wd.join(rel);
+    std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+    std::fs::write(p, bytes).unwrap();
+}
+
+/// rec/T1/{a,b}.mcap good (b has a 3 s motor-current dropout), rec/T1/partial.mcap
+/// without hook load, rec/T2/corrupt.mcap (truncated), rec/T2/garbage.mcap,
+/// rec/T2/unmapped.mcap (other topics), rec/ros/*.mcap (rosbag2 samples).
+fn batch(wd: &Workdir) {
+    put(wd, "rec/T1/a.mcap", &good(0..0, true, ZSTD));
+    put(wd, "rec/T1/b.mcap", &good(31..60, true, NO_SUMMARY));
+    put(wd, "rec/T1/partial.mcap", &good(0..0, false, ZSTD));
+    let g = good(0..0, true, ZSTD);
+    put(wd, "rec/T2/corrupt.mcap", &g[..g.len() / 2]);
+    put(wd, "rec/T2/garbage.mcap", b"this is not an mcap file at all");
+    let other = vec![TestChannel {
+        topic: "/elsewhere".into(),
+        kind: "json",
+        messages: (0..10).map(|k| (T0_NS + k * STEP_NS, Payload::Json(1.0))).collect(),
+    }];
+    put(wd, "rec/T2/unmapped.mcap", &write_mcap(&other, ZSTD));
+    let samples = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap/rosbag2");
+    for f in ["talker.mcap", "cdr_test_0.mcap", "only_topics.mcap"] {
+        put(wd, &format!("rec/ros/{f}"), &std::fs::read(samples.join(f)).unwrap());
+    }
+    wd.write("map.toml", MAPPING);
+}
+
+fn pipeline_text(wd: &Workdir) -> String {
+    format!(
+        "[pipeline]\nname = \"t\"\n\n[stages.ingest]\nrecordings = {:?}\nmapping = {:?}\n",
+        wd.join("rec").display().to_string(),
+        wd.join("map.toml").display().to_string()
+    )
+}
+
+fn run_lib(wd: &Workdir, text: &str) -> pipeline::RunSummary {
+    let p =
+        ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text: text.into() }, &StageRegistry::builtin())
+            .unwrap_or_else(|e| panic!("{e}"));
+    pipeline::run(&p, &RunOptions::new(wd.join("out"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn table(wd: &Workdir, name: &str) -> RecordBatch {
+    Dataset::open(&wd.join(&format!("out/{name}"))).unwrap().read_table().unwrap()
+}
+
+fn strs<'a>(b: &'a RecordBatch, c: &str) -> &'a StringArray {
+    b.column_by_name(c).unwrap_or_else(|| panic!("no column {c}")).as_any().downcast_ref().unwrap()
+}
+fn f64s<'a>(b: &'a RecordBatch, c: &str) -> &'a Float64Array {
+    b.column_by_name(c).unwrap_or_else(|| panic!("no column {c}")).as_any().downcast_ref().unwrap()
+}
+fn i64s<'a>(b: &'a RecordBatch, c: &str) -> &'a Int64Array {
+    b.column_by_name(c).unwrap_or_else(|| panic!("no column {c}")).as_any().downcast_ref().unwrap()
+}
+
+/// Row index of the recording whose path ends with `name`.
+fn row(b: &RecordBatch, name: &str) -> usize {
+    let p = strs(b, "path");
+    (0..b.num_rows()).find(|&i| p.value(i).ends_with(name)).unwrap_or_else(|| panic!("no row for {name}"))
+}
+
+#[test]
+fn batch_with_bad_files_finishes_and_records_each_failure() {
+    let wd = Workdir::new();
+    batch(&wd);
+    let summary = run_lib(&wd, &pipeline_text(&wd));
+    // corrupt, garbage, unmapped and the three rosbag2 samples.
+    assert_eq!(summary.failed_items(), 6, "{summary}");
+    assert!(summary.to_string().contains("6 items failed"), "{summary}");
+
+    let r = table(&wd, "recordings");
+    assert_eq!(r.num_rows(), 9);
+    let status = strs(&r, "status");
+    let error = strs(&r, "error");
+    let ids = strs(&r, "recording_id");
+    for name in ["T1/a.mcap", "T1/b.mcap"] {
+        let i = row(&r, name);
+        assert_eq!(status.value(i), "ok", "{name}: {:?}", error.is_valid(i).then(|| error.value(i)));
+        assert!(error.is_null(i));
+        assert_eq!(strs(&r, "trip_id").value(i), "T1");
+        // Independent oracle: sha256 of the bytes on disk.
+        let bytes = std::fs::read(wd.join(&format!("rec/{name}"))).unwrap();
+        assert_eq!(ids.value(i), drilltwin::dataset::hash::sha256_hex(&bytes));
+        assert_eq!(i64s(&r, "start_time_ns").value(i), T0_NS as i64);
+        assert_eq!(i64s(&r, "end_time_ns").value(i), (T0_NS + 100 * STEP_NS) as i64);
+        assert!((f64s(&r, "duration_s").value(i) - 10.0).abs() < 1e-9);
+        let ch = r.column_by_name("channels_found").unwrap().as_any().downcast_ref::<ListArray>().unwrap().value(i);
+        let ch: Vec<&str> = ch.as_any().downcast_ref::<StringArray>().unwrap().iter().flatten().collect();
+        assert_eq!(ch, ["motor_current", "rotary_speed", "hook_load"]);
+        assert!((f64s(&r, "rotary_speed_rate_hz").value(i) - 10.0).abs() < 1e-6);
+        assert!(f64s(&r, "surface_torque_rate_hz").is_null(i));
+        assert_eq!(i64s(&r, "decode_failures").value(i), 0);
+    }
+    let a = row(&r, "T1/a.mcap");
+    assert_eq!(i64s(&r, "messages").value(a), 303);
+    assert_eq!(i64s(&r, "gaps").value(a), 0);
+    let b = row(&r, "T1/b.mcap");
+    assert_eq!(i64s(&r, "gaps").value(b), 1);
+    // Samples 30 (3.0 s) and 60 (6.0 s) bracket the dropout.
+    assert!((f64s(&r, "gap_s").value(b) - 3.0).abs() < 1e-6);
+
+    let p = row(&r, "T1/partial.mcap");
+    assert_eq!(status.value(p), "partial");
+    assert!(error.value(p).contains("hook_load") && error.value(p).contains("/hl"), "{}", error.value(p));
+
+    for (name, needle) in [
+        ("T2/corrupt.mcap", "corrupt.mcap"),
+        ("T2/garbage.mcap", "not a valid MCAP"),
+        ("T2/unmapped.mcap", "no mapped topics"),
+        ("ros/talker.mcap", "no mapped topics"),
+        ("ros/cdr_test_0.mcap", "no mapped topics"),
+        ("ros/only_topics.mcap", "no mapped topics"),
+    ] {
+        let i = row(&r, name);
+        assert_eq!(status.value(i), "failed", "{name}");
+        let e = error.value(i);
+        assert!(e.contains(needle), "{name}: {e}");
+        let file = name.rsplit('/').next().unwrap();
+        assert!(e.contains(file), "error must name the file: {e}");
+        assert_eq!(i64s(&r, "samples").value(i), 0);
+    }
+    assert_eq!(strs(&r, "trip_id").value(row(&r, "ros/talker.mcap")), "ros");
+    // talker.mcap's id is its published sha256 (REFERENCE.md §6 file).
+    assert_eq!(
+        ids.value(row(&r, "ros/talker.mcap")),
+        "134c570d7713025b41cfc448519b376373e0c78bd57debadcb30186eaa3b111d"
+    );
+
+    // recording_surface: only ok/partial recordings, sorted by id then time.
+    let s = table(&wd, "recording_surface");
+    let sid = strs(&s, "recording_id");
+    let good_ids: Vec<&str> = [a, b, p].iter().map(|&i| ids.value(i)).collect();
+    assert!((0..s.num_rows()).all(|k| good_ids.contains(&sid.value(k))));
+    let t = f64s(&s, "t_s");
+    for k in 1..s.num_rows() {
+        assert!(sid.value(k - 1) < sid.value(k) || (sid.value(k - 1) == sid.value(k) && t.value(k - 1) < t.value(k)));
+    }
+    let rs = f64s(&s, "rotary_speed_rad_s");
+    let hl = f64s(&s, "hook_load_n");
+    let mc = f64s(&s, "motor_current_a");
+    let torque = f64s(&s, "surface_torque_nm");
+    let gap = s.column_by_name("in_gap").unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
+    let trip = strs(&s, "trip_id");
+    for k in 0..s.num_rows() {
+        assert_eq!(trip.value(k), "T1");
+        // 60 rpm = 2π rad/s exactly by definition.
+        assert!((rs.value(k) - std::f64::consts::TAU).abs() < 1e-9, "row {k}: {}", rs.value(k));
+        // Surface torque is not mapped: null, never zero-filled.
+        assert!(torque.is_null(k));
+        if sid.value(k) == ids.value(p) {
+            assert!(hl.is_null(k), "partial file has no hook load");
+        } else {
+            assert!((hl.value(k) - 100_000.0).abs() < 1e-6);
+        }
+        if sid.value(k) != ids.value(b) {
+            assert!(!gap.value(k));
+            // Linear 5 + 0.1·(10 t) A, exact on the shared grid.
+            assert!((mc.value(k) - (5.0 + t.value(k))).abs() < 1e-9, "row {k}: t {} mc {}", t.value(k), mc.value(k));
+        }
+    }
+    let rows_of = |id: &str| (0..s.num_rows()).filter(|&k| sid.value(k) == id).collect::<Vec<_>>();
+    assert_eq!(rows_of(ids.value(a)).len(), 101);
+    assert_eq!(i64s(&r, "samples").value(a), 101);
+    // The dropout in b: every grid point strictly inside (3 s, 6 s) is null and
+    // flagged; nothing outside it is.
+    for k in rows_of(ids.value(b)) {
+        let tk = t.value(k);
+        if tk > 3.0 + 1e-6 && tk < 6.0 - 1e-6 {
+            assert!(gap.value(k) && mc.is_null(k), "t {tk} should be in the gap");
+            assert!(!rs.is_null(k), "other channels keep their values inside the gap");
+        } else if tk < 3.0 - 1e-6 || tk > 6.0 + 1e-6 {
+            assert!(!gap.value(k) && !mc.is_null(k), "t {tk}");
+            assert!((mc.value(k) - (5.0 + tk)).abs() < 1e-9);
+        }
+    }
+    let g = table(&wd, "recording_gaps");
+    assert_eq!(g.num_rows(), 1);
+    assert_eq!(strs(&g, "channel").value(0), "motor_current");
+    assert_eq!(strs(&g, "recording_id").value(0), ids.value(b));
+    assert!((f64s(&g, "start_s").value(0) - 3.0).abs() < 1e-6 && (f64s(&g, "end_s").value(0) - 6.0).abs() < 1e-6);
+
+    // Units are in the field metadata.
+    let schema = Dataset::open(&wd.join("out/recording_surface")).unwrap().file_schema().unwrap();
+    let unit = |c: &str| schema.field_with_name(c).unwrap().metadata().get("unit").cloned();
+    assert_eq!(unit("rotary_speed_rad_s").as_deref(), Some("rad/s"));
+    assert_eq!(unit("hook_load_n").as_deref(), Some("N"));
+}
+
+#[test]
+fn unchanged_directory_is_cached_and_a_changed_or_added_file_reruns() {
+    let wd = Workdir::new();
+    put(&wd, "rec/T1/a.mcap", &good(0..0, true, ZSTD));
+    wd.write("map.toml", MAPPING);
+    let text = pipeline_text(&wd);
+    let status = |s: &pipeline::RunSummary| s.stages[0].status;
+    assert_eq!(status(&run_lib(&wd, &text)), StageStatus::Ran);
+    assert_eq!(status(&run_lib(&wd, &text)), StageStatus::Cached);
+    put(&wd, "rec/T1/b.mcap", &good(10..20, true, ZSTD));
+    assert_eq!(status(&run_lib(&wd, &text)), StageStatus::Ran);
+    assert_eq!(table(&wd, "recordings").num_rows(), 2);
+    assert_eq!(status(&run_lib(&wd, &text)), StageStatus::Cached);
+    put(&wd, "rec/T1/a.mcap", &good(0..0, false, ZSTD));
+    assert_eq!(status(&run_lib(&wd, &text)), StageStatus::Ran);
+    let r = table(&wd, "recordings");
+    assert_eq!(strs(&r, "status").value(row(&r, "a.mcap")), "partial");
+    // A changed mapping reruns too.
+    wd.write("map.toml", &MAPPING.replace("rate_hz = 10.0", "rate_hz = 5.0"));
+    assert_eq!(status(&run_lib(&wd, &text)), StageStatus::Ran);
+}
+
+#[test]
+fn fail_on_error_stops_the_stage_and_writes_nothing() {
+    let wd = Workdir::new();
+    batch(&wd);
+    let text = pipeline_text(&wd) + "fail_on_error = true\n";
+    let p = ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text }, &StageRegistry::builtin()).unwrap();
+    let e = pipeline::run(&p, &RunOptions::new(wd.join("out"))).err().expect("must fail").to_string();
+    assert!(e.contains("6 of 9 recordings failed"), "{e}");
+    assert!(!wd.join("out/recordings").exists());
+}
+
+#[test]
+fn bad_config_names_the_key() {
+    let wd = Workdir::new();
+    wd.write("map.toml", "[[channels]]\nchannel = \"nope\"\ntopic = \"/x\"\nfield = \"v\"\n");
+    let text = format!(
+        "[pipeline]\nname = \"t\"\n\n[stages.ingest]\nrecordings = \"rec\"\nmapping = {:?}\n",
+        wd.join("map.toml").display().to_string()
+    );
+    let e = ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text }, &StageRegistry::builtin())
+        .err()
+        .expect("bad mapping")
+        .to_string();
+    assert!(e.contains("t.toml:6") && e.contains("stages.ingest.mapping") && e.contains("channels[0]"), "{e}");
+}
+
+#[test]
+fn binary_exit_codes_and_thread_count_independence() {
+    let wd = Workdir::new();
+    batch(&wd);
+    let o = wd.drilltwin(&["--out", "o1", "--threads", "1", "ingest", "rec", "--mapping", "map.toml"]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("6 items failed"));
+    let o = wd.drilltwin(&["--out", "o2", "--threads", "2", "ingest", "rec", "--mapping", "map.toml"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(tree_bytes(&wd.join("o1")), tree_bytes(&wd.join("o2")));
+
+    // Only good files: exit 0.
+    put(&wd, "good/T9/a.mcap", &good(0..0, true, ZSTD));
+    let o = wd.drilltwin(&["--out", "o3", "ingest", "good", "--mapping", "map.toml"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // Nothing can run: exit 2 naming the directory.
+    let o = wd.drilltwin(&["--out", "o4", "ingest", "nowhere", "--mapping", "map.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nowhere"), "{}", String::from_utf8_lossy(&o.stderr));
+}
