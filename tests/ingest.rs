@@ -334,3 +334,45 @@ fn binary_exit_codes_and_thread_count_independence() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("nowhere"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn trip_id_rules_and_explicit_file_lists() {
+    let wd = Workdir::new();
+    put(&wd, "rec/T1/day2/x.mcap", &good(0..0, true, ZSTD));
+    put(&wd, "rec/top.mcap", &good(0..0, false, ZSTD));
+    put(&wd, "rec/.hidden/skip.mcap", b"never read");
+    put(&wd, "rec/T1/notes.txt", b"not a recording");
+    wd.write("map.toml", MAPPING);
+    let trips = |extra: &str, recordings: String| {
+        let text = format!(
+            "[pipeline]\nname = \"t\"\n\n[stages.ingest]\nrecordings = {recordings}\nmapping = {:?}\n{extra}",
+            wd.join("map.toml").display().to_string()
+        );
+        let _ = std::fs::remove_dir_all(wd.join("out"));
+        run_lib(&wd, &text);
+        let r = table(&wd, "recordings");
+        let mut v: Vec<(String, String)> = (0..r.num_rows())
+            .map(|i| {
+                let p = strs(&r, "path").value(i);
+                (p[p.find("rec").unwrap()..].to_string(), strs(&r, "trip_id").value(i).to_string())
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let dir = format!("{:?}", wd.join("rec").display().to_string());
+    let s = |a: &str, b: &str| (a.to_string(), b.to_string());
+    assert_eq!(trips("", dir.clone()), [s("rec/T1/day2/x.mcap", "T1/day2"), s("rec/top.mcap", "rec")]);
+    assert_eq!(
+        trips("trip_id = \"file_stem\"\n", dir.clone()),
+        [s("rec/T1/day2/x.mcap", "x"), s("rec/top.mcap", "top")]
+    );
+    assert_eq!(
+        trips("trip_id = { constant = \"K7\" }\n", dir),
+        [s("rec/T1/day2/x.mcap", "K7"), s("rec/top.mcap", "K7")]
+    );
+    let list = format!("[{:?}]", wd.join("rec/T1/day2/x.mcap").display().to_string());
+    assert_eq!(trips("", list), [s("rec/T1/day2/x.mcap", "day2")]);
+    // The surface dataset is partitioned by the (escaped) trip id.
+    assert!(wd.join("out/recording_surface/trip_id=day2").is_dir());
+}
