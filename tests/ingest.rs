@@ -376,3 +376,51 @@ fn trip_id_rules_and_explicit_file_lists() {
     // The surface dataset is partitioned by the (escaped) trip id.
     assert!(wd.join("out/recording_surface/trip_id=day2").is_dir());
 }
+
+#[test]
+fn undecodable_and_nan_messages_are_counted_and_the_file_is_partial() {
+    let wd = Workdir::new();
+    let n = 50u64;
+    let t = |k: u64| T0_NS + k * STEP_NS;
+    let chans = vec![
+        TestChannel {
+            topic: "/mc".into(),
+            kind: "json",
+            messages: (0..n)
+                .map(|k| {
+                    let p = match k {
+                        10 => Payload::Raw(b"{not json".to_vec()),
+                        11 => Payload::Raw(br#"{"value": "high"}"#.to_vec()),
+                        _ => Payload::Json(5.0),
+                    };
+                    (t(k), p)
+                })
+                .collect(),
+        },
+        TestChannel {
+            topic: "/rs".into(),
+            kind: "float64",
+            messages: (0..n).map(|k| (t(k), Payload::Float64(if k == 20 { f64::NAN } else { 30.0 }))).collect(),
+        },
+        TestChannel {
+            topic: "/hl".into(),
+            kind: "json",
+            messages: (0..n).map(|k| (t(k), Payload::Json(1.0))).collect(),
+        },
+    ];
+    put(&wd, "rec/T1/noisy.mcap", &write_mcap(&chans, ZSTD));
+    wd.write("map.toml", MAPPING);
+    let summary = run_lib(&wd, &pipeline_text(&wd));
+    assert_eq!(summary.failed_items(), 0, "partial is not a failure");
+    let r = table(&wd, "recordings");
+    assert_eq!(strs(&r, "status").value(0), "partial");
+    assert_eq!(i64s(&r, "decode_failures").value(0), 3);
+    assert_eq!(i64s(&r, "decoded_messages").value(0), 3 * 50 - 3);
+    let e = strs(&r, "error").value(0);
+    assert!(e.contains("3 mapped messages did not decode") && e.contains("/mc"), "{e}");
+    // A single missing sample is not a gap (interval 0.2 s < 3 x 0.1 s): interpolated, never NaN.
+    let s = table(&wd, "recording_surface");
+    let rs = f64s(&s, "rotary_speed_rad_s");
+    assert_eq!(rs.null_count(), 0);
+    assert!((0..s.num_rows()).all(|k| (rs.value(k) - std::f64::consts::PI).abs() < 1e-9));
+}
