@@ -4,6 +4,7 @@ mod util;
 
 mod cli;
 mod dataset;
+mod ingest;
 mod ml;
 mod pipeline;
 mod simulate;

@@ -3,6 +3,7 @@
 
 mod evaluate;
 mod features;
+mod ingest;
 mod inspect;
 mod run;
 mod simulate;
@@ -52,6 +53,8 @@ pub enum Command {
     Train(train::Args),
     /// Cross-validated confusion matrices, metrics, heatmaps and metrics.json; `--baseline` checks regressions.
     Evaluate(evaluate::Args),
+    /// Ingest MCAP recordings: a directory with a mapping, or a pipeline's ingest stage.
+    Ingest(ingest::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -69,7 +72,14 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Features(args) => features::run(&global, args),
         Command::Train(args) => train::run(&global, args),
         Command::Evaluate(args) => evaluate::run(&global, args),
+        Command::Ingest(args) => ingest::run(&global, args),
     }
+}
+
+/// 0 when everything succeeded, 1 when a stage finished but some of its items
+/// (e.g. recordings) failed. Fatal errors exit with 2 (see `main`).
+pub fn exit_code(summary: &drilltwin::pipeline::RunSummary) -> ExitCode {
+    if summary.failed_items() > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
 }
 
 /// Flags shared by every subcommand.

@@ -117,11 +117,9 @@ impl FeaturesStage {
         }
         let outputs = window.output_channels();
         let mut names: Vec<String> = Vec::new();
-        let mut check = |list: &[NoiseSpec],
-                         key: &str,
-                         want_fault: bool|
-         -> Result<Vec<ValidNoiseSpec>, PipelineError> {
-            list.iter()
+        let mut check =
+            |list: &[NoiseSpec], key: &str, want_fault: bool| -> Result<Vec<ValidNoiseSpec>, PipelineError> {
+                list.iter()
                 .map(|n| {
                     let v = n.check().map_err(|e| spec.problem(&[key], e.to_string()))?;
                     if n.is_fault() != want_fault {
@@ -152,7 +150,7 @@ impl FeaturesStage {
                     Ok(v)
                 })
                 .collect()
-        };
+            };
         let noise = check(&config.noise, "noise", false)?;
         let faults = check(&config.faults, "faults", true)?;
         if !faults.is_empty() && !config.noise.contains(&NoiseSpec::None) {

@@ -4,6 +4,7 @@
 
 pub mod evaluate;
 pub mod features;
+pub mod ingest;
 pub mod ml_data;
 pub mod train;
 
@@ -17,4 +18,5 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("features", features::FeaturesStage::factory);
     registry.register("train", train::TrainStage::factory);
     registry.register("evaluate", evaluate::EvaluateStage::factory);
+    registry.register("ingest", ingest::IngestStage::factory);
 }
