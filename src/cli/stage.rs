@@ -26,10 +26,7 @@ impl PipelineArg {
                 file: p.display().to_string(),
                 text: std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
             }),
-            None => Ok(TomlSource {
-                file: "<built-in pipelines/quickstart.toml>".into(),
-                text: drilltwin::pipeline::QUICKSTART.into(),
-            }),
+            None => Ok(drilltwin::pipeline::quickstart_source()),
         }
     }
 }

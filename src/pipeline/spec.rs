@@ -12,6 +12,20 @@ use super::toml_source::{ConfigProblem, TomlSource};
 /// The built-in quickstart pipeline, run by `drilltwin run` without arguments.
 pub const QUICKSTART: &str = include_str!("../../pipelines/quickstart.toml");
 
+/// The built-in quickstart's text. Its input paths (`"datasets/..."`) are
+/// relative to the repository root; when the working directory has no
+/// `datasets/` folder (the binary run from elsewhere), they are pointed at the
+/// source tree the binary was built from, so `drilltwin run` works anywhere.
+pub fn quickstart_source() -> TomlSource {
+    let text = if Path::new("datasets").is_dir() {
+        QUICKSTART.to_string()
+    } else {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/datasets/");
+        QUICKSTART.replace("\"datasets/", &format!("\"{root}"))
+    };
+    TomlSource { file: "<built-in pipelines/quickstart.toml>".into(), text }
+}
+
 /// The `[pipeline]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -122,10 +136,7 @@ impl ValidPipeline {
 
     /// The built-in quickstart pipeline.
     pub fn quickstart(registry: &StageRegistry) -> Result<ValidPipeline, PipelineError> {
-        Self::from_source(
-            TomlSource { file: "<built-in pipelines/quickstart.toml>".into(), text: QUICKSTART.into() },
-            registry,
-        )
+        Self::from_source(quickstart_source(), registry)
     }
 
     /// Checks a pipeline from its text.
