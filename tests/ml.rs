@@ -119,7 +119,7 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     }
     // Offsets 3 apart against ±1 sines: the classes barely overlap, so a working pipeline is near-perfect.
     let none = m.level("none").unwrap();
-    assert!(none.macro_f1 >= 0.95, "macro-F1 {}", none.macro_f1);
+    assert!(none.macro_f1 >= 0.95, "macro-F1 {}: {}", none.macro_f1, std::fs::read_to_string(out.join("metrics.json")).unwrap());
     assert!(m.level("uniform_1pct").unwrap().macro_f1 >= 0.9);
     assert!(none.fault_accuracy.is_some());
     assert!(m.level("spikes_3x5std").unwrap().fault_accuracy.is_some());

@@ -32,6 +32,14 @@ pub struct TrainConfig {
     /// Quantile of a label's own training scores used as its `unknown` threshold (default 0.01).
     #[serde(default = "default_quantile")]
     pub unknown_quantile: f64,
+    /// Subtracted from that quantile, nats per sample (default 1.0): own training scores are
+    /// optimistic, so windows of unseen runs of a known label score a little lower.
+    #[serde(default = "default_unknown_margin")]
+    pub unknown_margin: f64,
+}
+
+fn default_unknown_margin() -> f64 {
+    1.0
 }
 
 fn default_quantile() -> f64 {
@@ -62,6 +70,12 @@ impl TrainStage {
             return Err(spec.problem(
                 &["unknown_quantile"],
                 format!("must be a quantile in [0, 1], got {}", config.unknown_quantile),
+            ));
+        }
+        if !(config.unknown_margin.is_finite() && config.unknown_margin >= 0.0) {
+            return Err(spec.problem(
+                &["unknown_margin"],
+                format!("must be >= 0 nats per sample, got {}", config.unknown_margin),
             ));
         }
         Ok(Box::new(TrainStage { config, params }))
@@ -115,12 +129,12 @@ struct Trained {
     n_windows: usize,
 }
 
-fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, quantile: f64) -> Result<Trained, StageError> {
+fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, quantile: f64, margin: f64) -> Result<Trained, StageError> {
     let ctx = |e: HmmError| format!("training noise={} fold={} label={}: {e}", t.noise, t.fold, t.label);
     let seqs = t.windows.iter().map(|w| Sequence::new(w, d)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
     let model = params.fit(&seqs).map_err(ctx)?;
     let scores = seqs.iter().map(|s| model.mean_log_likelihood(s)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
-    let threshold = calibrate_threshold(&scores, quantile).map_err(ctx)?;
+    let threshold = calibrate_threshold(&scores, quantile).map_err(ctx)? - margin;
     Ok(Trained { model, threshold, n_windows: seqs.len() })
 }
 
@@ -177,7 +191,7 @@ impl Stage for TrainStage {
         let trained: Vec<Trained> = tasks
             .par_iter()
             .map(|t| {
-                let r = fit_one(t, d, &self.params, quantile);
+                let r = fit_one(t, d, &self.params, quantile, self.config.unknown_margin);
                 bar.inc(1);
                 r
             })
