@@ -26,8 +26,14 @@ fn write_surface(out: &Path, runs: usize) {
         fields.push(si_field(c, DataType::Float64, "channel"));
     }
     let schema = Arc::new(Schema::new(fields));
-    let mut w = DatasetWriter::create(out, "surface", schema.clone(), &["label"], Provenance::new("simulate", serde_json::json!({}), vec![]))
-        .unwrap();
+    let mut w = DatasetWriter::create(
+        out,
+        "surface",
+        schema.clone(),
+        &["label"],
+        Provenance::new("simulate", serde_json::json!({}), vec![]),
+    )
+    .unwrap();
     let n = (RUN_S * FS_HZ) as usize;
     for (l, label) in VIBRATION_LABELS.iter().enumerate() {
         for r in 0..runs {
@@ -40,11 +46,15 @@ fn write_surface(out: &Path, runs: usize) {
             for c in 0..5 {
                 let cf = c as f64;
                 // Offsets step by 3 per label on each channel (in different directions), noise 0.2.
-                let offset = 100.0 * (cf + 1.0) + 3.0 * lf * if c % 2 == 0 { 1.0 } else { -1.0 } + 1.5 * ((lf * (cf + 2.0)) % 3.0);
+                let offset = 100.0 * (cf + 1.0)
+                    + 3.0 * lf * if c % 2 == 0 { 1.0 } else { -1.0 }
+                    + 1.5 * ((lf * (cf + 2.0)) % 3.0);
                 let amp = 0.5 + 0.15 * ((lf + cf) % 4.0);
                 cols.push(
                     t.iter()
-                        .map(|&x| offset + amp * (6.283 * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5))
+                        .map(|&x| {
+                            offset + amp * (6.283 * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5)
+                        })
                         .collect(),
                 );
             }
@@ -86,13 +96,17 @@ n_restarts = 1
 "#;
 
 fn run_pipeline(out: &Path, text: &str) -> Result<pipeline::RunSummary, String> {
-    let p = ValidPipeline::from_source(TomlSource { file: "ml.toml".into(), text: text.into() }, &StageRegistry::builtin())
-        .map_err(|e| e.to_string())?;
+    let p =
+        ValidPipeline::from_source(TomlSource { file: "ml.toml".into(), text: text.into() }, &StageRegistry::builtin())
+            .map_err(|e| e.to_string())?;
     pipeline::run(&p, &RunOptions::new(out)).map_err(|e| format!("{e:#}"))
 }
 
 fn load_error(text: &str) -> String {
-    match ValidPipeline::from_source(TomlSource { file: "ml.toml".into(), text: text.into() }, &StageRegistry::builtin()) {
+    match ValidPipeline::from_source(
+        TomlSource { file: "ml.toml".into(), text: text.into() },
+        &StageRegistry::builtin(),
+    ) {
         Ok(_) => panic!("expected a config error"),
         Err(e) => e.to_string(),
     }
@@ -119,7 +133,12 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     }
     // Offsets 3 apart against ±1 sines: the classes barely overlap, so a working pipeline is near-perfect.
     let none = m.level("none").unwrap();
-    assert!(none.macro_f1 >= 0.95, "macro-F1 {}: {}", none.macro_f1, std::fs::read_to_string(out.join("metrics.json")).unwrap());
+    assert!(
+        none.macro_f1 >= 0.95,
+        "macro-F1 {}: {}",
+        none.macro_f1,
+        std::fs::read_to_string(out.join("metrics.json")).unwrap()
+    );
     assert!(m.level("uniform_1pct").unwrap().macro_f1 >= 0.9);
     assert!(none.fault_accuracy.is_some());
     assert!(m.level("spikes_3x5std").unwrap().fault_accuracy.is_some());
@@ -266,4 +285,27 @@ fn bad_config_errors_name_the_key() {
     write_surface(&out, 3);
     let e = run_pipeline(&out, &PIPELINE.replace("length_s = 2.0", "length_s = 60.0")).unwrap_err();
     assert!(e.contains("length_s") && e.contains("zero windows"), "{e}");
+}
+
+#[test]
+fn shipped_pipelines_load() {
+    // nightly.toml: the ML tables check (its simulate table arrives from the simulate branch).
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/nightly.toml")).unwrap();
+    let p = ValidPipeline::from_source(TomlSource { file: "nightly.toml".into(), text }, &StageRegistry::builtin())
+        .unwrap();
+    for s in ["features", "train", "evaluate"] {
+        assert!(p.stage_names().iter().any(|n| n == s), "{s}");
+    }
+    // The quickstart's commented ML block is valid once uncommented.
+    let q = drilltwin::pipeline::QUICKSTART;
+    let block = q.split("# enabled once simulate lands:").nth(1).expect("marked block");
+    let tables: String = block
+        .lines()
+        .filter_map(|l| l.strip_prefix("# "))
+        .filter(|l| !l.starts_with('('))
+        .filter(|l| !l.starts_with(" "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let text = format!("[pipeline]\nname = \"q\"\n{tables}");
+    ValidPipeline::from_source(TomlSource { file: "q.toml".into(), text }, &StageRegistry::builtin()).unwrap();
 }

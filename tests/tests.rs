@@ -4,5 +4,5 @@ mod util;
 
 mod cli;
 mod dataset;
-mod pipeline;
 mod ml;
+mod pipeline;

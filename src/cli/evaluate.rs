@@ -24,8 +24,7 @@ pub struct Args {
 pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     let mut source = args.pipeline.source()?;
     if let Some(b) = &args.baseline {
-        let mut doc: toml::Table = toml::from_str(&source.text)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", source.file))?;
+        let mut doc: toml::Table = toml::from_str(&source.text).map_err(|e| anyhow::anyhow!("{}: {e}", source.file))?;
         let stages = doc
             .get_mut("stages")
             .and_then(|s| s.as_table_mut())
@@ -36,7 +35,10 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         source.text = toml::to_string(&doc)?;
     }
     match run_stage(global, source, "evaluate") {
-        Err(e) if e.chain().any(|c| matches!(c.downcast_ref::<EvaluateError>(), Some(EvaluateError::Regression { .. }))) => {
+        Err(e)
+            if e.chain()
+                .any(|c| matches!(c.downcast_ref::<EvaluateError>(), Some(EvaluateError::Regression { .. }))) =>
+        {
             eprintln!("error: {e:#}");
             Ok(ExitCode::from(1))
         }

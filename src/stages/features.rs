@@ -117,7 +117,10 @@ impl FeaturesStage {
         }
         let outputs = window.output_channels();
         let mut names: Vec<String> = Vec::new();
-        let mut check = |list: &[NoiseSpec], key: &str, want_fault: bool| -> Result<Vec<ValidNoiseSpec>, PipelineError> {
+        let mut check = |list: &[NoiseSpec],
+                         key: &str,
+                         want_fault: bool|
+         -> Result<Vec<ValidNoiseSpec>, PipelineError> {
             list.iter()
                 .map(|n| {
                     let v = n.check().map_err(|e| spec.problem(&[key], e.to_string()))?;
@@ -125,7 +128,10 @@ impl FeaturesStage {
                         let msg = if want_fault {
                             format!("`{}` is not a sensor fault; put noise levels in `noise`", n.level_name())
                         } else {
-                            format!("`{}` is a sensor fault; put it in `faults` (faults are evaluated, never trained on)", n.level_name())
+                            format!(
+                                "`{}` is a sensor fault; put it in `faults` (faults are evaluated, never trained on)",
+                                n.level_name()
+                            )
                         };
                         return Err(spec.problem(&[key], msg));
                     }
@@ -134,7 +140,9 @@ impl FeaturesStage {
                     | NoiseSpec::Drift { channel: Some(c), .. } = n
                         && !outputs.contains(c)
                     {
-                        return Err(spec.problem(&[key], format!("fault channel `{c}` is not a window channel {outputs:?}")));
+                        return Err(
+                            spec.problem(&[key], format!("fault channel `{c}` is not a window channel {outputs:?}"))
+                        );
                     }
                     let name = n.level_name();
                     if names.contains(&name) {
@@ -175,7 +183,9 @@ pub fn windows_schema(channels: &[String]) -> SchemaRef {
             list_f64_type(),
             false,
             Some("1"),
-            &format!("z-scored `{c}` samples, scaled with `scalers` fold = this window's fold (raw = value·std + mean)"),
+            &format!(
+                "z-scored `{c}` samples, scaled with `scalers` fold = this window's fold (raw = value·std + mean)"
+            ),
         ));
     }
     Arc::new(Schema::new(fields))
@@ -242,7 +252,9 @@ impl FeaturesStage {
                         data: needed.iter().map(|c| (c.clone(), Vec::new())).collect(),
                     });
                     if run.label != label {
-                        return Err(format!("{what}: run `{id}` appears under labels `{}` and `{label}`", run.label).into());
+                        return Err(
+                            format!("{what}: run `{id}` appears under labels `{}` and `{label}`", run.label).into()
+                        );
                     }
                     run.t.push(t.value(i));
                     for (c, col) in needed.iter().zip(&cols) {
@@ -312,14 +324,17 @@ impl Stage for FeaturesStage {
         }
         let mut cuts: Vec<Cut> = per_run.into_iter().flatten().collect();
         if cuts.is_empty() {
-            let longest = runs.values().map(|r| r.t.last().unwrap_or(&0.0) - r.t.first().unwrap_or(&0.0)).fold(0.0, f64::max);
+            let longest =
+                runs.values().map(|r| r.t.last().unwrap_or(&0.0) - r.t.first().unwrap_or(&0.0)).fold(0.0, f64::max);
             return Err(format!(
                 "`stages.features.length_s` = {} s is longer than every run (longest {longest:.3} s): zero windows; shorten length_s",
                 self.config.length_s
             )
             .into());
         }
-        cuts.sort_by(|a, b| (label_key(&a.label), &a.run_id, a.window.index).cmp(&(label_key(&b.label), &b.run_id, b.window.index)));
+        cuts.sort_by(|a, b| {
+            (label_key(&a.label), &a.run_id, a.window.index).cmp(&(label_key(&b.label), &b.run_id, b.window.index))
+        });
 
         let folds = FoldParams::new()
             .k(self.config.k)

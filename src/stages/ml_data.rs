@@ -9,7 +9,9 @@
 //! folds). Training for fold `g` re-expresses a window of fold `f ≠ g` in
 //! scaler `g` with the exact affine map [`Rescale`].
 
-use arrow::array::{Array, ArrayRef, AsArray, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow::array::{
+    Array, ArrayRef, AsArray, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray,
+};
 use arrow::buffer::OffsetBuffer;
 use arrow::datatypes::{DataType, Field, Float64Type};
 use std::collections::BTreeMap;
@@ -246,7 +248,12 @@ pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
                     .collect::<Result<Vec<_>, _>>()?;
                 let t = rows[0].len();
                 if let Some(c) = rows.iter().position(|r| r.len() != t) {
-                    return Err(format!("{what}: row {i}: channel `{}` has {} samples, expected {t}", channels[c], rows[c].len()).into());
+                    return Err(format!(
+                        "{what}: row {i}: channel `{}` has {} samples, expected {t}",
+                        channels[c],
+                        rows[c].len()
+                    )
+                    .into());
                 }
                 let d = rows.len();
                 let mut frames = vec![0.0; t * d];
@@ -292,7 +299,9 @@ pub fn read_scalers(ds: &Dataset) -> Result<BTreeMap<String, StandardScaler>, St
     }
     rows.into_iter()
         .map(|(fold, r)| {
-            StandardScaler::from_rows(r).map(|s| (fold.clone(), s)).map_err(|e| format!("scalers fold={fold}: {e}").into())
+            StandardScaler::from_rows(r)
+                .map(|s| (fold.clone(), s))
+                .map_err(|e| format!("scalers fold={fold}: {e}").into())
         })
         .collect()
 }

@@ -57,7 +57,9 @@ impl TrainStage {
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let mut config: TrainConfig = spec.config()?;
         if config.model.seed != GmmHmmParams::default().seed {
-            return Err(spec.problem(&["model", "seed"], "set `stages.train.seed` instead (default: the pipeline seed)"));
+            return Err(
+                spec.problem(&["model", "seed"], "set `stages.train.seed` instead (default: the pipeline seed)")
+            );
         }
         let seed = config.seed.unwrap_or(spec.meta.seed);
         config.seed = Some(seed);
@@ -73,10 +75,8 @@ impl TrainStage {
             ));
         }
         if !(config.unknown_margin.is_finite() && config.unknown_margin >= 0.0) {
-            return Err(spec.problem(
-                &["unknown_margin"],
-                format!("must be >= 0 nats per sample, got {}", config.unknown_margin),
-            ));
+            return Err(spec
+                .problem(&["unknown_margin"], format!("must be >= 0 nats per sample, got {}", config.unknown_margin)));
         }
         Ok(Box::new(TrainStage { config, params }))
     }
@@ -204,7 +204,9 @@ impl Stage for TrainStage {
         let mut cw = ctx.writer("training_curves", cs.clone(), &["noise", "fold"])?;
         let mut i = 0;
         while i < tasks.len() {
-            let j = (i..tasks.len()).find(|&j| tasks[j].noise != tasks[i].noise || tasks[j].fold != tasks[i].fold).unwrap_or(tasks.len());
+            let j = (i..tasks.len())
+                .find(|&j| tasks[j].noise != tasks[i].noise || tasks[j].fold != tasks[i].fold)
+                .unwrap_or(tasks.len());
             let (ts, rs) = (&tasks[i..j], &trained[i..j]);
             let parts: Vec<_> = rs.iter().map(|r| r.model.to_parts()).collect();
             let reports: Vec<_> = rs.iter().map(|r| r.model.fit_report().cloned().unwrap_or_default()).collect();
@@ -226,9 +228,21 @@ impl Stage for TrainStage {
                     list_f64(parts.iter().map(|p| p.weights.as_slice())),
                     list_f64(parts.iter().map(|p| p.means.as_slice())),
                     list_f64(parts.iter().map(|p| p.covariances.as_slice())),
-                    floats(reports.iter().map(|r| r.restarts.get(r.best_restart).map_or(f64::NAN, |b| b.final_log_likelihood)).collect()),
-                    ints(reports.iter().map(|r| r.restarts.get(r.best_restart).map_or(0, |b| b.log_likelihoods.len() as i64)).collect()),
-                    bools(reports.iter().map(|r| r.restarts.get(r.best_restart).is_some_and(|b| b.converged)).collect()),
+                    floats(
+                        reports
+                            .iter()
+                            .map(|r| r.restarts.get(r.best_restart).map_or(f64::NAN, |b| b.final_log_likelihood))
+                            .collect(),
+                    ),
+                    ints(
+                        reports
+                            .iter()
+                            .map(|r| r.restarts.get(r.best_restart).map_or(0, |b| b.log_likelihoods.len() as i64))
+                            .collect(),
+                    ),
+                    bools(
+                        reports.iter().map(|r| r.restarts.get(r.best_restart).is_some_and(|b| b.converged)).collect(),
+                    ),
                     ints(reports.iter().map(|r| r.best_restart as i64).collect()),
                     ints(rs.iter().map(|r| r.n_windows as i64).collect()),
                     floats(rs.iter().map(|r| r.threshold).collect()),
