@@ -40,7 +40,7 @@ fn write_surface(out: &Path, runs: usize) {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64((l * 100 + r) as u64);
             let lf = l as f64;
             let freq = 0.5 + 0.35 * lf;
-            let phase: f64 = rng.random::<f64>() * 6.28;
+            let phase: f64 = rng.random::<f64>() * std::f64::consts::TAU;
             let t: Vec<f64> = (0..n).map(|i| i as f64 / FS_HZ).collect();
             let mut cols: Vec<Vec<f64>> = Vec::new();
             for c in 0..5 {
@@ -53,7 +53,9 @@ fn write_surface(out: &Path, runs: usize) {
                 cols.push(
                     t.iter()
                         .map(|&x| {
-                            offset + amp * (6.283 * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5)
+                            offset
+                                + amp * (std::f64::consts::TAU * freq * x + phase + cf).sin()
+                                + 0.2 * (rng.random::<f64>() - 0.5)
                         })
                         .collect(),
                 );

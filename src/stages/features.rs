@@ -117,11 +117,9 @@ impl FeaturesStage {
         }
         let outputs = window.output_channels();
         let mut names: Vec<String> = Vec::new();
-        let mut check = |list: &[NoiseSpec],
-                         key: &str,
-                         want_fault: bool|
-         -> Result<Vec<ValidNoiseSpec>, PipelineError> {
-            list.iter()
+        let mut check =
+            |list: &[NoiseSpec], key: &str, want_fault: bool| -> Result<Vec<ValidNoiseSpec>, PipelineError> {
+                list.iter()
                 .map(|n| {
                     let v = n.check().map_err(|e| spec.problem(&[key], e.to_string()))?;
                     if n.is_fault() != want_fault {
@@ -152,7 +150,7 @@ impl FeaturesStage {
                     Ok(v)
                 })
                 .collect()
-        };
+            };
         let noise = check(&config.noise, "noise", false)?;
         let faults = check(&config.faults, "faults", true)?;
         if !faults.is_empty() && !config.noise.contains(&NoiseSpec::None) {
@@ -275,13 +273,13 @@ impl FeaturesStage {
             return Ok(Vec::new());
         }
         let duration = run.t[n - 1] - run.t[0];
-        if !(duration > 0.0) {
+        if duration.is_nan() || duration <= 0.0 {
             return Err(format!("surface run `{run_id}`: t_s does not increase").into());
         }
         let dt = duration / (n - 1) as f64;
         for i in 1..n {
             let step = run.t[i] - run.t[i - 1];
-            if !(step > 0.0) || (step - dt).abs() > 1e-3 * dt {
+            if step.is_nan() || step <= 0.0 || (step - dt).abs() > 1e-3 * dt {
                 return Err(format!(
                     "surface run `{run_id}`: t_s is not uniform (step {step} s at row {i}, expected {dt} s); rows must be in time order"
                 )
@@ -402,9 +400,7 @@ impl Stage for FeaturesStage {
                     floats(idx.iter().map(|&i| cuts[i].t_start_s).collect()),
                     bools(vec![fault; idx.len()]),
                 ];
-                for c in 0..channels.len() {
-                    cols.push(list_f64(idx.iter().map(|&i| noisy[i][c].as_slice())));
-                }
+                cols.extend((0..channels.len()).map(|c| list_f64(idx.iter().map(|&i| noisy[i][c].as_slice()))));
                 let b = arrow::array::RecordBatch::try_new(schema.clone(), cols)?;
                 w.write(&[&level, &f.to_string()], &b)?;
             }
