@@ -311,3 +311,24 @@ fn shipped_pipelines_load() {
     let text = format!("[pipeline]\nname = \"q\"\n{tables}");
     ValidPipeline::from_source(TomlSource { file: "q.toml".into(), text }, &StageRegistry::builtin()).unwrap();
 }
+
+/// Not a timed test: prints the wall time of the quickstart's ML block on 3 synthetic runs per
+/// label (`cargo test --release --test integration ml::quickstart_block_wall_time -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn quickstart_block_wall_time() {
+    let q = drilltwin::pipeline::QUICKSTART;
+    let block = q.split("# enabled once simulate lands:").nth(1).expect("marked block");
+    let tables: String = block
+        .lines()
+        .filter_map(|l| l.strip_prefix("# "))
+        .filter(|l| !l.starts_with('(') && !l.starts_with(' '))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 3);
+    let s = run_pipeline(&out, &format!("[pipeline]\nname = \"q\"\n{tables}")).unwrap();
+    println!("{s}");
+    println!("{}", std::fs::read_to_string(out.join("metrics.json")).unwrap());
+}
