@@ -40,7 +40,7 @@ fn write_surface(out: &Path, runs: usize) {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64((l * 100 + r) as u64);
             let lf = l as f64;
             let freq = 0.5 + 0.35 * lf;
-            let phase: f64 = rng.random::<f64>() * 6.28;
+            let phase: f64 = rng.random::<f64>() * std::f64::consts::TAU;
             let t: Vec<f64> = (0..n).map(|i| i as f64 / FS_HZ).collect();
             let mut cols: Vec<Vec<f64>> = Vec::new();
             for c in 0..5 {
@@ -53,7 +53,9 @@ fn write_surface(out: &Path, runs: usize) {
                 cols.push(
                     t.iter()
                         .map(|&x| {
-                            offset + amp * (6.283 * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5)
+                            offset
+                                + amp * (std::f64::consts::TAU * freq * x + phase + cf).sin()
+                                + 0.2 * (rng.random::<f64>() - 0.5)
                         })
                         .collect(),
                 );
@@ -133,7 +135,12 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     }
     // Offsets 3 apart against ±1 sines: the classes barely overlap, so a working pipeline is near-perfect.
     let none = m.level("none").unwrap();
-    assert!(none.macro_f1 >= 0.95, "macro-F1 {}", none.macro_f1);
+    assert!(
+        none.macro_f1 >= 0.95,
+        "macro-F1 {}: {}",
+        none.macro_f1,
+        std::fs::read_to_string(out.join("metrics.json")).unwrap()
+    );
     assert!(m.level("uniform_1pct").unwrap().macro_f1 >= 0.9);
     assert!(none.fault_accuracy.is_some());
     assert!(m.level("spikes_3x5std").unwrap().fault_accuracy.is_some());
@@ -280,4 +287,48 @@ fn bad_config_errors_name_the_key() {
     write_surface(&out, 3);
     let e = run_pipeline(&out, &PIPELINE.replace("length_s = 2.0", "length_s = 60.0")).unwrap_err();
     assert!(e.contains("length_s") && e.contains("zero windows"), "{e}");
+}
+
+#[test]
+fn shipped_pipelines_load() {
+    // nightly.toml: the ML tables check (its simulate table arrives from the simulate branch).
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/nightly.toml")).unwrap();
+    let p = ValidPipeline::from_source(TomlSource { file: "nightly.toml".into(), text }, &StageRegistry::builtin())
+        .unwrap();
+    for s in ["features", "train", "evaluate"] {
+        assert!(p.stage_names().iter().any(|n| n == s), "{s}");
+    }
+    // The quickstart's commented ML block is valid once uncommented.
+    let q = drilltwin::pipeline::QUICKSTART;
+    let block = q.split("# enabled once simulate lands:").nth(1).expect("marked block");
+    let tables: String = block
+        .lines()
+        .filter_map(|l| l.strip_prefix("# "))
+        .filter(|l| !l.starts_with('('))
+        .filter(|l| !l.starts_with(" "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let text = format!("[pipeline]\nname = \"q\"\n{tables}");
+    ValidPipeline::from_source(TomlSource { file: "q.toml".into(), text }, &StageRegistry::builtin()).unwrap();
+}
+
+/// Not a timed test: prints the wall time of the quickstart's ML block on 3 synthetic runs per
+/// label (`cargo test --release --test integration ml::quickstart_block_wall_time -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn quickstart_block_wall_time() {
+    let q = drilltwin::pipeline::QUICKSTART;
+    let block = q.split("# enabled once simulate lands:").nth(1).expect("marked block");
+    let tables: String = block
+        .lines()
+        .filter_map(|l| l.strip_prefix("# "))
+        .filter(|l| !l.starts_with('(') && !l.starts_with(' '))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 3);
+    let s = run_pipeline(&out, &format!("[pipeline]\nname = \"q\"\n{tables}")).unwrap();
+    println!("{s}");
+    println!("{}", std::fs::read_to_string(out.join("metrics.json")).unwrap());
 }
