@@ -4,4 +4,5 @@ mod util;
 
 mod cli;
 mod dataset;
+mod fatigue;
 mod pipeline;

@@ -1,9 +1,9 @@
 //! Argument parsing (clap derive) and dispatch: one module per subcommand,
 //! each with a single `run`.
 
+mod fatigue;
 mod inspect;
 mod run;
-#[allow(dead_code)] // used by the stage subcommands as they land
 mod stage;
 
 use anyhow::Context;
@@ -39,6 +39,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a pipeline (default: the built-in quickstart).
     Run(run::Args),
+    /// Build the stress-history database (fatigue stage), or assess a user history with --input.
+    Fatigue(fatigue::Args),
     /// Show a dataset's schema with units, rows, partitions and manifest.
     Inspect(inspect::Args),
 }
@@ -54,6 +56,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run::run(&global, args),
         Command::Inspect(args) => inspect::run(&global, args),
+        Command::Fatigue(args) => fatigue::run(&global, args),
     }
 }
 

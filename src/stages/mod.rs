@@ -2,9 +2,11 @@
 //! files), calls domain code, and writes datasets through the
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
+pub mod fatigue;
+
 use crate::pipeline::StageRegistry;
 
 /// Adds every shipped stage to `registry`.
 pub fn register_builtin(registry: &mut StageRegistry) {
-    let _ = registry;
+    registry.register("fatigue", fatigue::FatigueStage::factory);
 }

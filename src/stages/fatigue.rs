@@ -1,0 +1,1013 @@
+//! The `fatigue` stage: the stress-history database.
+//!
+//! Reads the `loads` dataset written by `simulate` (partitioned by `label`; columns `run_id`,
+//! `t_s`, `location`, `bending_x_nm`, `bending_y_nm`, `shear_x_n`, `shear_y_n`, `axial_n`,
+//! `torque_nm`; rows of one run and location in time order) and a location file
+//! (`datasets/locations/*.toml`) saying, per monitored location, how loads become stresses and
+//! which S–N curve, mean-stress method and tail rule apply. For every (label, run, location) it
+//! computes the stress history, the equivalent stress, the rainflow cycles and the Miner damage,
+//! and writes, partitioned by `label`:
+//!
+//! - `stress_history`: run_id, location, t_s, sigma_eq_pa, sigma_axial_pa, tau_pa;
+//! - `cycles`: run_id, location, range_pa, mean_pa, count, start_t_s, end_t_s;
+//! - `damage_rates`: one row per location, the mean damage rate over the label's runs;
+//! - `run_damage`: the same per run.
+//!
+//! Each run is assessed on its own (runs are independent realisations; concatenating them would
+//! invent cycles at the joins). See docs/stages/fatigue.md for every convention.
+//!
+//! The pieces that turn one history into cycles and damage ([`LocationSet`], [`Location`],
+//! [`Assessment`], the schemas and batch builders) are public because `drilltwin fatigue --input`
+//! runs the same code on a user's history.
+
+use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::dataset::Dataset;
+use crate::dataset::units::{plain_field, si_field};
+use crate::fatigue::{
+    CompressiveMean, CountingMode, DamageModel, FatigueError, FibreLocation, FindleyParams, InfluenceMatrix,
+    LoadHistory, MeanStress, MeanStressMethod, NominalStressRoute, PlaneShearAmplitude, RainflowParams,
+    ShigleyLoads, SnCurve, SnCurveSpec, StressConcentration, TailRule, TransverseShear, TubeSection,
+    count_cycles_with, findley, shigley_combined, signed_von_mises,
+};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec, TomlSource};
+
+/// Names of the six load columns of the `loads` dataset, in the fatigue library's canonical order.
+pub const LOAD_COLUMNS: [&str; 6] = ["bending_x_nm", "bending_y_nm", "shear_x_n", "shear_y_n", "axial_n", "torque_nm"];
+
+/// The `[stages.fatigue]` table.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FatigueParams {
+    /// Location file (`datasets/locations/*.toml`), relative to the working directory.
+    pub locations: PathBuf,
+    /// Input dataset with the section loads. Default `loads`.
+    #[serde(default = "default_loads")]
+    pub loads: String,
+}
+
+fn default_loads() -> String {
+    "loads".into()
+}
+
+/// How the stress at a location is reduced to one history that is counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EquivalentMethod {
+    /// Signed von Mises √(σ² + 3τ²)·sign(σ) of the surface plane stress, then rainflow.
+    #[default]
+    SignedVonMises,
+    /// Rainflow of the normal stress σ; each cycle is combined with the torsional shear over its
+    /// span by Shigley's eq. 4.1–4.2 (σ'_a = √(σ_a² + 3τ_a²), σ'_m = √(σ_m² + 3τ_m²)).
+    Shigley,
+    /// Findley critical plane: the plane maximising the damage of τ_a + k·σ_n,max.
+    Findley,
+}
+
+impl EquivalentMethod {
+    /// The snake_case name written in `damage_rates.equivalent_method`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EquivalentMethod::SignedVonMises => "signed_von_mises",
+            EquivalentMethod::Shigley => "shigley",
+            EquivalentMethod::Findley => "findley",
+        }
+    }
+}
+
+/// Mean-stress correction by name; the strengths come from the location's material keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeanStressName {
+    /// No correction.
+    None,
+    /// Goodman with `ultimate_strength_pa`.
+    Goodman,
+    /// Gerber with `ultimate_strength_pa` (the thesis's choice).
+    Gerber,
+    /// Soderberg with `yield_strength_pa`.
+    Soderberg,
+    /// Smith–Watson–Topper.
+    Swt,
+}
+
+impl MeanStressName {
+    /// The snake_case name written in `damage_rates.mean_stress_method`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MeanStressName::None => "none",
+            MeanStressName::Goodman => "goodman",
+            MeanStressName::Gerber => "gerber",
+            MeanStressName::Soderberg => "soderberg",
+            MeanStressName::Swt => "swt",
+        }
+    }
+}
+
+/// Where on the circumference the nominal stress is taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fibre {
+    /// A material point at `fibre_angle_rad` in the load axes.
+    #[default]
+    MaterialPoint,
+    /// The instantaneous most-tensile bending fibre (an envelope, not a material point).
+    Peak,
+}
+
+/// Nominal stress route of a location (`[locations.<name>.nominal]`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NominalConfig {
+    /// Outer diameter \[m\].
+    pub outer_diameter_m: f64,
+    /// Inner diameter \[m\] (0 for a solid bar).
+    pub inner_diameter_m: f64,
+    /// Fatigue notch factor for bending (≥ 1). Default 1.
+    #[serde(default = "one")]
+    pub kf_bending: f64,
+    /// Fatigue notch factor for axial load (≥ 1). Default 1.
+    #[serde(default = "one")]
+    pub kf_axial: f64,
+    /// Fatigue notch factor for torsion and transverse shear (≥ 1). Default 1.
+    #[serde(default = "one")]
+    pub kfs_torsion: f64,
+    /// Transverse-shear model: `ignore` (default), `thin_tube` (2V/A), `solid` (4V/3A).
+    #[serde(default)]
+    pub transverse_shear: TransverseShear,
+    /// `material_point` (default) or `peak`.
+    #[serde(default)]
+    pub fibre: Fibre,
+    /// Angle of the material point from x towards y \[rad\]. Default 0.
+    #[serde(default)]
+    pub fibre_angle_rad: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// FE route of a location (`[locations.<name>.influence]`): stress per unit load, in the load
+/// order bending_x, bending_y, shear_x, shear_y, axial, torque (Pa per N·m for moments and
+/// torque, Pa per N for forces).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InfluenceConfig {
+    /// Axial normal stress at the point per unit of each load.
+    pub sigma_pa_per_unit_load: [f64; 6],
+    /// Shear stress at the point per unit of each load. Default all 0.
+    #[serde(default)]
+    pub tau_pa_per_unit_load: [f64; 6],
+}
+
+/// Findley options of a location (`[locations.<name>.findley]`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FindleyConfig {
+    /// Normal-stress sensitivity k. Default 0.3.
+    pub k: f64,
+    /// Plane scan step \[deg\]. Default 2.
+    pub step_deg: f64,
+    /// `rainflow` (default: every shear cycle on the plane) or `max_min_half` (one cycle per run).
+    pub shear_amplitude: PlaneShearAmplitude,
+}
+
+impl Default for FindleyConfig {
+    fn default() -> Self {
+        FindleyConfig { k: 0.3, step_deg: 2.0, shear_amplitude: PlaneShearAmplitude::Rainflow }
+    }
+}
+
+/// One `[locations.<name>]` table of a location file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocationConfig {
+    /// Free text: what the location is and where its numbers come from.
+    #[serde(default)]
+    pub description: String,
+    /// Nominal route (exactly one of `nominal` and `influence`).
+    #[serde(default)]
+    pub nominal: Option<NominalConfig>,
+    /// FE route.
+    #[serde(default)]
+    pub influence: Option<InfluenceConfig>,
+    /// Ultimate tensile strength S_ut \[Pa\] (Goodman, Gerber).
+    pub ultimate_strength_pa: f64,
+    /// Yield strength S_y \[Pa\] (Soderberg).
+    #[serde(default)]
+    pub yield_strength_pa: Option<f64>,
+    /// S–N curve (`kind = "shigley" | "basquin" | "code_aster" | "dnv" | "table"`, stresses in Pa).
+    pub sn_curve: SnCurveSpec,
+    /// Rule below the knee; overrides the curve's own (Shigley: `cutoff`).
+    #[serde(default)]
+    pub tail: Option<TailRule>,
+    /// Mean-stress correction.
+    pub mean_stress: MeanStressName,
+    /// Compressive-mean policy: `no_credit` (default) or `formula`.
+    #[serde(default)]
+    pub compressive_mean: CompressiveMean,
+    /// Equivalent-stress method. Default `signed_von_mises`.
+    #[serde(default)]
+    pub equivalent: EquivalentMethod,
+    /// Findley options (used with `equivalent = "findley"`).
+    #[serde(default)]
+    pub findley: FindleyConfig,
+    /// Rainflow rule: `astm` (default, half cycles from the residue), `four_point`, `closed`.
+    #[serde(default)]
+    pub counting: CountingMode,
+    /// Hysteresis gate \[Pa\]. Default 0.
+    #[serde(default)]
+    pub gate_pa: f64,
+}
+
+#[derive(Debug, Clone)]
+enum Route {
+    Nominal(NominalStressRoute),
+    Influence(InfluenceMatrix),
+}
+
+/// A checked location: stress route, damage model and counting rule.
+#[derive(Debug, Clone)]
+pub struct Location {
+    /// Location name (the `location` column).
+    pub name: String,
+    /// The configuration it was built from.
+    pub config: LocationConfig,
+    route: Route,
+    /// S–N curve and mean-stress correction.
+    pub model: DamageModel,
+    /// Rainflow parameters.
+    pub rainflow: RainflowParams,
+    /// Human-readable S–N curve description (the `sn_curve` column).
+    pub sn_label: String,
+}
+
+/// The checked locations of one location file, by name.
+#[derive(Debug, Clone)]
+pub struct LocationSet {
+    /// The file.
+    pub file: PathBuf,
+    /// Locations by name.
+    pub locations: BTreeMap<String, Location>,
+}
+
+/// A location-file error, located at file, dotted key and line.
+fn located(source: &TomlSource, key: &[&str], message: impl Into<String>) -> PipelineError {
+    PipelineError::Config {
+        file: source.file.clone(),
+        line: source.line_of(key),
+        key: key.join("."),
+        message: message.into(),
+    }
+}
+
+impl LocationSet {
+    /// Reads and checks a location file.
+    pub fn from_path(path: &Path) -> Result<LocationSet, PipelineError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::Read { path: path.into(), source })?;
+        Self::from_source(&TomlSource { file: path.display().to_string(), text }, path)
+    }
+
+    /// Checks a location file from its text.
+    pub fn from_source(source: &TomlSource, path: &Path) -> Result<LocationSet, PipelineError> {
+        let problem = |p: crate::pipeline::ConfigProblem| PipelineError::Config {
+            file: source.file.clone(),
+            line: p.line,
+            key: p.key,
+            message: p.message,
+        };
+        for (key, line) in source.keys(&[]).map_err(problem)? {
+            if key != "locations" {
+                return Err(PipelineError::Config {
+                    file: source.file.clone(),
+                    line: Some(line),
+                    key,
+                    message: "unknown top-level key; a location file has only `[locations.<name>]` tables".into(),
+                });
+            }
+        }
+        let names = source.keys(&["locations"]).map_err(problem)?;
+        if names.is_empty() {
+            return Err(located(source, &["locations"], "no `[locations.<name>]` table; define at least one location"));
+        }
+        let mut locations = BTreeMap::new();
+        for (name, _) in names {
+            let key = ["locations", name.as_str()];
+            let config: LocationConfig = match source.table(&key) {
+                Ok(Some(c)) => c,
+                Ok(None) => return Err(located(source, &key, "expected a table")),
+                Err(p) => return Err(refine(source, &name, p)),
+            };
+            let loc = Location::new(&name, config).map_err(|(k, m)| {
+                let mut full = key.to_vec();
+                full.extend(k.iter().copied());
+                located(source, &full, m)
+            })?;
+            locations.insert(name, loc);
+        }
+        Ok(LocationSet { file: path.to_path_buf(), locations })
+    }
+}
+
+/// A serde error on a whole location table points at the table; re-read its sub-tables alone so
+/// the error names the sub-table (`sn_curve`, `nominal`, ...) that is wrong.
+fn refine(source: &TomlSource, name: &str, p: crate::pipeline::ConfigProblem) -> PipelineError {
+    fn try_sub<T: serde::de::DeserializeOwned>(
+        source: &TomlSource,
+        name: &str,
+        sub: &str,
+    ) -> Option<crate::pipeline::ConfigProblem> {
+        source.table::<T>(&["locations", name, sub]).err()
+    }
+    let found = try_sub::<SnCurveSpec>(source, name, "sn_curve")
+        .or_else(|| try_sub::<NominalConfig>(source, name, "nominal"))
+        .or_else(|| try_sub::<InfluenceConfig>(source, name, "influence"))
+        .or_else(|| try_sub::<FindleyConfig>(source, name, "findley"));
+    let p = found.unwrap_or(p);
+    PipelineError::Config { file: source.file.clone(), line: p.line, key: p.key, message: p.message }
+}
+
+type KeyError = (Vec<&'static str>, String);
+
+impl Location {
+    /// Checks a location's configuration; an error names the key (relative to the location's table).
+    pub fn new(name: &str, config: LocationConfig) -> Result<Location, KeyError> {
+        let err = |k: &[&'static str], m: String| (k.to_vec(), m);
+        let route = match (&config.nominal, &config.influence) {
+            (Some(n), None) => {
+                let route = NominalStressRoute {
+                    section: TubeSection { outer_diameter: n.outer_diameter_m, inner_diameter: n.inner_diameter_m },
+                    kf: StressConcentration { bending: n.kf_bending, axial: n.kf_axial, torsion: n.kfs_torsion },
+                    shear: n.transverse_shear,
+                    location: match n.fibre {
+                        Fibre::MaterialPoint => FibreLocation::Angle { theta: n.fibre_angle_rad },
+                        Fibre::Peak => FibreLocation::PeakFibre,
+                    },
+                };
+                if let Err(e) = route.check() {
+                    let key = match &e {
+                        FatigueError::InvalidParameter { name, .. } => match *name {
+                            "outer_diameter" => "outer_diameter_m",
+                            "inner_diameter" => "inner_diameter_m",
+                            "theta" => "fibre_angle_rad",
+                            other => other,
+                        },
+                        _ => "nominal",
+                    };
+                    let msg = match &e {
+                        FatigueError::InvalidParameter { value, hint, .. } => format!("got {value}: {hint}"),
+                        other => other.to_string(),
+                    };
+                    return Err(err(&["nominal", key], msg));
+                }
+                Route::Nominal(route)
+            }
+            (None, Some(i)) => {
+                let m = InfluenceMatrix {
+                    components: vec!["sigma".into(), "tau".into()],
+                    coefficients: vec![i.sigma_pa_per_unit_load, i.tau_pa_per_unit_load],
+                };
+                m.check().map_err(|e| err(&["influence"], e.to_string()))?;
+                Route::Influence(m)
+            }
+            (Some(_), Some(_)) => {
+                return Err(err(&[], "give either `nominal` or `influence`, not both".into()));
+            }
+            (None, None) => {
+                return Err(err(
+                    &[],
+                    "no stress route: add a `nominal` table (OD/ID in m, K_f) or an `influence` table (Pa per unit load)"
+                        .into(),
+                ));
+            }
+        };
+        let s_ut = config.ultimate_strength_pa;
+        if !(s_ut.is_finite() && s_ut > 0.0) {
+            return Err(err(&["ultimate_strength_pa"], format!("must be a positive stress in Pa, got {s_ut}")));
+        }
+        if let Some(sy) = config.yield_strength_pa
+            && !(sy.is_finite() && sy > 0.0 && sy <= s_ut)
+        {
+            return Err(err(&["yield_strength_pa"], format!("must be in Pa with 0 < S_y ≤ S_ut, got {sy}")));
+        }
+        if let SnCurveSpec::Shigley { ultimate_strength, .. } = &config.sn_curve
+            && (ultimate_strength - s_ut).abs() > 1e-9 * s_ut
+        {
+            return Err(err(
+                &["sn_curve", "ultimate_strength"],
+                format!("{ultimate_strength} Pa differs from the location's ultimate_strength_pa = {s_ut} Pa"),
+            ));
+        }
+        let mut curve = config.sn_curve.build().map_err(|e| err(&["sn_curve"], e.to_string()))?;
+        if let Some(tail) = config.tail {
+            curve = curve.with_tail(tail);
+        }
+        let method = match config.mean_stress {
+            MeanStressName::None => MeanStressMethod::None,
+            MeanStressName::Goodman => MeanStressMethod::Goodman { ultimate_strength: s_ut },
+            MeanStressName::Gerber => MeanStressMethod::Gerber { ultimate_strength: s_ut },
+            MeanStressName::Soderberg => match config.yield_strength_pa {
+                Some(sy) => MeanStressMethod::Soderberg { yield_strength: sy },
+                None => {
+                    return Err(err(&["mean_stress"], "soderberg needs `yield_strength_pa` (Pa)".into()));
+                }
+            },
+            MeanStressName::Swt => MeanStressMethod::Swt,
+        };
+        let model = DamageModel::new(curve, MeanStress::new(method).with_compressive_mean(config.compressive_mean))
+            .map_err(|e| err(&["mean_stress"], e.to_string()))?;
+        let rainflow = RainflowParams { gate: config.gate_pa, mode: config.counting };
+        rainflow.check().map_err(|e| err(&["gate_pa"], e.to_string()))?;
+        findley_params(&config.findley).check().map_err(|e| err(&["findley"], e.to_string()))?;
+        let sn_label = sn_label(&config.sn_curve, &model.curve);
+        Ok(Location { name: name.to_string(), config, route, model, rainflow, sn_label })
+    }
+
+    /// Surface plane stress (σ normal along the axis, τ shear) \[Pa\] from the six loads.
+    pub fn stresses(&self, loads: &LoadHistory<'_>) -> Result<(Vec<f64>, Vec<f64>), FatigueError> {
+        let ps = match &self.route {
+            Route::Nominal(r) => r.stresses(loads)?,
+            Route::Influence(m) => m.plane_stress(loads, "sigma", "tau")?,
+        };
+        Ok((ps.sigma, ps.tau))
+    }
+
+    /// Equivalent history, cycles and damage of a plane-stress history (σ, τ) \[Pa\].
+    pub fn assess(&self, sigma: &[f64], tau: &[f64]) -> Result<Assessment, FatigueError> {
+        match self.config.equivalent {
+            EquivalentMethod::SignedVonMises => {
+                let eq = signed_von_mises(sigma, tau)?;
+                self.assess_equivalent(eq)
+            }
+            EquivalentMethod::Shigley => {
+                let eq = signed_von_mises(sigma, tau)?; // checks lengths and finiteness
+                drop(eq);
+                let raw = count_cycles_with(sigma, self.rainflow)?;
+                let mut cycles = Vec::with_capacity(raw.len());
+                let mut damage = 0.0;
+                for c in &raw {
+                    let (lo, hi) = if c.start <= c.end { (c.start, c.end) } else { (0, tau.len() - 1) };
+                    let (tmin, tmax) =
+                        tau[lo..=hi].iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), x| (l.min(*x), u.max(*x)));
+                    let combined = shigley_combined(&ShigleyLoads {
+                        bending_amplitude: 0.5 * c.range,
+                        bending_mean: c.mean,
+                        torsion_amplitude: 0.5 * (tmax - tmin),
+                        torsion_mean: 0.5 * (tmax + tmin),
+                        ..ShigleyLoads::default()
+                    });
+                    // Eq. 4.1 has no sign; a compressive normal mean keeps its sign so that the
+                    // compressive-mean policy still applies.
+                    let mean = if c.mean < 0.0 { -combined.mean } else { combined.mean };
+                    damage += self.model.damage_of(c.count, combined.amplitude, mean)?;
+                    cycles.push(CycleRow {
+                        range: 2.0 * combined.amplitude,
+                        mean,
+                        count: c.count,
+                        start: c.start,
+                        end: c.end,
+                    });
+                }
+                Ok(Assessment { sigma_eq: sigma.to_vec(), cycles, damage, critical_plane_rad: None })
+            }
+            EquivalentMethod::Findley => {
+                let params = findley_params(&self.config.findley);
+                let r = findley(sigma, tau, &params, Some(&self.model.curve))?;
+                let (s2, c2) = (2.0 * r.theta).sin_cos();
+                let shear: Vec<f64> = sigma.iter().zip(tau).map(|(s, t)| -0.5 * s * s2 + t * c2).collect();
+                let cycles = count_cycles_with(&shear, self.rainflow)?.iter().map(CycleRow::from).collect();
+                Ok(Assessment { sigma_eq: shear, cycles, damage: r.damage, critical_plane_rad: Some(r.theta) })
+            }
+        }
+    }
+
+    /// Cycles and damage of an equivalent-stress history \[Pa\] given directly (the user-history
+    /// command's `--column`): the location's S–N curve, mean-stress method and counting apply.
+    pub fn assess_equivalent(&self, eq: Vec<f64>) -> Result<Assessment, FatigueError> {
+        let raw = count_cycles_with(&eq, self.rainflow)?;
+        let damage = self.model.damage(&raw)?;
+        Ok(Assessment { cycles: raw.iter().map(CycleRow::from).collect(), sigma_eq: eq, damage, critical_plane_rad: None })
+    }
+}
+
+fn findley_params(f: &FindleyConfig) -> FindleyParams {
+    FindleyParams { k: f.k, step_deg: f.step_deg, shear_amplitude: f.shear_amplitude }
+}
+
+/// A short description of the curve: its source form and key numbers.
+fn sn_label(spec: &SnCurveSpec, curve: &SnCurve) -> String {
+    let tail = match curve.tail() {
+        TailRule::Cutoff => "cutoff",
+        TailRule::Haibach => "haibach",
+        TailRule::Extrapolate => "extrapolate",
+    };
+    let knee = curve.knee_stress();
+    let knee = if knee > 0.0 { format!(", knee {:.1} MPa", knee / 1e6) } else { String::new() };
+    let form = match spec {
+        SnCurveSpec::Basquin { a, b, .. } => format!("basquin(a={:.1} MPa, b={b})", a / 1e6),
+        SnCurveSpec::CodeAster { a_basquin, beta_basquin } => format!("code_aster(A={a_basquin:e}, beta={beta_basquin})"),
+        SnCurveSpec::Shigley { ultimate_strength, f, .. } => {
+            format!("shigley(S_ut={:.0} MPa, f={f})", ultimate_strength / 1e6)
+        }
+        SnCurveSpec::Dnv { curve } => format!("dnv({curve:?})"),
+        SnCurveSpec::Table { points, .. } => format!("table({} points)", points.len()),
+    };
+    let measure = match curve.measure() {
+        crate::fatigue::StressMeasure::Amplitude => "amplitude",
+        crate::fatigue::StressMeasure::Range => "range",
+    };
+    format!("{form} {measure}{knee}, tail {tail}")
+}
+
+/// One counted cycle as written to `cycles`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleRow {
+    /// Range \[Pa\] (for `shigley`: twice the combined amplitude σ'_a).
+    pub range: f64,
+    /// Mean \[Pa\] (for `shigley`: the combined mean σ'_m, signed by the normal mean).
+    pub mean: f64,
+    /// 0.5 or 1.0.
+    pub count: f64,
+    /// Sample index of the first turning point.
+    pub start: usize,
+    /// Sample index of the second turning point.
+    pub end: usize,
+}
+
+impl From<&crate::fatigue::Cycle> for CycleRow {
+    fn from(c: &crate::fatigue::Cycle) -> Self {
+        CycleRow { range: c.range, mean: c.mean, count: c.count, start: c.start, end: c.end }
+    }
+}
+
+/// The result of assessing one history.
+#[derive(Debug, Clone)]
+pub struct Assessment {
+    /// The history that was counted \[Pa\] (`sigma_eq_pa`).
+    pub sigma_eq: Vec<f64>,
+    /// Its cycles.
+    pub cycles: Vec<CycleRow>,
+    /// Miner damage.
+    pub damage: f64,
+    /// Critical plane angle \[rad\] (Findley only).
+    pub critical_plane_rad: Option<f64>,
+}
+
+impl Assessment {
+    /// Σ count.
+    pub fn cycle_count(&self) -> f64 {
+        self.cycles.iter().map(|c| c.count).sum()
+    }
+    /// Largest range \[Pa\] (0 with no cycles).
+    pub fn max_range(&self) -> f64 {
+        self.cycles.iter().map(|c| c.range).fold(0.0, f64::max)
+    }
+}
+
+/// Duration a sampled history stands for: n samples × the mean spacing, so each sample covers one
+/// interval (9000 samples at 1 kHz last 9 s). Needs at least two samples.
+pub fn duration_from_times(t: &[f64]) -> Option<f64> {
+    if t.len() < 2 {
+        return None;
+    }
+    let span = t[t.len() - 1] - t[0];
+    (span > 0.0).then(|| span * t.len() as f64 / (t.len() - 1) as f64)
+}
+
+/// Linear-interpolation percentile (numpy's default) of sorted values; `q` in [0, 1].
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// Schema of `stress_history`.
+pub fn stress_history_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("run_id", DataType::Utf8, "simulation run (or input file for user histories)"),
+        plain_field("location", DataType::Utf8, "monitored location name from the location file"),
+        si_field("t_s", DataType::Float64, "time of the sample"),
+        si_field("sigma_eq_pa", DataType::Float64, "the history that is rainflow counted (see equivalent_method)"),
+        si_field("sigma_axial_pa", DataType::Float64, "normal stress along the pipe axis at the fibre (bending + axial)"),
+        si_field("tau_pa", DataType::Float64, "shear stress at the fibre (torsion + transverse shear)"),
+    ]))
+}
+
+/// Schema of `cycles` (and `user_cycles`).
+pub fn cycles_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("run_id", DataType::Utf8, "simulation run (or input file for user histories)"),
+        plain_field("location", DataType::Utf8, "monitored location name"),
+        si_field("range_pa", DataType::Float64, "cycle range |to - from| (amplitude = range/2)"),
+        si_field("mean_pa", DataType::Float64, "cycle mean (from + to)/2"),
+        plain_field("count", DataType::Float64, "1.0 full cycle, 0.5 half cycle"),
+        si_field("start_t_s", DataType::Float64, "time of the first turning point"),
+        si_field("end_t_s", DataType::Float64, "time of the second turning point"),
+    ]))
+}
+
+/// Schema of `run_damage`: one row per (run, location).
+pub fn run_damage_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("run_id", DataType::Utf8, "simulation run (or input file for user histories)"),
+        plain_field("location", DataType::Utf8, "monitored location name"),
+        plain_field("sn_curve", DataType::Utf8, "S-N curve used"),
+        plain_field("mean_stress_method", DataType::Utf8, "mean-stress correction"),
+        plain_field("equivalent_method", DataType::Utf8, "equivalent-stress method"),
+        si_field("duration_s", DataType::Float64, "duration of the history: samples x mean spacing"),
+        plain_field("cycles", DataType::Float64, "sum of cycle counts"),
+        si_field("max_range_pa", DataType::Float64, "largest counted range"),
+        plain_field("damage", DataType::Float64, "Palmgren-Miner damage of the history (failure at 1)"),
+        si_field("damage_per_h", DataType::Float64, "damage per hour of operation"),
+        si_field("life_h", DataType::Float64, "1 / damage_per_h; +inf when the damage is 0"),
+    ]))
+}
+
+/// Schema of `damage_rates`: one row per location of a label.
+pub fn damage_rates_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("location", DataType::Utf8, "monitored location name"),
+        plain_field("sn_curve", DataType::Utf8, "S-N curve used"),
+        plain_field("mean_stress_method", DataType::Utf8, "mean-stress correction"),
+        plain_field("equivalent_method", DataType::Utf8, "equivalent-stress method"),
+        plain_field("runs", DataType::Int64, "runs of the label at this location"),
+        si_field("duration_s", DataType::Float64, "total duration of those runs"),
+        plain_field("cycles", DataType::Float64, "sum of cycle counts over the runs"),
+        si_field("max_range_pa", DataType::Float64, "largest counted range over the runs"),
+        plain_field("damage", DataType::Float64, "total Miner damage over the runs"),
+        si_field("damage_per_h", DataType::Float64, "mean over runs of each run's damage per hour"),
+        si_field("life_h", DataType::Float64, "1 / damage_per_h; +inf when the damage is 0"),
+        si_field("damage_per_h_p10", DataType::Float64, "10th percentile of the runs' damage per hour"),
+        si_field("damage_per_h_p90", DataType::Float64, "90th percentile of the runs' damage per hour"),
+    ]))
+}
+
+/// Assessment of one (run, location) with what the writers need.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Run id.
+    pub run_id: String,
+    /// Location name.
+    pub location: String,
+    /// Sample times \[s\].
+    pub t: Vec<f64>,
+    /// Normal stress \[Pa\].
+    pub sigma: Vec<f64>,
+    /// Shear stress \[Pa\].
+    pub tau: Vec<f64>,
+    /// Equivalent history, cycles, damage.
+    pub assessment: Assessment,
+    /// Duration \[s\].
+    pub duration_s: f64,
+}
+
+impl RunResult {
+    /// Damage per hour.
+    pub fn damage_per_h(&self) -> f64 {
+        self.assessment.damage * 3600.0 / self.duration_s
+    }
+}
+
+fn life(damage_per_h: f64) -> f64 {
+    if damage_per_h == 0.0 { f64::INFINITY } else { 1.0 / damage_per_h }
+}
+
+fn strings(v: impl IntoIterator<Item = String>) -> ArrayRef {
+    Arc::new(StringArray::from(v.into_iter().collect::<Vec<_>>()))
+}
+fn floats(v: impl IntoIterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from(v.into_iter().collect::<Vec<_>>()))
+}
+
+/// `stress_history` rows of one result.
+pub fn stress_history_batch(r: &RunResult) -> Result<RecordBatch, arrow::error::ArrowError> {
+    let n = r.t.len();
+    RecordBatch::try_new(
+        stress_history_schema(),
+        vec![
+            strings(std::iter::repeat_n(r.run_id.clone(), n)),
+            strings(std::iter::repeat_n(r.location.clone(), n)),
+            floats(r.t.iter().copied()),
+            floats(r.assessment.sigma_eq.iter().copied()),
+            floats(r.sigma.iter().copied()),
+            floats(r.tau.iter().copied()),
+        ],
+    )
+}
+
+/// `cycles` rows of one result.
+pub fn cycles_batch(r: &RunResult) -> Result<RecordBatch, arrow::error::ArrowError> {
+    let c = &r.assessment.cycles;
+    let n = c.len();
+    let t_at = |i: usize| r.t.get(i).copied().unwrap_or(f64::NAN);
+    RecordBatch::try_new(
+        cycles_schema(),
+        vec![
+            strings(std::iter::repeat_n(r.run_id.clone(), n)),
+            strings(std::iter::repeat_n(r.location.clone(), n)),
+            floats(c.iter().map(|c| c.range)),
+            floats(c.iter().map(|c| c.mean)),
+            floats(c.iter().map(|c| c.count)),
+            floats(c.iter().map(|c| t_at(c.start))),
+            floats(c.iter().map(|c| t_at(c.end))),
+        ],
+    )
+}
+
+fn methods(loc: &Location) -> [String; 3] {
+    [loc.sn_label.clone(), loc.config.mean_stress.name().to_string(), loc.config.equivalent.name().to_string()]
+}
+
+/// `run_damage` rows of several results (all at known locations).
+pub fn run_damage_batch(results: &[&RunResult], set: &LocationSet) -> Result<RecordBatch, arrow::error::ArrowError> {
+    let m: Vec<[String; 3]> = results.iter().map(|r| methods(&set.locations[&r.location])).collect();
+    RecordBatch::try_new(
+        run_damage_schema(),
+        vec![
+            strings(results.iter().map(|r| r.run_id.clone())),
+            strings(results.iter().map(|r| r.location.clone())),
+            strings(m.iter().map(|x| x[0].clone())),
+            strings(m.iter().map(|x| x[1].clone())),
+            strings(m.iter().map(|x| x[2].clone())),
+            floats(results.iter().map(|r| r.duration_s)),
+            floats(results.iter().map(|r| r.assessment.cycle_count())),
+            floats(results.iter().map(|r| r.assessment.max_range())),
+            floats(results.iter().map(|r| r.assessment.damage)),
+            floats(results.iter().map(|r| r.damage_per_h())),
+            floats(results.iter().map(|r| life(r.damage_per_h()))),
+        ],
+    )
+}
+
+/// `damage_rates` rows: results grouped by location (each group one label's runs).
+pub fn damage_rates_batch(results: &[&RunResult], set: &LocationSet) -> Result<RecordBatch, arrow::error::ArrowError> {
+    let mut by_loc: BTreeMap<&str, Vec<&RunResult>> = BTreeMap::new();
+    for r in results {
+        by_loc.entry(r.location.as_str()).or_default().push(r);
+    }
+    let mut cols: (Vec<String>, Vec<[String; 3]>, Vec<i64>) = Default::default();
+    let mut nums: [Vec<f64>; 8] = Default::default();
+    for (loc, rs) in &by_loc {
+        cols.0.push(loc.to_string());
+        cols.1.push(methods(&set.locations[*loc]));
+        cols.2.push(rs.len() as i64);
+        let mut rates: Vec<f64> = rs.iter().map(|r| r.damage_per_h()).collect();
+        rates.sort_by(f64::total_cmp);
+        let mean_rate = rates.iter().sum::<f64>() / rates.len() as f64;
+        nums[0].push(rs.iter().map(|r| r.duration_s).sum());
+        nums[1].push(rs.iter().map(|r| r.assessment.cycle_count()).sum());
+        nums[2].push(rs.iter().map(|r| r.assessment.max_range()).fold(0.0, f64::max));
+        nums[3].push(rs.iter().map(|r| r.assessment.damage).sum());
+        nums[4].push(mean_rate);
+        nums[5].push(life(mean_rate));
+        nums[6].push(percentile(&rates, 0.1));
+        nums[7].push(percentile(&rates, 0.9));
+    }
+    let [n0, n1, n2, n3, n4, n5, n6, n7] = nums;
+    RecordBatch::try_new(
+        damage_rates_schema(),
+        vec![
+            strings(cols.0),
+            strings(cols.1.iter().map(|x| x[0].clone())),
+            strings(cols.1.iter().map(|x| x[1].clone())),
+            strings(cols.1.iter().map(|x| x[2].clone())),
+            Arc::new(Int64Array::from(cols.2)),
+            floats(n0),
+            floats(n1),
+            floats(n2),
+            floats(n3),
+            floats(n4),
+            floats(n5),
+            floats(n6),
+            floats(n7),
+        ],
+    )
+}
+
+/// A Float64 column of a batch (integer columns are cast), or an error listing the columns.
+pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64>, StageError> {
+    let col = batch.column_by_name(name).ok_or_else(|| {
+        let names: Vec<&str> = batch.schema_ref().fields().iter().map(|f| f.name().as_str()).collect();
+        format!("{what}: no column `{name}`; available columns: {names:?}")
+    })?;
+    let cast = arrow::compute::cast(col, &DataType::Float64)
+        .map_err(|e| format!("{what}: column `{name}` ({}) is not numeric: {e}", col.data_type()))?;
+    let a = cast.as_any().downcast_ref::<Float64Array>().expect("cast to Float64");
+    Ok((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }).collect())
+}
+
+/// A UTF-8 column of a batch, or an error listing the columns.
+pub fn str_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<String>, StageError> {
+    let col = batch.column_by_name(name).ok_or_else(|| {
+        let names: Vec<&str> = batch.schema_ref().fields().iter().map(|f| f.name().as_str()).collect();
+        format!("{what}: no column `{name}`; available columns: {names:?}")
+    })?;
+    let cast = arrow::compute::cast(col, &DataType::Utf8)
+        .map_err(|e| format!("{what}: column `{name}` ({}) is not text: {e}", col.data_type()))?;
+    let a = cast.as_any().downcast_ref::<StringArray>().expect("cast to Utf8");
+    Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+}
+
+/// One (run, location) series of the loads dataset.
+#[derive(Debug, Default)]
+struct Series {
+    t: Vec<f64>,
+    loads: [Vec<f64>; 6],
+}
+
+/// Runs one location on one series of loads: stresses, assessment, duration. Errors name the
+/// run, the location and the offending sample with its time.
+pub fn run_series(
+    loc: &Location,
+    run_id: &str,
+    t: Vec<f64>,
+    loads: &[Vec<f64>; 6],
+    what: &str,
+) -> Result<RunResult, StageError> {
+    let ctx = |e: FatigueError| -> StageError {
+        let at = match &e {
+            FatigueError::NonFiniteSample { index, .. } => {
+                t.get(*index).map(|ts| format!(" (t_s = {ts})")).unwrap_or_default()
+            }
+            _ => String::new(),
+        };
+        format!("{what}: run `{run_id}`, location `{}`: {e}{at}", loc.name).into()
+    };
+    if let Some(k) = t.iter().position(|x| !x.is_finite()) {
+        return Err(format!("{what}: run `{run_id}`, location `{}`: t_s sample {k} is {}", loc.name, t[k]).into());
+    }
+    if let Some(k) = t.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(format!(
+            "{what}: run `{run_id}`, location `{}`: t_s is not increasing at sample {} ({} after {}); rows of a run must be in time order",
+            loc.name,
+            k + 1,
+            t[k + 1],
+            t[k]
+        )
+        .into());
+    }
+    let duration_s = duration_from_times(&t).ok_or_else(|| {
+        format!("{what}: run `{run_id}`, location `{}`: needs at least 2 samples, got {}", loc.name, t.len())
+    })?;
+    let history = LoadHistory {
+        bending_x: &loads[0],
+        bending_y: &loads[1],
+        shear_x: &loads[2],
+        shear_y: &loads[3],
+        axial: &loads[4],
+        torque: &loads[5],
+    };
+    let (sigma, tau) = loc.stresses(&history).map_err(ctx)?;
+    let assessment = loc.assess(&sigma, &tau).map_err(ctx)?;
+    Ok(RunResult { run_id: run_id.to_string(), location: loc.name.clone(), t, sigma, tau, assessment, duration_s })
+}
+
+/// The `fatigue` stage.
+pub struct FatigueStage {
+    params: FatigueParams,
+    set: LocationSet,
+}
+
+impl FatigueStage {
+    /// Factory for the registry: checks the config and the location file.
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let params: FatigueParams = spec.config()?;
+        if params.loads.is_empty() {
+            return Err(spec.problem(&["loads"], "must name the input dataset, e.g. \"loads\""));
+        }
+        if !params.locations.is_file() {
+            return Err(spec.problem(
+                &["locations"],
+                format!(
+                    "location file {} not found (paths are relative to the working directory; run from the repository root)",
+                    params.locations.display()
+                ),
+            ));
+        }
+        let set = LocationSet::from_path(&params.locations)?;
+        Ok(Box::new(FatigueStage { params, set }))
+    }
+}
+
+const OUTPUTS: [&str; 4] = ["stress_history", "cycles", "damage_rates", "run_damage"];
+
+impl Stage for FatigueStage {
+    fn name(&self) -> &str {
+        "fatigue"
+    }
+    fn inputs(&self) -> Vec<StageInput> {
+        vec![StageInput::Dataset(self.params.loads.clone()), StageInput::File(self.params.locations.clone())]
+    }
+    fn outputs(&self) -> Vec<String> {
+        OUTPUTS.iter().map(|s| s.to_string()).collect()
+    }
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.params).expect("params serialise")
+    }
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let what = self.params.loads.as_str();
+        let ds = ctx.open(what)?;
+        let label_of = |f: &crate::dataset::DatasetFile| {
+            f.partition.iter().find(|(k, _)| k == "label").map(|(_, v)| v.clone())
+        };
+        let mut labels = BTreeSet::new();
+        for f in &ds.files {
+            labels.insert(label_of(f).ok_or_else(|| {
+                format!("{what}: file {} is not in a `label=` partition; the loads dataset is partitioned by label", f.rel_path)
+            })?);
+        }
+        let mut writers = [
+            ctx.writer("stress_history", stress_history_schema(), &["label"])?,
+            ctx.writer("cycles", cycles_schema(), &["label"])?,
+            ctx.writer("damage_rates", damage_rates_schema(), &["label"])?,
+            ctx.writer("run_damage", run_damage_schema(), &["label"])?,
+        ];
+        let mut seen_locations = BTreeSet::new();
+        let mut used = 0usize;
+        let bar = crate::progress::bar(labels.len() as u64, "fatigue");
+        for label in &labels {
+            let series = read_label(&ds, label, &label_of, what)?;
+            let mut tasks = Vec::new();
+            for ((run, loc), s) in series {
+                seen_locations.insert(loc.clone());
+                if let Some(l) = self.set.locations.get(&loc) {
+                    tasks.push((run, l, s));
+                }
+            }
+            used += tasks.len();
+            let mut results: Vec<RunResult> = tasks
+                .into_par_iter()
+                .map(|(run, l, s)| run_series(l, &run, s.t, &s.loads, &format!("{what} label={label}")))
+                .collect::<Result<_, _>>()?;
+            results.sort_by(|a, b| (&a.run_id, &a.location).cmp(&(&b.run_id, &b.location)));
+            for r in &results {
+                writers[0].write(&[label], &stress_history_batch(r)?)?;
+                writers[1].write(&[label], &cycles_batch(r)?)?;
+            }
+            let refs: Vec<&RunResult> = results.iter().collect();
+            if !refs.is_empty() {
+                writers[2].write(&[label], &damage_rates_batch(&refs, &self.set)?)?;
+                writers[3].write(&[label], &run_damage_batch(&refs, &self.set)?)?;
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let configured: BTreeSet<String> = self.set.locations.keys().cloned().collect();
+        if used == 0 && !seen_locations.is_empty() {
+            return Err(format!(
+                "no location of {what} is configured in {}: {what} has {:?}, the file defines {:?}",
+                self.set.file.display(),
+                seen_locations,
+                configured
+            )
+            .into());
+        }
+        for skipped in seen_locations.difference(&configured) {
+            tracing::warn!(
+                "location `{skipped}` of {what} is not in {}; skipped (configured: {:?})",
+                self.set.file.display(),
+                configured
+            );
+        }
+        let [a, b, c, d] = writers;
+        for w in [a, b, c, d] {
+            ctx.commit(w)?;
+        }
+        Ok(())
+    }
+}
+
+/// Reads one label's files into per-(run, location) series, keeping row order.
+fn read_label(
+    ds: &Dataset,
+    label: &str,
+    label_of: &dyn Fn(&crate::dataset::DatasetFile) -> Option<String>,
+    what: &str,
+) -> Result<BTreeMap<(String, String), Series>, StageError> {
+    let mut out: BTreeMap<(String, String), Series> = BTreeMap::new();
+    for batch in ds.read_files(|f| label_of(f).as_deref() == Some(label))? {
+        let src = format!("{what} label={label}");
+        let runs = str_column(&batch, "run_id", &src)?;
+        let locs = str_column(&batch, "location", &src)?;
+        let t = f64_column(&batch, "t_s", &src)?;
+        let cols: Vec<Vec<f64>> =
+            LOAD_COLUMNS.iter().map(|c| f64_column(&batch, c, &src)).collect::<Result<_, _>>()?;
+        for i in 0..batch.num_rows() {
+            let s = out.entry((runs[i].clone(), locs[i].clone())).or_default();
+            s.t.push(t[i]);
+            for (j, c) in cols.iter().enumerate() {
+                s.loads[j].push(c[i]);
+            }
+        }
+    }
+    Ok(out)
+}
