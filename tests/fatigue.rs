@@ -198,8 +198,8 @@ fn stage_damage_matches_the_hand_calculation_and_partitions_by_label() {
     let mean = 0.5 * (r1 + r2);
     assert!(rel(f64s(&dr, "damage_per_h")[0], mean) < 1e-9);
     assert!(rel(f64s(&dr, "life_h")[0], 1.0 / mean) < 1e-9);
-    assert!(rel(f64s(&dr, "damage_per_h_p10")[0], r1 + 0.1 * (r2 - r1)) < 1e-9);
-    assert!(rel(f64s(&dr, "damage_per_h_p90")[0], r1 + 0.9 * (r2 - r1)) < 1e-9);
+    assert!(rel(f64s(&dr, "damage_p10_per_h")[0], r1 + 0.1 * (r2 - r1)) < 1e-9);
+    assert!(rel(f64s(&dr, "damage_p90_per_h")[0], r1 + 0.9 * (r2 - r1)) < 1e-9);
     assert!(rel(f64s(&dr, "damage")[0], d1 + d2) < 1e-9);
 
     // stress_history: σ at the fibre from the textbook formulas; cycles: M cycles of 2σ_a.

@@ -646,8 +646,8 @@ pub fn damage_rates_schema() -> SchemaRef {
         plain_field("damage", DataType::Float64, "total Miner damage over the runs"),
         si_field("damage_per_h", DataType::Float64, "mean over runs of each run's damage per hour"),
         si_field("life_h", DataType::Float64, "1 / damage_per_h; +inf when the damage is 0"),
-        si_field("damage_per_h_p10", DataType::Float64, "10th percentile of the runs' damage per hour"),
-        si_field("damage_per_h_p90", DataType::Float64, "90th percentile of the runs' damage per hour"),
+        si_field("damage_p10_per_h", DataType::Float64, "10th percentile of the runs' damage per hour"),
+        si_field("damage_p90_per_h", DataType::Float64, "90th percentile of the runs' damage per hour"),
     ]))
 }
 
