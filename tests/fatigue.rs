@@ -122,7 +122,8 @@ fn write_loads(out: &Path, parts: &[(&str, Vec<(&str, &str, f64)>)], nan: Option
 }
 
 fn pipeline(locations: &Path) -> ValidPipeline {
-    let text = format!("[pipeline]\nname = \"t\"\n\n[stages.fatigue]\nlocations = {:?}\n", locations.display().to_string());
+    let text =
+        format!("[pipeline]\nname = \"t\"\n\n[stages.fatigue]\nlocations = {:?}\n", locations.display().to_string());
     ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text }, &StageRegistry::builtin()).unwrap()
 }
 
@@ -212,7 +213,8 @@ fn stage_damage_matches_the_hand_calculation_and_partitions_by_label() {
     assert_eq!(f64s(&sh, "sigma_eq_pa")[0], sig[0]);
     assert!(f64s(&sh, "tau_pa").iter().all(|x| *x == 0.0));
     let cy = Dataset::open(&out.join("cycles")).unwrap().read_table().unwrap();
-    let count: f64 = f64s(&cy, "count").iter().zip(strs(&cy, "run_id")).filter(|(_, r)| r == "r1").map(|(c, _)| c).sum();
+    let count: f64 =
+        f64s(&cy, "count").iter().zip(strs(&cy, "run_id")).filter(|(_, r)| r == "r1").map(|(c, _)| c).sum();
     assert_eq!(count, PERIODS as f64);
     let r0 = f64s(&cy, "range_pa")[0];
     assert!(rel(r0, 2.0 * KF_B * m1 * c_over_i) < 1e-9);
@@ -220,7 +222,8 @@ fn stage_damage_matches_the_hand_calculation_and_partitions_by_label() {
     // Cache: unchanged inputs are cached; a changed location file reruns.
     let again = run(&p, &RunOptions::new(&out)).unwrap();
     assert_eq!(again.stages[0].status, StageStatus::Cached);
-    std::fs::write(&locs, location_file("tail = \"cutoff\"\n").replace("equivalent = \"signed_von_mises\"\n", "")).unwrap();
+    std::fs::write(&locs, location_file("tail = \"cutoff\"\n").replace("equivalent = \"signed_von_mises\"\n", ""))
+        .unwrap();
     let p2 = pipeline(&locs);
     assert_eq!(run(&p2, &RunOptions::new(&out)).unwrap().stages[0].status, StageStatus::Ran);
 }
@@ -272,11 +275,23 @@ fn location_file_errors_name_the_key() {
         assert!(e.contains("bad.toml") && e.contains(key) && e.contains(what), "{e}");
     };
     let good = location_file("");
-    check(good.replace(&format!("outer_diameter_m = {OD}"), "outer_diameter_m = -0.1"), "locations.pipe_mid.nominal.outer_diameter_m", "outer diameter");
-    check(good.replace(&format!("inner_diameter_m = {ID}"), &format!("inner_diameter_m = {OD}")), "locations.pipe_mid.nominal.inner_diameter_m", "ID < OD");
+    check(
+        good.replace(&format!("outer_diameter_m = {OD}"), "outer_diameter_m = -0.1"),
+        "locations.pipe_mid.nominal.outer_diameter_m",
+        "outer diameter",
+    );
+    check(
+        good.replace(&format!("inner_diameter_m = {ID}"), &format!("inner_diameter_m = {OD}")),
+        "locations.pipe_mid.nominal.inner_diameter_m",
+        "ID < OD",
+    );
     check(good.replace("kind = \"basquin\"", "kind = \"wohler_magic\""), "sn_curve", "wohler_magic");
     check(good.replace(&format!("b = {B}"), "b = 0.1"), "locations.pipe_mid.sn_curve", "negative");
-    check(good.replace("mean_stress = \"gerber\"", "mean_stress = \"soderberg\""), "locations.pipe_mid.mean_stress", "yield_strength_pa");
+    check(
+        good.replace("mean_stress = \"gerber\"", "mean_stress = \"soderberg\""),
+        "locations.pipe_mid.mean_stress",
+        "yield_strength_pa",
+    );
     check(good.replace("description", "desc"), "locations.pipe_mid", "desc");
 }
 
@@ -320,8 +335,19 @@ fn user_history_csv_prints_and_writes_cycles_and_damage() {
     wd.write("loc.toml", &location_file(""));
     write_csv(&wd, "h.csv", None);
     let o = wd.drilltwin(&[
-        "fatigue", "--input", "h.csv", "--column", "stress_mpa", "--unit", "MPa", "--sample-rate-hz", "80",
-        "--location", "loc.toml", "--location-name", "pipe_mid",
+        "fatigue",
+        "--input",
+        "h.csv",
+        "--column",
+        "stress_mpa",
+        "--unit",
+        "MPa",
+        "--sample-rate-hz",
+        "80",
+        "--location",
+        "loc.toml",
+        "--location-name",
+        "pipe_mid",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let s = stdout(&o);
@@ -331,7 +357,10 @@ fn user_history_csv_prints_and_writes_cycles_and_damage() {
     let life_h = (401.0 / 80.0) / 3600.0 / d;
     assert!(s.contains("10 counted"), "{s}");
     assert!(s.contains(&format!("{d:.6e}")), "expected damage {d:.6e} in\n{s}");
-    assert!(s.contains(&format!("{life_h:.6} h")) || s.contains(&format!("{:.5}", life_h)), "expected life {life_h} h in\n{s}");
+    assert!(
+        s.contains(&format!("{life_h:.6} h")) || s.contains(&format!("{:.5}", life_h)),
+        "expected life {life_h} h in\n{s}"
+    );
     let dmg = Dataset::open(&wd.join("out/user_damage")).unwrap().read_table().unwrap();
     assert!(rel(f64s(&dmg, "damage")[0], d) < 1e-9);
     assert!(rel(f64s(&dmg, "life_h")[0], life_h) < 1e-9);
@@ -342,8 +371,19 @@ fn user_history_csv_prints_and_writes_cycles_and_damage() {
 
     // Same with the time column instead of a sample rate.
     let o = wd.drilltwin(&[
-        "fatigue", "--input", "h.csv", "--column", "stress_mpa", "--unit", "MPa", "--time-column", "time_s",
-        "--location", "loc.toml", "--location-name", "pipe_mid",
+        "fatigue",
+        "--input",
+        "h.csv",
+        "--column",
+        "stress_mpa",
+        "--unit",
+        "MPa",
+        "--time-column",
+        "time_s",
+        "--location",
+        "loc.toml",
+        "--location-name",
+        "pipe_mid",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains(&format!("{d:.6e}")), "{}", stdout(&o));
@@ -354,7 +394,17 @@ fn user_history_nan_row_and_missing_column_exit_2() {
     let wd = Workdir::new();
     wd.write("loc.toml", &location_file(""));
     write_csv(&wd, "bad.csv", Some(7));
-    let base = ["fatigue", "--input", "bad.csv", "--sample-rate-hz", "80", "--location", "loc.toml", "--location-name", "pipe_mid"];
+    let base = [
+        "fatigue",
+        "--input",
+        "bad.csv",
+        "--sample-rate-hz",
+        "80",
+        "--location",
+        "loc.toml",
+        "--location-name",
+        "pipe_mid",
+    ];
     let mut a = base.to_vec();
     a.extend(["--column", "stress_mpa"]);
     let o = wd.drilltwin(&a);
@@ -379,7 +429,14 @@ fn user_history_parquet_with_six_loads() {
     w.write(&b).unwrap();
     w.close().unwrap();
     let o = wd.drilltwin(&[
-        "fatigue", "--input", "loads.parquet", "--time-column", "t_s", "--location", "loc.toml", "--location-name",
+        "fatigue",
+        "--input",
+        "loads.parquet",
+        "--time-column",
+        "t_s",
+        "--location",
+        "loc.toml",
+        "--location-name",
         "pipe_mid",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -14,8 +14,8 @@ use drilltwin::dataset::hash::file_sha256;
 use drilltwin::dataset::{Dataset, DatasetWriter, InputRef, Provenance};
 use drilltwin::pipeline::OutputLock;
 use drilltwin::stages::fatigue::{
-    LOAD_COLUMNS, LocationSet, RunResult, cycles_batch, cycles_schema, f64_column, run_damage_batch,
-    run_damage_schema, run_series,
+    LOAD_COLUMNS, LocationSet, RunResult, cycles_batch, cycles_schema, f64_column, run_damage_batch, run_damage_schema,
+    run_series,
 };
 
 use super::Global;
@@ -104,30 +104,29 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
             };
             let stress = f64_column(&table, col, &what).map_err(anyhow::Error::from_boxed)?;
             if let Some(k) = stress.iter().position(|x| !x.is_finite()) {
-                bail!("{what}: column `{col}` row {k} (data row {}, line {} of a CSV) is {}; remove or interpolate it",
-                    k, k + 2, stress[k]);
+                bail!(
+                    "{what}: column `{col}` row {k} (data row {}, line {} of a CSV) is {}; remove or interpolate it",
+                    k,
+                    k + 2,
+                    stress[k]
+                );
             }
             let eq: Vec<f64> = stress.iter().map(|x| x * scale).collect();
             let duration_s = drilltwin::stages::fatigue::duration_from_times(&t)
                 .with_context(|| format!("{what}: needs at least 2 samples with increasing time"))?;
             let assessment = loc.assess_equivalent(eq.clone())?;
-            RunResult {
-                run_id,
-                location: loc.name.clone(),
-                t,
-                sigma: eq,
-                tau: vec![0.0; rows],
-                assessment,
-                duration_s,
-            }
+            RunResult { run_id, location: loc.name.clone(), t, sigma: eq, tau: vec![0.0; rows], assessment, duration_s }
         }
         None => {
             let mut loads: [Vec<f64>; 6] = Default::default();
             for (slot, col) in loads.iter_mut().zip(&args.load_columns) {
                 *slot = f64_column(&table, col, &what).map_err(anyhow::Error::from_boxed)?;
                 if let Some(k) = slot.iter().position(|x| !x.is_finite()) {
-                    bail!("{what}: column `{col}` row {k} (line {} of a CSV) is {}; remove or interpolate it",
-                        k + 2, slot[k]);
+                    bail!(
+                        "{what}: column `{col}` row {k} (line {} of a CSV) is {}; remove or interpolate it",
+                        k + 2,
+                        slot[k]
+                    );
                 }
             }
             run_series(loc, &run_id, t, &loads, &what).map_err(anyhow::Error::from_boxed)?
@@ -135,12 +134,12 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     };
     write_outputs(global, &args, &input, loc_file, &set, &result)?;
     if !global.quiet {
-        print_summary(&args, &input, &result, loc);
+        print_summary(&args, &input, &result, loc, &global.out);
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_summary(args: &Args, input: &Path, r: &RunResult, loc: &drilltwin::stages::fatigue::Location) {
+fn print_summary(args: &Args, input: &Path, r: &RunResult, loc: &drilltwin::stages::fatigue::Location, out: &Path) {
     let a = &r.assessment;
     let what = match &args.column {
         Some(c) => format!("column `{c}` ({:?})", args.unit),
@@ -156,7 +155,12 @@ fn print_summary(args: &Args, input: &Path, r: &RunResult, loc: &drilltwin::stag
         loc.config.mean_stress.name(),
         if args.column.is_some() { "column as given" } else { loc.config.equivalent.name() }
     );
-    println!("cycles      {} counted ({} records), max range {:.4} MPa", a.cycle_count(), a.cycles.len(), a.max_range() / 1e6);
+    println!(
+        "cycles      {} counted ({} records), max range {:.4} MPa",
+        a.cycle_count(),
+        a.cycles.len(),
+        a.max_range() / 1e6
+    );
     println!("damage      {:.6e}", a.damage);
     println!("damage/h    {rate:.6e} 1/h");
     if rate == 0.0 {
@@ -164,7 +168,7 @@ fn print_summary(args: &Args, input: &Path, r: &RunResult, loc: &drilltwin::stag
     } else {
         println!("life        {:.6} h", 1.0 / rate);
     }
-    println!("wrote       {} and {} under {}", args.cycles_dataset, args.damage_dataset, "--out");
+    println!("wrote       {} and {} under {}", args.cycles_dataset, args.damage_dataset, out.display());
 }
 
 fn write_outputs(
@@ -215,8 +219,7 @@ fn read_table(path: &Path) -> anyhow::Result<RecordBatch> {
     if names.iter().all(|n| n.is_empty()) {
         bail!("{}: empty CSV (expected a header row with column names)", path.display());
     }
-    let schema =
-        Arc::new(Schema::new(names.iter().map(|n| Field::new(n, DataType::Utf8, true)).collect::<Vec<_>>()));
+    let schema = Arc::new(Schema::new(names.iter().map(|n| Field::new(n, DataType::Utf8, true)).collect::<Vec<_>>()));
     let file = std::fs::File::open(path)?;
     let reader = arrow::csv::ReaderBuilder::new(schema.clone())
         .with_header(true)

@@ -32,9 +32,9 @@ use crate::dataset::Dataset;
 use crate::dataset::units::{plain_field, si_field};
 use crate::fatigue::{
     CompressiveMean, CountingMode, DamageModel, FatigueError, FibreLocation, FindleyParams, InfluenceMatrix,
-    LoadHistory, MeanStress, MeanStressMethod, NominalStressRoute, PlaneShearAmplitude, RainflowParams,
-    ShigleyLoads, SnCurve, SnCurveSpec, StressConcentration, TailRule, TransverseShear, TubeSection,
-    count_cycles_with, findley, shigley_combined, signed_von_mises,
+    LoadHistory, MeanStress, MeanStressMethod, NominalStressRoute, PlaneShearAmplitude, RainflowParams, ShigleyLoads,
+    SnCurve, SnCurveSpec, StressConcentration, TailRule, TransverseShear, TubeSection, count_cycles_with, findley,
+    shigley_combined, signed_von_mises,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec, TomlSource};
 
@@ -453,8 +453,9 @@ impl Location {
                 let mut damage = 0.0;
                 for c in &raw {
                     let (lo, hi) = if c.start <= c.end { (c.start, c.end) } else { (0, tau.len() - 1) };
-                    let (tmin, tmax) =
-                        tau[lo..=hi].iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), x| (l.min(*x), u.max(*x)));
+                    let (tmin, tmax) = tau[lo..=hi]
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), x| (l.min(*x), u.max(*x)));
                     let combined = shigley_combined(&ShigleyLoads {
                         bending_amplitude: 0.5 * c.range,
                         bending_mean: c.mean,
@@ -492,7 +493,12 @@ impl Location {
     pub fn assess_equivalent(&self, eq: Vec<f64>) -> Result<Assessment, FatigueError> {
         let raw = count_cycles_with(&eq, self.rainflow)?;
         let damage = self.model.damage(&raw)?;
-        Ok(Assessment { cycles: raw.iter().map(CycleRow::from).collect(), sigma_eq: eq, damage, critical_plane_rad: None })
+        Ok(Assessment {
+            cycles: raw.iter().map(CycleRow::from).collect(),
+            sigma_eq: eq,
+            damage,
+            critical_plane_rad: None,
+        })
     }
 }
 
@@ -511,7 +517,9 @@ fn sn_label(spec: &SnCurveSpec, curve: &SnCurve) -> String {
     let knee = if knee > 0.0 { format!(", knee {:.1} MPa", knee / 1e6) } else { String::new() };
     let form = match spec {
         SnCurveSpec::Basquin { a, b, .. } => format!("basquin(a={:.1} MPa, b={b})", a / 1e6),
-        SnCurveSpec::CodeAster { a_basquin, beta_basquin } => format!("code_aster(A={a_basquin:e}, beta={beta_basquin})"),
+        SnCurveSpec::CodeAster { a_basquin, beta_basquin } => {
+            format!("code_aster(A={a_basquin:e}, beta={beta_basquin})")
+        }
         SnCurveSpec::Shigley { ultimate_strength, f, .. } => {
             format!("shigley(S_ut={:.0} MPa, f={f})", ultimate_strength / 1e6)
         }
@@ -597,7 +605,11 @@ pub fn stress_history_schema() -> SchemaRef {
         plain_field("location", DataType::Utf8, "monitored location name from the location file"),
         si_field("t_s", DataType::Float64, "time of the sample"),
         si_field("sigma_eq_pa", DataType::Float64, "the history that is rainflow counted (see equivalent_method)"),
-        si_field("sigma_axial_pa", DataType::Float64, "normal stress along the pipe axis at the fibre (bending + axial)"),
+        si_field(
+            "sigma_axial_pa",
+            DataType::Float64,
+            "normal stress along the pipe axis at the fibre (bending + axial)",
+        ),
         si_field("tau_pa", DataType::Float64, "shear stress at the fibre (torsion + transverse shear)"),
     ]))
 }
@@ -916,13 +928,15 @@ impl Stage for FatigueStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let what = self.params.loads.as_str();
         let ds = ctx.open(what)?;
-        let label_of = |f: &crate::dataset::DatasetFile| {
-            f.partition.iter().find(|(k, _)| k == "label").map(|(_, v)| v.clone())
-        };
+        let label_of =
+            |f: &crate::dataset::DatasetFile| f.partition.iter().find(|(k, _)| k == "label").map(|(_, v)| v.clone());
         let mut labels = BTreeSet::new();
         for f in &ds.files {
             labels.insert(label_of(f).ok_or_else(|| {
-                format!("{what}: file {} is not in a `label=` partition; the loads dataset is partitioned by label", f.rel_path)
+                format!(
+                    "{what}: file {} is not in a `label=` partition; the loads dataset is partitioned by label",
+                    f.rel_path
+                )
             })?);
         }
         let mut writers = [
@@ -999,8 +1013,7 @@ fn read_label(
         let runs = str_column(&batch, "run_id", &src)?;
         let locs = str_column(&batch, "location", &src)?;
         let t = f64_column(&batch, "t_s", &src)?;
-        let cols: Vec<Vec<f64>> =
-            LOAD_COLUMNS.iter().map(|c| f64_column(&batch, c, &src)).collect::<Result<_, _>>()?;
+        let cols: Vec<Vec<f64>> = LOAD_COLUMNS.iter().map(|c| f64_column(&batch, c, &src)).collect::<Result<_, _>>()?;
         for i in 0..batch.num_rows() {
             let s = out.entry((runs[i].clone(), locs[i].clone())).or_default();
             s.t.push(t[i]);
