@@ -4,6 +4,7 @@ mod util;
 
 mod cli;
 mod dataset;
+mod fatigue;
 mod ingest;
 mod ml;
 mod pipeline;

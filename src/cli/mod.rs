@@ -2,6 +2,7 @@
 //! each with a single `run`.
 
 mod evaluate;
+mod fatigue;
 mod features;
 mod ingest;
 mod inspect;
@@ -43,6 +44,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a pipeline (default: the built-in quickstart).
     Run(run::Args),
+    /// Build the stress-history database (fatigue stage), or assess a user history with --input.
+    Fatigue(fatigue::Args),
     /// Show a dataset's schema with units, rows, partitions and manifest.
     Inspect(inspect::Args),
     /// Simulate the scenario sweep of a pipeline's `[stages.simulate]` (runs, surface, loads, downhole).
@@ -73,6 +76,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Train(args) => train::run(&global, args),
         Command::Evaluate(args) => evaluate::run(&global, args),
         Command::Ingest(args) => ingest::run(&global, args),
+        Command::Fatigue(args) => fatigue::run(&global, args),
     }
 }
 

@@ -3,6 +3,7 @@
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
 pub mod evaluate;
+pub mod fatigue;
 pub mod features;
 pub mod ingest;
 pub mod ml_data;
@@ -19,4 +20,5 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("train", train::TrainStage::factory);
     registry.register("evaluate", evaluate::EvaluateStage::factory);
     registry.register("ingest", ingest::IngestStage::factory);
+    registry.register("fatigue", fatigue::FatigueStage::factory);
 }
