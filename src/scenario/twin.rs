@@ -77,6 +77,8 @@ pub struct TwinSettings {
     pub top_drive: Option<TopDriveParams>,
     /// Field hoist line stiffness (N/m).
     pub line_stiffness: f64,
+    /// Lab platform spring stiffness (N/m): soft, so the WOB is set by the spring compression.
+    pub platform_stiffness: f64,
 }
 
 impl Default for TwinSettings {
@@ -88,6 +90,7 @@ impl Default for TwinSettings {
             formation_roughness: 0.2,
             top_drive: None,
             line_stiffness: 1e6,
+            platform_stiffness: 2e4,
         }
     }
 }
@@ -254,9 +257,18 @@ impl Twin {
         let weight: f64 = string.segments().iter().map(|s| s.net_weight).sum();
         let hoist_mode = match sample.rig {
             Rig::LabRig => {
-                // Static WOB = weight + k (c − z_top); z_top settles near the bottom penetration W/k_b.
-                let k = spec_top_stiffness(&spec).unwrap_or(2e6);
-                let c = ((sample.wob_n - weight) / k + sample.wob_n / bottom_stiffness).max(0.0);
+                // Static WOB = weight + k_p (c − z_top). The platform springs are soft (k_p below) so the
+                // WOB hardly depends on where the top settles: at the bottom penetration W/k_b plus the
+                // string's own axial shortening under W (series interface compliances, coupling included).
+                let k = settings.platform_stiffness;
+                let string_compliance: f64 = string
+                    .interfaces()
+                    .iter()
+                    .filter(|it| it.upper.is_some() && it.lower.is_some() && it.k_axial > 0.0)
+                    .map(|it| 1.0 / it.k_axial)
+                    .sum();
+                let settle = sample.wob_n / bottom_stiffness + sample.wob_n * string_compliance;
+                let c = ((sample.wob_n - weight) / k + settle).max(0.0);
                 HoistMode::Platform { stiffness: k, compression: c, string_weight: weight.max(0.0) }
             }
             Rig::FieldString => HoistMode::HookLoad {
@@ -395,6 +407,3 @@ pub fn named_interface(string: &DrillString, name: &str) -> Option<usize> {
     }
 }
 
-fn spec_top_stiffness(spec: &StringSpec) -> Option<f64> {
-    spec.top.axial_stiffness
-}
