@@ -406,4 +406,3 @@ pub fn named_interface(string: &DrillString, name: &str) -> Option<usize> {
         }
     }
 }
-
