@@ -73,6 +73,20 @@ pub struct SimulateStage {
     spec: StringSpec,
     set: ScenarioSet,
     locations: Vec<(String, usize)>,
+    /// `string` and `scenarios` as read (see [`resolve`]).
+    files: [PathBuf; 2],
+}
+
+/// A relative input path that is missing from the working directory falls back to the source checkout
+/// the binary was built from, so the built-in quickstart (`datasets/...` paths) runs from any directory.
+fn resolve(path: &std::path::Path) -> PathBuf {
+    if path.is_relative() && !path.exists() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+        if p.exists() {
+            return p;
+        }
+    }
+    path.to_path_buf()
 }
 
 fn read_toml<T: serde::de::DeserializeOwned>(
@@ -113,10 +127,11 @@ impl SimulateStage {
         {
             return Err(spec.problem(&["max_energy_j"], format!("must be a positive energy in J, got {e}")));
         }
-        let sspec: StringSpec = read_toml(spec, "string", &cfg.string)?;
+        let files = [resolve(&cfg.string), resolve(&cfg.scenarios)];
+        let sspec: StringSpec = read_toml(spec, "string", &files[0])?;
         let string =
             sspec.build().map_err(|e| spec.problem(&["string"], format!("`{}`: {e}", cfg.string.display())))?;
-        let set: ScenarioSet = read_toml(spec, "scenarios", &cfg.scenarios)?;
+        let set: ScenarioSet = read_toml(spec, "scenarios", &files[1])?;
         set.check().map_err(|e| spec.problem(&["scenarios"], format!("`{}`: {e}", cfg.scenarios.display())))?;
         if let Some(labels) = &cfg.labels {
             for l in labels {
@@ -131,7 +146,7 @@ impl SimulateStage {
             locations.push((name.clone(), i));
         }
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
-        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations }))
+        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, files }))
     }
 
     fn samples(&self) -> Result<Vec<ScenarioSample>, StageError> {
@@ -363,7 +378,7 @@ impl Stage for SimulateStage {
         "simulate"
     }
     fn inputs(&self) -> Vec<StageInput> {
-        vec![StageInput::File(self.cfg.string.clone()), StageInput::File(self.cfg.scenarios.clone())]
+        self.files.iter().map(|f| StageInput::File(f.clone())).collect()
     }
     fn outputs(&self) -> Vec<String> {
         ["runs", "surface", "loads", "downhole"].iter().map(|s| s.to_string()).collect()
