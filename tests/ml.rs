@@ -291,44 +291,16 @@ fn bad_config_errors_name_the_key() {
 
 #[test]
 fn shipped_pipelines_load() {
-    // nightly.toml: the ML tables check (its simulate table arrives from the simulate branch).
+    // nightly.toml: the full evaluation.
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/nightly.toml")).unwrap();
     let p = ValidPipeline::from_source(TomlSource { file: "nightly.toml".into(), text }, &StageRegistry::builtin())
         .unwrap();
     for s in ["features", "train", "evaluate"] {
         assert!(p.stage_names().iter().any(|n| n == s), "{s}");
     }
-    // The quickstart's commented ML block is valid once uncommented.
-    let q = drilltwin::pipeline::QUICKSTART;
-    let block = q.split("# enabled once simulate lands:").nth(1).expect("marked block");
-    let tables: String = block
-        .lines()
-        .filter_map(|l| l.strip_prefix("# "))
-        .filter(|l| !l.starts_with('('))
-        .filter(|l| !l.starts_with(" "))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    let text = format!("[pipeline]\nname = \"q\"\n{tables}");
-    ValidPipeline::from_source(TomlSource { file: "q.toml".into(), text }, &StageRegistry::builtin()).unwrap();
-}
-
-/// Not a timed test: prints the wall time of the quickstart's ML block on 3 synthetic runs per
-/// label (`cargo test --release --test integration ml::quickstart_block_wall_time -- --ignored --nocapture`).
-#[test]
-#[ignore]
-fn quickstart_block_wall_time() {
-    let q = drilltwin::pipeline::QUICKSTART;
-    let block = q.split("# enabled once simulate lands:").nth(1).expect("marked block");
-    let tables: String = block
-        .lines()
-        .filter_map(|l| l.strip_prefix("# "))
-        .filter(|l| !l.starts_with('(') && !l.starts_with(' '))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    let wd = Workdir::new();
-    let out = wd.join("out");
-    write_surface(&out, 3);
-    let s = run_pipeline(&out, &format!("[pipeline]\nname = \"q\"\n{tables}")).unwrap();
-    println!("{s}");
-    println!("{}", std::fs::read_to_string(out.join("metrics.json")).unwrap());
+    // The built-in quickstart runs every landed stage, the ML ones included.
+    let q = ValidPipeline::quickstart(&StageRegistry::builtin()).unwrap();
+    for s in ["simulate", "fatigue", "features", "train", "evaluate"] {
+        assert!(q.stage_names().iter().any(|n| n == s), "{s}");
+    }
 }
