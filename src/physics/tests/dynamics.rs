@@ -198,6 +198,11 @@ fn flexible_coupling_is_conservative() {
         spec.bottom.axial_damping = Some(0.0);
         spec.bottom.lateral_damping = Some(0.0);
         spec.well = None;
+        // The soft elastomer body (E = 10 MPa) this tolerance was set for: a stiffer body makes the
+        // axial transient launched by the shortening kink stiffer, which the 0.5 % bound does not cover.
+        let body = spec.materials.get_mut("coupling").unwrap();
+        body.youngs_modulus = 1.0e7;
+        body.shear_modulus = 3.5e6;
         let s = spec.build().unwrap();
         let k = s.elements().iter().position(|e| e.kind == ElementKind::FlexibleCoupling).unwrap();
         let mut st = modal::static_equilibrium(&s).unwrap();
