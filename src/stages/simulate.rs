@@ -19,8 +19,8 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::physics::{IntegrationParams, InterfaceLoads, StringSpec};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{
-    DownholeWindow, Label, LabelThresholds, MetricSettings, ScenarioSample, ScenarioSet, SensorConfig, SeverityMetrics,
-    SurfaceChannels, SurfaceTruth, Twin, TwinSettings, differentiate, measure_label, named_interface,
+    ChannelNoise, DownholeWindow, Label, LabelThresholds, MetricSettings, ScenarioSample, ScenarioSet, SensorConfig,
+    SeverityMetrics, SurfaceChannels, SurfaceTruth, Twin, TwinSettings, differentiate, measure_label, named_interface,
     synthesize_surface,
 };
 
@@ -54,6 +54,11 @@ pub struct SimulateConfig {
     /// Divergence guard: largest total mechanical energy (J) before a run is declared failed (default none).
     #[serde(default)]
     pub max_energy_j: Option<f64>,
+    /// Seeded additive sensor noise per surface channel (default: none). Real
+    /// sensors are never noise-free, and noise-free training windows make the
+    /// per-label models collapse onto near-deterministic signals.
+    #[serde(default)]
+    pub sensor_noise: ChannelNoise,
 }
 
 fn default_warmup() -> f64 {
@@ -235,7 +240,12 @@ fn simulate_run(
         hook_load: &hook,
         surface_torque: &torque,
     };
-    let sensors = SensorConfig { sample_rate_hz: rate, seed: sample.run_seed, ..SensorConfig::default() };
+    let sensors = SensorConfig {
+        sample_rate_hz: rate,
+        seed: sample.run_seed,
+        noise: cfg.sensor_noise,
+        ..SensorConfig::default()
+    };
     let mut surface = synthesize_surface(&truth, &sensors).map_err(|e| e.to_string())?;
     let n_out = ((cfg.duration_s * rate) + 1e-9).floor() as usize;
     truncate_surface(&mut surface, n_out);
