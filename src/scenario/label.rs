@@ -7,7 +7,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::error::{Result, ScenarioError, require_non_negative};
-use super::metrics::{SeverityMetrics, WhirlDirection};
+use super::metrics::SeverityMetrics;
 
 /// Severity level of a vibration phenomenon.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -209,12 +209,14 @@ impl Bands {
 ///   fraction reaches `lift_off_high` (1 %). An index of 1 means the WOB swings down to zero, i.e. the
 ///   bit leaves the bottom, which is what defines bounce as opposed to harmless WOB ripple; 0.2 is
 ///   above the ripple a steady PDC/roller-cone bit produces in a smooth formation (a few to ~15 %).
-/// - **Whirl**, score = wall-contact fraction of the samples: Low from 0.05, Medium from 0.2, High
-///   from 0.5. Isolated impacts (< 5 % of the time) are normal for a rotating string; whirl is the
-///   repeated, then sustained, wall interaction the thesis uses to tell whirl severities apart
-///   ("the number of well-bore interactions", §6.6.1). Sustained contact with backward precession
-///   (rolling on the wall) is the most damaging case: with `backward_is_high` the label is raised to
-///   High whenever precession is backward and the contact fraction is at least `medium`.
+/// - **Whirl**, score = whirl index W = orbit ratio + contact fraction (+ 1 for backward whirl), see
+///   [`whirl_index`](super::metrics::whirl_index): Low from 0.4 (a forward orbit reaching 40 % of the
+///   radial clearance), Medium from 1.1 (the orbit rides on the wall more than 10 % of the time),
+///   High from 2.2 (backward whirl: rolling on the wall with at least 20 % contact). Forward whirl can
+///   score at most 2.0, so High is backward whirl, the thesis's rubber-skin condition and the most
+///   damaging; wall contact alone is nearly bimodal (clear of the wall or riding on it), which is why
+///   the orbit size grades the whirl before contact. A normal run with a well-centred string stays
+///   below 0.1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LabelThresholds {
@@ -224,10 +226,8 @@ pub struct LabelThresholds {
     pub bit_bounce: Bands,
     /// Lift-off fraction (0–1) at or above which bit bounce is High. Default 0.01.
     pub lift_off_high: f64,
-    /// Bands on the wall-contact fraction (0–1). Default 0.05 / 0.2 / 0.5.
+    /// Bands on the whirl index (dimensionless). Default 0.4 / 1.1 / 2.2.
     pub whirl: Bands,
-    /// Raise whirl to High when precession is backward and contact fraction >= `whirl.medium`. Default true.
-    pub backward_is_high: bool,
 }
 
 impl Default for LabelThresholds {
@@ -236,8 +236,7 @@ impl Default for LabelThresholds {
             stick_slip: Bands { low: 0.3, medium: 0.6, high: 1.0 },
             bit_bounce: Bands { low: 0.2, medium: 0.5, high: 1.0 },
             lift_off_high: 0.01,
-            whirl: Bands { low: 0.05, medium: 0.2, high: 0.5 },
-            backward_is_high: true,
+            whirl: Bands { low: 0.4, medium: 1.1, high: 2.2 },
         }
     }
 }
@@ -263,7 +262,7 @@ impl LabelThresholds {
 ///
 /// Each phenomenon is classified on its own score (see [`LabelThresholds`]). When several are present,
 /// the **dominant** one wins: the one with the largest normalised score `score / high_threshold`
-/// (a phenomenon forced to High by lift-off or backward whirl counts as at least 1.0). Exact ties go
+/// (bit bounce forced to High by lift-off counts as at least 1.0). Exact ties go
 /// to stick-slip, then bit bounce, then whirl, because torsional stick-slip also drives the other two
 /// (bit speed bursts excite axial and lateral modes), so it is the root cause more often than not.
 /// If no phenomenon reaches its Low band the label is [`Label::Normal`]. NaN scores count as absent;
@@ -289,16 +288,8 @@ pub fn measure_label(metrics: &SeverityMetrics, thresholds: &LabelThresholds) ->
         candidates.push((score, Label::BitBounce(sev)));
     }
 
-    if let Some(mut s) = t.whirl.classify(metrics.contact_fraction) {
-        let mut score = t.whirl.normalised(metrics.contact_fraction);
-        if t.backward_is_high
-            && metrics.whirl_direction == WhirlDirection::Backward
-            && metrics.contact_fraction >= t.whirl.medium
-        {
-            s = Severity::High;
-            score = score.max(1.0);
-        }
-        candidates.push((score, Label::Whirl(s)));
+    if let Some(s) = t.whirl.classify(metrics.whirl_index) {
+        candidates.push((t.whirl.normalised(metrics.whirl_index), Label::Whirl(s)));
     }
 
     // Strictly greater keeps the earlier (higher-priority) phenomenon on ties.
@@ -349,15 +340,19 @@ pub fn compare_labels(intended: Label, measured: Label) -> LabelComparison {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::metrics::WhirlDirection;
 
-    fn metrics(ssi: f64, bb: f64, lift: f64, contact: f64, dir: WhirlDirection) -> SeverityMetrics {
+    /// Metrics with the given whirl index `w` (the contact fraction and orbit behind it do not matter).
+    fn metrics(ssi: f64, bb: f64, lift: f64, w: f64, dir: WhirlDirection) -> SeverityMetrics {
         SeverityMetrics {
+            orbit_ratio: 0.0,
+            whirl_index: w,
             stick_slip_index: ssi,
             sticking_fraction: 0.0,
             wob_fluctuation: bb,
             wob_cv: 0.0,
             lift_off_fraction: lift,
-            contact_fraction: contact,
+            contact_fraction: 0.0,
             contacts_per_second: 0.0,
             precession_rate: 0.0,
             whirl_direction: dir,
@@ -424,20 +419,19 @@ mod tests {
     #[test]
     fn whirl_boundaries() {
         let t = LabelThresholds::default();
-        let l = |c, d| measure_label(&metrics(0.0, 0.0, 0.0, c, d), &t);
-        assert_eq!(l(0.049, N), Label::Normal);
-        assert_eq!(l(0.05, N), Label::Whirl(Severity::Low));
-        assert_eq!(l(0.199, N), Label::Whirl(Severity::Low));
-        assert_eq!(l(0.2, N), Label::Whirl(Severity::Medium));
-        assert_eq!(l(0.499, WhirlDirection::Forward), Label::Whirl(Severity::Medium));
-        assert_eq!(l(0.5, N), Label::Whirl(Severity::High));
-        assert_eq!(l(0.199, WhirlDirection::Backward), Label::Whirl(Severity::Low));
-        assert_eq!(l(0.2, WhirlDirection::Backward), Label::Whirl(Severity::High));
-        let no_raise = LabelThresholds { backward_is_high: false, ..t };
-        assert_eq!(
-            measure_label(&metrics(0.0, 0.0, 0.0, 0.2, WhirlDirection::Backward), &no_raise),
-            Label::Whirl(Severity::Medium)
-        );
+        let l = |w| measure_label(&metrics(0.0, 0.0, 0.0, w, N), &t);
+        assert_eq!(l(0.399), Label::Normal);
+        assert_eq!(l(0.4), Label::Whirl(Severity::Low));
+        assert_eq!(l(1.099), Label::Whirl(Severity::Low));
+        assert_eq!(l(1.1), Label::Whirl(Severity::Medium));
+        // The most a forward whirl can score (orbit on the wall, contact all the time) is Medium.
+        assert_eq!(l(2.0), Label::Whirl(Severity::Medium));
+        assert_eq!(l(2.2), Label::Whirl(Severity::High));
+        // Through the metric: backward rolling with 20 % contact is High, forward is not.
+        use crate::scenario::metrics::whirl_index;
+        assert_eq!(l(whirl_index(1.0, 0.2, WhirlDirection::Backward)), Label::Whirl(Severity::High));
+        assert_eq!(l(whirl_index(1.0, 0.2, WhirlDirection::Forward)), Label::Whirl(Severity::Medium));
+        assert_eq!(l(whirl_index(0.5, 0.0, WhirlDirection::Forward)), Label::Whirl(Severity::Low));
     }
 
     #[test]
@@ -445,10 +439,10 @@ mod tests {
         let t = LabelThresholds::default();
         // SSI 0.7/1.0 = 0.7 vs bounce 0.9/1.0 = 0.9 → bounce.
         assert_eq!(measure_label(&metrics(0.7, 0.9, 0.0, 0.0, N), &t), Label::BitBounce(Severity::Medium));
-        // whirl 0.45/0.5 = 0.9 vs SSI 0.8 → whirl.
-        assert_eq!(measure_label(&metrics(0.8, 0.0, 0.0, 0.45, N), &t), Label::Whirl(Severity::Medium));
+        // whirl 1.98/2.2 = 0.9 vs SSI 0.8 → whirl.
+        assert_eq!(measure_label(&metrics(0.8, 0.0, 0.0, 1.98, N), &t), Label::Whirl(Severity::Medium));
         // Exact tie → stick-slip.
-        assert_eq!(measure_label(&metrics(0.5, 0.5, 0.0, 0.25, N), &t), Label::StickSlip(Severity::Low));
+        assert_eq!(measure_label(&metrics(0.5, 0.5, 0.0, 1.1, N), &t), Label::StickSlip(Severity::Low));
         // Lift-off forces at least 1.0, beating SSI 0.95.
         assert_eq!(measure_label(&metrics(0.95, 0.3, 0.2, 0.0, N), &t), Label::BitBounce(Severity::High));
     }

@@ -180,6 +180,8 @@ pub struct DownholeWindow<'a> {
     pub lateral_y: &'a [f64],
     /// Wall contact flag of the monitored section.
     pub contact: &'a [bool],
+    /// Radial clearance of the monitored section to the wall (m); `f64::INFINITY` without a wellbore.
+    pub clearance: f64,
 }
 
 /// Settings of [`SeverityMetrics::from_window`].
@@ -221,6 +223,44 @@ pub struct SeverityMetrics {
     pub precession_rate: f64,
     /// Whirl direction.
     pub whirl_direction: WhirlDirection,
+    /// Orbit ratio: 95th percentile of the radial displacement over the radial clearance, capped at 1 (–).
+    pub orbit_ratio: f64,
+    /// Whirl index W = orbit ratio + contact fraction + 1 if the whirl is backward with a contact
+    /// fraction ≥ `backward_contact` (–): 0 centred, ≈ 0.5–1 a free forward orbit, 1–2 forward whirl
+    /// touching the wall, ≥ 2.2 backward whirl rolling on the wall. See [`whirl_index`].
+    pub whirl_index: f64,
+}
+
+/// Contact fraction from which a backward precession counts as backward whirl in [`whirl_index`] (–).
+pub const BACKWARD_WHIRL_CONTACT: f64 = 0.2;
+
+/// Whirl index (–) from the orbit ratio (0–1), the contact fraction (0–1) and the direction.
+///
+/// Wall-contact fraction alone is nearly bimodal on a rotating string: a forward orbit driven by mass
+/// imbalance either stays clear of the wall (0) or rides on it (≈ 1), so it cannot grade whirl that
+/// has not yet reached the wall. Adding the orbit ratio makes the index rise continuously with the
+/// imbalance below contact, then with the contact fraction; backward whirl (rolling on the wall, the
+/// thesis's rubber-skin case and the most damaging) adds one more unit.
+pub fn whirl_index(orbit_ratio: f64, contact_fraction: f64, direction: WhirlDirection) -> f64 {
+    let backward = direction == WhirlDirection::Backward && contact_fraction >= BACKWARD_WHIRL_CONTACT;
+    orbit_ratio.clamp(0.0, 1.0) + contact_fraction + if backward { 1.0 } else { 0.0 }
+}
+
+/// 95th percentile of the radial displacement √(x² + y²) over `clearance`, capped at 1 (–); 0 when the
+/// clearance is infinite (no wellbore).
+pub fn orbit_ratio(x: &[f64], y: &[f64], clearance: f64) -> Result<f64> {
+    require_same_len("lateral_x", x.len(), "lateral_y", y.len())?;
+    require_len("lateral_x", x.len(), 1)?;
+    if !(clearance > 0.0) || clearance.is_infinite() {
+        return Ok(0.0);
+    }
+    let mut r: Vec<f64> = x.iter().zip(y).map(|(a, b)| a.hypot(*b)).filter(|v| v.is_finite()).collect();
+    if r.is_empty() {
+        return Ok(0.0);
+    }
+    let k = ((r.len() as f64 - 1.0) * 0.95).round() as usize;
+    let (_, v, _) = r.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    Ok((*v / clearance).min(1.0))
 }
 
 impl SeverityMetrics {
@@ -245,13 +285,17 @@ impl SeverityMetrics {
         let cv = if mean(w.wob) > 0.0 { wob_cv(w.wob)? } else { f64::INFINITY };
         let p =
             precession(w.lateral_x, w.lateral_y, w.dt, mean_spin, settings.min_radius, settings.min_precession_rate)?;
+        let contact = contact_fraction(w.contact)?;
+        let orbit = orbit_ratio(w.lateral_x, w.lateral_y, w.clearance)?;
         Ok(Self {
+            orbit_ratio: orbit,
+            whirl_index: whirl_index(orbit, contact, p.direction),
             stick_slip_index: ssi,
             sticking_fraction: sticking_fraction(w.bit_speed, stick_speed)?,
             wob_fluctuation: bb,
             wob_cv: cv,
             lift_off_fraction: lift_off_fraction(w.wob)?,
-            contact_fraction: contact_fraction(w.contact)?,
+            contact_fraction: contact,
             contacts_per_second: contacts_per_second(w.contact, w.dt)?,
             precession_rate: p.rate,
             whirl_direction: p.direction,
@@ -277,6 +321,21 @@ mod tests {
         let w = sine(5.0, 5.0, 1000);
         assert_abs_diff_eq!(stick_slip_index(&w).unwrap(), 1.0, epsilon = 1e-9);
         assert_abs_diff_eq!(stick_slip_index(&[3.0; 10]).unwrap(), 0.0);
+    }
+
+    #[test]
+    fn orbit_ratio_and_whirl_index() {
+        // A circular orbit of radius 3 mm in a 6 mm clearance: ratio 0.5.
+        let (x, y): (Vec<f64>, Vec<f64>) =
+            (0..200).map(|i| (i as f64 * 0.1).sin_cos()).map(|(s, c)| (0.003 * c, 0.003 * s)).unzip();
+        assert_abs_diff_eq!(orbit_ratio(&x, &y, 0.006).unwrap(), 0.5, epsilon = 1e-9);
+        assert_abs_diff_eq!(orbit_ratio(&x, &y, 0.001).unwrap(), 1.0);
+        assert_eq!(orbit_ratio(&x, &y, f64::INFINITY).unwrap(), 0.0);
+        assert_abs_diff_eq!(whirl_index(0.5, 0.0, WhirlDirection::Forward), 0.5);
+        assert_abs_diff_eq!(whirl_index(1.0, 0.9, WhirlDirection::Forward), 1.9);
+        assert_abs_diff_eq!(whirl_index(1.0, 0.9, WhirlDirection::Backward), 2.9);
+        // Backward precession without sustained contact is not backward whirl.
+        assert_abs_diff_eq!(whirl_index(0.3, 0.1, WhirlDirection::Backward), 0.4);
     }
 
     #[test]
@@ -344,7 +403,7 @@ mod tests {
         let wob = sine(1000.0, 100.0, n);
         let (x, y) = circle(-20.0, 0.01, dt, n);
         let contact: Vec<bool> = (0..n).map(|i| i % 10 == 0).collect();
-        let w = DownholeWindow { dt, bit_speed: &speed, wob: &wob, lateral_x: &x, lateral_y: &y, contact: &contact };
+        let w = DownholeWindow { dt, bit_speed: &speed, wob: &wob, lateral_x: &x, lateral_y: &y, contact: &contact, clearance: 0.01 };
         let m = SeverityMetrics::from_window(&w, &MetricSettings::default()).unwrap();
         assert_abs_diff_eq!(m.stick_slip_index, 0.6, epsilon = 1e-9);
         assert_abs_diff_eq!(m.wob_fluctuation, 0.1, epsilon = 1e-9);

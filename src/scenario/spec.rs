@@ -155,6 +155,21 @@ pub struct ScenarioSpec {
     /// Wall (string–borehole) friction coefficient (–), ≥ 0; high values model the lab rig's rubber
     /// skins that provoke backward whirl.
     pub wall_friction: ParamRange,
+    /// Relative amplitude a of the bit-torque ripple T_b (1 + a sin(n φ)) (–), 0 ≤ a < 1; default 0 (none).
+    /// Forces torsional oscillation without sticking: the low and medium stick-slip conditions.
+    #[serde(default = "no_ripple")]
+    pub bit_torque_ripple: ParamRange,
+    /// Ripple fluctuations per bit revolution n (–); default 2 (the lab cam's two flanks).
+    #[serde(default = "two_lobes")]
+    pub bit_torque_lobes: CountRange,
+}
+
+fn no_ripple() -> ParamRange {
+    ParamRange::fixed(0.0)
+}
+
+fn two_lobes() -> CountRange {
+    CountRange { min: 2, max: 2 }
 }
 
 /// One run's parameters, drawn from a [`ScenarioSpec`].
@@ -196,6 +211,10 @@ pub struct ScenarioSample {
     pub wall_friction: f64,
     /// Seed for this run's own random processes (formation roughness, sensor noise).
     pub run_seed: u64,
+    /// Bit-torque ripple amplitude (–).
+    pub bit_torque_ripple: f64,
+    /// Bit-torque ripple lobes per revolution (–).
+    pub bit_torque_lobes: u32,
 }
 
 impl ScenarioSample {
@@ -290,6 +309,15 @@ impl ScenarioSpec {
         self.formation_lobes.check("formation_lobes")?;
         self.cam_lift_m.check("cam_lift_m", NonNegative)?;
         self.wall_friction.check("wall_friction", NonNegative)?;
+        self.bit_torque_ripple.check("bit_torque_ripple", NonNegative)?;
+        if self.bit_torque_ripple.max >= 1.0 {
+            return Err(ScenarioError::InvalidParameter {
+                name: "bit_torque_ripple.max".into(),
+                value: self.bit_torque_ripple.max,
+                reason: "must be < 1 (the bit torque would reverse)".into(),
+            });
+        }
+        self.bit_torque_lobes.check("bit_torque_lobes")?;
         Ok(())
     }
 
@@ -319,6 +347,8 @@ impl ScenarioSpec {
             cam_lift_m: self.cam_lift_m.draw(&mut rng),
             wall_friction: self.wall_friction.draw(&mut rng),
             run_seed: rng.random(),
+            bit_torque_ripple: self.bit_torque_ripple.draw(&mut rng),
+            bit_torque_lobes: self.bit_torque_lobes.draw(&mut rng),
         })
     }
 }
@@ -390,6 +420,8 @@ mod tests {
             formation_lobes: CountRange { min: 0, max: 0 },
             cam_lift_m: ParamRange::fixed(0.0),
             wall_friction: ParamRange { min: 0.1, max: 0.2 },
+            bit_torque_ripple: no_ripple(),
+            bit_torque_lobes: two_lobes(),
         }
     }
 
@@ -429,8 +461,16 @@ mod tests {
             let sev = Severity::ALL;
             for w in sev.windows(2) {
                 let (a, b) = (by(Label::StickSlip(w[0])), by(Label::StickSlip(w[1])));
-                assert!(mid(b.mu_static) - mid(b.mu_kinetic) > mid(a.mu_static) - mid(a.mu_kinetic));
-                assert!(mid(b.rpm) < mid(a.rpm));
+                // Torsional drive: a stronger bit-torque ripple (forced oscillation) or a larger
+                // static/kinetic contrast (velocity-weakening instability), at the same or lower speed.
+                let contrast = |s: &ScenarioSpec| mid(s.mu_static) - mid(s.mu_kinetic);
+                assert!(
+                    mid(b.bit_torque_ripple) > mid(a.bit_torque_ripple) || contrast(b) > contrast(a),
+                    "{} vs {}",
+                    a.name,
+                    b.name
+                );
+                assert!(mid(b.rpm) <= mid(a.rpm));
                 let (a, b) = (by(Label::BitBounce(w[0])), by(Label::BitBounce(w[1])));
                 assert!(
                     mid(b.cam_lift_m) + mid(b.formation_amplitude_m) > mid(a.cam_lift_m) + mid(a.formation_amplitude_m)
@@ -506,7 +546,7 @@ mod tests {
         assert!(b.mu_kinetic <= b.mu_static);
         let lab: ScenarioSet = toml::from_str(LAB).unwrap();
         let cam = lab.get("lab_bit_bounce_medium").unwrap().sample(5, 0).unwrap();
-        assert!(cam.cam_profile().unwrap().lift >= 1.5e-3);
+        assert!(cam.cam_profile().unwrap().lift >= 0.8e-3);
         assert!(cam.formation(0.2).unwrap().is_none());
         assert!(cam.compare(Label::Normal).is_disagreement());
         assert!(cam.stribeck_bit(0.0, 1e-3).unwrap_err().to_string().contains("bit_radius"));

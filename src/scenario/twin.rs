@@ -79,6 +79,10 @@ pub struct TwinSettings {
     pub line_stiffness: f64,
     /// Lab platform spring stiffness (N/m): soft, so the WOB is set by the spring compression.
     pub platform_stiffness: f64,
+    /// Length (s) of the start-up settling phase at the beginning of the warm-up (see [`Settle`]); 0 = none.
+    pub settle_s: f64,
+    /// Natural frequency (rad/s) the settling dampers critically damp; about the lowest torsional mode.
+    pub settle_omega_n: f64,
 }
 
 impl Default for TwinSettings {
@@ -91,6 +95,8 @@ impl Default for TwinSettings {
             top_drive: None,
             line_stiffness: 1e6,
             platform_stiffness: 2e4,
+            settle_s: 0.5,
+            settle_omega_n: 30.0,
         }
     }
 }
@@ -118,12 +124,73 @@ pub struct TwinLoads {
     pub wob: f64,
     /// Bit torque (N·m, resisting, signed like the bit speed) at the last force evaluation.
     pub bit_torque: f64,
+    /// Cutting-torque ripple of the bit, if any.
+    pub ripple: Option<TorqueRipple>,
+    /// Start-up settling dampers, active until their end time.
+    pub settle: Option<Settle>,
     t_prev: f64,
+}
+
+/// Periodic fluctuation of the bit torque with bit angle φ: T_b ← T_b (1 + a sin(n φ)). Models the
+/// lab bit's cam flanks and cutter engagement (and heterogeneous rock in the field) as a torque that
+/// varies `lobes` times per revolution; it forces torsional oscillation of the bit without the string
+/// having to be unstable, which is what the low and medium stick-slip conditions are (SSI < 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueRipple {
+    /// Relative amplitude a (–), 0 ≤ a < 1.
+    pub amplitude: f64,
+    /// Fluctuations per revolution n.
+    pub lobes: u32,
+}
+
+/// Start-up settling: viscous dampers on every segment's spin (relative to the setpoint speed) and
+/// axial velocity, critically damping the string's lowest modes, applied for the first part of the
+/// warm-up. The run starts from an unstrained string spinning at the setpoint; without settling it
+/// winds up under the bit torque (and the lab coupling shortens under twist and lifts the bit) in a
+/// torsional transient that rings for seconds in the lightly damped rig and would pass for stick-slip.
+/// The dampers vanish at equilibrium (every segment at the setpoint speed, no axial motion), so they
+/// leave the operating point unchanged; genuine instabilities (stick-slip, whirl) grow from it once
+/// they are released.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settle {
+    /// Time (s) at which the dampers are released.
+    pub until: f64,
+    /// Spin speed (rad/s) the segments are damped towards.
+    pub omega: f64,
+    /// Spin damping per segment (N·m·s/rad).
+    pub c_spin: Vec<f64>,
+    /// Axial damping per segment (N·s/m).
+    pub c_axial: Vec<f64>,
+}
+
+impl Settle {
+    /// Dampers tuned to critically damp a mode of `omega_n` (rad/s) on each segment's own inertia.
+    pub fn critical(string: &DrillString, until: f64, omega: f64, omega_n: f64) -> Self {
+        let seg = string.segments();
+        Self {
+            until,
+            omega,
+            c_spin: seg.iter().map(|s| 2.0 * s.polar_inertia * omega_n).collect(),
+            c_axial: seg.iter().map(|s| 2.0 * s.mass * omega_n).collect(),
+        }
+    }
+
+    fn apply(&self, state: &StringState, forces: &mut Forces) {
+        for (i, (cs, ca)) in self.c_spin.iter().zip(&self.c_axial).enumerate() {
+            forces.add_torque(i, -cs * (state.vel(i, DOF_SPIN) - self.omega));
+            forces.add(i, DOF_Z, -ca * state.vel(i, DOF_Z));
+        }
+    }
 }
 
 impl ExternalLoads for TwinLoads {
     fn apply(&mut self, t: f64, state: &StringState, forces: &mut Forces) {
         forces.add_torque(0, self.top_drive.torque(&self.top_drive.state));
+        if let Some(settle) = &self.settle
+            && t < settle.until
+        {
+            settle.apply(state, forces);
+        }
         forces.add_force(0, [0.0, 0.0, self.hoist.top_force(state.pos(0, DOF_Z))]);
         let b = self.bit_segment;
         // z is downward positive; the bottom profile works with elevations (upward positive).
@@ -136,7 +203,10 @@ impl ExternalLoads for TwinLoads {
             self.bottom_stiffness,
             self.bottom_damping,
         );
-        let tb = self.bit.torque(omega, w);
+        let mut tb = self.bit.torque(omega, w);
+        if let Some(r) = &self.ripple {
+            tb *= 1.0 + r.amplitude * (r.lobes as f64 * angle).sin();
+        }
         forces.add_force(b, [0.0, 0.0, -w]);
         forces.add_torque(b, -tb);
         if let Some(m) = &mut self.imbalance {
@@ -315,6 +385,11 @@ impl Twin {
             bit_segment,
             wob: 0.0,
             bit_torque: 0.0,
+            ripple: (sample.bit_torque_ripple > 0.0)
+                .then_some(TorqueRipple { amplitude: sample.bit_torque_ripple, lobes: sample.bit_torque_lobes }),
+            settle: (settings.settle_s > 0.0).then(|| {
+                Settle::critical(sim.string(), sim.state().t + settings.settle_s, omega, settings.settle_omega_n)
+            }),
             t_prev: 0.0,
         };
         Ok(Twin { sim, loads, whirl_segment })
@@ -330,6 +405,10 @@ impl Twin {
                     self.sim.string().n_interfaces()
                 )));
             }
+        }
+        if let Some(settle) = &mut self.loads.settle {
+            // Never let the settling dampers reach into the recorded window.
+            settle.until = settle.until.min(self.sim.state().t + warmup);
         }
         self.sim.advance(warmup, &mut self.loads)?;
         let rate = self.sim.params().output_rate;

@@ -270,6 +270,7 @@ fn simulate_run(
         lateral_x: &d.lat_x,
         lateral_y: &d.lat_y,
         contact: &d.contact,
+        clearance: twin.sim.string().segments()[twin.whirl_segment].clearance,
     };
     let metrics = SeverityMetrics::from_window(&window, &MetricSettings::default()).map_err(|e| e.to_string())?;
     let label = measure_label(&metrics, &LabelThresholds::default());
@@ -318,6 +319,8 @@ fn runs_schema() -> SchemaRef {
         plain_field("formation_lobes", DataType::UInt32, "formation profile lobes per revolution"),
         si_field("cam_lift_m", f.clone(), "lab cam lift (0 = disengaged)"),
         plain_field("wall_friction", f.clone(), "wall friction coefficient"),
+        plain_field("bit_torque_ripple", f.clone(), "relative bit-torque ripple amplitude (0 = none)"),
+        plain_field("bit_torque_lobes", DataType::UInt32, "bit-torque ripple fluctuations per revolution"),
         si_field("duration_s", f.clone(), "recorded duration"),
         si_field("sample_rate_hz", f.clone(), "output sample rate"),
         plain_field("status", DataType::Utf8, "ok or failed"),
@@ -329,6 +332,8 @@ fn runs_schema() -> SchemaRef {
         n("contact_rate", None, "fraction of samples in wall contact"),
         n("contact_events_per_second", Some("1/s"), "wall-contact events per second"),
         n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
+        n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
+        n("whirl_index", None, "orbit ratio + contact rate (+1 for backward whirl): the whirl severity score"),
     ]))
 }
 
@@ -470,6 +475,8 @@ impl SimulateStage {
             Arc::new(UInt32Array::from_iter_values(results.iter().map(|r| r.sample.formation_lobes))),
             s(|x| x.cam_lift_m),
             s(|x| x.wall_friction),
+            s(|x| x.bit_torque_ripple),
+            Arc::new(UInt32Array::from_iter_values(results.iter().map(|r| r.sample.bit_torque_lobes))),
             f64s(std::iter::repeat_n(self.cfg.duration_s, n)),
             f64s(std::iter::repeat_n(self.cfg.sample_rate_hz, n)),
             Arc::new(StringArray::from_iter_values(
@@ -483,6 +490,8 @@ impl SimulateStage {
             m(|x| x.contact_fraction),
             m(|x| x.contacts_per_second),
             m(|x| x.precession_rate),
+            m(|x| x.orbit_ratio),
+            m(|x| x.whirl_index),
         ];
         let mut w = ctx.writer("runs", schema.clone(), &[])?;
         w.write(&[], &RecordBatch::try_new(schema, cols)?)?;
