@@ -164,7 +164,6 @@ fn by_scenario(s: &Sweep, metric: &str) -> BTreeMap<String, f64> {
 }
 
 #[test]
-#[ignore = "lab-rig calibration not done: most runs measure whirl_high (docs/stages/simulate.md)"]
 fn scenario_signatures_and_surface_separability() {
     let s = sweep();
     let labels = strings(&s.runs, "label");
@@ -178,11 +177,17 @@ fn scenario_signatures_and_surface_separability() {
         }
     }
     eprintln!("agreement (intended: agree/total): {table:?}");
+    let agree: usize = table.values().map(|v| v.0).sum();
+    assert!(agree * 10 >= 9 * labels.len(), "only {agree}/{} runs measure their intended label", labels.len());
+    for (label, (a, n)) in &table {
+        assert!(2 * a > *n, "{label}: only {a}/{n} runs measure it");
+    }
     let ssi = by_scenario(&s, "ssi");
     let wf = by_scenario(&s, "wob_fluctuation");
     let cr = by_scenario(&s, "contact_rate");
+    let wi = by_scenario(&s, "whirl_index");
     let stick = by_scenario(&s, "sticking_fraction");
-    eprintln!("ssi {ssi:?}\nwob_fluctuation {wf:?}\ncontact_rate {cr:?}\nsticking {stick:?}");
+    eprintln!("ssi {ssi:?}\nwob_fluctuation {wf:?}\ncontact_rate {cr:?}\nwhirl_index {wi:?}\nsticking {stick:?}");
     // Stick-slip: the bit stops periodically at high severity; SSI rises low → high (REFERENCE P9).
     assert!(ssi["stick_slip_low"] < ssi["stick_slip_medium"] && ssi["stick_slip_medium"] < ssi["stick_slip_high"]);
     assert!(ssi["stick_slip_high"] >= 1.0 && stick["stick_slip_high"] > 0.05);
@@ -190,9 +195,11 @@ fn scenario_signatures_and_surface_separability() {
     // Bit bounce: WOB fluctuation rises with the cam lift.
     assert!(wf["bit_bounce_low"] < wf["bit_bounce_medium"] && wf["bit_bounce_medium"] < wf["bit_bounce_high"]);
     assert!(wf["bit_bounce_low"] > wf["normal"]);
-    // Whirl: wall contact rises with the imbalance.
-    assert!(cr["whirl_low"] < cr["whirl_medium"] && cr["whirl_medium"] <= cr["whirl_high"]);
-    assert!(cr["whirl_low"] > cr["normal"]);
+    // Whirl: the orbit grows with the imbalance (low), then rides on the wall (medium), then rolls
+    // backwards on it (high): the whirl index and the wall contact rise low → high.
+    assert!(wi["whirl_low"] < wi["whirl_medium"] && wi["whirl_medium"] < wi["whirl_high"]);
+    assert!(wi["whirl_low"] > wi["normal"] + 0.2);
+    assert!(cr["whirl_low"] <= cr["whirl_medium"] && cr["whirl_medium"] > 0.2 && cr["whirl_high"] > 0.2);
     // Surface separability: per-label (measured) mean/std of motor current or axial acceleration differ
     // from normal by more than the spread between normal runs.
     let sl = strings(&s.surface, "label");
