@@ -253,6 +253,9 @@ pub struct TwinRecord {
     pub lateral: [f64; 2],
     /// Any segment in wall contact.
     pub contact: bool,
+    /// The whirl segment in wall contact (the whirl truth: on a long field string some pipe segment is
+    /// almost always touching the wall, so "any contact" says nothing about BHA whirl).
+    pub whirl_contact: bool,
     /// Loads at the requested interfaces, in request order.
     pub loads: Vec<InterfaceLoads>,
 }
@@ -444,6 +447,7 @@ impl Twin {
                 bit_torque: self.loads.bit_torque,
                 lateral: [st.pos(ws, DOF_X), st.pos(ws, DOF_Y)],
                 contact,
+                whirl_contact: s.string().contact_force(st, ws).penetration > 0.0,
                 loads: loads_at,
             });
         }

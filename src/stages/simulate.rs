@@ -258,7 +258,7 @@ fn simulate_run(
         d.bit_torque.push(r.bit_torque);
         d.lat_x.push(r.lateral[0]);
         d.lat_y.push(r.lateral[1]);
-        d.contact.push(r.contact);
+        d.contact.push(r.whirl_contact);
         for (j, l) in r.loads.iter().enumerate() {
             loads[j].push(*l);
         }
@@ -329,7 +329,7 @@ fn runs_schema() -> SchemaRef {
         n("sticking_fraction", None, "fraction of samples with the bit stuck"),
         n("wob_fluctuation", None, "(WOB max - min)/(2 mean)"),
         n("lift_off_fraction", None, "fraction of samples with WOB <= 0"),
-        n("contact_rate", None, "fraction of samples in wall contact"),
+        n("contact_rate", None, "fraction of samples with the whirl segment in wall contact"),
         n("contact_events_per_second", Some("1/s"), "wall-contact events per second"),
         n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
         n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
@@ -380,7 +380,7 @@ fn downhole_schema() -> SchemaRef {
         si_field("lateral_disp_m", f.clone(), "radial displacement of the whirl segment"),
         si_field("lateral_x_m", f.clone(), "x displacement of the whirl segment"),
         si_field("lateral_y_m", f, "y displacement of the whirl segment"),
-        plain_field("contact", DataType::Boolean, "any segment in wall contact"),
+        plain_field("contact", DataType::Boolean, "whirl segment in wall contact"),
     ]))
 }
 
