@@ -204,6 +204,21 @@ impl Signals {
             .map(|i| self.data[i].as_slice())
             .ok_or_else(|| FeatureError::UnknownChannel { channel: name.into(), available: self.names.clone() })
     }
+    /// Block-average every channel over `factor` consecutive samples: the rate drops to
+    /// `sample_rate_hz / factor` and a trailing partial block is dropped. The boxcar is the anti-alias
+    /// filter; it also averages white sensor noise down by √factor, which is what the classifier
+    /// wants: the vibration signatures live below ~20 Hz while the surface sensors run at 1 kHz.
+    pub fn block_mean(&self, factor: usize) -> Result<Signals> {
+        if factor == 0 {
+            return Err(FeatureError::InvalidParam { param: "factor", reason: "must be >= 1".into() });
+        }
+        let data = self
+            .data
+            .iter()
+            .map(|row| row.chunks_exact(factor).map(|c| c.iter().sum::<f64>() / factor as f64).collect())
+            .collect();
+        Ok(Self { names: self.names.clone(), data, sample_rate_hz: self.sample_rate_hz / factor as f64 })
+    }
     /// Mutable channel rows, e.g. to inject run-level noise before windowing.
     /// Callers must keep values finite; windowing does not re-check.
     pub fn data_mut(&mut self) -> &mut [Vec<f64>] {
@@ -390,6 +405,16 @@ mod tests {
     fn invalid_derived_window() {
         let e = WindowParams::new().derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.0 }]).check().unwrap_err();
         assert!(e.to_string().contains("derived.window_s"));
+    }
+
+    #[test]
+    fn block_mean_averages_and_drops_the_tail() {
+        let s = Signals::new(vec!["a".into()], vec![vec![1.0, 3.0, 5.0, 7.0, 9.0]], 1000.0).unwrap();
+        let d = s.block_mean(2).unwrap();
+        assert_eq!(d.channel("a").unwrap(), &[2.0, 6.0]);
+        assert_eq!(d.sample_rate_hz(), 500.0);
+        assert_eq!(s.block_mean(1).unwrap(), s);
+        assert!(s.block_mean(0).is_err());
     }
 
     #[test]

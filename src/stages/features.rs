@@ -53,6 +53,10 @@ pub struct FeaturesConfig {
     /// Seed of folds and noise (default: the pipeline seed).
     #[serde(default)]
     pub seed: Option<u64>,
+    /// Resample the surface signals to this rate (Hz) by block averaging before windowing; the input
+    /// rate must be an integer multiple of it. Default: keep the recorded rate.
+    #[serde(default)]
+    pub sample_rate_hz: Option<f64>,
 }
 
 fn default_length_s() -> f64 {
@@ -112,6 +116,11 @@ impl FeaturesStage {
             .check()
             .map_err(|e| feature_problem(spec, e))?;
         FoldParams::new().k(config.k).check().map_err(|e| feature_problem(spec, e))?;
+        if let Some(r) = config.sample_rate_hz
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err(spec.problem(&["sample_rate_hz"], format!("must be a positive rate in Hz, got {r}")));
+        }
         if config.noise.is_empty() {
             return Err(spec.problem(&["noise"], "list at least one noise level, e.g. [{ kind = \"none\" }]"));
         }
@@ -288,12 +297,25 @@ impl FeaturesStage {
         }
         let names: Vec<String> = run.data.keys().cloned().collect();
         let data: Vec<Vec<f64>> = run.data.values().cloned().collect();
-        let signals = Signals::new(names, data, 1.0 / dt).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+        let mut signals = Signals::new(names, data, 1.0 / dt).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+        let factor = match self.config.sample_rate_hz {
+            Some(target) => decimation_factor(signals.sample_rate_hz(), target)
+                .map_err(|e| format!("surface run `{run_id}`: sample_rate_hz: {e}"))?,
+            None => 1,
+        };
+        if factor > 1 {
+            signals = signals.block_mean(factor).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+        }
         let set = self.window.cut(&signals).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
         Ok(set
             .windows
             .into_iter()
-            .map(|w| Cut { run_id: run_id.to_string(), label: run.label.clone(), t_start_s: run.t[w.start], window: w })
+            .map(|w| Cut {
+                run_id: run_id.to_string(),
+                label: run.label.clone(),
+                t_start_s: run.t[w.start * factor],
+                window: w,
+            })
             .collect())
     }
 }
@@ -409,5 +431,32 @@ impl Stage for FeaturesStage {
         bar.finish_and_clear();
         ctx.commit(w)?;
         Ok(())
+    }
+}
+
+/// Integer block-averaging factor from `input_hz` down to `target_hz`; an error unless it divides exactly.
+pub fn decimation_factor(input_hz: f64, target_hz: f64) -> Result<usize, String> {
+    if !(target_hz.is_finite() && target_hz > 0.0) {
+        return Err(format!("must be a positive rate in Hz, got {target_hz}"));
+    }
+    let ratio = input_hz / target_hz;
+    let factor = ratio.round();
+    if factor < 1.0 || (ratio - factor).abs() > 1e-6 * factor {
+        return Err(format!(
+            "{target_hz} Hz does not divide the recorded rate {input_hz} Hz (need {input_hz}/k for an integer k >= 1)"
+        ));
+    }
+    Ok(factor as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn decimation_factor_must_divide_the_rate() {
+        assert_eq!(super::decimation_factor(1000.0, 100.0).unwrap(), 10);
+        assert_eq!(super::decimation_factor(1000.0, 1000.0).unwrap(), 1);
+        assert!(super::decimation_factor(1000.0, 300.0).unwrap_err().contains("does not divide"));
+        assert!(super::decimation_factor(100.0, 1000.0).is_err());
+        assert!(super::decimation_factor(1000.0, 0.0).is_err());
     }
 }

@@ -29,17 +29,35 @@ pub struct TrainConfig {
     /// Seed of every fit's restarts (default: the pipeline seed). `model.seed` must stay unset.
     #[serde(default)]
     pub seed: Option<u64>,
-    /// Quantile of a label's own training scores used as its `unknown` threshold (default 0.01).
+    /// Quantile of a label's calibration scores used as its `unknown` threshold (default 0.01).
     #[serde(default = "default_quantile")]
     pub unknown_quantile: f64,
-    /// Subtracted from that quantile, nats per sample (default 1.0): own training scores are
-    /// optimistic, so windows of unseen runs of a known label score a little lower.
+    /// Subtracted from that quantile, nats per sample (default 0.5).
     #[serde(default = "default_unknown_margin")]
     pub unknown_margin: f64,
+    /// Which scores calibrate the threshold (default `held_out`).
+    #[serde(default)]
+    pub unknown_calibration: UnknownCalibration,
+}
+
+/// Scores the `unknown` threshold is calibrated on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnknownCalibration {
+    /// Cross-fitted within the training split: the label's training runs are split in two halves
+    /// (alternating in run-id order), a model fitted on each half scores the windows of the other,
+    /// and the threshold is the quantile of those held-out scores. A model scores its own training
+    /// windows far higher than windows of runs it has not seen (markedly so with few runs), so a
+    /// threshold from its own scores flags most windows of new runs of a *known* label as unknown.
+    /// Costs two extra fits per model. Labels with a single training run fall back to `training`.
+    #[default]
+    HeldOut,
+    /// The model's own training windows (optimistic; cheap).
+    Training,
 }
 
 fn default_unknown_margin() -> f64 {
-    1.0
+    0.5
 }
 
 fn default_quantile() -> f64 {
@@ -121,6 +139,8 @@ struct Task {
     fold: String,
     label: String,
     windows: Vec<Vec<f64>>,
+    /// Run of each window (parallel to `windows`).
+    runs: Vec<String>,
 }
 
 struct Trained {
@@ -129,12 +149,29 @@ struct Trained {
     n_windows: usize,
 }
 
-fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, quantile: f64, margin: f64) -> Result<Trained, StageError> {
+fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, cfg: &TrainConfig) -> Result<Trained, StageError> {
     let ctx = |e: HmmError| format!("training noise={} fold={} label={}: {e}", t.noise, t.fold, t.label);
     let seqs = t.windows.iter().map(|w| Sequence::new(w, d)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
     let model = params.fit(&seqs).map_err(ctx)?;
-    let scores = seqs.iter().map(|s| model.mean_log_likelihood(s)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
-    let threshold = calibrate_threshold(&scores, quantile).map_err(ctx)? - margin;
+    let score =
+        |m: &GmmHmm, s: &[Sequence<'_>]| s.iter().map(|x| m.mean_log_likelihood(x)).collect::<Result<Vec<_>, _>>();
+    let mut runs: Vec<&str> = t.runs.iter().map(String::as_str).collect();
+    runs.sort_unstable();
+    runs.dedup();
+    let scores = if cfg.unknown_calibration == UnknownCalibration::HeldOut && runs.len() >= 2 {
+        // Half A = runs at even positions in run-id order, half B = the rest.
+        let in_a = |run: &str| runs.binary_search(&run).map(|i| i % 2 == 0).unwrap_or(false);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for (s, r) in seqs.iter().zip(&t.runs) {
+            if in_a(r) { a.push(*s) } else { b.push(*s) }
+        }
+        let mut held_out = score(&params.fit(&a).map_err(ctx)?, &b).map_err(ctx)?;
+        held_out.extend(score(&params.fit(&b).map_err(ctx)?, &a).map_err(ctx)?);
+        held_out
+    } else {
+        score(&model, &seqs).map_err(ctx)?
+    };
+    let threshold = calibrate_threshold(&scores, cfg.unknown_quantile).map_err(ctx)? - cfg.unknown_margin;
     Ok(Trained { model, threshold, n_windows: seqs.len() })
 }
 
@@ -167,7 +204,8 @@ impl Stage for TrainStage {
             }
             for fold in &fold_keys {
                 let to = scalers.get(fold).ok_or_else(|| format!("scalers: no fold `{fold}`; rerun features"))?;
-                let mut by_label: std::collections::BTreeMap<(usize, String), Vec<Vec<f64>>> = Default::default();
+                let mut by_label: std::collections::BTreeMap<(usize, String), (Vec<Vec<f64>>, Vec<String>)> =
+                    Default::default();
                 for (f, ws) in &level.folds {
                     if f.to_string() == *fold {
                         continue;
@@ -175,11 +213,13 @@ impl Stage for TrainStage {
                     let from = scalers.get(&f.to_string()).ok_or_else(|| format!("scalers: no fold `{f}`"))?;
                     let map = Rescale::new(from, to, &channels)?;
                     for w in ws {
-                        by_label.entry(label_key(&w.label)).or_default().push(map.apply(&w.frames));
+                        let e = by_label.entry(label_key(&w.label)).or_default();
+                        e.0.push(map.apply(&w.frames));
+                        e.1.push(w.run_id.clone());
                     }
                 }
-                for ((_, label), ws) in by_label {
-                    tasks.push(Task { noise: noise.clone(), fold: fold.clone(), label, windows: ws });
+                for ((_, label), (windows, runs)) in by_label {
+                    tasks.push(Task { noise: noise.clone(), fold: fold.clone(), label, windows, runs });
                 }
             }
         }
@@ -187,11 +227,10 @@ impl Stage for TrainStage {
             return Err("windows: no clean or noisy training windows (only sensor faults?)".into());
         }
         let bar = crate::progress::bar(tasks.len() as u64, "train");
-        let quantile = self.config.unknown_quantile;
         let trained: Vec<Trained> = tasks
             .par_iter()
             .map(|t| {
-                let r = fit_one(t, d, &self.params, quantile, self.config.unknown_margin);
+                let r = fit_one(t, d, &self.params, &self.config);
                 bar.inc(1);
                 r
             })
