@@ -42,6 +42,7 @@
 #![warn(missing_docs)]
 
 pub mod dataset;
+pub mod doe;
 mod error;
 pub mod evaluate;
 pub mod fatigue;

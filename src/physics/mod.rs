@@ -49,6 +49,8 @@ pub use compliance::{Compliances, FlexibleCouplingLaw, Section, shear_coefficien
 pub use contact::{ContactForce, ContactParams, StribeckFriction};
 pub use element::{Element, ElementKind};
 pub use error::{PhysicsError, Result};
+#[cfg(test)]
+pub(crate) use fluid::TABLE_3_2;
 pub use fluid::{
     FluidCache, FluidModel, LateralDampingModel, axial_drag_eq37, critical_damping, lateral_beam_stiffness, zeta_eq36,
 };

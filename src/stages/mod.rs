@@ -5,6 +5,7 @@
 pub mod evaluate;
 pub mod fatigue;
 pub mod features;
+pub mod fluid_study;
 pub mod ingest;
 pub mod ml_data;
 pub mod train;
@@ -12,6 +13,7 @@ pub mod train;
 use crate::pipeline::StageRegistry;
 
 pub mod simulate;
+pub mod study;
 
 /// Adds every shipped stage to `registry`.
 pub fn register_builtin(registry: &mut StageRegistry) {
@@ -21,4 +23,6 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("evaluate", evaluate::EvaluateStage::factory);
     registry.register("ingest", ingest::IngestStage::factory);
     registry.register("fatigue", fatigue::FatigueStage::factory);
+    registry.register("study", study::StudyStage::factory);
+    registry.register("fluid_study", fluid_study::FluidStudyStage::factory);
 }

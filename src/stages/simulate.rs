@@ -84,7 +84,7 @@ pub struct SimulateStage {
 
 /// A relative input path that is missing from the working directory falls back to the source checkout
 /// the binary was built from, so the built-in quickstart (`datasets/...` paths) runs from any directory.
-fn resolve(path: &std::path::Path) -> PathBuf {
+pub(crate) fn resolve(path: &std::path::Path) -> PathBuf {
     if path.is_relative() && !path.exists() {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
         if p.exists() {
@@ -179,14 +179,14 @@ impl SimulateStage {
 
 /// Downhole truth at the output sample times.
 #[derive(Debug, Default)]
-struct Downhole {
-    t: Vec<f64>,
-    bit_speed: Vec<f64>,
-    wob: Vec<f64>,
-    bit_torque: Vec<f64>,
-    lat_x: Vec<f64>,
-    lat_y: Vec<f64>,
-    contact: Vec<bool>,
+pub(crate) struct Downhole {
+    pub(crate) t: Vec<f64>,
+    pub(crate) bit_speed: Vec<f64>,
+    pub(crate) wob: Vec<f64>,
+    pub(crate) bit_torque: Vec<f64>,
+    pub(crate) lat_x: Vec<f64>,
+    pub(crate) lat_y: Vec<f64>,
+    pub(crate) contact: Vec<bool>,
 }
 
 /// One finished (or failed) run.
@@ -196,16 +196,18 @@ struct RunResult {
     outcome: Result<RunData, String>,
 }
 
-struct RunData {
-    label: Label,
-    metrics: SeverityMetrics,
-    surface: SurfaceChannels,
-    downhole: Downhole,
-    loads: Vec<Vec<InterfaceLoads>>,
+/// What one simulated run produced (shared with the `study` stages, which run the same code path).
+pub(crate) struct RunData {
+    pub(crate) label: Label,
+    pub(crate) metrics: SeverityMetrics,
+    pub(crate) surface: SurfaceChannels,
+    pub(crate) downhole: Downhole,
+    /// Loads per requested interface, at the output sample times.
+    pub(crate) loads: Vec<Vec<InterfaceLoads>>,
 }
 
 /// Simulate one run of `sample` on `spec`; the error string is the failure reason.
-fn simulate_run(
+pub(crate) fn simulate_run(
     spec: &StringSpec,
     sample: &ScenarioSample,
     cfg: &SimulateConfig,
