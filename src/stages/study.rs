@@ -25,6 +25,7 @@ use crate::dataset::units::{field, plain_field};
 use crate::doe::{
     ContourPlot, Design, DesignSpec, Factor, Goal, ModelSpec, Monomial, Optimum, ResponseSurface, optimise, to_natural,
 };
+use crate::fatigue::TailRule;
 use crate::physics::StringSpec;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{ChannelNoise, ScenarioSet, ScenarioSpec, named_interface};
@@ -117,6 +118,11 @@ pub struct StudyConfig {
     pub model: ModelSpec,
     /// Responses.
     pub responses: Vec<ResponseConfig>,
+    /// Overrides the S–N tail rule of every location (`cutoff`, `haibach`, `extrapolate`). Damage
+    /// below the endurance limit is what separates designs whose stresses all stay below it; the
+    /// thesis's Code_Aster Basquin damage (§5.3.2) has no endurance limit, i.e. `extrapolate`.
+    #[serde(default)]
+    pub tail: Option<TailRule>,
     /// Write contour figures. Default true.
     #[serde(default = "default_true")]
     pub figures: bool,
@@ -419,7 +425,14 @@ impl StudyStage {
             return Err(spec.problem(&["responses"], "list at least one response ([[stages.<name>.responses]])"));
         }
         let base = StudyBase::read(spec, &files[0], &files[1], &cfg.scenario)?;
-        let set = LocationSet::from_path(&files[2])?;
+        let mut set = LocationSet::from_path(&files[2])?;
+        if let Some(tail) = cfg.tail {
+            for loc in set.locations.values_mut() {
+                let mut c = loc.config.clone();
+                c.tail = Some(tail);
+                *loc = Location::new(&loc.name, c).map_err(|(k, m)| spec.problem(&["tail"], format!("{k:?}: {m}")))?;
+            }
+        }
         let (base_string, _) = base.patched(&[]).map_err(|e| spec.problem(&["string"], e))?;
         let built = base_string.build().map_err(|e| spec.problem(&["string"], e.to_string()))?;
         let mut needed = Vec::new();
