@@ -9,3 +9,4 @@ mod ingest;
 mod ml;
 mod pipeline;
 mod simulate;
+mod study;

@@ -79,6 +79,10 @@ pub struct TwinSettings {
     pub line_stiffness: f64,
     /// Lab platform spring stiffness (N/m): soft, so the WOB is set by the spring compression.
     pub platform_stiffness: f64,
+    /// Segment (0 = top) carrying the mass imbalance and whose lateral motion is the whirl truth;
+    /// `None` = the lowest drill collar, else the segment above the bit. The thesis's §3.3 case
+    /// study puts the imbalance on element 11 of 22.
+    pub imbalance_segment: Option<usize>,
 }
 
 impl Default for TwinSettings {
@@ -91,6 +95,7 @@ impl Default for TwinSettings {
             top_drive: None,
             line_stiffness: 1e6,
             platform_stiffness: 2e4,
+            imbalance_segment: None,
         }
     }
 }
@@ -252,8 +257,14 @@ impl Twin {
         let bit_el = &string.elements()[bit_segment];
         let bit_radius = settings.bit_radius.unwrap_or(2.0 / 3.0 * bit_el.outer_radius);
         // Whirl segment: the lowest collar (lab rig: the coupling holder), else the segment above the bit.
-        let whirl_segment =
-            kinds.iter().rposition(|k| matches!(k, ElementKind::DrillCollar)).unwrap_or(bit_segment.saturating_sub(1));
+        let whirl_segment = match settings.imbalance_segment {
+            Some(i) if i < n => i,
+            Some(i) => return Err(TwinError::String(format!("imbalance segment {i} out of range (string has {n})"))),
+            None => kinds
+                .iter()
+                .rposition(|k| matches!(k, ElementKind::DrillCollar))
+                .unwrap_or(bit_segment.saturating_sub(1)),
+        };
         let weight: f64 = string.segments().iter().map(|s| s.net_weight).sum();
         let hoist_mode = match sample.rig {
             Rig::LabRig => {

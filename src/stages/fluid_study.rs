@@ -58,6 +58,10 @@ pub struct FluidStudyConfig {
     /// Output sample rate (Hz). Default 1000.
     #[serde(default = "default_rate")]
     pub sample_rate_hz: f64,
+    /// Segment (0 = top) carrying the scenario's mass imbalance (default: the twin's choice, the
+    /// segment above the bit on a string without collars). The thesis uses element 11 of 22.
+    #[serde(default)]
+    pub imbalance_segment: Option<usize>,
     /// Seed of the scenario sample (default: the pipeline seed).
     #[serde(default)]
     pub seed: Option<u64>,
@@ -125,8 +129,9 @@ impl FluidStudyStage {
         let cfg: FluidStudyConfig = spec.config()?;
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
         let files = [resolve(&cfg.string), resolve(&cfg.scenarios)];
-        let sim =
+        let mut sim =
             StudySim::new(&files[0], &files[1], cfg.duration_s, cfg.warmup_s, cfg.sample_rate_hz, None, seed, 0);
+        sim.settings.imbalance_segment = cfg.imbalance_segment;
         sim.check(spec)?;
         if cfg.rpm.is_empty() || cfg.rpm.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
             return Err(spec.problem(&["rpm"], format!("must list positive speeds in rpm, got {:?}", cfg.rpm)));

@@ -211,6 +211,7 @@ pub(crate) fn simulate_run(
     spec: &StringSpec,
     sample: &ScenarioSample,
     cfg: &SimulateConfig,
+    settings: &TwinSettings,
     interfaces: &[usize],
 ) -> Result<RunData, String> {
     let rate = cfg.sample_rate_hz;
@@ -219,7 +220,7 @@ pub(crate) fn simulate_run(
         max_energy: cfg.max_energy_j,
         ..IntegrationParams::default()
     };
-    let mut twin = Twin::build(spec, sample, &TwinSettings::default(), params).map_err(|e| e.to_string())?;
+    let mut twin = Twin::build(spec, sample, settings, params).map_err(|e| e.to_string())?;
     let rec = twin.run(cfg.warmup_s, cfg.duration_s + 1.0 / rate, interfaces).map_err(|e| e.to_string())?;
     let t0 = rec.first().map(|r| r.t).ok_or("no samples recorded")?;
     let t: Vec<f64> = rec.iter().map(|r| r.t - t0).collect();
@@ -407,7 +408,7 @@ impl Stage for SimulateStage {
         let mut results: Vec<RunResult> = samples
             .into_par_iter()
             .map(|sample| {
-                let outcome = simulate_run(&self.spec, &sample, &self.cfg, &interfaces);
+                let outcome = simulate_run(&self.spec, &sample, &self.cfg, &TwinSettings::default(), &interfaces);
                 bar.inc(1);
                 RunResult { run_id: self.run_id(&sample), sample, outcome }
             })

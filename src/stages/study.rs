@@ -28,7 +28,7 @@ use crate::doe::{
 use crate::fatigue::TailRule;
 use crate::physics::StringSpec;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
-use crate::scenario::{ChannelNoise, ScenarioSet, ScenarioSpec, named_interface};
+use crate::scenario::{ChannelNoise, ScenarioSet, ScenarioSpec, TwinSettings, named_interface};
 
 /// What a response measures at one design point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -231,6 +231,7 @@ pub(crate) struct StudyBase {
 #[derive(Debug, Clone)]
 pub(crate) struct StudySim {
     pub(crate) cfg: SimulateConfig,
+    pub(crate) settings: TwinSettings,
     pub(crate) seed: u64,
     pub(crate) run_index: u64,
 }
@@ -260,7 +261,7 @@ impl StudySim {
             max_energy_j,
             sensor_noise: ChannelNoise::default(),
         };
-        StudySim { cfg, seed, run_index }
+        StudySim { cfg, settings: TwinSettings::default(), seed, run_index }
     }
 
     /// Checks durations and rates like `simulate` does, naming the key.
@@ -348,7 +349,7 @@ pub(crate) fn run_point(
         interfaces.push(i);
     }
     let sample = scenario.sample(sim.seed, sim.run_index).map_err(|e| e.to_string())?;
-    let data = simulate_run(string, &sample, &sim.cfg, &interfaces)?;
+    let data = simulate_run(string, &sample, &sim.cfg, &sim.settings, &interfaces)?;
     let mut fatigue = BTreeMap::new();
     for ((name, loc), loads) in locations.iter().zip(&data.loads) {
         let Some(loc) = loc else { continue };

@@ -1,0 +1,151 @@
+//! Design studies (issue #9): the shipped study pipelines load and validate, and reduced versions run
+//! end to end (the full pipelines take minutes and are not run here).
+
+use arrow::array::{Array, Float64Array, StringArray};
+use drilltwin::dataset::{Dataset, Manifest};
+use drilltwin::pipeline::{RunOptions, StageRegistry, TomlSource, ValidPipeline, run};
+use std::path::Path;
+
+use crate::util::Workdir;
+
+fn repo(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p).display().to_string()
+}
+
+/// The shipped pipeline text with its `datasets/` paths made absolute and `edits` applied.
+fn pipeline_text(name: &str, edits: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(repo(&format!("pipelines/{name}.toml"))).unwrap();
+    text = text.replace("\"datasets/", &format!("\"{}/", repo("datasets")));
+    for (a, b) in edits {
+        assert!(text.contains(a), "pipeline {name} has no `{a}`");
+        text = text.replace(a, b);
+    }
+    text
+}
+
+fn load(text: &str) -> ValidPipeline {
+    ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: text.into() }, &StageRegistry::builtin())
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn column_f64(ds: &Dataset, name: &str) -> Vec<f64> {
+    ds.read_files(|_| true)
+        .unwrap()
+        .iter()
+        .flat_map(|b| {
+            let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<Float64Array>().unwrap().clone();
+            (0..a.len()).map(move |i| a.value(i)).collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+fn column_str(ds: &Dataset, name: &str) -> Vec<String> {
+    ds.read_files(|_| true)
+        .unwrap()
+        .iter()
+        .flat_map(|b| {
+            let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<StringArray>().unwrap().clone();
+            (0..a.len()).map(move |i| a.value(i).to_string()).collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn shipped_study_pipelines_load() {
+    let p = load(&pipeline_text("stabilizer_study", &[]));
+    assert_eq!(p.stage_names(), vec!["study"]);
+    let p = load(&pipeline_text("fluid_study", &[]));
+    assert_eq!(p.stage_names(), vec!["fluid_study"]);
+}
+
+#[test]
+fn study_config_errors_name_the_key() {
+    let bad = pipeline_text("stabilizer_study", &[("name = \"stabilizers.1.distance_from_bit\"", "name = \"stabilizers.7.distance_from_bit\"")]);
+    let e = ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: bad }, &StageRegistry::builtin())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("stages.study.factors") && e.contains("index 7 out of range"), "{e}");
+    let bad = pipeline_text("stabilizer_study", &[("locations = \"collar_connection*\"", "locations = \"nowhere*\"")]);
+    let e = ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: bad }, &StageRegistry::builtin())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("nowhere*") && e.contains("matches no location"), "{e}");
+    let bad = pipeline_text("stabilizer_study", &[("low = 42.76", "low = 70.0")]);
+    assert!(ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: bad }, &StageRegistry::builtin()).is_err());
+}
+
+/// The chapter 5 study at a few seconds per point: 13 CCD runs, every dataset written, the optimum
+/// inside the box, the figures present, and the bytes independent of the thread count.
+#[test]
+fn reduced_stabilizer_study_runs_and_is_deterministic() {
+    let wd = Workdir::new();
+    let text = pipeline_text("stabilizer_study", &[("warmup_s = 10.0", "warmup_s = 1.0"), ("duration_s = 30.0", "duration_s = 2.0")]);
+    let mut hashes = Vec::new();
+    for threads in [1, 2] {
+        let out = wd.join(&format!("out{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| run(&load(&text), &RunOptions::new(&out)).unwrap());
+        let h: Vec<String> = ["doe_points", "doe_responses", "doe_model"]
+            .iter()
+            .map(|d| Manifest::read(&out.join(d)).unwrap().content_hash)
+            .collect();
+        hashes.push(h);
+        for f in ["study_max_collar_damage.png", "study_max_collar_damage.svg", "study_max_collar_rms_bending.svg"] {
+            assert!(out.join("figures").join(f).is_file(), "missing figure {f}");
+        }
+    }
+    assert_eq!(hashes[0], hashes[1], "study bytes depend on the thread count");
+    let out = wd.join("out1");
+    let points = Dataset::open(&out.join("doe_points")).unwrap();
+    assert_eq!(column_f64(&points, "coded").len(), 26); // 13 runs × 2 factors
+    let responses = Dataset::open(&out.join("doe_responses")).unwrap();
+    let v = column_f64(&responses, "value");
+    assert_eq!(v.len(), 26);
+    assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{v:?}");
+    // deterministic twin: the five centre replicates agree exactly
+    let names = column_str(&responses, "response");
+    let damage: Vec<f64> = v.iter().zip(&names).filter(|(_, n)| *n == "max_collar_damage").map(|(x, _)| *x).collect();
+    assert!(damage[8..].iter().all(|d| *d == damage[8]));
+    let model = Dataset::open(&out.join("doe_model")).unwrap();
+    let section = column_str(&model, "section");
+    let name = column_str(&model, "name");
+    let value = column_f64(&model, "value");
+    let get = |sec: &str, n: &str| {
+        section.iter().zip(&name).zip(&value).find(|((s, m), _)| *s == sec && *m == n).map(|(_, v)| *v).unwrap()
+    };
+    let d1 = get("optimum", "stabilizers.0.distance_from_bit");
+    let d2 = get("optimum", "stabilizers.1.distance_from_bit");
+    let inside = |v: f64, lo: f64, hi: f64| v >= lo - 1e-9 && v <= hi + 1e-9;
+    assert!(inside(d1, 42.76, 61.40) && inside(d2, 13.80, 32.44), "optimum ({d1}, {d2})");
+    assert!(get("statistic", "r2") <= 1.0 && get("statistic", "predicted_max_min_ratio") >= 1.0);
+}
+
+/// Issue #4/#9 verification, reduced: at low rotary speed the variable fluid model (eq. 3.6 damping
+/// from the instantaneous wall distance, eq. 3.7 drag) gives a larger bending-moment fluctuation than
+/// constant damping (thesis §3.3, Fig. 3.19), and its drag makes the apparent weight fluctuate more
+/// (Fig. 3.20).
+#[test]
+fn variable_fluid_model_gives_larger_low_speed_bending_fluctuation() {
+    let wd = Workdir::new();
+    let text = pipeline_text(
+        "fluid_study",
+        &[
+            ("rpm = [30.0, 50.0, 70.0, 90.0, 110.0]", "rpm = [30.0]"),
+            ("duration_s = 30.0", "duration_s = 10.0"),
+        ],
+    );
+    let out = wd.join("out");
+    run(&load(&text), &RunOptions::new(&out)).unwrap();
+    let ds = Dataset::open(&out.join("fluid_study")).unwrap();
+    let variant = column_str(&ds, "variant");
+    let bending = column_f64(&ds, "bending_fluctuation_nm");
+    let wob_std = column_f64(&ds, "wob_std_n");
+    assert_eq!(variant, vec!["variable", "constant"]);
+    assert!(bending[0] > bending[1], "bending fluctuation variable {} vs constant {}", bending[0], bending[1]);
+    assert!(wob_std[0] > wob_std[1], "WOB fluctuation variable {} vs constant {}", wob_std[0], wob_std[1]);
+    for f in ["fluid_bending_fluctuation.png", "fluid_wob_fluctuation.svg", "fluid_contact_fraction.svg"] {
+        assert!(out.join("figures").join(f).is_file(), "missing figure {f}");
+    }
+}
