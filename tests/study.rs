@@ -60,7 +60,10 @@ fn shipped_study_pipelines_load() {
 
 #[test]
 fn study_config_errors_name_the_key() {
-    let bad = pipeline_text("stabilizer_study", &[("name = \"stabilizers.1.distance_from_bit\"", "name = \"stabilizers.7.distance_from_bit\"")]);
+    let bad = pipeline_text(
+        "stabilizer_study",
+        &[("name = \"stabilizers.1.distance_from_bit\"", "name = \"stabilizers.7.distance_from_bit\"")],
+    );
     let e = ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: bad }, &StageRegistry::builtin())
         .err()
         .unwrap()
@@ -73,7 +76,9 @@ fn study_config_errors_name_the_key() {
         .to_string();
     assert!(e.contains("nowhere*") && e.contains("matches no location"), "{e}");
     let bad = pipeline_text("stabilizer_study", &[("low = 42.76", "low = 70.0")]);
-    assert!(ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: bad }, &StageRegistry::builtin()).is_err());
+    assert!(
+        ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text: bad }, &StageRegistry::builtin()).is_err()
+    );
 }
 
 /// The chapter 5 study at a few seconds per point: 13 CCD runs, every dataset written, the optimum
@@ -81,7 +86,10 @@ fn study_config_errors_name_the_key() {
 #[test]
 fn reduced_stabilizer_study_runs_and_is_deterministic() {
     let wd = Workdir::new();
-    let text = pipeline_text("stabilizer_study", &[("warmup_s = 10.0", "warmup_s = 1.0"), ("duration_s = 30.0", "duration_s = 2.0")]);
+    let text = pipeline_text(
+        "stabilizer_study",
+        &[("warmup_s = 10.0", "warmup_s = 1.0"), ("duration_s = 30.0", "duration_s = 2.0")],
+    );
     let mut hashes = Vec::new();
     for threads in [1, 2] {
         let out = wd.join(&format!("out{threads}"));
@@ -131,10 +139,7 @@ fn variable_fluid_model_gives_larger_low_speed_bending_fluctuation() {
     let wd = Workdir::new();
     let text = pipeline_text(
         "fluid_study",
-        &[
-            ("rpm = [30.0, 50.0, 70.0, 90.0, 110.0]", "rpm = [30.0]"),
-            ("duration_s = 30.0", "duration_s = 10.0"),
-        ],
+        &[("rpm = [30.0, 50.0, 70.0, 90.0, 110.0]", "rpm = [30.0]"), ("duration_s = 30.0", "duration_s = 10.0")],
     );
     let out = wd.join("out");
     run(&load(&text), &RunOptions::new(&out)).unwrap();

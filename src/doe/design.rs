@@ -118,9 +118,7 @@ impl Design {
     pub fn coded_bounds(&self, k: usize) -> Vec<(f64, f64)> {
         (0..k)
             .map(|j| {
-                self.points
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[j]), hi.max(p[j])))
+                self.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[j]), hi.max(p[j])))
             })
             .collect()
     }

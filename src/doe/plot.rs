@@ -52,7 +52,8 @@ const GRID: usize = 120;
 /// Blue (low) → yellow → red (high).
 fn ramp(t: f64) -> RGBColor {
     let t = t.clamp(0.0, 1.0);
-    let stops = [(49.0, 54.0, 149.0), (116.0, 173.0, 209.0), (254.0, 224.0, 144.0), (244.0, 109.0, 67.0), (165.0, 0.0, 38.0)];
+    let stops =
+        [(49.0, 54.0, 149.0), (116.0, 173.0, 209.0), (254.0, 224.0, 144.0), (244.0, 109.0, 67.0), (165.0, 0.0, 38.0)];
     let s = t * (stops.len() - 1) as f64;
     let i = (s.floor() as usize).min(stops.len() - 2);
     let u = s - i as f64;
@@ -107,9 +108,7 @@ fn draw_contour<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &ContourPl
         .label("design points")
         .legend(|(x, y)| Circle::new((x, y), 5, BLACK.stroke_width(2)));
     if let Some((x, y)) = p.optimum {
-        chart
-            .draw_series(std::iter::once(Cross::new((x, y), 9, WHITE.stroke_width(4))))
-            .map_err(render_err)?;
+        chart.draw_series(std::iter::once(Cross::new((x, y), 9, WHITE.stroke_width(4)))).map_err(render_err)?;
         chart
             .draw_series(std::iter::once(Cross::new((x, y), 8, BLACK.stroke_width(2))))
             .map_err(render_err)?
@@ -159,14 +158,16 @@ const PALETTE: [RGBColor; 6] = [
 
 fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &LinePlot) -> Result<(), DoeError> {
     root.fill(&WHITE).map_err(render_err)?;
-    let all: Vec<(f64, f64)> = p.series.iter().flat_map(|s| s.1.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let all: Vec<(f64, f64)> =
+        p.series.iter().flat_map(|s| s.1.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
     if all.is_empty() {
         return Err(DoeError::Render("line plot has no finite points".into()));
     }
-    let (mut xa, mut xb, mut ya, mut yb) = all.iter().fold(
-        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
-        |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
-    );
+    let (mut xa, mut xb, mut ya, mut yb) = all
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY), |(a, b, c, d), (x, y)| {
+            (a.min(*x), b.max(*x), c.min(*y), d.max(*y))
+        });
     if xb <= xa {
         xa -= 1.0;
         xb += 1.0;
@@ -292,7 +293,10 @@ mod tests {
             title: "fluctuation".into(),
             x_label: "rpm".into(),
             y_label: "N·m".into(),
-            series: vec![("eq36".into(), vec![(30.0, 1.0), (50.0, 2.0)]), ("constant".into(), vec![(30.0, 0.5), (50.0, 3.0)])],
+            series: vec![
+                ("eq36".into(), vec![(30.0, 1.0), (50.0, 2.0)]),
+                ("constant".into(), vec![(30.0, 0.5), (50.0, 3.0)]),
+            ],
         };
         let svg = l.svg().unwrap();
         assert!(svg.contains("eq36") && svg.contains("constant"));

@@ -149,10 +149,12 @@ impl ResponseSurface {
         }
         let coefficients: Vec<f64> = (0..p).map(|j| beta_s[j] / scale[j]).collect();
         // [(XᵀX)⁻¹]_jj in the original units
-        let xtx_inv_diag: Vec<f64> =
-            (0..p).map(|j| (0..p).map(|kk| (vt[(kk, j)] / s[kk]).powi(2)).sum::<f64>() / (scale[j] * scale[j])).collect();
+        let xtx_inv_diag: Vec<f64> = (0..p)
+            .map(|j| (0..p).map(|kk| (vt[(kk, j)] / s[kk]).powi(2)).sum::<f64>() / (scale[j] * scale[j]))
+            .collect();
         let leverage: Vec<f64> = (0..n).map(|i| (0..p).map(|kk| u[(i, kk)].powi(2)).sum()).collect();
-        let fitted: Vec<f64> = x.iter().map(|r| terms.iter().zip(&coefficients).map(|(t, b)| b * t.eval(r)).sum()).collect();
+        let fitted: Vec<f64> =
+            x.iter().map(|r| terms.iter().zip(&coefficients).map(|(t, b)| b * t.eval(r)).sum()).collect();
         let residuals: Vec<f64> = y.iter().zip(&fitted).map(|(a, b)| a - b).collect();
         let sse: f64 = residuals.iter().map(|e| e * e).sum();
         let mean = y.iter().sum::<f64>() / n as f64;
@@ -221,7 +223,9 @@ impl ResponseSurface {
 
     /// ∂ŷ/∂x at `x`.
     pub fn gradient(&self, x: &[f64]) -> Vec<f64> {
-        (0..x.len()).map(|j| self.terms.iter().zip(&self.coefficients).map(|(t, b)| b * t.derivative(j, x)).sum()).collect()
+        (0..x.len())
+            .map(|j| self.terms.iter().zip(&self.coefficients).map(|(t, b)| b * t.derivative(j, x)).sum())
+            .collect()
     }
 }
 
@@ -269,10 +273,13 @@ mod tests {
         }
         assert!(fit.stats.sse < 1e-20);
         assert!((fit.stats.r2 - 1.0).abs() < 1e-12);
-        assert!((fit.predict(&[0.3, -0.7]) - t.iter().zip(&beta).map(|(m, b)| b * m.eval(&[0.3, -0.7])).sum::<f64>()).abs() < 1e-10);
+        assert!(
+            (fit.predict(&[0.3, -0.7]) - t.iter().zip(&beta).map(|(m, b)| b * m.eval(&[0.3, -0.7])).sum::<f64>()).abs()
+                < 1e-10
+        );
         // natural units of very different scale: same fit
         let xn: Vec<Vec<f64>> = x.iter().map(|r| vec![1000.0 + 500.0 * r[0], 0.001 * r[1]]).collect();
-        let fit_n = ResponseSurface::fit(&polynomial(2, ModelOrder::Quadratic), &xn, &y[..].to_vec());
+        let fit_n = ResponseSurface::fit(&polynomial(2, ModelOrder::Quadratic), &xn, &y);
         assert!(fit_n.is_ok());
     }
 
@@ -284,8 +291,11 @@ mod tests {
         let d = central_composite(2, CcdVariant::Rotatable, 3).unwrap();
         let mut x = d.points.clone();
         x.extend(latin_hypercube(2, 5, 11).unwrap().points);
-        let y: Vec<f64> =
-            x.iter().enumerate().map(|(i, r)| (2.0 * r[0]).sin() + r[1] * r[1] * r[0] + 0.1 * ((i * 7 % 5) as f64)).collect();
+        let y: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (2.0 * r[0]).sin() + r[1] * r[1] * r[0] + 0.1 * ((i * 7 % 5) as f64))
+            .collect();
         let fit = ResponseSurface::fit(&t, &x, &y).unwrap();
         let mut press = 0.0;
         for i in 0..x.len() {

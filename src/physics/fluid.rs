@@ -305,7 +305,6 @@ pub(crate) const TABLE_3_2: [[f64; 8]; 50] = [
 mod tests {
     use super::*;
 
-
     fn r_squared(pairs: impl Iterator<Item = (f64, f64)>) -> f64 {
         let v: Vec<(f64, f64)> = pairs.collect();
         let mean = v.iter().map(|p| p.0).sum::<f64>() / v.len() as f64;

@@ -149,7 +149,9 @@ impl FluidStudyStage {
                 .map_err(|e| spec.problem(&["variants"], format!("variant `{}`: {e}", v.name)))?;
             let built = s.build().map_err(|e| spec.problem(&["variants"], e.to_string()))?;
             if crate::scenario::named_interface(&built, &cfg.location).is_none() {
-                return Err(spec.problem(&["location"], format!("`{}` is not a location of `{}`", cfg.location, s.name)));
+                return Err(
+                    spec.problem(&["location"], format!("`{}` is not a location of `{}`", cfg.location, s.name))
+                );
             }
         }
         Ok(Box::new(FluidStudyStage { cfg, seed, base, sim, files }))
@@ -284,7 +286,8 @@ impl Stage for FluidStudyStage {
                     .iter()
                     .enumerate()
                     .map(|(vi, v)| {
-                        let pts = runs.iter().zip(&ms).filter(|((i, _), _)| *i == vi).map(|((_, r), m)| (*r, f(m))).collect();
+                        let pts =
+                            runs.iter().zip(&ms).filter(|((i, _), _)| *i == vi).map(|((_, r), m)| (*r, f(m))).collect();
                         (v.name.clone(), pts)
                     })
                     .collect();

@@ -268,13 +268,17 @@ impl StudySim {
     pub(crate) fn check(&self, spec: &StageSpec) -> Result<(), PipelineError> {
         let c = &self.cfg;
         if !(c.duration_s.is_finite() && c.duration_s > 0.0) {
-            return Err(spec.problem(&["duration_s"], format!("must be a positive number of seconds, got {}", c.duration_s)));
+            return Err(
+                spec.problem(&["duration_s"], format!("must be a positive number of seconds, got {}", c.duration_s))
+            );
         }
         if !(c.warmup_s.is_finite() && c.warmup_s >= 0.0) {
             return Err(spec.problem(&["warmup_s"], format!("must be >= 0 s, got {}", c.warmup_s)));
         }
         if !(c.sample_rate_hz.is_finite() && c.sample_rate_hz > 0.0 && c.sample_rate_hz <= 20_000.0) {
-            return Err(spec.problem(&["sample_rate_hz"], format!("must be in (0, 20000] Hz, got {}", c.sample_rate_hz)));
+            return Err(
+                spec.problem(&["sample_rate_hz"], format!("must be in (0, 20000] Hz, got {}", c.sample_rate_hz))
+            );
         }
         if c.duration_s * c.sample_rate_hz < 3.0 {
             return Err(spec.problem(&["duration_s"], "must hold at least 3 samples at sample_rate_hz"));
@@ -285,7 +289,12 @@ impl StudySim {
 
 impl StudyBase {
     /// Reads the string file as TOML and picks `scenario` from the scenario set.
-    pub(crate) fn read(spec: &StageSpec, string: &Path, scenarios: &Path, scenario: &str) -> Result<Self, PipelineError> {
+    pub(crate) fn read(
+        spec: &StageSpec,
+        string: &Path,
+        scenarios: &Path,
+        scenario: &str,
+    ) -> Result<Self, PipelineError> {
         let text = std::fs::read_to_string(string)
             .map_err(|e| spec.problem(&["string"], format!("cannot read `{}`: {e}", string.display())))?;
         let value: toml::Value = toml::from_str(&text)
@@ -297,7 +306,10 @@ impl StudyBase {
         set.check().map_err(|e| spec.problem(&["scenarios"], format!("`{}`: {e}", scenarios.display())))?;
         let sc = set.get(scenario).cloned().ok_or_else(|| {
             let names: Vec<&str> = set.scenarios.iter().map(|s| s.name.as_str()).collect();
-            spec.problem(&["scenario"], format!("no scenario `{scenario}` in `{}`; it has {names:?}", scenarios.display()))
+            spec.problem(
+                &["scenario"],
+                format!("no scenario `{scenario}` in `{}`; it has {names:?}", scenarios.display()),
+            )
         })?;
         Ok(StudyBase { string: value, scenario: sc })
     }
@@ -344,7 +356,8 @@ pub(crate) fn run_point(
     let mut names = Vec::new();
     let mut interfaces = Vec::new();
     for (name, _) in locations {
-        let i = named_interface(&built, name).ok_or_else(|| format!("location `{name}` is not on string `{}`", string.name))?;
+        let i = named_interface(&built, name)
+            .ok_or_else(|| format!("location `{name}` is not on string `{}`", string.name))?;
         names.push(name.clone());
         interfaces.push(i);
     }
@@ -411,7 +424,9 @@ impl StudyStage {
         );
         sim.check(spec)?;
         if cfg.factors.is_empty() {
-            return Err(spec.problem(&["factors"], "list at least one factor ([[stages.<name>.factors]] name/low/high)"));
+            return Err(
+                spec.problem(&["factors"], "list at least one factor ([[stages.<name>.factors]] name/low/high)")
+            );
         }
         for (i, f) in cfg.factors.iter().enumerate() {
             f.check().map_err(|e| spec.problem(&["factors"], format!("factor {i}: {e}")))?;
@@ -497,7 +512,9 @@ impl StudyStage {
                         continue;
                     }
                     let v = match r.kind {
-                        ResponseKind::MaxDamageRate => run.fatigue.get(name).map(|f| f.damage_per_h()).unwrap_or(f64::NAN),
+                        ResponseKind::MaxDamageRate => {
+                            run.fatigue.get(name).map(|f| f.damage_per_h()).unwrap_or(f64::NAN)
+                        }
                         ResponseKind::RmsBendingMoment => rms_bending(loads),
                     };
                     if v > best.0 {
@@ -509,6 +526,9 @@ impl StudyStage {
             .collect()
     }
 }
+
+/// Per point: (response value, location) per response, and the measured label.
+type PointResult = (Vec<(f64, String)>, String);
 
 /// The fitted model of one response and what is reported about it.
 struct ResponseModel {
@@ -641,7 +661,7 @@ impl Stage for StudyStage {
         let locs: Vec<(String, Option<&Location>)> =
             self.needed.iter().map(|name| (name.clone(), self.set.locations.get(name))).collect();
         let bar = crate::progress::bar(n as u64, "study");
-        let runs: Vec<Result<(Vec<(f64, String)>, String), String>> = (0..n)
+        let runs: Vec<Result<PointResult, String>> = (0..n)
             .into_par_iter()
             .map(|p| {
                 let (s, sc) = self.point_specs(p)?;
@@ -671,7 +691,7 @@ impl Stage for StudyStage {
 }
 
 impl StudyStage {
-    fn fit_models(&self, results: &[(Vec<(f64, String)>, String)]) -> Result<Vec<ResponseModel>, StageError> {
+    fn fit_models(&self, results: &[PointResult]) -> Result<Vec<ResponseModel>, StageError> {
         let k = self.cfg.factors.len();
         let bounds = self.design.coded_bounds(k);
         let mut out = Vec::new();
@@ -705,10 +725,11 @@ impl StudyStage {
         Ok(out)
     }
 
+    #[allow(clippy::type_complexity)] // column builders, one Vec per column
     fn write(
         &self,
         ctx: &mut StageContext,
-        results: &[(Vec<(f64, String)>, String)],
+        results: &[PointResult],
         models: &[ResponseModel],
     ) -> Result<(), StageError> {
         let k = self.cfg.factors.len();
@@ -779,7 +800,9 @@ impl StudyStage {
         for (j, (rc, m)) in self.cfg.responses.iter().zip(models).enumerate() {
             let name = rc.name.as_str();
             let fit = &m.fit;
-            for (t, ((b, se), pv)) in fit.terms.iter().zip(fit.coefficients.iter().zip(&fit.std_errors).zip(&fit.p_values)) {
+            for (t, ((b, se), pv)) in
+                fit.terms.iter().zip(fit.coefficients.iter().zip(&fit.std_errors).zip(&fit.p_values))
+            {
                 rows.push(name, "coefficient", t.to_string());
                 ModelRows::set(&mut rows.value, *b);
                 ModelRows::set(&mut rows.std_error, *se);
@@ -795,7 +818,8 @@ impl StudyStage {
             }
             let s = fit.stats;
             let observed: Vec<f64> = results.iter().map(|r| r.0[j].0).collect();
-            let (omin, omax) = observed.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+            let (omin, omax) =
+                observed.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
             let best = untransform(rc.transform, m.best.value);
             let worst = untransform(rc.transform, m.worst.value);
             let (lo, hi) = if best <= worst { (best, worst) } else { (worst, best) };
@@ -838,7 +862,7 @@ impl StudyStage {
     fn figures(
         &self,
         ctx: &mut StageContext,
-        results: &[(Vec<(f64, String)>, String)],
+        results: &[PointResult],
         models: &[ResponseModel],
     ) -> Result<(), StageError> {
         let _ = results;
@@ -858,7 +882,8 @@ impl StudyStage {
                 c[1] = fs[1].coded(y);
                 untransform(t, m.fit.predict(&c))
             };
-            let pts: Vec<(f64, f64)> = self.design.points.iter().map(|p| (fs[0].natural(p[0]), fs[1].natural(p[1]))).collect();
+            let pts: Vec<(f64, f64)> =
+                self.design.points.iter().map(|p| (fs[0].natural(p[0]), fs[1].natural(p[1]))).collect();
             let others = if k > 2 { ", other factors at the optimum" } else { "" };
             let plot = ContourPlot {
                 title: format!("{} ({}), fitted, {}{others}", rc.name, rc.kind.unit(), rc.goal.name()),
