@@ -35,6 +35,11 @@
 //!   (domain code, no I/O).
 //! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
 //!   classifier (domain code, no I/O).
+//! - [`doe`]: design of experiments (factorial, central composite,
+//!   Box–Behnken, Latin hypercube), response-surface fitting with ANOVA and
+//!   predicted R², and the optimum in a box (domain code; figures rendered
+//!   into memory). The `study` and `fluid_study` stages run designs through
+//!   the twin.
 //!
 //! Domain modules never touch files or the command line; only `dataset`,
 //! `pipeline` (and the stages it runs) do.
