@@ -13,6 +13,7 @@ mod report;
 
 pub use confusion::{ConfusionMatrix, UNKNOWN, VIBRATION_LABELS};
 pub use error::{EvaluateError, Result};
+pub(crate) use heatmap::{FAMILY, ensure_font};
 pub use heatmap::{HeatmapParams, render_png, render_svg};
 pub use regression::{BaselineSummary, LevelComparison, LevelStatus, RegressionReport, check_regression};
 pub use report::{

@@ -83,6 +83,10 @@ pub struct TwinSettings {
     pub settle_s: f64,
     /// Natural frequency (rad/s) the settling dampers critically damp; about the lowest torsional mode.
     pub settle_omega_n: f64,
+    /// Segment (0 = top) carrying the mass imbalance and whose lateral motion is the whirl truth;
+    /// `None` = the lowest drill collar, else the segment above the bit. The thesis's §3.3 case
+    /// study puts the imbalance on element 11 of 22.
+    pub imbalance_segment: Option<usize>,
 }
 
 impl Default for TwinSettings {
@@ -97,6 +101,7 @@ impl Default for TwinSettings {
             platform_stiffness: 2e4,
             settle_s: 0.5,
             settle_omega_n: 30.0,
+            imbalance_segment: None,
         }
     }
 }
@@ -325,8 +330,14 @@ impl Twin {
         let bit_el = &string.elements()[bit_segment];
         let bit_radius = settings.bit_radius.unwrap_or(2.0 / 3.0 * bit_el.outer_radius);
         // Whirl segment: the lowest collar (lab rig: the coupling holder), else the segment above the bit.
-        let whirl_segment =
-            kinds.iter().rposition(|k| matches!(k, ElementKind::DrillCollar)).unwrap_or(bit_segment.saturating_sub(1));
+        let whirl_segment = match settings.imbalance_segment {
+            Some(i) if i < n => i,
+            Some(i) => return Err(TwinError::String(format!("imbalance segment {i} out of range (string has {n})"))),
+            None => kinds
+                .iter()
+                .rposition(|k| matches!(k, ElementKind::DrillCollar))
+                .unwrap_or(bit_segment.saturating_sub(1)),
+        };
         let weight: f64 = string.segments().iter().map(|s| s.net_weight).sum();
         let hoist_mode = match sample.rig {
             Rig::LabRig => {
