@@ -31,5 +31,5 @@ mod writer;
 
 pub use error::DatasetError;
 pub use manifest::{ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION};
-pub use reader::{Dataset, DatasetFile, read_file};
+pub use reader::{Dataset, DatasetFile, read_file, read_file_head};
 pub use writer::{DatasetWriter, FILE_ROWS, Provenance, ROW_GROUP_ROWS, UNITS_KV_KEY};

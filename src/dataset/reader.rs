@@ -166,6 +166,25 @@ pub fn read_file(f: &DatasetFile) -> Result<Vec<RecordBatch>, DatasetError> {
     Ok(out)
 }
 
+/// Reads at most the first `rows` rows of one file (e.g. to learn a list column's
+/// length without reading a large file), with its partition columns.
+pub fn read_file_head(f: &DatasetFile, rows: usize) -> Result<Option<RecordBatch>, DatasetError> {
+    let file = File::open(&f.path).map_err(DatasetError::io(&f.path))?;
+    let mut reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.with_batch_size(rows.max(1)).with_limit(rows).build())
+        .map_err(DatasetError::parquet(&f.path))?;
+    match reader.next() {
+        None => Ok(None),
+        Some(batch) => {
+            let batch = batch.map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?;
+            Ok(Some(
+                with_partition_columns(batch, &f.partition)
+                    .map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?,
+            ))
+        }
+    }
+}
+
 fn with_partition_columns(
     batch: RecordBatch,
     partition: &[(String, String)],

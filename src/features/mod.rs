@@ -22,5 +22,5 @@ pub use params::{FoldParams, FoldValidParams, WindowParams, WindowValidParams, s
 pub use scaler::{ScalerRow, StandardScaler};
 pub use window::{
     AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel, HOOK_LOAD, HOOK_LOAD_DETRENDED, MOTOR_CURRENT, ROTARY_SPEED,
-    ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE, Signals, Window, WindowSet,
+    ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE, GappedWindowSet, Signals, Window, WindowSet,
 };

@@ -296,6 +296,94 @@ impl WindowValidParams {
     }
 }
 
+/// Windows of a signal with gaps (see [`WindowValidParams::cut_gapped`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GappedWindowSet {
+    /// The kept windows; `Window::index` is the index on the regular grid, so
+    /// indices of skipped windows are missing.
+    pub set: WindowSet,
+    /// Windows of the regular grid skipped because they overlap a gap sample.
+    pub skipped: usize,
+}
+
+impl WindowValidParams {
+    /// Cuts a signal that has gaps: window `i` covers samples
+    /// `[i·hop, i·hop + length)` as in [`WindowValidParams::cut`], and is
+    /// skipped when any of its samples is flagged in `in_gap`.
+    ///
+    /// Derived channels are computed separately over each gap-free stretch, so
+    /// their trailing history restarts after a gap as it does at the start of
+    /// a run in training, and the values at gap samples (which must be finite
+    /// fillers, since [`Signals`] holds no NaN) never reach a kept window.
+    /// Without gaps the result equals [`WindowValidParams::cut`].
+    pub fn cut_gapped(&self, signals: &Signals, in_gap: &[bool]) -> Result<GappedWindowSet> {
+        let t = signals.len();
+        if in_gap.len() != t {
+            return Err(FeatureError::ShapeMismatch { what: "in_gap flags".into(), expected: t, found: in_gap.len() });
+        }
+        let fs = signals.sample_rate_hz();
+        let (length, hop) = self.samples(fs)?;
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        for name in self.channels() {
+            rows.push(signals.channel(name)?.to_vec());
+        }
+        let mut segments = Vec::new();
+        let mut i = 0;
+        while i < t {
+            if in_gap[i] {
+                i += 1;
+                continue;
+            }
+            let a = i;
+            while i < t && !in_gap[i] {
+                i += 1;
+            }
+            segments.push((a, i));
+        }
+        for d in self.derived() {
+            let src = signals.channel(d.source())?;
+            let mut row = vec![0.0; t];
+            for &(a, b) in &segments {
+                row[a..b].copy_from_slice(&d.compute(&src[a..b], fs));
+            }
+            rows.push(row);
+        }
+        // Prefix count of gap samples: a window is clean when its count is 0.
+        let mut gaps_before = Vec::with_capacity(t + 1);
+        gaps_before.push(0usize);
+        for &g in in_gap {
+            gaps_before.push(gaps_before.last().copied().unwrap_or(0) + usize::from(g));
+        }
+        let n = if t < length { 0 } else { (t - length) / hop + 1 };
+        let covered = if n == 0 { 0 } else { (n - 1) * hop + length };
+        let mut windows = Vec::new();
+        let mut skipped = 0;
+        for i in 0..n {
+            let start = i * hop;
+            if gaps_before[start + length] > gaps_before[start] {
+                skipped += 1;
+                continue;
+            }
+            windows.push(Window {
+                index: i,
+                start,
+                data: rows.iter().map(|r| r[start..start + length].to_vec()).collect(),
+            });
+        }
+        Ok(GappedWindowSet {
+            set: WindowSet {
+                channels: self.output_channels(),
+                sample_rate_hz: fs,
+                length,
+                hop,
+                windows,
+                dropped_samples: t - covered,
+            },
+            skipped,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -402,5 +490,40 @@ mod tests {
     fn derived_serde() {
         let d: DerivedChannel = serde_json::from_str(r#"{"kind":"axial_accel_rms","window_s":0.5}"#).unwrap();
         assert_eq!(d, DerivedChannel::AxialAccelRms { window_s: 0.5 });
+    }
+
+    #[test]
+    fn gapped_cut_skips_windows_over_gaps_and_restarts_derived_channels() {
+        let fs = 10.0;
+        let s = ramp_signals(60, fs);
+        let p = WindowParams::new()
+            .length_s(1.0)
+            .hop_s(0.5)
+            .derived(vec![DerivedChannel::HookLoadDetrended { window_s: 0.3 }])
+            .check()
+            .unwrap();
+        // No gaps: identical to the plain cut.
+        let plain = p.cut(&s).unwrap();
+        let g = p.cut_gapped(&s, &[false; 60]).unwrap();
+        assert_eq!(g.skipped, 0);
+        assert_eq!(g.set, plain);
+        // Gap at samples 22..=24: grid windows start at 0,5,...,50 (11 windows); those
+        // covering any of 22..24 start at 15 and 20 (15..25, 20..30). Hand count: 2 skipped.
+        let mut gap = vec![false; 60];
+        gap[22..25].fill(true);
+        let g = p.cut_gapped(&s, &gap).unwrap();
+        assert_eq!(g.skipped, 2);
+        let idx: Vec<usize> = g.set.windows.iter().map(|w| w.index).collect();
+        assert_eq!(idx, vec![0, 1, 2, 5, 6, 7, 8, 9, 10]);
+        for w in &g.set.windows {
+            assert!(!(w.start..w.start + 10).any(|k| gap[k]), "window {} overlaps the gap", w.index);
+        }
+        // After the gap the detrend history restarts at sample 25: window 5 starts at 25, so its
+        // first derived value is x - x = 0 and its second is (x1 - x0)/2 = 0.5 (ramp of slope 1),
+        // as in a run that starts at sample 25.
+        let w5 = g.set.windows.iter().find(|w| w.index == 5).unwrap();
+        assert_abs_diff_eq!(w5.data[5][0], 0.0, epsilon = 1e-9);
+        assert_abs_diff_eq!(w5.data[5][1], 0.5, epsilon = 1e-9);
+        assert!(p.cut_gapped(&s, &[false; 3]).is_err());
     }
 }

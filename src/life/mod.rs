@@ -28,8 +28,8 @@ mod sequence;
 
 pub use error::{LifeError, Result};
 pub use prognosis::{
-    ClassifiedWindow, DamagePercentiles, LifeParams, UnknownPolicy, damage_percentiles, expected_damage,
-    remaining_life_h,
+    ClassifiedWindow, ComponentPrognosis, DamagePercentiles, LifeParams, UNKNOWN_LABEL, UnknownPolicy,
+    component_prognosis, damage_by_label, damage_percentiles, expected_damage, remaining_life_h,
 };
 pub use rates::{DamageRateTable, RateStats};
 pub use sequence::{LabelHistory, sequence_damage};

@@ -255,6 +255,97 @@ pub fn remaining_life_h(damage: f64, rate_per_h: f64) -> f64 {
     }
 }
 
+/// Name under which [`damage_by_label`] reports the damage of `unknown` windows.
+pub const UNKNOWN_LABEL: &str = "unknown";
+
+/// The expected damage of [`expected_damage`] split by label: each classified
+/// window's share `p_l · rate(l)` goes to label `l` (all of it to the predicted
+/// label without posteriors); every `unknown` window's damage, whatever rate
+/// the policy gives it, goes to [`UNKNOWN_LABEL`]. Entries follow the table's
+/// label order, then `unknown`; labels without damage are included (0). The
+/// entries sum to [`expected_damage`].
+pub fn damage_by_label(
+    windows: &[ClassifiedWindow],
+    table: &DamageRateTable,
+    location: &str,
+    params: &LifeParams,
+) -> Result<Vec<(String, f64)>> {
+    let labels = table.labels();
+    let mut by = vec![0.0; labels.len() + 1];
+    for (i, w) in windows.iter().enumerate() {
+        check_window(i, w, table)?;
+        let hours = w.duration_s / 3600.0;
+        match &w.label {
+            None => by[labels.len()] += hours * window_rate(w, table, location, params)?,
+            Some(l) if !params.use_posterior || w.posterior.is_empty() => {
+                let k = labels
+                    .iter()
+                    .position(|x| x == l)
+                    .ok_or_else(|| LifeError::MissingRate { label: l.clone(), location: location.into() })?;
+                by[k] += hours * table.get(l, location)?.mean_per_h;
+            }
+            Some(_) => {
+                for (k, p) in w.posterior.iter().enumerate() {
+                    if *p > 0.0 {
+                        by[k] += hours * p * table.get(&labels[k], location)?.mean_per_h;
+                    }
+                }
+            }
+        }
+    }
+    Ok(labels.iter().cloned().chain([UNKNOWN_LABEL.to_string()]).zip(by).collect())
+}
+
+/// Damage and remaining life of one component after a batch of recordings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComponentPrognosis {
+    /// Prior damage plus the batch's expected damage.
+    pub cumulative_damage: f64,
+    /// The batch's expected damage per hour of classified time (1/h): the recent rate.
+    pub rate_per_h: f64,
+    /// `(1 − cumulative) / rate` (see [`remaining_life_h`]).
+    pub remaining_life_h: f64,
+    /// Remaining life at the batch's damage P90 (the pessimistic 10th percentile of life).
+    pub remaining_life_p10_h: f64,
+    /// Remaining life at the batch's damage P50.
+    pub remaining_life_p50_h: f64,
+    /// Remaining life at the batch's damage P10.
+    pub remaining_life_p90_h: f64,
+}
+
+/// Prognosis of a component with `prior_damage` that accumulated `batch_damage`
+/// (expected) with percentiles `batch` over `hours` of classified operation,
+/// assuming it keeps being loaded as in the batch. A batch damage `D` gives the
+/// rate `D / hours` and the life `(1 − prior − D) · hours / D`, which falls as
+/// `D` grows, so life percentiles are damage percentiles mapped in reverse order.
+pub fn component_prognosis(
+    prior_damage: f64,
+    batch_damage: f64,
+    batch: &DamagePercentiles,
+    hours: f64,
+) -> Result<ComponentPrognosis> {
+    if !(prior_damage.is_finite() && prior_damage >= 0.0) {
+        return Err(LifeError::InvalidParameter {
+            name: "prior_damage",
+            value: prior_damage,
+            reason: "must be finite and non-negative (Miner damage, failure at 1)",
+        });
+    }
+    if !(hours.is_finite() && hours >= 0.0) {
+        return Err(LifeError::InvalidParameter { name: "hours", value: hours, reason: "must be finite and non-negative" });
+    }
+    let rate = |d: f64| if hours > 0.0 { d / hours } else { 0.0 };
+    let life = |d: f64| remaining_life_h(prior_damage + d, rate(d));
+    Ok(ComponentPrognosis {
+        cumulative_damage: prior_damage + batch_damage,
+        rate_per_h: rate(batch_damage),
+        remaining_life_h: life(batch_damage),
+        remaining_life_p10_h: life(batch.p90),
+        remaining_life_p50_h: life(batch.p50),
+        remaining_life_p90_h: life(batch.p10),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -347,5 +438,35 @@ mod tests {
         ));
         let p = LifeParams { samples: 0, ..Default::default() };
         assert!(damage_percentiles(&[], &table(), "bit_sub", &p).is_err());
+    }
+
+    #[test]
+    fn damage_by_label_splits_the_expectation() {
+        let ws = vec![w(Some("normal"), vec![0.75, 0.25]), w(None, vec![]), w(Some("whirl_high"), vec![])];
+        let p = LifeParams::default();
+        let by = damage_by_label(&ws, &table(), "bit_sub", &p).unwrap();
+        // By hand: window 1 gives 0.75·2e-6 to normal and 0.25·1e-3 to whirl_high; window 2 is
+        // unknown at the largest rate 1e-3; window 3 has no posterior, so all 1e-3 goes to whirl_high.
+        assert_eq!(by.iter().map(|(l, _)| l.as_str()).collect::<Vec<_>>(), ["normal", "whirl_high", "unknown"]);
+        assert!((by[0].1 - 1.5e-6).abs() < 1e-18);
+        assert!((by[1].1 - (0.25e-3 + 1e-3)).abs() < 1e-15);
+        assert!((by[2].1 - 1e-3).abs() < 1e-15);
+        let total: f64 = by.iter().map(|x| x.1).sum();
+        assert!((total - expected_damage(&ws, &table(), "bit_sub", &p).unwrap()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn component_prognosis_by_hand() {
+        let pc = DamagePercentiles { mean: 0.1, p10: 0.05, p50: 0.1, p90: 0.2 };
+        let c = component_prognosis(0.3, 0.1, &pc, 10.0).unwrap();
+        assert!((c.cumulative_damage - 0.4).abs() < 1e-15);
+        assert!((c.rate_per_h - 0.01).abs() < 1e-15);
+        assert!((c.remaining_life_h - 60.0).abs() < 1e-9); // (1 - 0.4) / 0.01
+        assert!((c.remaining_life_p10_h - 25.0).abs() < 1e-9); // (1 - 0.5) / 0.02
+        assert!((c.remaining_life_p90_h - 130.0).abs() < 1e-9); // (1 - 0.35) / 0.005
+        assert!(c.remaining_life_p10_h <= c.remaining_life_p50_h && c.remaining_life_p50_h <= c.remaining_life_p90_h);
+        let idle = component_prognosis(0.3, 0.0, &DamagePercentiles { mean: 0.0, p10: 0.0, p50: 0.0, p90: 0.0 }, 0.0);
+        assert_eq!(idle.unwrap().remaining_life_h, f64::INFINITY);
+        assert!(component_prognosis(-0.1, 0.0, &pc, 1.0).is_err());
     }
 }

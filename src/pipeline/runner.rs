@@ -170,8 +170,12 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             match input_ref(&opts.out, &input)? {
                 Some(r) => inputs.push(r),
                 None => {
-                    let StageInput::Dataset(dataset) = input else { unreachable!("files always hash or error") };
-                    return Err(PipelineError::MissingInput { stage: name, dataset, out: opts.out.clone() });
+                    let (dataset, out) = match input {
+                        StageInput::Dataset(d) => (d, opts.out.clone()),
+                        StageInput::External { root, dataset } => (dataset, root),
+                        StageInput::File(_) | StageInput::Files { .. } => unreachable!("files always hash or error"),
+                    };
+                    return Err(PipelineError::MissingInput { stage: name, dataset, out });
                 }
             }
         }

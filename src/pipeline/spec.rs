@@ -191,7 +191,7 @@ impl ValidPipeline {
             .into_iter()
             .filter_map(|inp| match inp {
                 StageInput::Dataset(d) => Some(d),
-                StageInput::File(_) | StageInput::Files { .. } => None,
+                StageInput::File(_) | StageInput::Files { .. } | StageInput::External { .. } => None,
             })
             .collect();
         let mut out = vec![i];
@@ -200,7 +200,7 @@ impl ValidPipeline {
                 out.push(j);
                 needed.extend(self.stages[j].inputs().into_iter().filter_map(|inp| match inp {
                     StageInput::Dataset(d) => Some(d),
-                    StageInput::File(_) | StageInput::Files { .. } => None,
+                    StageInput::File(_) | StageInput::Files { .. } | StageInput::External { .. } => None,
                 }));
             }
         }
@@ -236,7 +236,7 @@ fn order(stages: Vec<Box<dyn Stage>>, file: &str) -> Result<Vec<Box<dyn Stage>>,
                 .iter()
                 .filter_map(|inp| match inp {
                     StageInput::Dataset(d) => producer.get(d).copied().filter(|&p| p != i),
-                    StageInput::File(_) | StageInput::Files { .. } => None,
+                    StageInput::File(_) | StageInput::Files { .. } | StageInput::External { .. } => None,
                 })
                 .collect()
         })

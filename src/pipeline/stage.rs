@@ -26,6 +26,27 @@ pub enum StageInput {
         /// The files; order does not matter.
         paths: Vec<PathBuf>,
     },
+    /// A dataset of another output root (e.g. the training run whose `models`
+    /// a post-trip pipeline classifies with), by root and name. Its content
+    /// hash is that dataset's manifest content hash, so the consumer reruns
+    /// when the other run rebuilds it. Never produced by this pipeline, so it
+    /// does not order stages.
+    External {
+        /// The other output root (relative to the working directory).
+        root: PathBuf,
+        /// Dataset name under `root`.
+        dataset: String,
+    },
+}
+
+impl StageInput {
+    /// `dataset` of the output root when `root` is `None`, else of the output root `root`.
+    pub fn dataset_in(root: Option<&Path>, dataset: &str) -> StageInput {
+        match root {
+            None => StageInput::Dataset(dataset.to_string()),
+            Some(r) => StageInput::External { root: r.to_path_buf(), dataset: dataset.to_string() },
+        }
+    }
 }
 
 /// Boxed error type stages return; the runner wraps it with the stage name.
@@ -73,6 +94,20 @@ impl StageContext {
         Dataset::open(&self.out.join(dataset))
     }
 
+    /// Opens a dataset input: one of the output root ([`StageInput::Dataset`])
+    /// or of another root ([`StageInput::External`]). Errors for file inputs.
+    pub fn open_input(&self, input: &StageInput) -> Result<Dataset, DatasetError> {
+        match input {
+            StageInput::Dataset(d) => self.open(d),
+            StageInput::External { root, dataset } => Dataset::open(&root.join(dataset)),
+            StageInput::File(p) => Dataset::open(p),
+            StageInput::Files { label, .. } => Err(DatasetError::NotADataset {
+                path: PathBuf::from(label),
+                message: "a file set is not a dataset".into(),
+            }),
+        }
+    }
+
     /// A writer for one of the stage's declared outputs, with provenance filled in.
     pub fn writer(
         &self,
@@ -110,6 +145,10 @@ pub(crate) fn input_ref(out: &Path, input: &StageInput) -> Result<Option<InputRe
     match input {
         StageInput::Dataset(name) => Ok(Manifest::read_optional(&out.join(name))?
             .map(|m| InputRef { name: name.clone(), content_hash: m.content_hash })),
+        StageInput::External { root, dataset } => Ok(Manifest::read_optional(&root.join(dataset))?.map(|m| InputRef {
+            name: format!("external:{}", root.join(dataset).display()),
+            content_hash: m.content_hash,
+        })),
         StageInput::File(path) => {
             Ok(Some(InputRef { name: format!("file:{}", path.display()), content_hash: file_sha256(path)? }))
         }

@@ -2,10 +2,12 @@
 //! files), calls domain code, and writes datasets through the
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
+pub mod classify;
 pub mod evaluate;
 pub mod fatigue;
 pub mod features;
 pub mod ingest;
+pub mod life;
 pub mod ml_data;
 pub mod train;
 
@@ -21,4 +23,6 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("evaluate", evaluate::EvaluateStage::factory);
     registry.register("ingest", ingest::IngestStage::factory);
     registry.register("fatigue", fatigue::FatigueStage::factory);
+    registry.register("classify", classify::ClassifyStage::factory);
+    registry.register("life", life::LifeStage::factory);
 }

@@ -1,0 +1,538 @@
+//! `classify`: `recordings`, `recording_surface` + `models`, `scalers`, `windows` →
+//! `recording_windows`, `recording_classification`.
+//!
+//! Every ingested recording is cut into windows exactly as the features stage cut the training
+//! runs (length, hop, channels and derived channels are read from the `scalers` manifest, which
+//! records the features configuration), skipping windows that overlap a gap (`in_gap`). Windows
+//! are z-scored with the scaler of fold `all` and scored by the models of fold `all` (trained on
+//! every window) at one noise level (default `none`), with evaluate's decision rule: argmax of
+//! the per-sample mean log-likelihood, `unknown` below the winner's calibrated threshold.
+//!
+//! The models may come from another output root (`models_from`, e.g. the training run), declared
+//! as [`StageInput::External`] inputs so a retrained model invalidates the cache. Recordings are
+//! processed in parallel; output rows are sorted by recording id and window index. A recording
+//! that cannot be classified (a needed channel missing, a sample rate different from training's)
+//! gets status `failed` and counts as a failed item; one too short or too gappy for a single
+//! window gets status `no_windows` and is not a failure. Column reference: docs/stages/classify.md.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use arrow::array::{Array, RecordBatch};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::features::FeaturesConfig;
+use super::ingest::surface_column;
+use super::ml_data::{
+    FOLD_ALL, ModelRecord, bools, col_bool, col_f64, col_list, col_str, floats, ints, list_f64, list_f64_type,
+    list_utf8, partition_value, read_models, read_scalers, strings, utf8_item,
+};
+use crate::dataset::units::{field, plain_field, si_field};
+use crate::dataset::{Dataset, read_file, read_file_head};
+use crate::features::{NoiseSpec, Signals, StandardScaler, Window, WindowParams, WindowValidParams, seconds_to_samples};
+use crate::hmm::{GmmHmmClassifier, Sequence, UnknownRule};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use crate::recordings::SurfaceChannel;
+
+/// `[stages.classify]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClassifyConfig {
+    /// Output root holding `models`, `scalers` and `windows` of a training run (default: this
+    /// pipeline's own output root).
+    #[serde(default)]
+    pub models_from: Option<PathBuf>,
+    /// Noise level of the models to use (default `none`, the clean models).
+    #[serde(default = "default_noise")]
+    pub noise: String,
+}
+
+fn default_noise() -> String {
+    NoiseSpec::None.level_name()
+}
+
+/// The classify stage.
+pub struct ClassifyStage {
+    config: ClassifyConfig,
+}
+
+impl ClassifyStage {
+    /// Builds the stage from its pipeline table.
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let config: ClassifyConfig = spec.config()?;
+        if let Some(root) = &config.models_from
+            && !root.is_dir()
+        {
+            return Err(spec.problem(
+                &["models_from"],
+                format!(
+                    "{} is not a directory; point it at the output root of the run that trained the models \
+                     (it must hold `models`, `scalers` and `windows`)",
+                    root.display()
+                ),
+            ));
+        }
+        if config.noise.is_empty() {
+            return Err(spec.problem(&["noise"], "name a trained noise level, e.g. \"none\""));
+        }
+        Ok(Box::new(ClassifyStage { config }))
+    }
+
+    fn model_input(&self, dataset: &str) -> StageInput {
+        StageInput::dataset_in(self.config.models_from.as_deref(), dataset)
+    }
+}
+
+/// Schema of `recording_windows` (partitioned by `trip_id`).
+pub fn recording_windows_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"),
+        plain_field("window", DataType::Int64, "index on the recording's regular window grid (gaps leave holes)"),
+        si_field("t_start_s", DataType::Float64, "first sample, same clock as recording_surface.t_s"),
+        si_field("t_end_s", DataType::Float64, "end of the window: t_start_s + length samples / rate"),
+        field("start_time_ns", DataType::Int64, false, Some("ns"), "t_start_s as ns since the Unix epoch"),
+        si_field("weight_s", DataType::Float64, "time the window stands for in damage sums: the hop"),
+        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
+        plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"),
+        plain_field("posterior", DataType::Float64, "posterior probability of best_label"),
+        plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"),
+        plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"),
+        plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
+        plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"),
+        plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"),
+    ]))
+}
+
+/// Schema of `recording_classification` (one row per recording of `recordings`).
+pub fn recording_classification_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file (null if unreadable)"),
+        plain_field("path", DataType::Utf8, "file path as ingested"),
+        plain_field("trip_id", DataType::Utf8, "trip of the recording"),
+        plain_field("status", DataType::Utf8, "ok | no_windows | failed | not_ingested"),
+        field("error", DataType::Utf8, true, None, "why the recording was not classified"),
+        field("sample_rate_hz", DataType::Float64, true, Some("Hz"), "rate of recording_surface"),
+        plain_field("windows", DataType::Int64, "windows classified"),
+        plain_field("windows_skipped_gap", DataType::Int64, "grid windows skipped because they overlap a gap"),
+        plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
+        si_field("classified_s", DataType::Float64, "sum of weight_s of the classified windows"),
+        field("dominant_label", DataType::Utf8, true, None, "most frequent predicted label (ties: label order)"),
+    ]))
+}
+
+/// How windows are cut and scored: everything read from the training run.
+struct Trained {
+    window: WindowValidParams,
+    /// Samples per window in training, to detect a recording at another rate.
+    train_length: usize,
+    scaler: StandardScaler,
+    classifier: GmmHmmClassifier<String>,
+}
+
+/// One recording of `recordings` with its surface rows (if ingested).
+struct RecordingRow {
+    recording_id: Option<String>,
+    path: String,
+    trip_id: String,
+    ingest_status: String,
+    ingest_error: Option<String>,
+    aligned_start_ns: Option<i64>,
+}
+
+#[derive(Default)]
+struct Surface {
+    t: Vec<f64>,
+    columns: BTreeMap<&'static str, Vec<Option<f64>>>,
+    in_gap: Vec<bool>,
+}
+
+struct Scored {
+    window: i64,
+    t_start_s: f64,
+    t_end_s: f64,
+    start_ns: i64,
+    weight_s: f64,
+    label: Option<usize>,
+    best: usize,
+    mean_ll: f64,
+    log_likelihoods: Vec<f64>,
+    probabilities: Vec<f64>,
+}
+
+struct Outcome {
+    status: &'static str,
+    error: Option<String>,
+    rate_hz: Option<f64>,
+    skipped: usize,
+    windows: Vec<Scored>,
+}
+
+impl Outcome {
+    fn failed(error: String, rate_hz: Option<f64>) -> Self {
+        Outcome { status: "failed", error: Some(error), rate_hz, skipped: 0, windows: Vec::new() }
+    }
+}
+
+fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<Trained, StageError> {
+    let scalers_ds = ctx.open_input(&stage.model_input("scalers"))?;
+    let what = scalers_ds.root.display().to_string();
+    let manifest = scalers_ds
+        .manifest
+        .as_ref()
+        .ok_or_else(|| format!("{what}: no manifest; the window configuration of training is unknown"))?;
+    let features: FeaturesConfig = serde_json::from_value(manifest.config.clone()).map_err(|e| {
+        format!("{what}: manifest config is not a features configuration ({e}); was it written by the features stage?")
+    })?;
+    let window = WindowParams::new()
+        .length_s(features.length_s)
+        .hop_s(features.hop_s)
+        .channels(features.channels.clone())
+        .derived(features.derived.clone())
+        .check()
+        .map_err(|e| format!("{what}: training window configuration: {e}"))?;
+    let channels = window.output_channels();
+    let scaler = read_scalers(&scalers_ds)?
+        .remove(FOLD_ALL)
+        .ok_or_else(|| format!("{what}: no scaler for fold `{FOLD_ALL}`; rerun features"))?;
+    let names: Vec<&str> = scaler.rows().iter().map(|r| r.channel.as_str()).collect();
+    if names != channels.iter().map(String::as_str).collect::<Vec<_>>() {
+        return Err(format!("{what}: scaler channels {names:?} differ from the window channels {channels:?}").into());
+    }
+
+    let windows_ds = ctx.open_input(&stage.model_input("windows"))?;
+    let first = windows_ds.files.first().ok_or_else(|| format!("{}: no windows", windows_ds.root.display()))?;
+    let head = read_file_head(first, 1)?.ok_or_else(|| format!("{}: empty file", first.path.display()))?;
+    let list = col_list(&head, &channels[0], &first.path.display().to_string())?;
+    let train_length = list.value(0).len();
+
+    let models_ds = ctx.open_input(&stage.model_input("models"))?;
+    let key = (stage.config.noise.clone(), FOLD_ALL.to_string());
+    let mut all = read_models(&models_ds)?;
+    let available: Vec<String> = all.keys().filter(|k| k.1 == FOLD_ALL).map(|k| k.0.clone()).collect();
+    let models: Vec<ModelRecord> = all.remove(&key).ok_or_else(|| {
+        format!(
+            "{}: no models for noise={} fold={FOLD_ALL} (trained levels: {available:?}); set `stages.classify.noise` \
+             or rerun train",
+            models_ds.root.display(),
+            stage.config.noise
+        )
+    })?;
+    if let Some(m) = models.iter().find(|m| m.channels != channels) {
+        return Err(format!(
+            "models label {}: channels {:?} differ from the training windows' {channels:?}",
+            m.label, m.channels
+        )
+        .into());
+    }
+    let labels = models.iter().map(|m| m.label.clone()).collect();
+    let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
+    let classifier = GmmHmmClassifier::new(labels, models.into_iter().map(|m| m.model).collect())?
+        .with_unknown_rule(UnknownRule::PerLabel { thresholds })?;
+    Ok(Trained { window, train_length, scaler, classifier })
+}
+
+fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
+    let mut out = Vec::new();
+    for f in &ds.files {
+        let what = format!("recordings {}", f.rel_path);
+        for b in read_file(f)? {
+            let id = col_str(&b, "recording_id", &what)?;
+            let path = col_str(&b, "path", &what)?;
+            let trip = col_str(&b, "trip_id", &what)?;
+            let status = col_str(&b, "status", &what)?;
+            let error = col_str(&b, "error", &what)?;
+            let start = super::ml_data::col_i64(&b, "aligned_start_time_ns", &what)?;
+            for i in 0..b.num_rows() {
+                out.push(RecordingRow {
+                    recording_id: id.is_valid(i).then(|| id.value(i).to_string()),
+                    path: path.value(i).to_string(),
+                    trip_id: trip.value(i).to_string(),
+                    ingest_status: status.value(i).to_string(),
+                    ingest_error: error.is_valid(i).then(|| error.value(i).to_string()),
+                    aligned_start_ns: start.is_valid(i).then(|| start.value(i)),
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The surface rows of every recording, by recording id, in stored (time) order.
+fn read_surface(ds: &Dataset, needed: &[&'static str]) -> Result<BTreeMap<String, Surface>, StageError> {
+    let mut out: BTreeMap<String, Surface> = BTreeMap::new();
+    for f in &ds.files {
+        let what = format!("recording_surface {}", f.rel_path);
+        partition_value(f, "trip_id")?;
+        for b in read_file(f)? {
+            let id = col_str(&b, "recording_id", &what)?;
+            let t = col_f64(&b, "t_s", &what)?;
+            let gap = col_bool(&b, "in_gap", &what)?;
+            let cols = needed.iter().map(|c| col_f64(&b, c, &what)).collect::<Result<Vec<_>, _>>()?;
+            for i in 0..b.num_rows() {
+                let s = out.entry(id.value(i).to_string()).or_default();
+                s.t.push(t.value(i));
+                s.in_gap.push(gap.value(i));
+                for (name, c) in needed.iter().zip(&cols) {
+                    s.columns.entry(name).or_default().push(c.is_valid(i).then(|| c.value(i)));
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Raw surface columns the windows need: the selected channels and the sources of derived ones.
+fn needed_columns(window: &WindowValidParams) -> Result<Vec<&'static str>, String> {
+    let mut v: Vec<&'static str> = Vec::new();
+    let names = window.channels().iter().map(String::as_str).chain(window.derived().iter().map(|d| d.source()));
+    for n in names {
+        let c = SurfaceChannel::ALL
+            .iter()
+            .map(|&c| surface_column(c))
+            .find(|c| *c == n)
+            .ok_or_else(|| format!("training channel `{n}` is not a recording_surface column"))?;
+        if !v.contains(&c) {
+            v.push(c);
+        }
+    }
+    Ok(v)
+}
+
+fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained, needed: &[&'static str]) -> Outcome {
+    let Some(s) = surface.filter(|s| s.t.len() >= 2) else {
+        return Outcome {
+            status: "no_windows",
+            error: Some("fewer than 2 surface samples".into()),
+            rate_hz: None,
+            skipped: 0,
+            windows: Vec::new(),
+        };
+    };
+    let n = s.t.len();
+    let duration = s.t[n - 1] - s.t[0];
+    if !(duration.is_finite() && duration > 0.0) {
+        return Outcome::failed("t_s does not increase".into(), None);
+    }
+    let dt = duration / (n - 1) as f64;
+    let rate = 1.0 / dt;
+    if let Some(i) = (1..n).find(|&i| ((s.t[i] - s.t[i - 1]) - dt).abs() > 1e-3 * dt) {
+        return Outcome::failed(format!("t_s is not uniform at row {i} (step {} s, expected {dt} s)", s.t[i] - s.t[i - 1]), Some(rate));
+    }
+    let length = seconds_to_samples(trained.window.length_s(), rate);
+    if length != trained.train_length {
+        return Outcome::failed(
+            format!(
+                "recording_surface is at {rate:.6} Hz, so a {} s window has {length} samples, but the models were \
+                 trained on {} samples per window (about {:.6} Hz); set the mapping's alignment.rate_hz to the \
+                 training rate",
+                trained.window.length_s(),
+                trained.train_length,
+                trained.train_length as f64 / trained.window.length_s()
+            ),
+            Some(rate),
+        );
+    }
+    // A channel null outside a recorded gap (e.g. missing from the file) also makes its samples unusable.
+    let mut in_gap = s.in_gap.clone();
+    let mut data = Vec::with_capacity(needed.len());
+    for c in needed {
+        let col = &s.columns[c];
+        if col.iter().all(Option::is_none) {
+            return Outcome::failed(format!("channel `{c}` is missing (null in every row); the models need it"), Some(rate));
+        }
+        for (g, v) in in_gap.iter_mut().zip(col) {
+            *g |= v.is_none_or(|x| !x.is_finite());
+        }
+        data.push(col.iter().map(|v| v.filter(|x| x.is_finite()).unwrap_or(0.0)).collect::<Vec<f64>>());
+    }
+    let signals = match Signals::new(needed.iter().map(|c| c.to_string()).collect(), data, rate) {
+        Ok(s) => s,
+        Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
+    };
+    let cut = match trained.window.cut_gapped(&signals, &in_gap) {
+        Ok(c) => c,
+        Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
+    };
+    let hop_s = cut.set.hop as f64 * dt;
+    let d = cut.set.channels.len();
+    let scored: Result<Vec<Scored>, String> = cut
+        .set
+        .windows
+        .par_iter()
+        .map(|w| {
+            let mut w: Window = w.clone();
+            trained.scaler.transform(&mut w).map_err(|e| e.to_string())?;
+            let t = w.len();
+            let mut frames = vec![0.0; t * d];
+            for (c, row) in w.data.iter().enumerate() {
+                for (k, v) in row.iter().enumerate() {
+                    frames[k * d + c] = *v;
+                }
+            }
+            let seq = Sequence::new(&frames, d).map_err(|e| e.to_string())?;
+            let c = trained.classifier.classify(&seq).map_err(|e| format!("window {}: {e}", w.index))?;
+            let t_start_s = s.t[w.start];
+            Ok(Scored {
+                window: w.index as i64,
+                t_start_s,
+                t_end_s: t_start_s + t as f64 * dt,
+                start_ns: rec.aligned_start_ns.unwrap_or(0).saturating_add((t_start_s * 1e9).round() as i64),
+                weight_s: hop_s,
+                label: c.label,
+                best: c.best,
+                mean_ll: c.mean_log_likelihoods[c.best],
+                log_likelihoods: c.log_likelihoods,
+                probabilities: c.probabilities,
+            })
+        })
+        .collect();
+    match scored {
+        Err(e) => Outcome::failed(e, Some(rate)),
+        Ok(windows) if windows.is_empty() => Outcome {
+            status: "no_windows",
+            error: Some(format!(
+                "no gap-free stretch of {} s ({} windows skipped over gaps)",
+                trained.window.length_s(),
+                cut.skipped
+            )),
+            rate_hz: Some(rate),
+            skipped: cut.skipped,
+            windows,
+        },
+        Ok(windows) => Outcome { status: "ok", error: None, rate_hz: Some(rate), skipped: cut.skipped, windows },
+    }
+}
+
+fn windows_batch(id: &str, o: &Outcome, labels: &[String]) -> Result<RecordBatch, StageError> {
+    let w = &o.windows;
+    let name = |i: Option<usize>| i.map_or(crate::evaluate::UNKNOWN, |i| labels[i].as_str());
+    Ok(RecordBatch::try_new(
+        recording_windows_schema(),
+        vec![
+            strings(std::iter::repeat_n(id, w.len())),
+            ints(w.iter().map(|s| s.window).collect()),
+            floats(w.iter().map(|s| s.t_start_s).collect()),
+            floats(w.iter().map(|s| s.t_end_s).collect()),
+            ints(w.iter().map(|s| s.start_ns).collect()),
+            floats(w.iter().map(|s| s.weight_s).collect()),
+            strings(w.iter().map(|s| name(s.label))),
+            strings(w.iter().map(|s| name(Some(s.best)))),
+            floats(w.iter().map(|s| s.probabilities[s.best]).collect()),
+            bools(w.iter().map(|s| s.label.is_none()).collect()),
+            floats(w.iter().map(|s| s.mean_ll).collect()),
+            list_utf8(&vec![labels.to_vec(); w.len()]),
+            list_f64(w.iter().map(|s| s.log_likelihoods.as_slice())),
+            list_f64(w.iter().map(|s| s.probabilities.as_slice())),
+        ],
+    )?)
+}
+
+fn dominant(o: &Outcome, labels: &[String]) -> Option<String> {
+    let mut counts = vec![0usize; labels.len() + 1];
+    for w in &o.windows {
+        counts[w.label.unwrap_or(labels.len())] += 1;
+    }
+    let best = (0..counts.len()).filter(|&i| counts[i] > 0).max_by(|&a, &b| counts[a].cmp(&counts[b]).then(b.cmp(&a)))?;
+    Some(labels.get(best).cloned().unwrap_or_else(|| crate::evaluate::UNKNOWN.to_string()))
+}
+
+impl Stage for ClassifyStage {
+    fn name(&self) -> &str {
+        "classify"
+    }
+
+    fn inputs(&self) -> Vec<StageInput> {
+        vec![
+            StageInput::Dataset("recordings".into()),
+            StageInput::Dataset("recording_surface".into()),
+            self.model_input("models"),
+            self.model_input("scalers"),
+            self.model_input("windows"),
+        ]
+    }
+
+    fn outputs(&self) -> Vec<String> {
+        vec!["recording_windows".into(), "recording_classification".into()]
+    }
+
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).unwrap_or_default()
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let trained = read_trained(ctx, self)?;
+        let needed = needed_columns(&trained.window)?;
+        let mut recordings = read_recordings(&ctx.open("recordings")?)?;
+        recordings.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
+        let surface = read_surface(&ctx.open("recording_surface")?, &needed)?;
+        let labels: Vec<String> = trained.classifier.labels().to_vec();
+        let bar = crate::progress::bar(recordings.len() as u64, "classify");
+        let outcomes: Vec<Outcome> = recordings
+            .par_iter()
+            .map(|r| {
+                let o = match (&r.recording_id, r.ingest_status.as_str()) {
+                    (Some(id), "ok" | "partial") => classify_one(r, surface.get(id), &trained, &needed),
+                    _ => Outcome {
+                        status: "not_ingested",
+                        error: Some(format!(
+                            "ingest status {}: {}",
+                            r.ingest_status,
+                            r.ingest_error.as_deref().unwrap_or("")
+                        )),
+                        rate_hz: None,
+                        skipped: 0,
+                        windows: Vec::new(),
+                    },
+                };
+                bar.inc(1);
+                o
+            })
+            .collect();
+        bar.finish_and_clear();
+
+        let mut failed = 0u64;
+        let mut w = ctx.writer("recording_windows", recording_windows_schema(), &["trip_id"])?;
+        for (r, o) in recordings.iter().zip(&outcomes) {
+            if o.status == "failed" {
+                failed += 1;
+                tracing::warn!("{}: not classified: {}", r.path, o.error.as_deref().unwrap_or(""));
+            }
+            if let Some(id) = &r.recording_id
+                && !o.windows.is_empty()
+            {
+                w.write(&[&r.trip_id], &windows_batch(id, o, &labels)?)?;
+            }
+        }
+        ctx.commit(w)?;
+
+        let rows: Vec<(&RecordingRow, &Outcome)> = recordings.iter().zip(&outcomes).collect();
+        let b = RecordBatch::try_new(
+            recording_classification_schema(),
+            vec![
+                Arc::new(arrow::array::StringArray::from(
+                    rows.iter().map(|(r, _)| r.recording_id.as_deref()).collect::<Vec<_>>(),
+                )),
+                strings(rows.iter().map(|(r, _)| r.path.as_str())),
+                strings(rows.iter().map(|(r, _)| r.trip_id.as_str())),
+                strings(rows.iter().map(|(_, o)| o.status)),
+                Arc::new(arrow::array::StringArray::from(rows.iter().map(|(_, o)| o.error.as_deref()).collect::<Vec<_>>())),
+                Arc::new(arrow::array::Float64Array::from(rows.iter().map(|(_, o)| o.rate_hz).collect::<Vec<_>>())),
+                ints(rows.iter().map(|(_, o)| o.windows.len() as i64).collect()),
+                ints(rows.iter().map(|(_, o)| o.skipped as i64).collect()),
+                ints(rows.iter().map(|(_, o)| o.windows.iter().filter(|w| w.label.is_none()).count() as i64).collect()),
+                floats(rows.iter().map(|(_, o)| o.windows.iter().map(|w| w.weight_s).sum()).collect()),
+                Arc::new(arrow::array::StringArray::from(
+                    rows.iter().map(|(_, o)| dominant(o, &labels)).collect::<Vec<_>>(),
+                )),
+            ],
+        )?;
+        let mut w = ctx.writer("recording_classification", recording_classification_schema(), &[])?;
+        w.write(&[], &b)?;
+        ctx.commit(w)?;
+        ctx.record_item_failures(failed);
+        Ok(())
+    }
+}

@@ -1,0 +1,833 @@
+//! `life`: `recordings`, `recording_windows` + `damage_rates`, `run_damage` (+ `stress_history`)
+//! and a string inventory → `recording_life`, `trip_life`, `component_life`.
+//!
+//! Joins every classified window with the damage-rate database (Miner damage per hour per label
+//! and location, with the per-run spread from `run_damage`) and sums the damage per recording,
+//! per trip and, for each component of the inventory (`datasets/inventory/*.toml`), over the
+//! whole batch, with P10/P50/P90 by Monte Carlo over the posteriors, the run spread and the S–N
+//! scatter. All arithmetic is `crate::life`; this stage only reads, groups and writes. With
+//! `sequence_aware = true` it also counts the labels' stress histories concatenated in the
+//! classified order (`life::sequence_damage`). The database may come from another output root
+//! (`models_from`). Method and assumptions: docs/life.md; columns: docs/stages/classify.md.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow::array::{Array, ArrayRef, AsArray, Float64Array, RecordBatch, StringArray};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::fatigue::LocationSet;
+use super::features::run_noise_seed;
+use super::ml_data::{
+    col_bool, col_f64, col_i64, col_list, col_str, floats, ints, label_key, list_f64, list_utf8, partition_value,
+    strings, utf8_item,
+};
+use crate::dataset::units::{field, plain_field, si_field};
+use crate::dataset::{Dataset, read_file};
+use crate::life::{
+    ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeParams, RateStats, UnknownPolicy,
+    component_prognosis, damage_by_label, damage_percentiles, expected_damage, sequence_damage,
+};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+
+/// What damage rate a window classified `unknown` gets (`unknown = "conservative"`,
+/// `"posterior"` or `{ as_label = "normal" }`).
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum UnknownConfig {
+    /// The largest rate of any label at the location.
+    #[default]
+    Conservative,
+    /// The window's posterior, as if it had been classified.
+    Posterior,
+    /// The rate of this label.
+    AsLabel(String),
+}
+
+/// `[stages.life]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LifeConfig {
+    /// String inventory (`datasets/inventory/*.toml`).
+    pub inventory: PathBuf,
+    /// Output root holding `damage_rates`, `run_damage` (and `stress_history`) of a training
+    /// run (default: this pipeline's output root).
+    #[serde(default)]
+    pub models_from: Option<PathBuf>,
+    /// Monte Carlo samples for the percentiles (default 2000).
+    #[serde(default = "default_samples")]
+    pub samples: usize,
+    /// Seed of the Monte Carlo (default: the pipeline seed).
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Weight each window's rate by its posterior (default true) or use the predicted label only.
+    #[serde(default = "default_true")]
+    pub use_posterior: bool,
+    /// Rate of `unknown` windows (default conservative).
+    #[serde(default)]
+    pub unknown: UnknownConfig,
+    /// Standard deviation of log10 life at a given stress (default 0.2, DNV-RP-C203).
+    #[serde(default = "default_scatter")]
+    pub sn_scatter_log10_sd: f64,
+    /// Also count the labels' stress histories concatenated in classified order (default false).
+    #[serde(default)]
+    pub sequence_aware: bool,
+    /// Location file with the S–N curves for `sequence_aware` (default: the inventory's `locations`).
+    #[serde(default)]
+    pub locations: Option<PathBuf>,
+}
+
+fn default_samples() -> usize {
+    2000
+}
+fn default_true() -> bool {
+    true
+}
+fn default_scatter() -> f64 {
+    0.2
+}
+
+/// The `[inventory]` table of an inventory file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InventoryMeta {
+    /// Name of the string.
+    pub name: String,
+    /// What the string is.
+    #[serde(default)]
+    pub description: String,
+    /// The location file whose location names the components use.
+    #[serde(default)]
+    pub locations: Option<PathBuf>,
+}
+
+/// One `[[components]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Component {
+    /// Unique component id.
+    pub id: String,
+    /// Component type (bit sub, drill collar, drill pipe, ...).
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Monitored location (a `[locations.<name>]` of the location file) whose damage it takes.
+    pub location: String,
+    /// Where the component sits in the string (free text, e.g. "joint 3 above the bit").
+    #[serde(default)]
+    pub position: Option<String>,
+    /// Serial number.
+    #[serde(default)]
+    pub serial: Option<String>,
+    /// Miner damage accumulated before this batch (default 0; failure at 1).
+    #[serde(default)]
+    pub prior_damage: f64,
+}
+
+/// An inventory file: `datasets/inventory/*.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inventory {
+    /// `[inventory]`.
+    pub inventory: InventoryMeta,
+    /// `[[components]]`.
+    pub components: Vec<Component>,
+}
+
+impl Inventory {
+    /// Reads and checks an inventory file; errors name the file and the key.
+    pub fn from_path(path: &Path) -> Result<Inventory, String> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("cannot read inventory {}: {e}", path.display()))?;
+        let inv: Inventory = toml::from_str(&text).map_err(|e| format!("inventory {}: {e}", path.display()))?;
+        let bad = |i: usize, key: &str, msg: String| format!("inventory {}: components[{i}].{key}: {msg}", path.display());
+        if inv.components.is_empty() {
+            return Err(format!("inventory {}: no [[components]]; list at least one", path.display()));
+        }
+        let mut ids = BTreeSet::new();
+        for (i, c) in inv.components.iter().enumerate() {
+            if c.id.is_empty() {
+                return Err(bad(i, "id", "must not be empty".into()));
+            }
+            if !ids.insert(c.id.as_str()) {
+                return Err(bad(i, "id", format!("`{}` is listed twice; component ids must be unique", c.id)));
+            }
+            if c.location.is_empty() {
+                return Err(bad(i, "location", "must name a monitored location".into()));
+            }
+            if !(c.prior_damage.is_finite() && c.prior_damage >= 0.0) {
+                return Err(bad(
+                    i,
+                    "prior_damage",
+                    format!("must be a Miner damage >= 0 (failure at 1), got {}", c.prior_damage),
+                ));
+            }
+        }
+        Ok(inv)
+    }
+}
+
+/// The life stage.
+pub struct LifeStage {
+    config: LifeConfig,
+    inventory: Inventory,
+    params: LifeParams,
+    locations: Option<PathBuf>,
+}
+
+impl LifeStage {
+    /// Builds the stage from its pipeline table (reads and checks the inventory).
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let mut config: LifeConfig = spec.config()?;
+        let inventory = Inventory::from_path(&config.inventory).map_err(|m| spec.problem(&["inventory"], m))?;
+        if let Some(root) = &config.models_from
+            && !root.is_dir()
+        {
+            return Err(spec.problem(
+                &["models_from"],
+                format!("{} is not a directory; point it at the output root holding damage_rates", root.display()),
+            ));
+        }
+        if config.samples == 0 {
+            return Err(spec.problem(&["samples"], "at least one Monte Carlo sample is needed"));
+        }
+        if !(config.sn_scatter_log10_sd.is_finite() && config.sn_scatter_log10_sd >= 0.0) {
+            return Err(spec.problem(&["sn_scatter_log10_sd"], "must be finite and >= 0"));
+        }
+        if let UnknownConfig::AsLabel(l) = &config.unknown
+            && l.is_empty()
+        {
+            return Err(spec.problem(&["unknown"], "as_label needs a label name"));
+        }
+        let locations = config.locations.clone().or_else(|| inventory.inventory.locations.clone());
+        if config.sequence_aware {
+            match &locations {
+                None => {
+                    return Err(spec.problem(
+                        &["sequence_aware"],
+                        "needs a location file for the S–N curves: set `locations` or the inventory's \
+                         [inventory] locations",
+                    ));
+                }
+                Some(p) if !p.is_file() => {
+                    return Err(spec.problem(&["locations"], format!("location file {} not found", p.display())));
+                }
+                Some(_) => {}
+            }
+        }
+        let seed = config.seed.unwrap_or(spec.meta.seed);
+        config.seed = Some(seed);
+        let params = LifeParams {
+            use_posterior: config.use_posterior,
+            unknown: match &config.unknown {
+                UnknownConfig::Conservative => UnknownPolicy::Conservative,
+                UnknownConfig::Posterior => UnknownPolicy::Posterior,
+                UnknownConfig::AsLabel(l) => UnknownPolicy::AsLabel(l.clone()),
+            },
+            samples: config.samples,
+            sn_scatter_log10_sd: config.sn_scatter_log10_sd,
+            seed,
+        };
+        let locations = if config.sequence_aware { locations } else { None };
+        Ok(Box::new(LifeStage { config, inventory, params, locations }))
+    }
+
+    fn db_input(&self, dataset: &str) -> StageInput {
+        StageInput::dataset_in(self.config.models_from.as_deref(), dataset)
+    }
+}
+
+fn list_f64_field(name: &str, description: &str) -> arrow::datatypes::Field {
+    plain_field(name, super::ml_data::list_f64_type(), description)
+}
+
+fn damage_fields(prefix: &str) -> Vec<arrow::datatypes::Field> {
+    vec![
+        plain_field(&format!("{prefix}damage"), DataType::Float64, "expected Miner damage (failure at 1)"),
+        plain_field(&format!("{prefix}damage_p10"), DataType::Float64, "10th percentile of the damage (Monte Carlo)"),
+        plain_field(&format!("{prefix}damage_p50"), DataType::Float64, "median damage (Monte Carlo)"),
+        plain_field(&format!("{prefix}damage_p90"), DataType::Float64, "90th percentile of the damage (Monte Carlo)"),
+    ]
+}
+
+/// Schema of `recording_life` (one row per recording and location).
+pub fn recording_life_schema() -> SchemaRef {
+    let mut f = vec![
+        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"),
+        plain_field("trip_id", DataType::Utf8, "trip of the recording"),
+        plain_field("location", DataType::Utf8, "monitored location"),
+        field("duration_s", DataType::Float64, true, Some("s"), "recording duration (recordings.duration_s)"),
+        si_field("classified_s", DataType::Float64, "time covered by classified windows (sum of weight_s)"),
+        plain_field("windows", DataType::Int64, "classified windows"),
+        plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
+    ];
+    f.extend(damage_fields(""));
+    f.extend(tail_fields());
+    Arc::new(Schema::new(f))
+}
+
+fn tail_fields() -> Vec<arrow::datatypes::Field> {
+    vec![
+        si_field("damage_per_h", DataType::Float64, "damage / classified hours (0 without classified time)"),
+        field(
+            "sequence_damage",
+            DataType::Float64,
+            true,
+            None,
+            "damage of the labels' stress histories concatenated in classified order (null unless sequence_aware)",
+        ),
+        plain_field("labels", DataType::List(utf8_item()), "labels of damage_by_label, then `unknown`"),
+        list_f64_field("damage_by_label", "expected damage attributed to each label of `labels`"),
+    ]
+}
+
+/// Schema of `trip_life` (one row per trip and location).
+pub fn trip_life_schema() -> SchemaRef {
+    let mut f = vec![
+        plain_field("trip_id", DataType::Utf8, "trip"),
+        plain_field("location", DataType::Utf8, "monitored location"),
+        plain_field("recordings", DataType::Int64, "recordings of the trip"),
+        si_field("duration_s", DataType::Float64, "sum of the recordings' durations"),
+        si_field("classified_s", DataType::Float64, "time covered by classified windows"),
+        plain_field("windows", DataType::Int64, "classified windows"),
+        plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
+    ];
+    f.extend(damage_fields(""));
+    f.extend(tail_fields());
+    Arc::new(Schema::new(f))
+}
+
+/// Schema of `component_life` (one row per inventory component).
+pub fn component_life_schema() -> SchemaRef {
+    let mut f = vec![
+        plain_field("component_id", DataType::Utf8, "component id from the inventory"),
+        plain_field("type", DataType::Utf8, "component type"),
+        plain_field("location", DataType::Utf8, "monitored location whose damage it takes"),
+        field("position", DataType::Utf8, true, None, "position in the string (inventory)"),
+        field("serial", DataType::Utf8, true, None, "serial number (inventory)"),
+        plain_field("inventory", DataType::Utf8, "inventory file"),
+        plain_field("prior_damage", DataType::Float64, "damage before this batch (inventory)"),
+        si_field("classified_s", DataType::Float64, "classified time of the batch"),
+    ];
+    f.extend(damage_fields("batch_"));
+    f.extend([
+        plain_field("cumulative_damage", DataType::Float64, "prior_damage + batch_damage"),
+        si_field("damage_rate_per_h", DataType::Float64, "recent damage rate: batch_damage / classified hours"),
+        si_field("remaining_life_h", DataType::Float64, "(1 - cumulative_damage) / damage_rate_per_h; inf at rate 0"),
+        si_field("remaining_life_p10_h", DataType::Float64, "remaining life at the batch damage P90 (pessimistic)"),
+        si_field("remaining_life_p50_h", DataType::Float64, "remaining life at the batch damage P50"),
+        si_field("remaining_life_p90_h", DataType::Float64, "remaining life at the batch damage P10 (optimistic)"),
+        plain_field("dominant_label", DataType::Utf8, "label with the largest share of batch_damage (or unknown)"),
+        field("sequence_batch_damage", DataType::Float64, true, None, "sequence-aware batch damage (sequence_aware)"),
+        field(
+            "sequence_remaining_life_h",
+            DataType::Float64,
+            true,
+            Some("h"),
+            "remaining life from the sequence-aware damage (sequence_aware)",
+        ),
+    ]);
+    Arc::new(Schema::new(f))
+}
+
+/// One recording of `recordings`.
+struct RecordingInfo {
+    id: String,
+    trip_id: String,
+    start_ns: Option<i64>,
+    duration_s: Option<f64>,
+}
+
+/// One row of `recording_windows`, as the life arithmetic needs it.
+struct WindowRow {
+    window: i64,
+    weight_s: f64,
+    label: Option<String>,
+    posteriors: Vec<f64>,
+}
+
+fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
+    let mut out = Vec::new();
+    for f in &ds.files {
+        let what = format!("recordings {}", f.rel_path);
+        for b in read_file(f)? {
+            let id = col_str(&b, "recording_id", &what)?;
+            let trip = col_str(&b, "trip_id", &what)?;
+            let start = col_i64(&b, "start_time_ns", &what)?;
+            let dur = col_f64(&b, "duration_s", &what)?;
+            for i in 0..b.num_rows() {
+                if id.is_null(i) {
+                    continue; // unreadable file: nothing to attribute damage to
+                }
+                out.push(RecordingInfo {
+                    id: id.value(i).to_string(),
+                    trip_id: trip.value(i).to_string(),
+                    start_ns: start.is_valid(i).then(|| start.value(i)),
+                    duration_s: dur.is_valid(i).then(|| dur.value(i)),
+                });
+            }
+        }
+    }
+    out.sort_by(|a, b| (&a.trip_id, a.start_ns, &a.id).cmp(&(&b.trip_id, b.start_ns, &b.id)));
+    out.dedup_by(|a, b| a.id == b.id);
+    Ok(out)
+}
+
+/// Windows by recording id (sorted by window index) and the model labels (posterior order).
+fn read_windows(ds: &Dataset) -> Result<(BTreeMap<String, Vec<WindowRow>>, Vec<String>), StageError> {
+    let mut out: BTreeMap<String, Vec<WindowRow>> = BTreeMap::new();
+    let mut labels: Option<Vec<String>> = None;
+    for f in &ds.files {
+        let what = format!("recording_windows {}", f.rel_path);
+        partition_value(f, "trip_id")?;
+        for b in read_file(f)? {
+            let id = col_str(&b, "recording_id", &what)?;
+            let win = col_i64(&b, "window", &what)?;
+            let weight = col_f64(&b, "weight_s", &what)?;
+            let pred = col_str(&b, "predicted_label", &what)?;
+            let unknown = col_bool(&b, "unknown", &what)?;
+            let ls = col_list(&b, "labels", &what)?;
+            let ps = col_list(&b, "posteriors", &what)?;
+            for i in 0..b.num_rows() {
+                let row_labels: Vec<String> =
+                    ls.value(i).as_string::<i32>().iter().map(|s| s.unwrap_or_default().to_string()).collect();
+                match &labels {
+                    None => labels = Some(row_labels),
+                    Some(l) if *l != row_labels => {
+                        return Err(format!(
+                            "{what}: row {i}: labels {row_labels:?} differ from {l:?}; were the windows classified \
+                             by different models?"
+                        )
+                        .into());
+                    }
+                    Some(_) => {}
+                }
+                let posteriors = super::ml_data::list_row_f64(ps, i, &what, "posteriors")?;
+                out.entry(id.value(i).to_string()).or_default().push(WindowRow {
+                    window: win.value(i),
+                    weight_s: weight.value(i),
+                    label: (!unknown.value(i)).then(|| pred.value(i).to_string()),
+                    posteriors,
+                });
+            }
+        }
+    }
+    for v in out.values_mut() {
+        v.sort_by_key(|w| w.window);
+    }
+    Ok((out, labels.unwrap_or_default()))
+}
+
+/// The damage-rate table over `model_labels` (then any other label of the database).
+fn read_rates(
+    rates: &Dataset,
+    runs: &Dataset,
+    model_labels: &[String],
+) -> Result<(DamageRateTable, BTreeMap<(String, String), Vec<(String, f64)>>), StageError> {
+    let mut per_run: BTreeMap<(String, String), Vec<(String, f64)>> = BTreeMap::new();
+    for f in &runs.files {
+        let what = format!("run_damage {}", f.rel_path);
+        let label = partition_value(f, "label")?.to_string();
+        for b in read_file(f)? {
+            let run = col_str(&b, "run_id", &what)?;
+            let loc = col_str(&b, "location", &what)?;
+            let r = col_f64(&b, "damage_per_h", &what)?;
+            for i in 0..b.num_rows() {
+                per_run
+                    .entry((label.clone(), loc.value(i).to_string()))
+                    .or_default()
+                    .push((run.value(i).to_string(), r.value(i)));
+            }
+        }
+    }
+    for v in per_run.values_mut() {
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+    }
+    let mut means: BTreeMap<(String, String), f64> = BTreeMap::new();
+    for f in &rates.files {
+        let what = format!("damage_rates {}", f.rel_path);
+        let label = partition_value(f, "label")?.to_string();
+        for b in read_file(f)? {
+            let loc = col_str(&b, "location", &what)?;
+            let r = col_f64(&b, "damage_per_h", &what)?;
+            for i in 0..b.num_rows() {
+                means.insert((label.clone(), loc.value(i).to_string()), r.value(i));
+            }
+        }
+    }
+    if means.is_empty() {
+        return Err(format!("{}: no damage rates; run the fatigue stage first", rates.root.display()).into());
+    }
+    let mut table = DamageRateTable::new(model_labels.to_vec());
+    let mut keys: Vec<&(String, String)> = means.keys().collect();
+    keys.sort_by_key(|(l, loc)| (label_key(l), loc.clone()));
+    for key in keys {
+        let stats = match per_run.get(key) {
+            Some(r) if !r.is_empty() => RateStats::from_runs(r.iter().map(|x| x.1).collect()),
+            _ => Ok(RateStats { mean_per_h: means[key], runs_per_h: Vec::new() }),
+        }
+        .map_err(|e| format!("damage rates of label `{}` at `{}`: {e}", key.0, key.1))?;
+        table.insert(&key.0, &key.1, stats).map_err(|e| format!("damage rates of `{}` at `{}`: {e}", key.0, key.1))?;
+    }
+    Ok((table, per_run))
+}
+
+/// Representative stress histories: per (label, location) the run whose damage rate is closest
+/// to the label's mean rate there (ties: smallest run id), with its sample rate.
+fn read_histories(
+    ds: &Dataset,
+    table: &DamageRateTable,
+    per_run: &BTreeMap<(String, String), Vec<(String, f64)>>,
+) -> Result<BTreeMap<(String, String), (Vec<f64>, f64)>, StageError> {
+    let mut chosen: BTreeMap<(String, String), String> = BTreeMap::new();
+    for ((label, loc), runs) in per_run {
+        let Ok(stats) = table.get(label, loc) else { continue };
+        let best = runs
+            .iter()
+            .min_by(|a, b| (a.1 - stats.mean_per_h).abs().total_cmp(&(b.1 - stats.mean_per_h).abs()).then(a.0.cmp(&b.0)));
+        if let Some((run, _)) = best {
+            chosen.insert((label.clone(), loc.clone()), run.clone());
+        }
+    }
+    let mut series: BTreeMap<(String, String), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for f in &ds.files {
+        let what = format!("stress_history {}", f.rel_path);
+        let label = partition_value(f, "label")?.to_string();
+        if !chosen.keys().any(|(l, _)| *l == label) {
+            continue;
+        }
+        for b in read_file(f)? {
+            let run = col_str(&b, "run_id", &what)?;
+            let loc = col_str(&b, "location", &what)?;
+            let t = col_f64(&b, "t_s", &what)?;
+            let s = col_f64(&b, "sigma_eq_pa", &what)?;
+            for i in 0..b.num_rows() {
+                let key = (label.clone(), loc.value(i).to_string());
+                if chosen.get(&key).is_some_and(|r| r == run.value(i)) {
+                    let e = series.entry(key).or_default();
+                    e.0.push(t.value(i));
+                    e.1.push(s.value(i));
+                }
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    for (key, (t, s)) in series {
+        if t.len() < 2 || !(t[t.len() - 1] > t[0]) {
+            return Err(format!("stress_history label={} location={}: needs at least 2 increasing times", key.0, key.1)
+                .into());
+        }
+        let rate = (t.len() - 1) as f64 / (t[t.len() - 1] - t[0]);
+        out.insert(key, (s, rate));
+    }
+    Ok(out)
+}
+
+/// Everything computed for one group of windows (recording, trip or batch) at one location.
+struct GroupDamage {
+    classified_s: f64,
+    windows: usize,
+    unknown: usize,
+    damage: f64,
+    pct: DamagePercentiles,
+    by_label: Vec<(String, f64)>,
+    sequence: Option<f64>,
+}
+
+impl GroupDamage {
+    fn rate_per_h(&self) -> f64 {
+        if self.classified_s > 0.0 { self.damage / (self.classified_s / 3600.0) } else { 0.0 }
+    }
+}
+
+/// Shared read-only inputs of the per-group computations.
+struct Db<'a> {
+    table: &'a DamageRateTable,
+    /// Posterior order of `recording_windows` (the model labels).
+    model_labels: &'a [String],
+    histories: &'a BTreeMap<(String, String), (Vec<f64>, f64)>,
+    locations: Option<&'a LocationSet>,
+}
+
+impl LifeStage {
+    fn group(&self, db: &Db, windows: &[&WindowRow], location: &str, seed_key: &str) -> Result<GroupDamage, StageError> {
+        let ctx = |e: crate::life::LifeError| format!("{seed_key} at location `{location}`: {e}");
+        // Posteriors are in model-label order; the table's labels start with the model labels.
+        let n_table = db.table.labels().len();
+        let cw: Vec<ClassifiedWindow> = windows
+            .iter()
+            .map(|w| {
+                let mut posterior = w.posteriors.clone();
+                posterior.resize(n_table, 0.0);
+                ClassifiedWindow { duration_s: w.weight_s, label: w.label.clone(), posterior }
+            })
+            .collect();
+        let params = LifeParams { seed: run_noise_seed(self.params.seed, seed_key), ..self.params.clone() };
+        let damage = expected_damage(&cw, db.table, location, &params).map_err(ctx)?;
+        let pct = damage_percentiles(&cw, db.table, location, &params).map_err(ctx)?;
+        let by_label = damage_by_label(&cw, db.table, location, &params).map_err(ctx)?;
+        let sequence = match db.locations {
+            None => None,
+            Some(set) => Some(self.sequence(db, set, windows, location).map_err(|e| format!("{seed_key}: {e}"))?),
+        };
+        Ok(GroupDamage {
+            classified_s: windows.iter().map(|w| w.weight_s).sum(),
+            windows: windows.len(),
+            unknown: windows.iter().filter(|w| w.label.is_none()).count(),
+            damage,
+            pct,
+            by_label,
+            sequence,
+        })
+    }
+
+    /// Sequence-aware damage: the windows' labels in order, unknown windows resolved by the policy.
+    fn sequence(&self, db: &Db, set: &LocationSet, windows: &[&WindowRow], location: &str) -> Result<f64, String> {
+        let loc = set.locations.get(location).ok_or_else(|| {
+            format!("location `{location}` is not in {} (needed for sequence_aware)", set.file.display())
+        })?;
+        let max_label = db
+            .table
+            .labels()
+            .iter()
+            .filter_map(|l| db.table.get(l, location).ok().map(|s| (l, s.mean_per_h)))
+            .fold(None::<(&String, f64)>, |acc, (l, r)| match acc {
+                Some((_, best)) if best >= r => acc,
+                _ => Some((l, r)),
+            })
+            .map(|(l, _)| l.clone());
+        let mut segments: Vec<(String, f64)> = Vec::new();
+        for w in windows {
+            let label = match &w.label {
+                Some(l) => l.clone(),
+                None => match &self.params.unknown {
+                    UnknownPolicy::AsLabel(l) => l.clone(),
+                    UnknownPolicy::Posterior => {
+                        let k = (0..w.posteriors.len())
+                            .max_by(|&a, &b| w.posteriors[a].total_cmp(&w.posteriors[b]).then(b.cmp(&a)))
+                            .unwrap_or(0);
+                        db.model_labels.get(k).cloned().unwrap_or_default()
+                    }
+                    _ => max_label.clone().ok_or_else(|| format!("no damage rates at `{location}`"))?,
+                },
+            };
+            match segments.last_mut() {
+                Some((l, d)) if *l == label => *d += w.weight_s,
+                _ => segments.push((label, w.weight_s)),
+            }
+        }
+        let mut hist = BTreeMap::new();
+        for (label, _) in &segments {
+            let (s, rate) = db
+                .histories
+                .get(&(label.clone(), location.to_string()))
+                .ok_or_else(|| format!("no stress history of label `{label}` at `{location}` in stress_history"))?;
+            hist.insert(label.clone(), LabelHistory { stress_pa: s, sample_rate_hz: *rate });
+        }
+        sequence_damage(&segments, &hist, &loc.model).map_err(|e| e.to_string())
+    }
+}
+
+fn group_columns(rows: &[&GroupDamage]) -> Vec<ArrayRef> {
+    let labels: Vec<Vec<String>> = rows.iter().map(|g| g.by_label.iter().map(|x| x.0.clone()).collect()).collect();
+    let by: Vec<Vec<f64>> = rows.iter().map(|g| g.by_label.iter().map(|x| x.1).collect()).collect();
+    vec![
+        floats(rows.iter().map(|g| g.damage).collect()),
+        floats(rows.iter().map(|g| g.pct.p10).collect()),
+        floats(rows.iter().map(|g| g.pct.p50).collect()),
+        floats(rows.iter().map(|g| g.pct.p90).collect()),
+        floats(rows.iter().map(|g| g.rate_per_h()).collect()),
+        Arc::new(Float64Array::from(rows.iter().map(|g| g.sequence).collect::<Vec<_>>())),
+        list_utf8(&labels),
+        list_f64(by.iter().map(Vec::as_slice)),
+    ]
+}
+
+impl Stage for LifeStage {
+    fn name(&self) -> &str {
+        "life"
+    }
+
+    fn inputs(&self) -> Vec<StageInput> {
+        let mut v = vec![
+            StageInput::Dataset("recordings".into()),
+            StageInput::Dataset("recording_windows".into()),
+            self.db_input("damage_rates"),
+            self.db_input("run_damage"),
+            StageInput::File(self.config.inventory.clone()),
+        ];
+        if let Some(l) = &self.locations {
+            v.push(self.db_input("stress_history"));
+            v.push(StageInput::File(l.clone()));
+        }
+        v
+    }
+
+    fn outputs(&self) -> Vec<String> {
+        vec!["recording_life".into(), "trip_life".into(), "component_life".into()]
+    }
+
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).unwrap_or_default()
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let recordings = read_recordings(&ctx.open("recordings")?)?;
+        let (windows, model_labels) = read_windows(&ctx.open("recording_windows")?)?;
+        let rates_ds = ctx.open_input(&self.db_input("damage_rates"))?;
+        let runs_ds = ctx.open_input(&self.db_input("run_damage"))?;
+        let (table, per_run) = read_rates(&rates_ds, &runs_ds, &model_labels)?;
+        let set = match &self.locations {
+            Some(p) => Some(LocationSet::from_path(p)?),
+            None => None,
+        };
+        let histories = match &set {
+            Some(_) => read_histories(&ctx.open_input(&self.db_input("stress_history"))?, &table, &per_run)?,
+            None => BTreeMap::new(),
+        };
+        let db = Db { table: &table, model_labels: &model_labels, histories: &histories, locations: set.as_ref() };
+
+        // Locations: those the inventory uses, each checked against the database.
+        let db_locations = table.locations();
+        let inv = &self.config.inventory;
+        let mut locations: Vec<String> = Vec::new();
+        for (i, c) in self.inventory.components.iter().enumerate() {
+            if !db_locations.contains(&c.location) {
+                return Err(format!(
+                    "inventory {}: components[{i}].location = `{}` (component `{}`) has no damage rates; \
+                     damage_rates has locations {db_locations:?}",
+                    inv.display(),
+                    c.location,
+                    c.id
+                )
+                .into());
+            }
+            if !locations.contains(&c.location) {
+                locations.push(c.location.clone());
+            }
+        }
+        locations.sort();
+
+        let empty: Vec<WindowRow> = Vec::new();
+        let of = |id: &str| windows.get(id).unwrap_or(&empty);
+        let tasks: Vec<(&RecordingInfo, &String)> =
+            recordings.iter().flat_map(|r| locations.iter().map(move |l| (r, l))).collect();
+        let mut trips: BTreeMap<&str, Vec<&RecordingInfo>> = BTreeMap::new();
+        for r in &recordings {
+            trips.entry(r.trip_id.as_str()).or_default().push(r);
+        }
+        let trip_tasks: Vec<(&str, &String)> =
+            trips.keys().flat_map(|t| locations.iter().map(move |l| (*t, l))).collect();
+        let bar = crate::progress::bar((tasks.len() + trip_tasks.len() + locations.len()) as u64, "life");
+        let per_recording: Vec<GroupDamage> = tasks
+            .par_iter()
+            .map(|(r, loc)| {
+                let ws: Vec<&WindowRow> = of(&r.id).iter().collect();
+                let g = self.group(&db, &ws, loc, &format!("recording {}", r.id));
+                bar.inc(1);
+                g
+            })
+            .collect::<Result<_, _>>()?;
+        let per_trip: Vec<GroupDamage> = trip_tasks
+            .par_iter()
+            .map(|(t, loc)| {
+                let ws: Vec<&WindowRow> = trips[t].iter().flat_map(|r| of(&r.id).iter()).collect();
+                let g = self.group(&db, &ws, loc, &format!("trip {t}"));
+                bar.inc(1);
+                g
+            })
+            .collect::<Result<_, _>>()?;
+        // The batch in time order: trips by id, recordings by start time within a trip.
+        let batch: Vec<&WindowRow> = trips.values().flatten().flat_map(|r| of(&r.id).iter()).collect();
+        let per_location: Vec<GroupDamage> = locations
+            .par_iter()
+            .map(|loc| {
+                let g = self.group(&db, &batch, loc, "batch");
+                bar.inc(1);
+                g
+            })
+            .collect::<Result<_, _>>()?;
+        bar.finish_and_clear();
+
+        let rows: Vec<&GroupDamage> = per_recording.iter().collect();
+        let mut cols: Vec<ArrayRef> = vec![
+            strings(tasks.iter().map(|(r, _)| r.id.as_str())),
+            strings(tasks.iter().map(|(r, _)| r.trip_id.as_str())),
+            strings(tasks.iter().map(|(_, l)| l.as_str())),
+            Arc::new(Float64Array::from(tasks.iter().map(|(r, _)| r.duration_s).collect::<Vec<_>>())),
+            floats(rows.iter().map(|g| g.classified_s).collect()),
+            ints(rows.iter().map(|g| g.windows as i64).collect()),
+            ints(rows.iter().map(|g| g.unknown as i64).collect()),
+        ];
+        cols.extend(group_columns(&rows));
+        let mut w = ctx.writer("recording_life", recording_life_schema(), &[])?;
+        w.write(&[], &RecordBatch::try_new(recording_life_schema(), cols)?)?;
+        ctx.commit(w)?;
+
+        let rows: Vec<&GroupDamage> = per_trip.iter().collect();
+        let mut cols: Vec<ArrayRef> = vec![
+            strings(trip_tasks.iter().map(|(t, _)| *t)),
+            strings(trip_tasks.iter().map(|(_, l)| l.as_str())),
+            ints(trip_tasks.iter().map(|(t, _)| trips[t].len() as i64).collect()),
+            floats(trip_tasks.iter().map(|(t, _)| trips[t].iter().filter_map(|r| r.duration_s).sum()).collect()),
+            floats(rows.iter().map(|g| g.classified_s).collect()),
+            ints(rows.iter().map(|g| g.windows as i64).collect()),
+            ints(rows.iter().map(|g| g.unknown as i64).collect()),
+        ];
+        cols.extend(group_columns(&rows));
+        let mut w = ctx.writer("trip_life", trip_life_schema(), &[])?;
+        w.write(&[], &RecordBatch::try_new(trip_life_schema(), cols)?)?;
+        ctx.commit(w)?;
+
+        let comps = &self.inventory.components;
+        let mut out: Vec<(crate::life::ComponentPrognosis, &GroupDamage, String, Option<f64>)> = Vec::new();
+        for (i, c) in comps.iter().enumerate() {
+            let g = &per_location[locations.iter().position(|l| *l == c.location).expect("checked above")];
+            let hours = g.classified_s / 3600.0;
+            let p = component_prognosis(c.prior_damage, g.damage, &g.pct, hours)
+                .map_err(|e| format!("inventory {}: components[{i}] (`{}`): {e}", inv.display(), c.id))?;
+            let dominant = g
+                .by_label
+                .iter()
+                .enumerate()
+                .filter(|(_, x)| x.1 > 0.0)
+                .max_by(|a, b| a.1.1.total_cmp(&b.1.1).then(b.0.cmp(&a.0)))
+                .map(|(_, x)| x.0.clone())
+                .unwrap_or_else(|| "none".into());
+            let seq_life = g.sequence.map(|d| {
+                crate::life::remaining_life_h(c.prior_damage + d, if hours > 0.0 { d / hours } else { 0.0 })
+            });
+            out.push((p, g, dominant, seq_life));
+        }
+        let opt = |v: Vec<Option<&str>>| -> ArrayRef { Arc::new(StringArray::from(v)) };
+        let cols: Vec<ArrayRef> = vec![
+            strings(comps.iter().map(|c| c.id.as_str())),
+            strings(comps.iter().map(|c| c.kind.as_str())),
+            strings(comps.iter().map(|c| c.location.as_str())),
+            opt(comps.iter().map(|c| c.position.as_deref()).collect()),
+            opt(comps.iter().map(|c| c.serial.as_deref()).collect()),
+            strings(comps.iter().map(|_| inv.display().to_string())),
+            floats(comps.iter().map(|c| c.prior_damage).collect()),
+            floats(out.iter().map(|o| o.1.classified_s).collect()),
+            floats(out.iter().map(|o| o.1.damage).collect()),
+            floats(out.iter().map(|o| o.1.pct.p10).collect()),
+            floats(out.iter().map(|o| o.1.pct.p50).collect()),
+            floats(out.iter().map(|o| o.1.pct.p90).collect()),
+            floats(out.iter().map(|o| o.0.cumulative_damage).collect()),
+            floats(out.iter().map(|o| o.0.rate_per_h).collect()),
+            floats(out.iter().map(|o| o.0.remaining_life_h).collect()),
+            floats(out.iter().map(|o| o.0.remaining_life_p10_h).collect()),
+            floats(out.iter().map(|o| o.0.remaining_life_p50_h).collect()),
+            floats(out.iter().map(|o| o.0.remaining_life_p90_h).collect()),
+            strings(out.iter().map(|o| o.2.as_str())),
+            Arc::new(Float64Array::from(out.iter().map(|o| o.1.sequence).collect::<Vec<_>>())),
+            Arc::new(Float64Array::from(out.iter().map(|o| o.3).collect::<Vec<_>>())),
+        ];
+        let mut w = ctx.writer("component_life", component_life_schema(), &[])?;
+        w.write(&[], &RecordBatch::try_new(component_life_schema(), cols)?)?;
+        ctx.commit(w)?;
+        Ok(())
+    }
+}
