@@ -176,7 +176,8 @@ pub fn read_file_head(f: &DatasetFile, rows: usize) -> Result<Option<RecordBatch
     match reader.next() {
         None => Ok(None),
         Some(batch) => {
-            let batch = batch.map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?;
+            let batch =
+                batch.map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?;
             Ok(Some(
                 with_partition_columns(batch, &f.partition)
                     .map_err(|source| DatasetError::Arrow { context: f.path.display().to_string(), source })?,

@@ -332,7 +332,11 @@ pub fn component_prognosis(
         });
     }
     if !(hours.is_finite() && hours >= 0.0) {
-        return Err(LifeError::InvalidParameter { name: "hours", value: hours, reason: "must be finite and non-negative" });
+        return Err(LifeError::InvalidParameter {
+            name: "hours",
+            value: hours,
+            reason: "must be finite and non-negative",
+        });
     }
     let rate = |d: f64| if hours > 0.0 { d / hours } else { 0.0 };
     let life = |d: f64| remaining_life_h(prior_damage + d, rate(d));

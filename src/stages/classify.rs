@@ -32,7 +32,9 @@ use super::ml_data::{
 };
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file, read_file_head};
-use crate::features::{NoiseSpec, Signals, StandardScaler, Window, WindowParams, WindowValidParams, seconds_to_samples};
+use crate::features::{
+    NoiseSpec, Signals, StandardScaler, Window, WindowParams, WindowValidParams, seconds_to_samples,
+};
 use crate::hmm::{GmmHmmClassifier, Sequence, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::SurfaceChannel;
@@ -319,7 +321,10 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
     let dt = duration / (n - 1) as f64;
     let rate = 1.0 / dt;
     if let Some(i) = (1..n).find(|&i| ((s.t[i] - s.t[i - 1]) - dt).abs() > 1e-3 * dt) {
-        return Outcome::failed(format!("t_s is not uniform at row {i} (step {} s, expected {dt} s)", s.t[i] - s.t[i - 1]), Some(rate));
+        return Outcome::failed(
+            format!("t_s is not uniform at row {i} (step {} s, expected {dt} s)", s.t[i] - s.t[i - 1]),
+            Some(rate),
+        );
     }
     let length = seconds_to_samples(trained.window.length_s(), rate);
     if length != trained.train_length {
@@ -341,7 +346,10 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
     for c in needed {
         let col = &s.columns[c];
         if col.iter().all(Option::is_none) {
-            return Outcome::failed(format!("channel `{c}` is missing (null in every row); the models need it"), Some(rate));
+            return Outcome::failed(
+                format!("channel `{c}` is missing (null in every row); the models need it"),
+                Some(rate),
+            );
         }
         for (g, v) in in_gap.iter_mut().zip(col) {
             *g |= v.is_none_or(|x| !x.is_finite());
@@ -435,7 +443,8 @@ fn dominant(o: &Outcome, labels: &[String]) -> Option<String> {
     for w in &o.windows {
         counts[w.label.unwrap_or(labels.len())] += 1;
     }
-    let best = (0..counts.len()).filter(|&i| counts[i] > 0).max_by(|&a, &b| counts[a].cmp(&counts[b]).then(b.cmp(&a)))?;
+    let best =
+        (0..counts.len()).filter(|&i| counts[i] > 0).max_by(|&a, &b| counts[a].cmp(&counts[b]).then(b.cmp(&a)))?;
     Some(labels.get(best).cloned().unwrap_or_else(|| crate::evaluate::UNKNOWN.to_string()))
 }
 
@@ -518,7 +527,9 @@ impl Stage for ClassifyStage {
                 strings(rows.iter().map(|(r, _)| r.path.as_str())),
                 strings(rows.iter().map(|(r, _)| r.trip_id.as_str())),
                 strings(rows.iter().map(|(_, o)| o.status)),
-                Arc::new(arrow::array::StringArray::from(rows.iter().map(|(_, o)| o.error.as_deref()).collect::<Vec<_>>())),
+                Arc::new(arrow::array::StringArray::from(
+                    rows.iter().map(|(_, o)| o.error.as_deref()).collect::<Vec<_>>(),
+                )),
                 Arc::new(arrow::array::Float64Array::from(rows.iter().map(|(_, o)| o.rate_hz).collect::<Vec<_>>())),
                 ints(rows.iter().map(|(_, o)| o.windows.len() as i64).collect()),
                 ints(rows.iter().map(|(_, o)| o.skipped as i64).collect()),

@@ -142,7 +142,8 @@ impl Inventory {
         let text =
             std::fs::read_to_string(path).map_err(|e| format!("cannot read inventory {}: {e}", path.display()))?;
         let inv: Inventory = toml::from_str(&text).map_err(|e| format!("inventory {}: {e}", path.display()))?;
-        let bad = |i: usize, key: &str, msg: String| format!("inventory {}: components[{i}].{key}: {msg}", path.display());
+        let bad =
+            |i: usize, key: &str, msg: String| format!("inventory {}: components[{i}].{key}: {msg}", path.display());
         if inv.components.is_empty() {
             return Err(format!("inventory {}: no [[components]]; list at least one", path.display()));
         }
@@ -484,9 +485,9 @@ fn read_histories(
     let mut chosen: BTreeMap<(String, String), String> = BTreeMap::new();
     for ((label, loc), runs) in per_run {
         let Ok(stats) = table.get(label, loc) else { continue };
-        let best = runs
-            .iter()
-            .min_by(|a, b| (a.1 - stats.mean_per_h).abs().total_cmp(&(b.1 - stats.mean_per_h).abs()).then(a.0.cmp(&b.0)));
+        let best = runs.iter().min_by(|a, b| {
+            (a.1 - stats.mean_per_h).abs().total_cmp(&(b.1 - stats.mean_per_h).abs()).then(a.0.cmp(&b.0))
+        });
         if let Some((run, _)) = best {
             chosen.insert((label.clone(), loc.clone()), run.clone());
         }
@@ -516,8 +517,11 @@ fn read_histories(
     let mut out = BTreeMap::new();
     for (key, (t, s)) in series {
         if t.len() < 2 || !(t[t.len() - 1] > t[0]) {
-            return Err(format!("stress_history label={} location={}: needs at least 2 increasing times", key.0, key.1)
-                .into());
+            return Err(format!(
+                "stress_history label={} location={}: needs at least 2 increasing times",
+                key.0, key.1
+            )
+            .into());
         }
         let rate = (t.len() - 1) as f64 / (t[t.len() - 1] - t[0]);
         out.insert(key, (s, rate));
@@ -552,7 +556,13 @@ struct Db<'a> {
 }
 
 impl LifeStage {
-    fn group(&self, db: &Db, windows: &[&WindowRow], location: &str, seed_key: &str) -> Result<GroupDamage, StageError> {
+    fn group(
+        &self,
+        db: &Db,
+        windows: &[&WindowRow],
+        location: &str,
+        seed_key: &str,
+    ) -> Result<GroupDamage, StageError> {
         let ctx = |e: crate::life::LifeError| format!("{seed_key} at location `{location}`: {e}");
         // Posteriors are in model-label order; the table's labels start with the model labels.
         let n_table = db.table.labels().len();
@@ -796,9 +806,9 @@ impl Stage for LifeStage {
                 .max_by(|a, b| a.1.1.total_cmp(&b.1.1).then(b.0.cmp(&a.0)))
                 .map(|(_, x)| x.0.clone())
                 .unwrap_or_else(|| "none".into());
-            let seq_life = g.sequence.map(|d| {
-                crate::life::remaining_life_h(c.prior_damage + d, if hours > 0.0 { d / hours } else { 0.0 })
-            });
+            let seq_life = g
+                .sequence
+                .map(|d| crate::life::remaining_life_h(c.prior_damage + d, if hours > 0.0 { d / hours } else { 0.0 }));
             out.push((p, g, dominant, seq_life));
         }
         let opt = |v: Vec<Option<&str>>| -> ArrayRef { Arc::new(StringArray::from(v)) };

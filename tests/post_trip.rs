@@ -1,0 +1,548 @@
+//! Post-trip processing end to end: a training root (synthetic `surface` → features → train, plus
+//! a hand-made damage-rate database), MCAP recordings cut from the same signal families, then
+//! ingest → classify → life with the models taken from the training root (`models_from`).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow::datatypes::{DataType, Float64Type, Schema};
+use drilltwin::dataset::units::{plain_field, si_field};
+use drilltwin::dataset::{Dataset, DatasetWriter, Provenance};
+use drilltwin::evaluate::VIBRATION_LABELS;
+use drilltwin::features::STANDARD_CHANNELS;
+use drilltwin::pipeline::{self, RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline};
+use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap};
+use drilltwin::stages::fatigue::{damage_rates_schema, run_damage_schema, stress_history_schema};
+use rand::{RngExt, SeedableRng};
+
+use crate::util::{Workdir, tree_bytes};
+
+const FS_HZ: f64 = 20.0;
+const T0_NS: u64 = 1_700_000_000_000_000_000;
+const LOCATIONS: [&str; 2] = ["bit_sub", "pipe_mid"];
+/// Labels the test database and recordings use (the first four; models know exactly these).
+const LABELS: usize = 4;
+
+/// Channel `c` of label `l` at time `x` (the family of tests/ml.rs: offsets 3 apart per label).
+fn family(l: usize, c: usize, x: f64, phase: f64, rng: &mut impl RngExt) -> f64 {
+    let (lf, cf) = (l as f64, c as f64);
+    let offset = 100.0 * (cf + 1.0) + 3.0 * lf * if c % 2 == 0 { 1.0 } else { -1.0 } + 1.5 * ((lf * (cf + 2.0)) % 3.0);
+    let amp = 0.5 + 0.15 * ((lf + cf) % 4.0);
+    let freq = 0.5 + 0.35 * lf;
+    offset + amp * (std::f64::consts::TAU * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5)
+}
+
+/// Samples `[channel][k]` of a `seconds`-long stretch of label `l`.
+fn signal(l: usize, seed: u64, seconds: f64) -> Vec<Vec<f64>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let phase: f64 = rng.random::<f64>() * std::f64::consts::TAU;
+    let n = (seconds * FS_HZ) as usize + 1;
+    let mut cols = vec![Vec::with_capacity(n); 5];
+    for k in 0..n {
+        for (c, col) in cols.iter_mut().enumerate() {
+            col.push(family(l, c, k as f64 / FS_HZ, phase, &mut rng));
+        }
+    }
+    cols
+}
+
+fn write_surface(out: &Path, runs: usize) {
+    let mut fields = vec![plain_field("run_id", DataType::Utf8, "run"), si_field("t_s", DataType::Float64, "time")];
+    for c in STANDARD_CHANNELS {
+        fields.push(si_field(c, DataType::Float64, "channel"));
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let prov = Provenance::new("simulate", serde_json::json!({}), vec![]);
+    let mut w = DatasetWriter::create(out, "surface", schema.clone(), &["label"], prov).unwrap();
+    for (l, label) in VIBRATION_LABELS.iter().enumerate().take(LABELS) {
+        for r in 0..runs {
+            let cols = signal(l, (l * 100 + r) as u64, 12.0);
+            let n = cols[0].len();
+            let id = format!("{label}-{r:02}");
+            let mut arrays: Vec<ArrayRef> = vec![
+                Arc::new(StringArray::from(vec![id.as_str(); n])),
+                Arc::new(Float64Array::from((0..n).map(|k| k as f64 / FS_HZ).collect::<Vec<_>>())),
+            ];
+            arrays.extend(cols.into_iter().map(|c| Arc::new(Float64Array::from(c)) as ArrayRef));
+            w.write(&[label], &RecordBatch::try_new(schema.clone(), arrays).unwrap()).unwrap();
+        }
+    }
+    w.commit().unwrap();
+}
+
+/// Mean damage rate of label `l` at location `loc` (1/h): the test's known database.
+fn rate(l: usize, loc: &str) -> f64 {
+    (l as f64 + 1.0) * if loc == "bit_sub" { 1e-4 } else { 1e-5 }
+}
+
+/// A batch with every column of `schema` filled by `value(column, row)`.
+fn batch_of(
+    schema: &Arc<Schema>,
+    rows: usize,
+    value: impl Fn(&str, usize) -> f64,
+    text: impl Fn(&str, usize) -> String,
+) -> RecordBatch {
+    let cols: Vec<ArrayRef> = schema
+        .fields()
+        .iter()
+        .map(|f| -> ArrayRef {
+            match f.data_type() {
+                DataType::Utf8 => Arc::new(StringArray::from((0..rows).map(|i| text(f.name(), i)).collect::<Vec<_>>())),
+                DataType::Int64 => {
+                    Arc::new(Int64Array::from((0..rows).map(|i| value(f.name(), i) as i64).collect::<Vec<_>>()))
+                }
+                _ => Arc::new(Float64Array::from((0..rows).map(|i| value(f.name(), i)).collect::<Vec<_>>())),
+            }
+        })
+        .collect();
+    RecordBatch::try_new(schema.clone(), cols).unwrap()
+}
+
+/// damage_rates, run_damage (two runs at 0.8 and 1.2 × the mean) and stress_history (a sine
+/// of amplitude 200 + 50·l MPa, above the rod's endurance limit, at 100 Hz per run) for the first `LABELS` labels at both locations.
+fn write_database(out: &Path) {
+    let prov = || Provenance::new("fatigue", serde_json::json!({}), vec![]);
+    let rs = damage_rates_schema();
+    let ds = run_damage_schema();
+    let hs = stress_history_schema();
+    let mut wr = DatasetWriter::create(out, "damage_rates", rs.clone(), &["label"], prov()).unwrap();
+    let mut wd = DatasetWriter::create(out, "run_damage", ds.clone(), &["label"], prov()).unwrap();
+    let mut wh = DatasetWriter::create(out, "stress_history", hs.clone(), &["label"], prov()).unwrap();
+    for (l, label) in VIBRATION_LABELS.iter().enumerate().take(LABELS) {
+        let b = batch_of(
+            &rs,
+            2,
+            |c, i| if c == "damage_per_h" { rate(l, LOCATIONS[i]) } else { 1.0 },
+            |c, i| {
+                if c == "location" { LOCATIONS[i].to_string() } else { "x".into() }
+            },
+        );
+        wr.write(&[label], &b).unwrap();
+        // Rows: (run 0, bit_sub), (run 0, pipe_mid), (run 1, bit_sub), (run 1, pipe_mid).
+        let b = batch_of(
+            &ds,
+            4,
+            |c, i| if c == "damage_per_h" { rate(l, LOCATIONS[i % 2]) * [0.8, 1.2][i / 2] } else { 1.0 },
+            |c, i| match c {
+                "location" => LOCATIONS[i % 2].to_string(),
+                "run_id" => format!("{label}-{}", i / 2),
+                _ => "x".into(),
+            },
+        );
+        wd.write(&[label], &b).unwrap();
+        let n = 1000;
+        let b = batch_of(
+            &hs,
+            4 * n,
+            |c, i| {
+                let k = i % n;
+                match c {
+                    "t_s" => k as f64 / 100.0,
+                    _ => (200e6 + 50e6 * l as f64) * (std::f64::consts::TAU * 2.0 * k as f64 / 100.0).sin(),
+                }
+            },
+            |c, i| match c {
+                "location" => LOCATIONS[(i / n) % 2].to_string(),
+                _ => format!("{label}-{}", i / (2 * n)),
+            },
+        );
+        wh.write(&[label], &b).unwrap();
+    }
+    wr.commit().unwrap();
+    wd.commit().unwrap();
+    wh.commit().unwrap();
+}
+
+const TRAIN: &str = r#"
+[pipeline]
+name = "train"
+seed = 7
+
+[stages.features]
+length_s = 2.0
+hop_s = 1.0
+k = 3
+noise = [{ kind = "none" }]
+
+[stages.train]
+[stages.train.model]
+n_states = 2
+n_mix = 1
+max_iter = 8
+n_restarts = 1
+"#;
+
+const MAPPING: &str = r#"
+[alignment]
+rate_hz = 20.0
+gap_factor = 3.0
+method = "linear"
+
+[[channels]]
+channel = "motor_current"
+topic = "/mc"
+field = "value"
+unit = "A"
+
+[[channels]]
+channel = "axial_acceleration"
+topic = "/aa"
+field = "value"
+unit = "m/s^2"
+
+[[channels]]
+channel = "rotary_speed"
+topic = "/rs"
+field = "value"
+unit = "rad/s"
+
+[[channels]]
+channel = "hook_load"
+topic = "/hl"
+field = "value"
+unit = "N"
+
+[[channels]]
+channel = "surface_torque"
+topic = "/st"
+field = "value"
+unit = "N*m"
+"#;
+
+const TOPICS: [&str; 5] = ["/mc", "/aa", "/rs", "/hl", "/st"];
+
+/// An MCAP recording of label `l`: `seconds` long at 20 Hz; motor current misses the samples
+/// in `gap`; `channels` topics are written (5 = all).
+fn recording(l: usize, seed: u64, seconds: f64, gap: std::ops::Range<usize>, channels: usize) -> Vec<u8> {
+    let cols = signal(l, seed, seconds);
+    let step = (1e9 / FS_HZ) as u64;
+    let chans: Vec<TestChannel> = (0..channels)
+        .map(|c| TestChannel {
+            topic: TOPICS[c].into(),
+            kind: "json",
+            messages: cols[c]
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| c != 0 || !gap.contains(k))
+                .map(|(k, v)| (T0_NS + seed * 1_000_000_000_000 + k as u64 * step, Payload::Json(*v)))
+                .collect(),
+        })
+        .collect();
+    write_mcap(&chans, Layout { comp: Comp::Zstd, summary: true, chunks: true })
+}
+
+struct Setup {
+    wd: Workdir,
+    post: String,
+}
+
+/// Trains into `<wd>/train`, writes recordings under `<wd>/rec/{T1,T2}`, the mapping, an
+/// inventory and the post-trip pipeline text (absolute paths).
+fn setup() -> Setup {
+    let wd = Workdir::new();
+    let train = wd.join("train");
+    write_surface(&train, 3);
+    write_database(&train);
+    let p = ValidPipeline::from_source(
+        TomlSource { file: "train.toml".into(), text: TRAIN.into() },
+        &StageRegistry::builtin(),
+    )
+    .unwrap();
+    pipeline::run(&p, &RunOptions::new(&train)).unwrap();
+    let put = |rel: &str, bytes: &[u8]| {
+        let p = wd.join(rel);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, bytes).unwrap();
+    };
+    // T1: one 30 s recording per label (unseen seeds); T2: a gappy one, a short one, one without torque.
+    for l in 0..LABELS {
+        put(&format!("rec/T1/{}.mcap", VIBRATION_LABELS[l]), &recording(l, 1000 + l as u64, 30.0, 0..0, 5));
+    }
+    put("rec/T2/gappy.mcap", &recording(1, 2001, 30.0, 200..260, 5));
+    put("rec/T2/short.mcap", &recording(2, 2002, 1.0, 0..0, 5));
+    put("rec/T2/no_torque.mcap", &recording(3, 2003, 10.0, 0..0, 4));
+    wd.write("mapping.toml", MAPPING);
+    wd.write(
+        "inventory.toml",
+        r#"
+[inventory]
+name = "test"
+
+[[components]]
+id = "BS-1"
+type = "bit_sub"
+location = "bit_sub"
+prior_damage = 0.1
+
+[[components]]
+id = "PM-1"
+type = "pipe"
+location = "pipe_mid"
+serial = "S-1"
+
+[[components]]
+id = "PM-2"
+type = "pipe"
+location = "pipe_mid"
+position = "upper"
+prior_damage = 0.5
+"#,
+    );
+    let d = wd.path().display().to_string();
+    let locations = concat!(env!("CARGO_MANIFEST_DIR"), "/datasets/locations/lab_rig.toml");
+    let post = format!(
+        r#"
+[pipeline]
+name = "post"
+seed = 3
+
+[stages.ingest]
+recordings = "{d}/rec"
+mapping = "{d}/mapping.toml"
+
+[stages.classify]
+models_from = "{d}/train"
+
+[stages.life]
+models_from = "{d}/train"
+inventory = "{d}/inventory.toml"
+samples = 500
+sequence_aware = true
+locations = "{locations}"
+"#
+    );
+    Setup { wd, post }
+}
+
+fn run(out: &Path, text: &str) -> Result<pipeline::RunSummary, String> {
+    let p = ValidPipeline::from_source(
+        TomlSource { file: "post.toml".into(), text: text.into() },
+        &StageRegistry::builtin(),
+    )
+    .map_err(|e| e.to_string())?;
+    pipeline::run(&p, &RunOptions::new(out)).map_err(|e| format!("{e:#}"))
+}
+
+fn table(out: &Path, name: &str) -> RecordBatch {
+    Dataset::open(&out.join(name)).unwrap().read_table().unwrap()
+}
+fn s<'a>(b: &'a RecordBatch, c: &str) -> &'a StringArray {
+    b.column_by_name(c).unwrap().as_string::<i32>()
+}
+fn f<'a>(b: &'a RecordBatch, c: &str) -> &'a arrow::array::PrimitiveArray<Float64Type> {
+    b.column_by_name(c).unwrap().as_primitive::<Float64Type>()
+}
+fn i<'a>(b: &'a RecordBatch, c: &str) -> &'a Int64Array {
+    b.column_by_name(c).unwrap().as_primitive::<arrow::datatypes::Int64Type>()
+}
+
+#[test]
+fn post_trip_classifies_and_estimates_life_by_hand() {
+    let st = setup();
+    let out = st.wd.join("post");
+    let summary = run(&out, &st.post).unwrap();
+    assert_eq!(summary.stages.iter().map(|s| s.stage.as_str()).collect::<Vec<_>>(), ["ingest", "classify", "life"]);
+    // Only the recording without the torque channel fails (in classify; ingest calls it partial).
+    let failed: Vec<(&str, u64)> = summary.stages.iter().map(|s| (s.stage.as_str(), s.failed_items)).collect();
+    assert_eq!(failed, [("ingest", 0), ("classify", 1), ("life", 0)]);
+
+    let recs = table(&out, "recordings");
+    let label_of: BTreeMap<String, String> = (0..recs.num_rows())
+        .map(|k| {
+            let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
+            (s(&recs, "recording_id").value(k).to_string(), stem)
+        })
+        .collect();
+    let cls = table(&out, "recording_classification");
+    let status: BTreeMap<&str, &str> = (0..cls.num_rows())
+        .map(|k| {
+            let stem = Path::new(s(&cls, "path").value(k)).file_stem().unwrap().to_str().unwrap();
+            (stem, s(&cls, "status").value(k))
+        })
+        .collect();
+    assert_eq!(status["short"], "no_windows");
+    assert_eq!(status["no_torque"], "failed");
+    assert_eq!(status["gappy"], "ok");
+    let gappy = (0..cls.num_rows()).find(|&k| s(&cls, "path").value(k).ends_with("gappy.mcap")).unwrap();
+    assert!(i(&cls, "windows_skipped_gap").value(gappy) > 0);
+
+    // Classification: the unseen recordings of T1 come back with their own label in most windows.
+    let w = table(&out, "recording_windows");
+    let (mut own, mut total) = (0, 0);
+    for k in 0..w.num_rows() {
+        let stem = &label_of[s(&w, "recording_id").value(k)];
+        if VIBRATION_LABELS.contains(&stem.as_str()) {
+            total += 1;
+            own += usize::from(s(&w, "predicted_label").value(k) == stem);
+        }
+    }
+    assert_eq!(total, 4 * 29, "4 recordings × 29 windows (30 s, 2 s windows, 1 s hop)");
+    assert!(own as f64 >= 0.8 * total as f64, "{own}/{total} windows with their own label");
+
+    // No window straddles a gap sample of the surface.
+    let surf = table(&out, "recording_surface");
+    let mut gaps: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for k in 0..surf.num_rows() {
+        if surf.column_by_name("in_gap").unwrap().as_boolean().value(k) {
+            gaps.entry(s(&surf, "recording_id").value(k)).or_default().push(f(&surf, "t_s").value(k));
+        }
+    }
+    assert!(!gaps.is_empty());
+    for k in 0..w.num_rows() {
+        let (a, b) = (f(&w, "t_start_s").value(k), f(&w, "t_end_s").value(k));
+        for t in gaps.get(s(&w, "recording_id").value(k)).map(Vec::as_slice).unwrap_or(&[]) {
+            assert!(!(a - 1e-9..b - 1e-9).contains(t), "window [{a}, {b}) contains gap sample {t}");
+        }
+    }
+
+    // Life by hand: D = Σ weight/3600 · Σ_l p_l · rate(l), unknown windows at the largest rate.
+    let mut hand: BTreeMap<(String, &str), f64> = BTreeMap::new();
+    let labels = w.column_by_name("labels").unwrap().as_list::<i32>();
+    let post = w.column_by_name("posteriors").unwrap().as_list::<i32>();
+    for k in 0..w.num_rows() {
+        let ls: Vec<String> = labels.value(k).as_string::<i32>().iter().map(|x| x.unwrap().to_string()).collect();
+        let ps = post.value(k);
+        let ps = ps.as_primitive::<Float64Type>();
+        for loc in LOCATIONS {
+            let r = if w.column_by_name("unknown").unwrap().as_boolean().value(k) {
+                rate(LABELS - 1, loc)
+            } else {
+                ls.iter()
+                    .enumerate()
+                    .map(|(j, l)| ps.value(j) * rate(VIBRATION_LABELS.iter().position(|v| v == l).unwrap(), loc))
+                    .sum()
+            };
+            *hand.entry((s(&w, "recording_id").value(k).to_string(), loc)).or_default() +=
+                f(&w, "weight_s").value(k) / 3600.0 * r;
+        }
+    }
+    let rl = table(&out, "recording_life");
+    // Every recording with an id has a row per location, the short one included (zero damage).
+    assert_eq!(rl.num_rows(), 7 * 2);
+    let mut by_loc: BTreeMap<&str, f64> = BTreeMap::new();
+    let mut by_trip: BTreeMap<(&str, &str), f64> = BTreeMap::new();
+    for k in 0..rl.num_rows() {
+        let id = s(&rl, "recording_id").value(k).to_string();
+        let loc = s(&rl, "location").value(k);
+        let expect = hand.get(&(id.clone(), LOCATIONS.iter().find(|l| **l == loc).unwrap())).copied().unwrap_or(0.0);
+        let got = f(&rl, "damage").value(k);
+        assert!((got - expect).abs() <= 1e-12 * expect.max(1e-30), "{id} {loc}: {got} vs {expect}");
+        if label_of[&id] == "short" {
+            assert_eq!((i(&rl, "windows").value(k), got), (0, 0.0));
+        }
+        let (p10, p50, p90) =
+            (f(&rl, "damage_p10").value(k), f(&rl, "damage_p50").value(k), f(&rl, "damage_p90").value(k));
+        assert!(p10 <= p50 && p50 <= p90, "{p10} {p50} {p90}");
+        let by: f64 = rl
+            .column_by_name("damage_by_label")
+            .unwrap()
+            .as_list::<i32>()
+            .value(k)
+            .as_primitive::<Float64Type>()
+            .values()
+            .iter()
+            .sum();
+        assert!((by - got).abs() <= 1e-12 * got.max(1e-30));
+        *by_loc.entry(loc).or_default() += got;
+        *by_trip.entry((s(&rl, "trip_id").value(k), loc)).or_default() += got;
+    }
+    let tl = table(&out, "trip_life");
+    assert_eq!(tl.num_rows(), 2 * 2);
+    for k in 0..tl.num_rows() {
+        let e = by_trip[&(s(&tl, "trip_id").value(k), s(&tl, "location").value(k))];
+        assert!((f(&tl, "damage").value(k) - e).abs() <= 1e-12 * e);
+    }
+
+    // Components: cumulative = prior + batch; remaining life = (1 - D) / rate.
+    let classified_h: f64 = f(&w, "weight_s").values().iter().sum::<f64>() / 3600.0;
+    let cl = table(&out, "component_life");
+    assert_eq!(cl.num_rows(), 3);
+    for k in 0..3 {
+        let loc = s(&cl, "location").value(k);
+        let prior = [0.1, 0.0, 0.5][k];
+        let batch = by_loc[loc];
+        assert!((f(&cl, "batch_damage").value(k) - batch).abs() <= 1e-12 * batch);
+        assert!((f(&cl, "cumulative_damage").value(k) - (prior + batch)).abs() <= 1e-12);
+        let r = batch / classified_h;
+        assert!((f(&cl, "damage_rate_per_h").value(k) - r).abs() <= 1e-9 * r);
+        let life = (1.0 - prior - batch) / r;
+        assert!((f(&cl, "remaining_life_h").value(k) - life).abs() <= 1e-9 * life);
+        let (l10, l50, l90) = (
+            f(&cl, "remaining_life_p10_h").value(k),
+            f(&cl, "remaining_life_p50_h").value(k),
+            f(&cl, "remaining_life_p90_h").value(k),
+        );
+        assert!(l10 <= l50 && l50 <= l90, "{l10} {l50} {l90}");
+        let (d10, d90) = (f(&cl, "batch_damage_p10").value(k), f(&cl, "batch_damage_p90").value(k));
+        assert!(d10 <= d90);
+        let seq = f(&cl, "sequence_batch_damage");
+        assert!(seq.is_valid(k) && seq.value(k) > 0.0 && seq.value(k).is_finite());
+    }
+    assert_eq!(s(&cl, "serial").is_null(0), true);
+    assert_eq!(s(&cl, "serial").value(1), "S-1");
+
+    // A rerun is cached; a changed inventory reruns life alone.
+    let again = run(&out, &st.post).unwrap();
+    assert!(again.stages.iter().all(|s| s.status == StageStatus::Cached));
+    let inv = std::fs::read_to_string(st.wd.join("inventory.toml"))
+        .unwrap()
+        .replace("prior_damage = 0.5", "prior_damage = 0.25");
+    st.wd.write("inventory.toml", &inv);
+    let again = run(&out, &st.post).unwrap();
+    let ran: Vec<&str> =
+        again.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.stage.as_str()).collect();
+    assert_eq!(ran, ["life"]);
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_bytes_and_exit_code_1() {
+    let st = setup();
+    st.wd.write("post.toml", &st.post);
+    let mut trees = Vec::new();
+    for threads in ["1", "2"] {
+        let out = format!("out{threads}");
+        let o = st.wd.drilltwin(&["--threads", threads, "--out", &out, "run", "post.toml"]);
+        // One recording cannot be classified: the run finishes with exit code 1.
+        assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut t = Vec::new();
+        for d in ["recording_windows", "recording_classification", "recording_life", "trip_life", "component_life"] {
+            t.push((d, tree_bytes(&st.wd.join(&out).join(d))));
+        }
+        trees.push(t);
+    }
+    assert!(trees[0] == trees[1], "outputs differ between 1 and 2 threads");
+}
+
+#[test]
+fn bad_inventory_and_config_errors_name_file_and_key() {
+    let st = setup();
+    let load = |text: &str| match ValidPipeline::from_source(
+        TomlSource { file: "post.toml".into(), text: text.into() },
+        &StageRegistry::builtin(),
+    ) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e.to_string(),
+    };
+    let inv = std::fs::read_to_string(st.wd.join("inventory.toml")).unwrap();
+    st.wd.write("inventory.toml", &inv.replace("prior_damage = 0.5", "prior_damage = -0.5"));
+    let e = load(&st.post);
+    assert!(e.contains("inventory.toml") && e.contains("components[2].prior_damage"), "{e}");
+    st.wd.write("inventory.toml", &inv.replace("prior_damage = 0.5", "prior_damge = 0.5"));
+    let e = load(&st.post);
+    assert!(e.contains("inventory.toml") && e.contains("prior_damge"), "{e}");
+    st.wd.write("inventory.toml", &inv.replace("id = \"PM-2\"", "id = \"PM-1\""));
+    let e = load(&st.post);
+    assert!(e.contains("components[2].id") && e.contains("PM-1"), "{e}");
+    // A location without damage rates: a runtime error naming the inventory key.
+    st.wd
+        .write("inventory.toml", &inv.replace("location = \"pipe_mid\"\nposition", "location = \"derrick\"\nposition"));
+    let e = run(&st.wd.join("post"), &st.post).unwrap_err();
+    assert!(e.contains("components[2].location") && e.contains("derrick"), "{e}");
+    st.wd.write("inventory.toml", &inv);
+    let e = load(&st.post.replace("models_from = \"", "models_from = \"/nonexistent"));
+    assert!(e.contains("stages.classify.models_from"), "{e}");
+    let e = load(&st.post.replace("samples = 500", "samples = 0"));
+    assert!(e.contains("stages.life.samples"), "{e}");
+}
