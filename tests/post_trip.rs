@@ -541,8 +541,31 @@ fn bad_inventory_and_config_errors_name_file_and_key() {
     let e = run(&st.wd.join("post"), &st.post).unwrap_err();
     assert!(e.contains("components[2].location") && e.contains("derrick"), "{e}");
     st.wd.write("inventory.toml", &inv);
-    let e = load(&st.post.replace("models_from = \"", "models_from = \"/nonexistent"));
-    assert!(e.contains("stages.classify.models_from"), "{e}");
+    // A models root without models: the runner names the dataset and the root it looked in.
+    let e = run(&st.wd.join("post"), &st.post.replace("models_from = \"", "models_from = \"/nonexistent")).unwrap_err();
+    assert!(e.contains("`models`") && e.contains("/nonexistent"), "{e}");
     let e = load(&st.post.replace("samples = 500", "samples = 0"));
     assert!(e.contains("stages.life.samples"), "{e}");
+}
+
+#[test]
+fn shipped_post_trip_pipeline_loads() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/post_trip.toml")).unwrap();
+    let p = ValidPipeline::from_source(TomlSource { file: "post_trip.toml".into(), text }, &StageRegistry::builtin())
+        .unwrap();
+    assert_eq!(p.stage_names(), ["ingest", "classify", "life"]);
+    // Both shipped inventories parse and name locations of their location files.
+    for (inv, locs) in [("lab_rig", "lab_rig"), ("field_string", "field_string")] {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let i =
+            drilltwin::stages::life::Inventory::from_path(Path::new(&format!("{root}/datasets/inventory/{inv}.toml")))
+                .unwrap();
+        let set = drilltwin::stages::fatigue::LocationSet::from_path(Path::new(&format!(
+            "{root}/datasets/locations/{locs}.toml"
+        )))
+        .unwrap();
+        for c in &i.components {
+            assert!(set.locations.contains_key(&c.location), "{inv}: {} at {}", c.id, c.location);
+        }
+    }
 }

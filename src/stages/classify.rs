@@ -65,18 +65,6 @@ impl ClassifyStage {
     /// Builds the stage from its pipeline table.
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let config: ClassifyConfig = spec.config()?;
-        if let Some(root) = &config.models_from
-            && !root.is_dir()
-        {
-            return Err(spec.problem(
-                &["models_from"],
-                format!(
-                    "{} is not a directory; point it at the output root of the run that trained the models \
-                     (it must hold `models`, `scalers` and `windows`)",
-                    root.display()
-                ),
-            ));
-        }
         if config.noise.is_empty() {
             return Err(spec.problem(&["noise"], "name a trained noise level, e.g. \"none\""));
         }

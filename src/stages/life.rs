@@ -183,14 +183,6 @@ impl LifeStage {
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let mut config: LifeConfig = spec.config()?;
         let inventory = Inventory::from_path(&config.inventory).map_err(|m| spec.problem(&["inventory"], m))?;
-        if let Some(root) = &config.models_from
-            && !root.is_dir()
-        {
-            return Err(spec.problem(
-                &["models_from"],
-                format!("{} is not a directory; point it at the output root holding damage_rates", root.display()),
-            ));
-        }
         if config.samples == 0 {
             return Err(spec.problem(&["samples"], "at least one Monte Carlo sample is needed"));
         }
