@@ -28,7 +28,8 @@ const LABELS: usize = 4;
 /// Channel `c` of label `l` at time `x` (the family of tests/ml.rs: offsets 3 apart per label).
 fn family(l: usize, c: usize, x: f64, phase: f64, rng: &mut impl RngExt) -> f64 {
     let (lf, cf) = (l as f64, c as f64);
-    let offset = 100.0 * (cf + 1.0) + 3.0 * lf * if c % 2 == 0 { 1.0 } else { -1.0 } + 1.5 * ((lf * (cf + 2.0)) % 3.0);
+    let offset =
+        100.0 * (cf + 1.0) + 3.0 * lf * if c.is_multiple_of(2) { 1.0 } else { -1.0 } + 1.5 * ((lf * (cf + 2.0)) % 3.0);
     let amp = 0.5 + 0.15 * ((lf + cf) % 4.0);
     let freq = 0.5 + 0.35 * lf;
     offset + amp * (std::f64::consts::TAU * freq * x + phase + cf).sin() + 0.2 * (rng.random::<f64>() - 0.5)
@@ -39,7 +40,7 @@ fn signal(l: usize, seed: u64, seconds: f64) -> Vec<Vec<f64>> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let phase: f64 = rng.random::<f64>() * std::f64::consts::TAU;
     let n = (seconds * FS_HZ) as usize + 1;
-    let mut cols = vec![Vec::with_capacity(n); 5];
+    let mut cols: Vec<Vec<f64>> = (0..5).map(|_| Vec::with_capacity(n)).collect();
     for k in 0..n {
         for (c, col) in cols.iter_mut().enumerate() {
             col.push(family(l, c, k as f64 / FS_HZ, phase, &mut rng));
@@ -257,12 +258,14 @@ fn setup() -> Setup {
         std::fs::write(p, bytes).unwrap();
     };
     // T1: one 30 s recording per label (unseen seeds); T2: a gappy one, a short one, one without torque.
-    for l in 0..LABELS {
-        put(&format!("rec/T1/{}.mcap", VIBRATION_LABELS[l]), &recording(l, 1000 + l as u64, 30.0, 0..0, 5));
+    for (l, label) in VIBRATION_LABELS.iter().enumerate().take(LABELS) {
+        put(&format!("rec/T1/{label}.mcap"), &recording(l, 1000 + l as u64, 30.0, 0..0, 5));
     }
     put("rec/T2/gappy.mcap", &recording(1, 2001, 30.0, 200..260, 5));
     put("rec/T2/short.mcap", &recording(2, 2002, 1.0, 0..0, 5));
     put("rec/T2/no_torque.mcap", &recording(3, 2003, 10.0, 0..0, 4));
+    // A copy of T1/normal.mcap: same content, same recording id; classified and counted once.
+    put("rec/T2/copy_of_normal.mcap", &recording(0, 1000, 30.0, 0..0, 5));
     wd.write("mapping.toml", MAPPING);
     wd.write(
         "inventory.toml",
@@ -349,12 +352,12 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     assert_eq!(failed, [("ingest", 0), ("classify", 1), ("life", 0)]);
 
     let recs = table(&out, "recordings");
-    let label_of: BTreeMap<String, String> = (0..recs.num_rows())
-        .map(|k| {
-            let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
-            (s(&recs, "recording_id").value(k).to_string(), stem)
-        })
-        .collect();
+    // Recording id → file stem of its first path (rows are sorted by id, then path).
+    let mut label_of: BTreeMap<String, String> = BTreeMap::new();
+    for k in 0..recs.num_rows() {
+        let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
+        label_of.entry(s(&recs, "recording_id").value(k).to_string()).or_insert(stem);
+    }
     let cls = table(&out, "recording_classification");
     let status: BTreeMap<&str, &str> = (0..cls.num_rows())
         .map(|k| {
@@ -365,6 +368,7 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     assert_eq!(status["short"], "no_windows");
     assert_eq!(status["no_torque"], "failed");
     assert_eq!(status["gappy"], "ok");
+    assert_eq!(status["copy_of_normal"], "duplicate");
     let gappy = (0..cls.num_rows()).find(|&k| s(&cls, "path").value(k).ends_with("gappy.mcap")).unwrap();
     assert!(i(&cls, "windows_skipped_gap").value(gappy) > 0);
 
@@ -419,7 +423,8 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         }
     }
     let rl = table(&out, "recording_life");
-    // Every recording with an id has a row per location, the short one included (zero damage).
+    // Every recording with an id has a row per location, the short one included (zero damage);
+    // the copy is counted once.
     assert_eq!(rl.num_rows(), 7 * 2);
     let mut by_loc: BTreeMap<&str, f64> = BTreeMap::new();
     let mut by_trip: BTreeMap<(&str, &str), f64> = BTreeMap::new();
@@ -480,7 +485,7 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         let seq = f(&cl, "sequence_batch_damage");
         assert!(seq.is_valid(k) && seq.value(k) > 0.0 && seq.value(k).is_finite());
     }
-    assert_eq!(s(&cl, "serial").is_null(0), true);
+    assert!(s(&cl, "serial").is_null(0));
     assert_eq!(s(&cl, "serial").value(1), "S-1");
 
     // A rerun is cached; a changed inventory reruns life alone.

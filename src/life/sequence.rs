@@ -41,7 +41,7 @@ pub fn sequence_damage(
         let h = histories
             .get(label)
             .ok_or_else(|| LifeError::MissingRate { label: label.clone(), location: "sequence history".into() })?;
-        if h.stress_pa.is_empty() || !(h.sample_rate_hz > 0.0) {
+        if h.stress_pa.is_empty() || h.sample_rate_hz.is_nan() || h.sample_rate_hz <= 0.0 {
             return Err(LifeError::InvalidParameter {
                 name: "sample_rate_hz",
                 value: h.sample_rate_hz,

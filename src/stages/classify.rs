@@ -102,7 +102,7 @@ pub fn recording_classification_schema() -> SchemaRef {
         field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file (null if unreadable)"),
         plain_field("path", DataType::Utf8, "file path as ingested"),
         plain_field("trip_id", DataType::Utf8, "trip of the recording"),
-        plain_field("status", DataType::Utf8, "ok | no_windows | failed | not_ingested"),
+        plain_field("status", DataType::Utf8, "ok | no_windows | failed | not_ingested | duplicate"),
         field("error", DataType::Utf8, true, None, "why the recording was not classified"),
         field("sample_rate_hz", DataType::Float64, true, Some("Hz"), "rate of recording_surface"),
         plain_field("windows", DataType::Int64, "windows classified"),
@@ -253,6 +253,11 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
 /// The surface rows of every recording, by recording id, in stored (time) order.
 fn read_surface(ds: &Dataset, needed: &[&'static str]) -> Result<BTreeMap<String, Surface>, StageError> {
     let mut out: BTreeMap<String, Surface> = BTreeMap::new();
+    // Two files with the same content share a recording id and both have surface rows; only the
+    // first block of an id (contiguous rows, time increasing) is kept, so copies are never merged
+    // into one series. A recording's rows may span part files of its partition.
+    let mut closed: std::collections::BTreeSet<String> = Default::default();
+    let mut last: Option<String> = None;
     for f in &ds.files {
         let what = format!("recording_surface {}", f.rel_path);
         partition_value(f, "trip_id")?;
@@ -262,7 +267,20 @@ fn read_surface(ds: &Dataset, needed: &[&'static str]) -> Result<BTreeMap<String
             let gap = col_bool(&b, "in_gap", &what)?;
             let cols = needed.iter().map(|c| col_f64(&b, c, &what)).collect::<Result<Vec<_>, _>>()?;
             for i in 0..b.num_rows() {
-                let s = out.entry(id.value(i).to_string()).or_default();
+                let rid = id.value(i);
+                if last.as_deref() != Some(rid) {
+                    if let Some(prev) = last.replace(rid.to_string()) {
+                        closed.insert(prev);
+                    }
+                } else if out.get(rid).and_then(|s| s.t.last()).is_some_and(|&p| t.value(i) <= p) {
+                    // The same id starting again at an earlier time: a copy right after the first
+                    // (e.g. the next partition's first recording).
+                    closed.insert(rid.to_string());
+                }
+                if closed.contains(rid) {
+                    continue;
+                }
+                let s = out.entry(rid.to_string()).or_default();
                 s.t.push(t.value(i));
                 s.in_gap.push(gap.value(i));
                 for (name, c) in needed.iter().zip(&cols) {
@@ -467,10 +485,28 @@ impl Stage for ClassifyStage {
         let surface = read_surface(&ctx.open("recording_surface")?, &needed)?;
         let labels: Vec<String> = trained.classifier.labels().to_vec();
         let bar = crate::progress::bar(recordings.len() as u64, "classify");
+        // The first path of a recording id is classified; later copies of the same content are not.
+        let mut first_path: BTreeMap<&str, &str> = BTreeMap::new();
+        let duplicate_of: Vec<Option<String>> = recordings
+            .iter()
+            .map(|r| {
+                let id = r.recording_id.as_deref()?;
+                let first = *first_path.entry(id).or_insert(r.path.as_str());
+                (first != r.path).then(|| first.to_string())
+            })
+            .collect();
         let outcomes: Vec<Outcome> = recordings
             .par_iter()
-            .map(|r| {
+            .zip(&duplicate_of)
+            .map(|(r, dup)| {
                 let o = match (&r.recording_id, r.ingest_status.as_str()) {
+                    (Some(_), _) if dup.is_some() => Outcome {
+                        status: "duplicate",
+                        error: Some(format!("same content as {}; classified once", dup.as_deref().unwrap_or(""))),
+                        rate_hz: None,
+                        skipped: 0,
+                        windows: Vec::new(),
+                    },
                     (Some(id), "ok" | "partial") => classify_one(r, surface.get(id), &trained, &needed),
                     _ => Outcome {
                         status: "not_ingested",

@@ -333,6 +333,13 @@ struct RecordingInfo {
     duration_s: Option<f64>,
 }
 
+/// Windows by recording id, and the model labels (posterior order).
+type WindowsByRecording = (BTreeMap<String, Vec<WindowRow>>, Vec<String>);
+/// Per (label, location): the runs' (run id, damage per hour), sorted by run id.
+type RunRates = BTreeMap<(String, String), Vec<(String, f64)>>;
+/// Per (label, location): a representative equivalent-stress history and its sample rate.
+type Histories = BTreeMap<(String, String), (Vec<f64>, f64)>;
+
 /// One row of `recording_windows`, as the life arithmetic needs it.
 struct WindowRow {
     window: i64,
@@ -363,13 +370,15 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
             }
         }
     }
+    // Copies of one file (same id) count once: the first path in `recordings` order.
+    let mut seen = BTreeSet::new();
+    out.retain(|r| seen.insert(r.id.clone()));
     out.sort_by(|a, b| (&a.trip_id, a.start_ns, &a.id).cmp(&(&b.trip_id, b.start_ns, &b.id)));
-    out.dedup_by(|a, b| a.id == b.id);
     Ok(out)
 }
 
 /// Windows by recording id (sorted by window index) and the model labels (posterior order).
-fn read_windows(ds: &Dataset) -> Result<(BTreeMap<String, Vec<WindowRow>>, Vec<String>), StageError> {
+fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
     let mut out: BTreeMap<String, Vec<WindowRow>> = BTreeMap::new();
     let mut labels: Option<Vec<String>> = None;
     for f in &ds.files {
@@ -418,8 +427,8 @@ fn read_rates(
     rates: &Dataset,
     runs: &Dataset,
     model_labels: &[String],
-) -> Result<(DamageRateTable, BTreeMap<(String, String), Vec<(String, f64)>>), StageError> {
-    let mut per_run: BTreeMap<(String, String), Vec<(String, f64)>> = BTreeMap::new();
+) -> Result<(DamageRateTable, RunRates), StageError> {
+    let mut per_run: RunRates = BTreeMap::new();
     for f in &runs.files {
         let what = format!("run_damage {}", f.rel_path);
         let label = partition_value(f, "label")?.to_string();
@@ -469,11 +478,7 @@ fn read_rates(
 
 /// Representative stress histories: per (label, location) the run whose damage rate is closest
 /// to the label's mean rate there (ties: smallest run id), with its sample rate.
-fn read_histories(
-    ds: &Dataset,
-    table: &DamageRateTable,
-    per_run: &BTreeMap<(String, String), Vec<(String, f64)>>,
-) -> Result<BTreeMap<(String, String), (Vec<f64>, f64)>, StageError> {
+fn read_histories(ds: &Dataset, table: &DamageRateTable, per_run: &RunRates) -> Result<Histories, StageError> {
     let mut chosen: BTreeMap<(String, String), String> = BTreeMap::new();
     for ((label, loc), runs) in per_run {
         let Ok(stats) = table.get(label, loc) else { continue };
@@ -508,7 +513,7 @@ fn read_histories(
     }
     let mut out = BTreeMap::new();
     for (key, (t, s)) in series {
-        if t.len() < 2 || !(t[t.len() - 1] > t[0]) {
+        if t.len() < 2 || t[t.len() - 1] <= t[0] || t.iter().any(|x| !x.is_finite()) {
             return Err(format!(
                 "stress_history label={} location={}: needs at least 2 increasing times",
                 key.0, key.1
@@ -543,7 +548,7 @@ struct Db<'a> {
     table: &'a DamageRateTable,
     /// Posterior order of `recording_windows` (the model labels).
     model_labels: &'a [String],
-    histories: &'a BTreeMap<(String, String), (Vec<f64>, f64)>,
+    histories: &'a Histories,
     locations: Option<&'a LocationSet>,
 }
 
