@@ -103,7 +103,8 @@ fn batch_of(
 
 /// damage_rates, run_damage (two runs at 0.8 and 1.2 × the mean) and stress_history (a sine
 /// of amplitude 200 + 50·l MPa, above the rod's endurance limit, at 100 Hz per run) for the first `LABELS` labels at both locations.
-fn write_database(out: &Path) {
+fn write_database(out: &Path, scale: f64) {
+    let rate = |l: usize, loc: &str| rate(l, loc) * scale;
     let prov = || Provenance::new("fatigue", serde_json::json!({}), vec![]);
     let rs = damage_rates_schema();
     let ds = run_damage_schema();
@@ -245,7 +246,7 @@ fn setup() -> Setup {
     let wd = Workdir::new();
     let train = wd.join("train");
     write_surface(&train, 3);
-    write_database(&train);
+    write_database(&train, 1.0);
     let p = ValidPipeline::from_source(
         TomlSource { file: "train.toml".into(), text: TRAIN.into() },
         &StageRegistry::builtin(),
@@ -499,6 +500,22 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     let ran: Vec<&str> =
         again.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.stage.as_str()).collect();
     assert_eq!(ran, ["life"]);
+
+    // Rebuilding the database in the training root (rates × 2) reruns life alone, and every
+    // recording's damage doubles (damage is linear in the rates).
+    let before: Vec<f64> = f(&table(&out, "recording_life"), "damage").values().to_vec();
+    for d in ["damage_rates", "run_damage", "stress_history"] {
+        std::fs::remove_dir_all(st.wd.join("train").join(d)).unwrap();
+    }
+    write_database(&st.wd.join("train"), 2.0);
+    let again = run(&out, &st.post).unwrap();
+    let ran: Vec<&str> =
+        again.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.stage.as_str()).collect();
+    assert_eq!(ran, ["life"]);
+    let after = table(&out, "recording_life");
+    for (k, b) in before.iter().enumerate() {
+        assert!((f(&after, "damage").value(k) - 2.0 * b).abs() <= 1e-12 * b.max(1e-30));
+    }
 }
 
 #[test]
