@@ -294,8 +294,18 @@ position = "upper"
 prior_damage = 0.5
 "#,
     );
+    // Both locations count sigma_eq with Basquin S_a = 1000 MPa · N^-0.1, no mean-stress correction.
+    let loc = |name: &str| {
+        format!(
+            "[locations.{name}]\ndescription = \"test\"\nultimate_strength_pa = 2000e6\nmean_stress = \"none\"\n\
+             equivalent = \"signed_von_mises\"\n[locations.{name}.influence]\n\
+             sigma_pa_per_unit_load = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]\ntau_pa_per_unit_load = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\
+             [locations.{name}.sn_curve]\nkind = \"basquin\"\na = 1000e6\nb = -0.1\nmeasure = \"amplitude\"\n"
+        )
+    };
+    wd.write("locations.toml", &format!("{}\n{}", loc("bit_sub"), loc("pipe_mid")));
     let d = wd.path().display().to_string();
-    let locations = concat!(env!("CARGO_MANIFEST_DIR"), "/datasets/locations/lab_rig.toml");
+    let locations = format!("{d}/locations.toml");
     let post = format!(
         r#"
 [pipeline]
@@ -487,6 +497,30 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         assert!(seq.is_valid(k) && seq.value(k) > 0.0 && seq.value(k).is_finite());
     }
     assert!(s(&cl, "serial").is_null(0));
+
+    // Sequence-aware, by hand, for recordings whose windows all carry one label l: the label's
+    // history is a 2 Hz sine of amplitude A = 200 + 50·l MPa, so the damage is
+    // 2 Hz · classified_s cycles × 1/N(A) with N(A) = (A / 1000 MPa)^(1/-0.1) (sampled peak at
+    // 100 Hz within 0.2 %, about 2 % in damage).
+    let mut single = 0;
+    for k in 0..rl.num_rows() {
+        let id = s(&rl, "recording_id").value(k);
+        let preds: Vec<&str> = (0..w.num_rows())
+            .filter(|&j| s(&w, "recording_id").value(j) == id)
+            .map(|j| s(&w, "predicted_label").value(j))
+            .collect();
+        let Some(first) = preds.first() else { continue };
+        let Some(l) = VIBRATION_LABELS.iter().position(|v| v == first) else { continue };
+        if preds.iter().any(|p| p != first) {
+            continue;
+        }
+        single += 1;
+        let a = 200e6 + 50e6 * l as f64;
+        let expect = 2.0 * f(&rl, "classified_s").value(k) * (a / 1000e6).powf(10.0);
+        let got = f(&rl, "sequence_damage").value(k);
+        assert!((got / expect - 1.0).abs() < 0.05, "{id}: sequence damage {got} vs {expect} by hand");
+    }
+    assert!(single >= 2, "{single} single-label recordings");
     assert_eq!(s(&cl, "serial").value(1), "S-1");
 
     // A rerun is cached; a changed inventory reruns life alone.
