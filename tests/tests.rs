@@ -8,5 +8,6 @@ mod fatigue;
 mod ingest;
 mod ml;
 mod pipeline;
+mod post_trip;
 mod simulate;
 mod study;

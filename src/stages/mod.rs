@@ -2,11 +2,13 @@
 //! files), calls domain code, and writes datasets through the
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
+pub mod classify;
 pub mod evaluate;
 pub mod fatigue;
 pub mod features;
 pub mod fluid_study;
 pub mod ingest;
+pub mod life;
 pub mod ml_data;
 pub mod train;
 
@@ -25,4 +27,6 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("fatigue", fatigue::FatigueStage::factory);
     registry.register("study", study::StudyStage::factory);
     registry.register("fluid_study", fluid_study::FluidStudyStage::factory);
+    registry.register("classify", classify::ClassifyStage::factory);
+    registry.register("life", life::LifeStage::factory);
 }
