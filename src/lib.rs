@@ -36,8 +36,11 @@
 //! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
 //!   classifier (domain code, no I/O).
 //!
+//! - [`report`]: the self-contained HTML run report over an output root
+//!   (reads datasets, writes `report/index.html`).
+//!
 //! Domain modules never touch files or the command line; only `dataset`,
-//! `pipeline` (and the stages it runs) do.
+//! `pipeline` (and the stages it runs) and `report` do.
 
 #![warn(missing_docs)]
 
@@ -52,6 +55,7 @@ pub mod physics;
 pub mod pipeline;
 pub mod progress;
 pub mod recordings;
+pub mod report;
 pub mod scenario;
 pub mod stages;
 

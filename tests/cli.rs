@@ -15,10 +15,32 @@ fn run_without_arguments_runs_the_builtin_quickstart() {
     let o = wd.drilltwin(&["run"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("pipeline `quickstart`"), "{}", stdout(&o));
-    // A second run is fully cached.
+    // The run ends with the report: every section, inline figures for the three
+    // evaluated noise levels and two signal panels for each measured label.
+    let report = || std::fs::read_to_string(wd.join("out/report/index.html")).expect("report written by run");
+    let html = report();
+    let images = crate::report::check_structure(&html);
+    let figures = wd.join("out/figures");
+    let confusion = std::fs::read_dir(&figures).unwrap().filter(|e| {
+        e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".svg")
+    });
+    let labels = drilltwin::dataset::Dataset::open(&wd.join("out/surface")).unwrap().partitions().len();
+    assert_eq!(images, confusion.count() + 2 * labels + 1, "confusion + signal panels + damage-rate chart");
+    for stage in ["simulate", "features", "train", "evaluate", "fatigue"] {
+        assert!(html.contains(&format!("<td>{stage}</td><td>ran</td>")), "{stage} not shown as ran");
+    }
+    assert!(html.contains("damage_rates/_manifest.json") && html.contains("content_hash"));
+    // A second run is fully cached, and the report says so.
     let o = wd.drilltwin(&["run"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stdout(&o).contains(" ran "), "{}", stdout(&o));
+    let html = report();
+    assert!(!html.contains("<td>ran</td>") && html.contains("<td>evaluate</td><td>cached</td>"));
+    // `drilltwin report` rewrites it from the same outputs.
+    std::fs::remove_file(wd.join("out/report/index.html")).unwrap();
+    let o = wd.drilltwin(&["report"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(report().contains("<td>evaluate</td><td>cached</td>"));
 }
 
 #[test]

@@ -8,4 +8,5 @@ mod fatigue;
 mod ingest;
 mod ml;
 mod pipeline;
+mod report;
 mod simulate;

@@ -45,7 +45,8 @@ impl Workdir {
     }
 }
 
-/// Every file under `dir` (relative path → bytes), manifests excluded.
+/// Every file under `dir` (relative path → bytes), manifests and the run record
+/// `_run.json` excluded (they hold timestamps and wall times).
 pub fn tree_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
         for e in std::fs::read_dir(dir).unwrap().flatten() {
@@ -53,7 +54,7 @@ pub fn tree_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
             let name = e.file_name().to_string_lossy().to_string();
             if p.is_dir() {
                 walk(root, &p, out);
-            } else if name != "_manifest.json" && name != ".lock" {
+            } else if name != "_manifest.json" && name != ".lock" && name != "_run.json" {
                 out.push((p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
             }
         }

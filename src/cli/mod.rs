@@ -6,6 +6,7 @@ mod fatigue;
 mod features;
 mod ingest;
 mod inspect;
+mod report;
 mod run;
 mod simulate;
 mod stage;
@@ -58,6 +59,8 @@ pub enum Command {
     Evaluate(evaluate::Args),
     /// Ingest MCAP recordings: a directory with a mapping, or a pipeline's ingest stage.
     Ingest(ingest::Args),
+    /// Write the self-contained HTML run report `<out>/report/index.html` (`run` does this at the end).
+    Report(report::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -77,6 +80,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Evaluate(args) => evaluate::run(&global, args),
         Command::Ingest(args) => ingest::run(&global, args),
         Command::Fatigue(args) => fatigue::run(&global, args),
+        Command::Report(args) => report::run(&global, args),
     }
 }
 

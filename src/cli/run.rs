@@ -19,9 +19,14 @@ pub struct Args {
     /// Check the pipeline and print the stage order without running anything.
     #[arg(long)]
     pub dry_run: bool,
+    /// Do not write the HTML run report `<out>/report/index.html` at the end.
+    #[arg(long)]
+    pub no_report: bool,
 }
 
-/// Loads, checks and runs the pipeline, then prints the summary.
+/// Loads, checks and runs the pipeline, writes the run report, then prints the summary.
+/// The report comes after the runner has recorded `_run.json`, so it shows this run's
+/// ran/cached status; a report failure is an error (exit 2) even though the datasets are complete.
 pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     let registry = StageRegistry::builtin();
     let pipeline = match &args.pipeline {
@@ -39,6 +44,12 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     let summary = pipeline::run(&pipeline, &opts).with_context(|| format!("pipeline {}", pipeline.source.file))?;
     if !global.quiet {
         println!("{summary}");
+    }
+    if !args.no_report {
+        let path = drilltwin::report::write_report(&global.out).context("writing the run report")?;
+        if !global.quiet {
+            println!("report: {}", path.display());
+        }
     }
     Ok(super::exit_code(&summary))
 }

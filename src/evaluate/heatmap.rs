@@ -18,13 +18,13 @@ use super::error::{EvaluateError, Result};
 
 const FONT_BYTES: &[u8] = include_bytes!("DejaVuSansMono.ttf");
 /// Family name under which the bundled font is registered.
-const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 /// Advance width of DejaVu Sans Mono, in em (used to reserve label margins).
 const MONO_ADVANCE_EM: f64 = 0.602;
 
 static REGISTER: Once = Once::new();
 
-fn ensure_font() {
+pub(crate) fn ensure_font() {
     REGISTER.call_once(|| {
         // The bytes are a valid TTF (checked by the tests); failure would only
         // mean text is missing, which the SVG/PNG tests would catch.

@@ -26,7 +26,7 @@ mod stage;
 mod toml_source;
 
 pub use error::PipelineError;
-pub use runner::{OutputLock, RunOptions, RunSummary, StageReport, StageStatus, run};
+pub use runner::{OutputLock, RUN_RECORD_FILE, RunOptions, RunSummary, StageReport, StageStatus, run};
 pub use spec::{PipelineMeta, QUICKSTART, StageFactory, StageRegistry, StageSpec, ValidPipeline, quickstart_source};
 pub use stage::{Stage, StageContext, StageError, StageInput};
 pub use toml_source::{ConfigProblem, TomlSource};

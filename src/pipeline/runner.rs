@@ -68,10 +68,51 @@ pub struct RunSummary {
     pub wall: Duration,
 }
 
+/// File under the output root that holds the last run's summary as JSON
+/// ([`RunSummary::to_json`]), so that the run report can say which stages ran
+/// or were cached. Leading `_`: dataset readers skip it.
+pub const RUN_RECORD_FILE: &str = "_run.json";
+
 impl RunSummary {
     /// Failed items over all stages (the CLI exits with 1 when > 0).
     pub fn failed_items(&self) -> u64 {
         self.stages.iter().map(|s| s.failed_items).sum()
+    }
+
+    /// The summary as written to [`RUN_RECORD_FILE`]: pipeline, `finished_at`
+    /// (RFC 3339 UTC), `wall_s`, and per stage `stage`, `status` (`ran` or
+    /// `cached`), `rows`, `datasets`, `wall_s`, `failed_items`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let stages: Vec<serde_json::Value> = self
+            .stages
+            .iter()
+            .map(|s| {
+                serde_json::json!({
+                    "stage": s.stage,
+                    "status": s.status.as_str(),
+                    "rows": s.rows,
+                    "datasets": s.datasets,
+                    "wall_s": s.wall.as_secs_f64(),
+                    "failed_items": s.failed_items,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "pipeline": self.pipeline,
+            "finished_at": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+            "wall_s": self.wall.as_secs_f64(),
+            "stages": stages,
+        })
+    }
+}
+
+impl StageStatus {
+    /// `ran` or `cached`, as printed and recorded.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StageStatus::Ran => "ran",
+            StageStatus::Cached => "cached",
+        }
     }
 }
 
@@ -80,10 +121,7 @@ impl fmt::Display for RunSummary {
         writeln!(f, "pipeline `{}`", self.pipeline)?;
         writeln!(f, "{:<16} {:<7} {:>12} {:>9}  datasets", "stage", "status", "rows", "wall_s")?;
         for s in &self.stages {
-            let status = match s.status {
-                StageStatus::Ran => "ran",
-                StageStatus::Cached => "cached",
-            };
+            let status = s.status.as_str();
             writeln!(
                 f,
                 "{:<16} {:<7} {:>12} {:>9.2}  {}",
@@ -207,7 +245,19 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         tracing::info!(stage = %report.stage, rows = report.rows, wall_s = report.wall.as_secs_f64(), "done");
         reports.push(report);
     }
-    Ok(RunSummary { pipeline: pipeline.meta.name.clone(), stages: reports, wall: started.elapsed() })
+    let summary = RunSummary { pipeline: pipeline.meta.name.clone(), stages: reports, wall: started.elapsed() };
+    write_run_record(&opts.out, &summary)?;
+    Ok(summary)
+}
+
+/// Writes [`RUN_RECORD_FILE`] atomically (temp file + rename) while the lock is held.
+fn write_run_record(out: &Path, summary: &RunSummary) -> Result<(), PipelineError> {
+    let path = out.join(RUN_RECORD_FILE);
+    let tmp = out.join(format!(".{RUN_RECORD_FILE}.tmp-{}", std::process::id()));
+    let text = serde_json::to_string_pretty(&summary.to_json()).expect("JSON values serialise") + "\n";
+    std::fs::write(&tmp, text).map_err(DatasetError::io(&tmp))?;
+    std::fs::rename(&tmp, &path).map_err(DatasetError::io(&path))?;
+    Ok(())
 }
 
 /// The existing manifests of all outputs if every one matches this run's
