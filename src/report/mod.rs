@@ -391,22 +391,49 @@ fn stress_section(out: &Path) -> Result<String> {
     let mut locs: Vec<String> = location.iter().flatten().cloned().collect();
     locs.sort();
     locs.dedup();
-    let series: Vec<(String, Vec<f64>)> = locs
-        .iter()
-        .map(|loc| {
-            let v = cats
-                .iter()
-                .map(|c| {
-                    (0..b.num_rows())
-                        .find(|&i| label[i].as_ref() == Some(c) && location[i].as_ref() == Some(loc))
-                        .map_or(f64::NAN, |i| rate[i])
-                })
-                .collect();
-            (loc.clone(), v)
-        })
-        .collect();
-    let svg = log_category_chart("damage rate per label and location", &cats, "damage per hour (1/h)", &series, (900, 520))?;
-    s.push_str(&figure("image/svg+xml", svg.as_bytes(), "damage rates (log scale; zero rates are not drawn)"));
+    let per_location = |values: &[f64]| -> Vec<(String, Vec<f64>)> {
+        locs.iter()
+            .map(|loc| {
+                let v = cats
+                    .iter()
+                    .map(|c| {
+                        (0..b.num_rows())
+                            .find(|&i| label[i].as_ref() == Some(c) && location[i].as_ref() == Some(loc))
+                            .map_or(f64::NAN, |i| values[i])
+                    })
+                    .collect();
+                (loc.clone(), v)
+            })
+            .collect()
+    };
+    s.push_str("<div class=\"grid\">\n");
+    if rate.iter().any(|r| *r > 0.0) {
+        let svg = log_category_chart(
+            "damage rate per label and location",
+            &cats,
+            "damage per hour (1/h)",
+            &per_location(&rate),
+            (760, 480),
+        )?;
+        s.push_str(&figure("image/svg+xml", svg.as_bytes(), "damage rates (log scale; zero rates are not drawn)"));
+    }
+    if let Some(range) = float_column(&b, "max_range_pa") {
+        let svg = log_category_chart(
+            "largest counted stress range",
+            &cats,
+            "range (Pa)",
+            &per_location(&range),
+            (760, 480),
+        )?;
+        s.push_str(&figure("image/svg+xml", svg.as_bytes(), "largest counted range per label and location (log scale)"));
+    }
+    s.push_str("</div>\n");
+    if !rate.iter().any(|r| *r > 0.0) {
+        s.push_str(
+            "<p>Every damage rate is 0: no counted range reaches the S–N curve's endurance limit at these \
+             locations.</p>\n",
+        );
+    }
     if let Some(cycles) = open_optional(out, "cycles")? {
         let _ = writeln!(
             s,
