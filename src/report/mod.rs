@@ -315,7 +315,7 @@ fn signals_section(out: &Path) -> Result<String> {
     for (id, label) in ids.iter().zip(&labels) {
         if let (Some(id), Some(label)) = (id, label) {
             let e = first.entry(label_key(label)).or_insert_with(|| id.clone());
-            if id < e {
+            if *id < *e {
                 *e = id.clone();
             }
         }

@@ -33,7 +33,7 @@ flags=(--headless --no-sandbox --disable-gpu --no-first-run --disable-extensions
     exit 1
 }
 problems=0
-if grep -E 'CONSOLE\(|Uncaught|Failed to load resource|net::ERR_' "$work/console.log" > "$work/errors.log"; then
+if grep -E ':CONSOLE[:(]|Uncaught|Failed to load resource|net::ERR_' "$work/console.log" > "$work/errors.log"; then
     echo "check_report: console errors:" >&2
     cat "$work/errors.log" >&2
     problems=$((problems + 1))
