@@ -21,9 +21,9 @@ fn run_without_arguments_runs_the_builtin_quickstart() {
     let html = report();
     let images = crate::report::check_structure(&html);
     let figures = wd.join("out/figures");
-    let confusion = std::fs::read_dir(&figures).unwrap().filter(|e| {
-        e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".svg")
-    });
+    let confusion = std::fs::read_dir(&figures)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".svg"));
     let labels = drilltwin::dataset::Dataset::open(&wd.join("out/surface")).unwrap().partitions().len();
     // At least: the confusion matrices, two signal panels per label, the stress-range chart.
     assert!(images > confusion.count() + 2 * labels, "{images} images for {labels} labels");

@@ -66,9 +66,12 @@ fn component_life_is_ranked_by_remaining_life_whatever_its_other_columns() {
         ],
     )
     .unwrap();
-    let mut w =
-        parquet::arrow::ArrowWriter::try_new(std::fs::File::create(dir.join("part-00000.parquet")).unwrap(), schema, None)
-            .unwrap();
+    let mut w = parquet::arrow::ArrowWriter::try_new(
+        std::fs::File::create(dir.join("part-00000.parquet")).unwrap(),
+        schema,
+        None,
+    )
+    .unwrap();
     w.write(&b).unwrap();
     w.close().unwrap();
     let html = render_report(&wd.join("out")).unwrap();

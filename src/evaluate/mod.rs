@@ -13,8 +13,8 @@ mod report;
 
 pub use confusion::{ConfusionMatrix, UNKNOWN, VIBRATION_LABELS};
 pub use error::{EvaluateError, Result};
-pub use heatmap::{HeatmapParams, render_png, render_svg};
 pub(crate) use heatmap::{FAMILY as FONT_FAMILY, ensure_font};
+pub use heatmap::{HeatmapParams, render_png, render_svg};
 pub use regression::{BaselineSummary, LevelComparison, LevelStatus, RegressionReport, check_regression};
 pub use report::{
     ConfusionRow, CrossValReport, MACRO_AVG, MetricsRow, MetricsSummary, NoiseLevelMetrics, SUMMARY_SCHEMA_VERSION,

@@ -40,9 +40,8 @@ pub fn decimate(points: &[(f64, f64)], max: usize) -> Vec<(f64, f64)> {
 
 /// Range of the finite values with a 5 % margin; a flat or empty series gets a unit range.
 fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
+    let (lo, hi) =
+        values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -82,7 +81,11 @@ pub fn line_chart(title: &str, x_desc: &str, y_desc: &str, series: &[Series], si
         for (i, s) in series.iter().enumerate() {
             let colour = PALETTE[i % PALETTE.len()];
             chart
-                .draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1.is_finite()), colour))
+                // One path per series (plotters' `line_series` feature is not enabled).
+                .draw_series(std::iter::once(PathElement::new(
+                    s.points.iter().copied().filter(|p| p.1.is_finite()).collect::<Vec<_>>(),
+                    colour,
+                )))
                 .map_err(|e| err(format!("{e:?}")))?
                 .label(s.name.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
@@ -132,7 +135,9 @@ pub fn log_category_chart(
             .configure_mesh()
             .y_desc(y_desc)
             .x_labels(categories.len() + 2)
-            .x_label_formatter(&|i: &i32| usize::try_from(*i).ok().and_then(|i| categories.get(i)).cloned().unwrap_or_default())
+            .x_label_formatter(&|i: &i32| {
+                usize::try_from(*i).ok().and_then(|i| categories.get(i)).cloned().unwrap_or_default()
+            })
             .x_label_style(TextStyle::from((FONT_FAMILY, 12).into_font()).transform(FontTransform::Rotate90))
             .y_label_formatter(&|v: &f64| format!("{v:.0e}"))
             .label_style((FONT_FAMILY, 12))
@@ -192,8 +197,8 @@ mod tests {
         assert!(svg.starts_with("<svg"), "{}", &svg[..40]);
         assert!(svg.contains("surface") && svg.contains("bit") && svg.contains("speeds"));
         let cats = vec!["normal".to_string(), "whirl_low".to_string()];
-        let svg = log_category_chart("rates", &cats, "1/h", &[("bit_sub".into(), vec![0.0, 1e-6])], (600, 400))
-            .unwrap();
+        let svg =
+            log_category_chart("rates", &cats, "1/h", &[("bit_sub".into(), vec![0.0, 1e-6])], (600, 400)).unwrap();
         assert!(svg.contains("whirl_low") && svg.contains("bit_sub"));
     }
 }

@@ -58,7 +58,8 @@ th{background:#eef}td:first-child,th:first-child{text-align:left}\
 figure{display:inline-block;margin:0.5em;vertical-align:top}figure img{max-width:100%;border:1px solid #ddd}\
 figcaption{font-size:0.85em;color:#555}.absent{color:#a00;font-style:italic}\
 pre{background:#f6f6f6;padding:0.5em;overflow-x:auto;font-size:0.8em;max-height:30em}\
-nav a{margin-right:1em}.grid{display:flex;flex-wrap:wrap}";
+nav a{margin-right:1em}.grid{display:flex;flex-wrap:wrap}.confusion img{width:460px}\
+td:last-child{text-align:left}";
 
 /// The page's only script, inline and optional: after load it counts the
 /// figures that decoded into `data-figures-loaded="ok/total"` on `<body>` and
@@ -166,7 +167,10 @@ fn run_section(run: Option<&serde_json::Value>) -> String {
             stages
                 .iter()
                 .map(|st| {
-                    ["stage", "status", "rows", "wall_s", "failed_items", "datasets"].iter().map(|k| get(st, k)).collect()
+                    ["stage", "status", "rows", "wall_s", "failed_items", "datasets"]
+                        .iter()
+                        .map(|k| get(st, k))
+                        .collect()
                 })
                 .collect()
         })
@@ -178,7 +182,8 @@ fn run_section(run: Option<&serde_json::Value>) -> String {
 fn json_cell(v: &serde_json::Value) -> String {
     match v {
         serde_json::Value::String(s) => s.clone(),
-        serde_json::Value::Number(n) => n.as_f64().map(num).unwrap_or_else(|| n.to_string()),
+        serde_json::Value::Number(n) if n.is_f64() => n.as_f64().map(num).unwrap_or_else(|| n.to_string()),
+        serde_json::Value::Number(n) => n.to_string(),
         serde_json::Value::Array(a) => a.iter().map(json_cell).collect::<Vec<_>>().join(", "),
         other => other.to_string(),
     }
@@ -223,7 +228,7 @@ fn classifier_section(out: &Path) -> Result<String> {
         })
         .collect();
     s.push_str(&table(&header, &rows));
-    s.push_str("<div class=\"grid\">\n");
+    s.push_str("<div class=\"grid confusion\">\n");
     for l in &summary.levels {
         let base = out.join("figures").join(format!("confusion_{}", l.noise_level));
         let caption = format!("confusion matrix, noise {}", l.noise_level);
@@ -418,14 +423,13 @@ fn stress_section(out: &Path) -> Result<String> {
         s.push_str(&figure("image/svg+xml", svg.as_bytes(), "damage rates (log scale; zero rates are not drawn)"));
     }
     if let Some(range) = float_column(&b, "max_range_pa") {
-        let svg = log_category_chart(
-            "largest counted stress range",
-            &cats,
-            "range (Pa)",
-            &per_location(&range),
-            (760, 480),
-        )?;
-        s.push_str(&figure("image/svg+xml", svg.as_bytes(), "largest counted range per label and location (log scale)"));
+        let svg =
+            log_category_chart("largest counted stress range", &cats, "range (Pa)", &per_location(&range), (760, 480))?;
+        s.push_str(&figure(
+            "image/svg+xml",
+            svg.as_bytes(),
+            "largest counted range per label and location (log scale)",
+        ));
     }
     s.push_str("</div>\n");
     if !rate.iter().any(|r| *r > 0.0) {

@@ -403,7 +403,15 @@ mod tests {
         let wob = sine(1000.0, 100.0, n);
         let (x, y) = circle(-20.0, 0.01, dt, n);
         let contact: Vec<bool> = (0..n).map(|i| i % 10 == 0).collect();
-        let w = DownholeWindow { dt, bit_speed: &speed, wob: &wob, lateral_x: &x, lateral_y: &y, contact: &contact, clearance: 0.01 };
+        let w = DownholeWindow {
+            dt,
+            bit_speed: &speed,
+            wob: &wob,
+            lateral_x: &x,
+            lateral_y: &y,
+            contact: &contact,
+            clearance: 0.01,
+        };
         let m = SeverityMetrics::from_window(&w, &MetricSettings::default()).unwrap();
         assert_abs_diff_eq!(m.stick_slip_index, 0.6, epsilon = 1e-9);
         assert_abs_diff_eq!(m.wob_fluctuation, 0.1, epsilon = 1e-9);
