@@ -103,12 +103,13 @@ pub fn line_chart(title: &str, x_desc: &str, y_desc: &str, series: &[Series], si
     Ok(svg)
 }
 
-/// Values per category (x axis, by name) for several series, on a log10 y axis;
-/// values ≤ 0 or non-finite are left out (they have no logarithm).
+/// Values per category for several series: categories down the y axis (first
+/// on top, names read horizontally), values on a log10 x axis; values ≤ 0 or
+/// non-finite are left out (they have no logarithm).
 pub fn log_category_chart(
     title: &str,
     categories: &[String],
-    y_desc: &str,
+    x_desc: &str,
     series: &[(String, Vec<f64>)],
     size: (u32, u32),
 ) -> Result<String> {
@@ -119,6 +120,9 @@ pub fn log_category_chart(
     let hi = positive().fold(f64::NEG_INFINITY, f64::max);
     let (lo, hi) = if lo.is_finite() { (lo / 3.0, hi * 3.0) } else { (1e-12, 1.0) };
     let n = categories.len() as i32;
+    // Category k is drawn at y = n - 1 - k so that the first one is on top.
+    let name_at =
+        |y: &i32| usize::try_from(n - 1 - *y).ok().and_then(|k| categories.get(k)).cloned().unwrap_or_default();
     let longest = categories.iter().map(|c| c.chars().count()).max().unwrap_or(1) as u32;
     let mut svg = String::new();
     {
@@ -127,19 +131,16 @@ pub fn log_category_chart(
         let mut chart = ChartBuilder::on(&root)
             .caption(title, (FONT_FAMILY, 16))
             .margin(10)
-            .x_label_area_size(20 + longest * 8)
-            .y_label_area_size(80)
-            .build_cartesian_2d(-1..n, (lo..hi).log_scale())
+            .x_label_area_size(45)
+            .y_label_area_size(15 + longest * 8)
+            .build_cartesian_2d((lo..hi).log_scale(), -1..n)
             .map_err(|e| err(format!("{e:?}")))?;
         chart
             .configure_mesh()
-            .y_desc(y_desc)
-            .x_labels(categories.len() + 2)
-            .x_label_formatter(&|i: &i32| {
-                usize::try_from(*i).ok().and_then(|i| categories.get(i)).cloned().unwrap_or_default()
-            })
-            .x_label_style(TextStyle::from((FONT_FAMILY, 12).into_font()).transform(FontTransform::Rotate90))
-            .y_label_formatter(&|v: &f64| format!("{v:.0e}"))
+            .x_desc(x_desc)
+            .y_labels(categories.len() + 2)
+            .y_label_formatter(&name_at)
+            .x_label_formatter(&|v: &f64| format!("{v:.0e}"))
             .label_style((FONT_FAMILY, 12))
             .axis_desc_style((FONT_FAMILY, 13))
             .light_line_style(WHITE.mix(0.0))
@@ -147,11 +148,11 @@ pub fn log_category_chart(
             .map_err(|e| err(format!("{e:?}")))?;
         for (k, (name, values)) in series.iter().enumerate() {
             let colour = PALETTE[k % PALETTE.len()];
-            let points: Vec<(i32, f64)> = values
+            let points: Vec<(f64, i32)> = values
                 .iter()
                 .enumerate()
                 .filter(|(_, v)| v.is_finite() && **v > 0.0)
-                .map(|(i, v)| (i as i32, *v))
+                .map(|(i, v)| (*v, n - 1 - i as i32))
                 .collect();
             chart
                 .draw_series(points.iter().map(|p| Circle::new(*p, 4, colour.filled())))
@@ -164,7 +165,7 @@ pub fn log_category_chart(
             .label_font((FONT_FAMILY, 12))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::LowerRight)
             .draw()
             .map_err(|e| err(format!("{e:?}")))?;
         root.present().map_err(|e| err(format!("{e:?}")))?;

@@ -418,13 +418,13 @@ fn stress_section(out: &Path) -> Result<String> {
             &cats,
             "damage per hour (1/h)",
             &per_location(&rate),
-            (760, 480),
+            (700, 420),
         )?;
         s.push_str(&figure("image/svg+xml", svg.as_bytes(), "damage rates (log scale; zero rates are not drawn)"));
     }
     if let Some(range) = float_column(&b, "max_range_pa") {
         let svg =
-            log_category_chart("largest counted stress range", &cats, "range (Pa)", &per_location(&range), (760, 480))?;
+            log_category_chart("largest counted stress range", &cats, "range (Pa)", &per_location(&range), (700, 420))?;
         s.push_str(&figure(
             "image/svg+xml",
             svg.as_bytes(),
