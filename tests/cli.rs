@@ -27,6 +27,7 @@ fn run_without_arguments_runs_the_builtin_quickstart() {
     let labels = drilltwin::dataset::Dataset::open(&wd.join("out/surface")).unwrap().partitions().len();
     // At least: the confusion matrices, two signal panels per label, the stress-range chart.
     assert!(images > confusion.count() + 2 * labels, "{images} images for {labels} labels");
+    assert!(html.contains("confusion matrix, noise dropout_0.3"), "fault level's matrix missing");
     for stage in ["simulate", "features", "train", "evaluate", "fatigue"] {
         assert!(html.contains(&format!("<td>{stage}</td><td>ran</td>")), "{stage} not shown as ran");
     }

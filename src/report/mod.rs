@@ -230,14 +230,15 @@ fn classifier_section(out: &Path) -> Result<String> {
     s.push_str(&table(&header, &rows));
     s.push_str("<div class=\"grid confusion\">\n");
     for l in &summary.levels {
-        let base = out.join("figures").join(format!("confusion_{}", l.noise_level));
+        // Not `with_extension`: level names such as `dropout_0.3` contain dots.
+        let file = |ext: &str| out.join("figures").join(format!("confusion_{}.{ext}", l.noise_level));
         let caption = format!("confusion matrix, noise {}", l.noise_level);
-        if let Some(bytes) = read_optional(&base.with_extension("svg"))? {
+        if let Some(bytes) = read_optional(&file("svg"))? {
             s.push_str(&figure("image/svg+xml", &bytes, &caption));
-        } else if let Some(bytes) = read_optional(&base.with_extension("png"))? {
+        } else if let Some(bytes) = read_optional(&file("png"))? {
             s.push_str(&figure("image/png", &bytes, &caption));
         } else {
-            s.push_str(&absent(&format!("figure {}", base.with_extension("svg").display())));
+            s.push_str(&absent(&format!("figure {}", file("svg").display())));
         }
     }
     s.push_str("</div>\n");
