@@ -165,7 +165,7 @@ pub fn log_category_chart(
             .label_font((FONT_FAMILY, 12))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperRight)
             .draw()
             .map_err(|e| err(format!("{e:?}")))?;
         root.present().map_err(|e| err(format!("{e:?}")))?;

@@ -527,9 +527,9 @@ fn datasets_section(out: &Path) -> Result<String> {
         .collect();
     let mut s = table(&["dataset", "stage", "rows", "partition keys", "files", "content hash", "created"], &rows);
     for m in &manifests {
-        let _ = write!(
+        let _ = writeln!(
             s,
-            "<details><summary><code>{}/_manifest.json</code></summary><pre>{}</pre></details>\n",
+            "<details><summary><code>{}/_manifest.json</code></summary><pre>{}</pre></details>",
             escape(&m.dataset),
             escape(&m.to_json())
         );
