@@ -41,8 +41,11 @@
 //!   into memory). The `study` and `fluid_study` stages run designs through
 //!   the twin.
 //!
+//! - [`report`]: the self-contained HTML run report over an output root
+//!   (reads datasets, writes `report/index.html`).
+//!
 //! Domain modules never touch files or the command line; only `dataset`,
-//! `pipeline` (and the stages it runs) do.
+//! `pipeline` (and the stages it runs) and `report` do.
 
 #![warn(missing_docs)]
 
@@ -58,6 +61,7 @@ pub mod physics;
 pub mod pipeline;
 pub mod progress;
 pub mod recordings;
+pub mod report;
 pub mod scenario;
 pub mod stages;
 

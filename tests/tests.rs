@@ -9,5 +9,6 @@ mod ingest;
 mod ml;
 mod pipeline;
 mod post_trip;
+mod report;
 mod simulate;
 mod study;
