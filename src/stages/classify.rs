@@ -24,7 +24,7 @@ use arrow::datatypes::{DataType, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::features::FeaturesConfig;
+use super::features::{FeaturesConfig, decimation_factor};
 use super::ingest::surface_column;
 use super::ml_data::{
     FOLD_ALL, ModelRecord, bools, col_bool, col_f64, col_list, col_str, floats, ints, list_f64, list_f64_type,
@@ -118,6 +118,8 @@ struct Trained {
     window: WindowValidParams,
     /// Samples per window in training, to detect a recording at another rate.
     train_length: usize,
+    /// The features stage's `sample_rate_hz`: recordings above it are block-averaged down to it first.
+    resample_hz: Option<f64>,
     scaler: StandardScaler,
     classifier: GmmHmmClassifier<String>,
 }
@@ -221,7 +223,7 @@ fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<Trained, St
     let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
     let classifier = GmmHmmClassifier::new(labels, models.into_iter().map(|m| m.model).collect())?
         .with_unknown_rule(UnknownRule::PerLabel { thresholds })?;
-    Ok(Trained { window, train_length, scaler, classifier })
+    Ok(Trained { window, train_length, resample_hz: features.sample_rate_hz, scaler, classifier })
 }
 
 fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
@@ -324,14 +326,24 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
     if !(duration.is_finite() && duration > 0.0) {
         return Outcome::failed("t_s does not increase".into(), None);
     }
-    let dt = duration / (n - 1) as f64;
-    let rate = 1.0 / dt;
-    if let Some(i) = (1..n).find(|&i| ((s.t[i] - s.t[i - 1]) - dt).abs() > 1e-3 * dt) {
+    let dt_in = duration / (n - 1) as f64;
+    let rate_in = 1.0 / dt_in;
+    if let Some(i) = (1..n).find(|&i| ((s.t[i] - s.t[i - 1]) - dt_in).abs() > 1e-3 * dt_in) {
         return Outcome::failed(
-            format!("t_s is not uniform at row {i} (step {} s, expected {dt} s)", s.t[i] - s.t[i - 1]),
-            Some(rate),
+            format!("t_s is not uniform at row {i} (step {} s, expected {dt_in} s)", s.t[i] - s.t[i - 1]),
+            Some(rate_in),
         );
     }
+    // Resample exactly as the features stage did in training (block averages of `factor` samples).
+    let factor = match trained.resample_hz {
+        Some(target) if rate_in > target * (1.0 + 1e-6) => match decimation_factor(rate_in, target) {
+            Ok(f) => f,
+            Err(e) => return Outcome::failed(format!("recording_surface rate vs training sample_rate_hz: {e}"), Some(rate_in)),
+        },
+        _ => 1,
+    };
+    let dt = dt_in * factor as f64;
+    let rate = 1.0 / dt;
     let length = seconds_to_samples(trained.window.length_s(), rate);
     if length != trained.train_length {
         return Outcome::failed(
@@ -362,10 +374,18 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
         }
         data.push(col.iter().map(|v| v.filter(|x| x.is_finite()).unwrap_or(0.0)).collect::<Vec<f64>>());
     }
-    let signals = match Signals::new(needed.iter().map(|c| c.to_string()).collect(), data, rate) {
+    let mut signals = match Signals::new(needed.iter().map(|c| c.to_string()).collect(), data, rate_in) {
         Ok(s) => s,
         Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
     };
+    if factor > 1 {
+        signals = match signals.block_mean(factor) {
+            Ok(s) => s,
+            Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
+        };
+        // A block touching a gap sample is a gap sample at the resampled rate.
+        in_gap = in_gap.chunks_exact(factor).map(|c| c.iter().any(|g| *g)).collect();
+    }
     let cut = match trained.window.cut_gapped(&signals, &in_gap) {
         Ok(c) => c,
         Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
@@ -388,7 +408,7 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
             }
             let seq = Sequence::new(&frames, d).map_err(|e| e.to_string())?;
             let c = trained.classifier.classify(&seq).map_err(|e| format!("window {}: {e}", w.index))?;
-            let t_start_s = s.t[w.start];
+            let t_start_s = s.t[w.start * factor];
             Ok(Scored {
                 window: w.index as i64,
                 t_start_s,
