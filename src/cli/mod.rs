@@ -2,6 +2,7 @@
 //! each with a single `run`.
 
 mod evaluate;
+mod export_mcap;
 mod fatigue;
 mod features;
 mod ingest;
@@ -58,6 +59,8 @@ pub enum Command {
     Evaluate(evaluate::Args),
     /// Ingest MCAP recordings: a directory with a mapping, or a pipeline's ingest stage.
     Ingest(ingest::Args),
+    /// Write simulated runs as MCAP recordings (one file per run, JSON channels); --out is the destination.
+    ExportMcap(export_mcap::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -76,6 +79,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Train(args) => train::run(&global, args),
         Command::Evaluate(args) => evaluate::run(&global, args),
         Command::Ingest(args) => ingest::run(&global, args),
+        Command::ExportMcap(args) => export_mcap::run(&global, args),
         Command::Fatigue(args) => fatigue::run(&global, args),
     }
 }

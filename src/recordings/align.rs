@@ -74,6 +74,10 @@ pub fn find_gaps(t_s: &[f64], nominal_period_s: f64, gap_factor: f64) -> Vec<(f6
     t_s.windows(2).filter(|w| w[1] - w[0] > limit).map(|w| (w[0], w[1])).collect()
 }
 
+/// Most grid rows one recording may align to (8 B per row and channel: 2.4 GB for
+/// six columns); 50 M rows are 13.9 h at 1 kHz.
+pub const MAX_ALIGNED_ROWS: usize = 50_000_000;
+
 /// Resamples `series` onto a common grid (see the module doc for the method).
 pub fn align(series: &[ChannelSeries], params: &AlignParams) -> Result<AlignedFrame> {
     if !(params.rate_hz.is_finite() && params.rate_hz > 0.0) {
@@ -113,7 +117,20 @@ pub fn align(series: &[ChannelSeries], params: &AlignParams) -> Result<AlignedFr
     }
     let dt = 1.0 / params.rate_hz;
     // Small epsilon so an end exactly on the grid is included despite rounding.
-    let n = ((end - start) * params.rate_hz + 1e-9).floor() as usize + 1;
+    let rows = ((end - start) * params.rate_hz + 1e-9).floor() + 1.0;
+    // Log times come from the file: two messages 30 years apart would otherwise
+    // ask for a grid of 10^11 rows. Checked in f64 before any allocation.
+    if !(rows <= MAX_ALIGNED_ROWS as f64) {
+        return Err(RecordingError::Align {
+            reason: format!(
+                "the common span {:.3} s at {} Hz needs {rows:.0} grid rows, more than the limit of {MAX_ALIGNED_ROWS}; \
+                 check the log times or lower alignment.rate_hz",
+                end - start,
+                params.rate_hz
+            ),
+        });
+    }
+    let n = rows as usize;
     let t_s: Vec<f64> = (0..n).map(|k| start + k as f64 * dt).collect();
     let columns =
         series.iter().zip(&limits).map(|(s, &limit)| resample(&s.t_s, &s.value, &t_s, limit, params.method)).collect();

@@ -30,6 +30,15 @@ pub enum RecordingError {
         /// What was expected and what was found.
         reason: String,
     },
+    /// The file is MCAP but its structure is inconsistent (an index pointing
+    /// outside the file, sizes that disagree, a record too short for its header).
+    #[error("{}: corrupt MCAP file: {reason}", path.display())]
+    Corrupt {
+        /// File being read.
+        path: PathBuf,
+        /// What is inconsistent, with byte offsets.
+        reason: String,
+    },
     /// The mcap crate rejected a record.
     #[error("{}: MCAP error while {context}: {source}", path.display())]
     Mcap {
@@ -94,6 +103,19 @@ pub enum RecordingError {
         /// Decoder's reason for the first failure.
         reason: String,
     },
+    /// The file declares or contains more than a documented limit allows
+    /// (see `recordings::limits`); rejected before the memory is allocated.
+    #[error("{}: {what} {value} exceeds the limit of {limit}; split the recording", path.display())]
+    TooLarge {
+        /// File being read.
+        path: PathBuf,
+        /// What was measured (e.g. "file size", "decoded samples").
+        what: String,
+        /// The measured or declared value.
+        value: u64,
+        /// The limit.
+        limit: u64,
+    },
     /// The mapping file is invalid; `key` is the TOML key path to fix.
     #[error("invalid mapping: `{key}`: {reason}")]
     Mapping {
@@ -108,4 +130,33 @@ pub enum RecordingError {
         /// Why (e.g. no overlapping time span).
         reason: String,
     },
+}
+
+impl RecordingError {
+    /// Failure category for the `recordings.error_kind` column: a short stable name a
+    /// query can group by (the message says the rest). See docs/stages/ingest.md.
+    pub fn kind(&self) -> &'static str {
+        use mcap::McapError as M;
+        match self {
+            Self::Io { .. } => "io",
+            Self::TooLarge { .. } => "too_large",
+            Self::NotMcap { reason, .. } if reason.contains("truncated") => "truncated",
+            Self::NotMcap { .. } => "not_mcap",
+            Self::Corrupt { .. } => "corrupt",
+            Self::Mcap { source, .. } => match source {
+                M::BadChunkCrc { .. } | M::BadDataCrc { .. } | M::BadSummaryCrc { .. } | M::BadAttachmentCrc { .. } => {
+                    "corrupt_crc"
+                }
+                M::UnexpectedEof => "truncated",
+                M::UnsupportedCompression(_) => "unsupported_encoding",
+                M::RecordTooLarge { .. } | M::ChunkTooLarge(_) | M::ChunkBufferTooLarge(_) => "too_large",
+                _ => "corrupt",
+            },
+            Self::UnsupportedChannel { .. } => "unsupported_encoding",
+            Self::BadField { .. } => "bad_field",
+            Self::NothingDecoded { .. } => "nothing_decoded",
+            Self::Mapping { .. } => "mapping",
+            Self::Align { .. } => "align",
+        }
+    }
 }

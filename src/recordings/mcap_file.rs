@@ -152,8 +152,20 @@ const MAGIC: &[u8] = mcap::MAGIC;
 
 impl McapFile {
     /// Reads `path` and validates its framing (magic bytes, summary section).
+    ///
+    /// Files larger than [`MAX_FILE_BYTES`] are rejected before anything is read.
     pub fn open(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|source| RecordingError::Io { path: path.to_path_buf(), source })?;
+        let io = |source| RecordingError::Io { path: path.to_path_buf(), source };
+        let len = std::fs::metadata(path).map_err(io)?.len();
+        if len > MAX_FILE_BYTES {
+            return Err(RecordingError::TooLarge {
+                path: path.to_path_buf(),
+                what: "file size".into(),
+                value: len,
+                limit: MAX_FILE_BYTES,
+            });
+        }
+        let bytes = std::fs::read(path).map_err(io)?;
         Self::from_bytes(path, bytes)
     }
 
@@ -223,6 +235,60 @@ impl McapFile {
         }
     }
 
+    /// Every Metadata record of the file, in file order: `(name, key/value map)`.
+    ///
+    /// Uses the summary's metadata indexes when there are any (each index is checked
+    /// against the file bounds before it is followed), else scans the top-level records
+    /// (Metadata records are never inside chunks).
+    pub fn metadata(&self) -> Result<Vec<(String, BTreeMap<String, String>)>> {
+        let mut out = Vec::new();
+        let corrupt = |reason: String| RecordingError::Corrupt { path: self.path.clone(), reason };
+        match &self.summary {
+            Some(s) if !s.metadata_indexes.is_empty() => {
+                let mut indexes: Vec<&mcap::records::MetadataIndex> = s.metadata_indexes.iter().collect();
+                indexes.sort_by_key(|m| m.offset);
+                for m in indexes {
+                    let range = usize::try_from(m.offset)
+                        .ok()
+                        .zip(usize::try_from(m.length).ok())
+                        .and_then(|(a, n)| Some(a..a.checked_add(n)?))
+                        .filter(|r| r.end <= self.bytes.len())
+                        .ok_or_else(|| {
+                            corrupt(format!(
+                                "metadata index `{}` points at bytes {}+{} outside the {}-byte file",
+                                m.name,
+                                m.offset,
+                                m.length,
+                                self.bytes.len()
+                            ))
+                        })?;
+                    match mcap::read::LinearReader::sans_magic(&self.bytes[range]).next() {
+                        Some(Ok(mcap::records::Record::Metadata(md))) => out.push((md.name, md.metadata)),
+                        Some(Err(e)) => return Err(self.mcap_err(&format!("reading metadata `{}`", m.name), e)),
+                        _ => {
+                            return Err(corrupt(format!(
+                                "metadata index `{}` at byte {} does not point at a Metadata record",
+                                m.name, m.offset
+                            )));
+                        }
+                    }
+                }
+            }
+            _ => {
+                let reader = mcap::read::LinearReader::new(&self.bytes)
+                    .map_err(|e| self.mcap_err("scanning for metadata records", e))?;
+                for rec in reader {
+                    match rec.map_err(|e| self.mcap_err("scanning for metadata records", e))? {
+                        mcap::records::Record::Metadata(md) => out.push((md.name, md.metadata)),
+                        mcap::records::Record::DataEnd(_) => break,
+                        _ => {}
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
     /// Summary using the Statistics record when present, else streaming counts.
     pub fn summary(&self) -> Result<RecordingSummary> {
         let stats = self.summary.as_ref().and_then(|s| s.stats.as_ref());
@@ -265,7 +331,7 @@ impl McapFile {
         // channel id -> (channel, count, first, last)
         let mut seen: BTreeMap<u16, (Arc<mcap::Channel<'static>>, u64, u64, u64)> = BTreeMap::new();
         let mut stream =
-            mcap::MessageStream::new(&self.bytes).map_err(|e| self.mcap_err("starting the linear message scan", e))?;
+            mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into()).map_err(|e| self.mcap_err("starting the linear message scan", e))?;
         let mut total = 0u64;
         let (mut start, mut end) = (u64::MAX, 0u64);
         for (i, msg) in stream.by_ref().enumerate() {
@@ -364,9 +430,16 @@ impl McapFile {
                             chunk.chunk_start_offset, chunk.chunk_length
                         )
                     };
-                    check_chunk(&self.bytes, chunk).map_err(|reason| RecordingError::NotMcap {
-                        path: self.path.clone(),
-                        reason: format!("{}: {reason}", ctx()),
+                    check_chunk(&self.bytes, chunk).map_err(|e| match e {
+                        ChunkProblem::Corrupt(reason) => {
+                            RecordingError::Corrupt { path: self.path.clone(), reason: format!("{}: {reason}", ctx()) }
+                        }
+                        ChunkProblem::TooLarge(value) => RecordingError::TooLarge {
+                            path: self.path.clone(),
+                            what: format!("{}: uncompressed chunk size", ctx()),
+                            value,
+                            limit: MAX_CHUNK_BYTES,
+                        },
                     })?;
                     let start = chunk.chunk_start_offset as usize;
                     let end = start.saturating_add(chunk.chunk_length as usize).min(self.bytes.len());
@@ -375,7 +448,13 @@ impl McapFile {
                     // chunk's (validated) uncompressed size, so a corrupt record
                     // length cannot trigger a huge allocation, and payloads are
                     // borrowed from the decompressed chunk instead of copied.
-                    let limit = (chunk.uncompressed_size.max(chunk.chunk_length)) as usize;
+                    // Both sizes are bounded: the uncompressed size by
+                    // `check_chunk` (≤ MAX_CHUNK_BYTES), the record length by
+                    // the file's real size, so a declared length cannot make
+                    // the reader reserve more than that.
+                    let limit = usize::try_from(chunk.uncompressed_size)
+                        .unwrap_or(usize::MAX)
+                        .max(usize::try_from(chunk.chunk_length).unwrap_or(usize::MAX).min(self.bytes.len()));
                     let mut reader = mcap::sans_io::LinearReader::new_with_options(
                         mcap::sans_io::LinearReaderOptions::default()
                             .with_skip_start_magic(true)
@@ -397,7 +476,7 @@ impl McapFile {
                                     continue;
                                 }
                                 let (h, payload) =
-                                    parse_message_header(data).ok_or_else(|| RecordingError::NotMcap {
+                                    parse_message_header(data).ok_or_else(|| RecordingError::Corrupt {
                                         path: self.path.clone(),
                                         reason: format!("{}: message record shorter than its 22-byte header", ctx()),
                                     })?;
@@ -419,7 +498,7 @@ impl McapFile {
                 }
             }
             _ => {
-                let stream = mcap::MessageStream::new(&self.bytes)
+                let stream = mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into())
                     .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
                 for msg in stream {
                     let msg = msg.map_err(|e| self.mcap_err(&format!("streaming message #{index}"), e))?;
@@ -524,13 +603,38 @@ fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Largest uncompressed chunk accepted (writers use 1-8 MiB chunks).
-const MAX_CHUNK_BYTES: u64 = 1 << 30;
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Largest recording accepted: the whole file is read into memory.
+pub const MAX_FILE_BYTES: u64 = 4 << 30;
 
 /// Cross-checks a chunk record against its index before the mcap crate
 /// decompresses it: `Summary::stream_chunk` sizes its output buffer from the
 /// chunk header without a limit, so a corrupt size would abort the process
 /// with an allocation failure instead of returning an error.
-fn check_chunk(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::Result<(), String> {
+fn check_chunk(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::Result<(), ChunkProblem> {
+    check_chunk_layout(bytes, index)?;
+    if index.uncompressed_size > MAX_CHUNK_BYTES {
+        return Err(ChunkProblem::TooLarge(index.uncompressed_size));
+    }
+    Ok(())
+}
+
+/// Why a chunk is refused before decompression.
+enum ChunkProblem {
+    /// Inconsistent sizes or offsets.
+    Corrupt(String),
+    /// Declared uncompressed size above [`MAX_CHUNK_BYTES`].
+    TooLarge(u64),
+}
+
+impl From<String> for ChunkProblem {
+    fn from(s: String) -> Self {
+        ChunkProblem::Corrupt(s)
+    }
+}
+
+fn check_chunk_layout(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::Result<(), String> {
     let start = usize::try_from(index.chunk_start_offset).map_err(|_| "chunk offset out of range".to_string())?;
     let rd = |at: usize, n: usize| -> std::result::Result<&[u8], String> {
         at.checked_add(n)
@@ -551,11 +655,6 @@ fn check_chunk(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::
             "chunk header sizes (uncompressed {uncompressed}, compressed {compressed}) disagree with the chunk index \
              ({}, {}); the file is corrupt",
             index.uncompressed_size, index.compressed_size
-        ));
-    }
-    if uncompressed > MAX_CHUNK_BYTES {
-        return Err(format!(
-            "chunk claims {uncompressed} uncompressed bytes, more than the {MAX_CHUNK_BYTES}-byte limit"
         ));
     }
     if compression.is_empty() && uncompressed != compressed {

@@ -17,6 +17,8 @@
 //!    [`ChannelSeries`] + [`DecodeFailure`]s.
 //! 5. [`align()`] (`align`): uniform grid + [`GapRecord`]s.
 //!
+//! 6. [`write_run`] (`export`): the other direction, simulated series → an MCAP file.
+//!
 //! Only step 1 touches a path; decoders and alignment work on slices.
 //!
 //! # Which type for which job
@@ -27,6 +29,7 @@
 pub mod align;
 pub mod decode;
 pub mod error;
+pub mod export;
 pub mod mapping;
 pub mod mcap_file;
 pub mod plan;
@@ -40,7 +43,8 @@ pub use mapping::{
 };
 pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, TopicSummary};
 pub use plan::{ChannelAssignment, ReadPlan};
-pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, read_mcap, read_recording};
+pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, TimeBackwards, read_mcap, read_recording};
+pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
 
 #[doc(hidden)]
 pub mod testing;

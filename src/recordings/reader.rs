@@ -97,6 +97,29 @@ pub struct Recording {
     pub series: Vec<ChannelSeries>,
     /// Messages that failed to decode.
     pub failures: Vec<DecodeFailure>,
+    /// Channels whose sample times run backwards in file order (their series were sorted).
+    pub backwards: Vec<TimeBackwards>,
+}
+
+/// A channel whose sample times decrease somewhere in file order.
+///
+/// MCAP does not require time order, but within one channel a clock that steps back
+/// usually means a recorder restart or a clock jump; the samples are sorted so the
+/// series stays usable, and the step is reported.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeBackwards {
+    /// Surface channel.
+    pub channel: SurfaceChannel,
+    /// Topic.
+    pub topic: String,
+    /// Number of samples earlier than their predecessor.
+    pub steps: usize,
+    /// Read-order index of the first such message.
+    pub first_message_index: u64,
+    /// Time of the sample before the first step back, s (same origin as `t_s`).
+    pub first_from_s: f64,
+    /// Time it stepped back to, s.
+    pub first_to_s: f64,
 }
 
 impl Recording {
@@ -105,6 +128,11 @@ impl Recording {
         self.series.iter().find(|s| s.channel == channel)
     }
 }
+
+/// Most samples decoded from one recording (16 bytes each while collected: 1.6 GB).
+/// Chunks can compress far better than real sensor data does, so the file size alone
+/// does not bound the decoded size.
+pub const MAX_DECODED_SAMPLES: usize = 100_000_000;
 
 /// A series being collected: channel, topic, nominal rate, (t, value) pairs.
 type Pending = (SurfaceChannel, String, Option<f64>, Vec<(f64, f64)>);
@@ -125,6 +153,8 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
 
     // Per surface channel, raw (t, v) pairs; index by channel id for the hot loop.
     let mut series: Vec<Pending> = Vec::new();
+    // A message record takes at least 31 bytes (opcode, length, 22-byte header) before compression.
+    let capacity_cap = file.bytes().len() / 31;
     // Dense routing table indexed by channel id: one bounds-checked load per
     // message instead of a hash lookup.
     let max_id = plan.assignments.iter().map(|a| a.channel_id as usize).max().unwrap_or(0);
@@ -133,17 +163,27 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
         let si = match series.iter().position(|s| s.0 == a.channel) {
             Some(si) => si,
             None => {
-                series.push((
-                    a.channel,
-                    a.topic.clone(),
-                    a.nominal_rate_hz,
-                    Vec::with_capacity(a.message_count as usize),
-                ));
+                // The count comes from the file's Statistics record, which a
+                // corrupt or crafted file can inflate: the capacity is only a
+                // hint, capped by what the file could hold.
+                let cap = usize::try_from(a.message_count).unwrap_or(usize::MAX).min(capacity_cap);
+                series.push((a.channel, a.topic.clone(), a.nominal_rate_hz, Vec::with_capacity(cap)));
                 series.len() - 1
             }
         };
         route[a.channel_id as usize] = Some((ai, si));
     }
+    let mut backwards: Vec<TimeBackwards> = series
+        .iter()
+        .map(|s| TimeBackwards {
+            channel: s.0,
+            topic: s.1.clone(),
+            steps: 0,
+            first_message_index: 0,
+            first_from_s: 0.0,
+            first_to_s: 0.0,
+        })
+        .collect();
     let mut failures = Vec::new();
     let mut decoded = 0usize;
     file.for_each_message(|m| {
@@ -171,7 +211,26 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
                 };
                 let t = (t_ns - t0_ns as i64) as f64 * 1e-9;
                 let v = a.conversion.apply(s.value);
+                if decoded >= MAX_DECODED_SAMPLES {
+                    return Err(RecordingError::TooLarge {
+                        path: file.path().to_path_buf(),
+                        what: "decoded samples".into(),
+                        value: decoded as u64 + 1,
+                        limit: MAX_DECODED_SAMPLES as u64,
+                    });
+                }
                 if v.is_finite() {
+                    if let Some(&(prev, _)) = series[si].3.last()
+                        && t < prev
+                    {
+                        let b = &mut backwards[si];
+                        if b.steps == 0 {
+                            b.first_message_index = m.index;
+                            b.first_from_s = prev;
+                            b.first_to_s = t;
+                        }
+                        b.steps += 1;
+                    }
                     series[si].3.push((t, v));
                     decoded += 1;
                 } else {
@@ -207,5 +266,6 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
             ChannelSeries { channel, topic, t_s, value, nominal_rate_hz, stats }
         })
         .collect();
-    Ok(Recording { summary, plan, t0_ns, series, failures })
+    backwards.retain(|b| b.steps > 0);
+    Ok(Recording { summary, plan, t0_ns, series, failures, backwards })
 }

@@ -25,14 +25,32 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::{MappingSpec, McapFile, Recording, SurfaceChannel, ValidMapping, align, read_mcap};
 
-/// Where the recordings are: a directory scanned recursively for `*.mcap`, or explicit files.
+/// Where the recordings are: a directory scanned recursively for `*.mcap`, explicit
+/// files, or the file list of a dataset written by an upstream stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum RecordingsSource {
     /// A directory, scanned recursively (hidden entries skipped), files sorted by path.
+    /// Relative paths are relative to the working directory, like every input path.
     Dir(PathBuf),
     /// An explicit list of files.
     Files(Vec<PathBuf>),
+    /// `{ dataset = "exported_recordings" }`: the files listed in the `path` column
+    /// (relative to the output root) of a dataset in the output root, e.g. the one the
+    /// `export_mcap` stage writes. Makes ingest depend on that stage, so it runs after it
+    /// and reruns when the export changes, wherever `--out` points.
+    Dataset {
+        /// Dataset name in the output root.
+        dataset: String,
+    },
+}
+
+/// One file to ingest.
+struct Source {
+    path: PathBuf,
+    trip_id: String,
+    /// SHA-256 the listing dataset recorded for the file, if any.
+    expected_sha256: Option<String>,
 }
 
 /// How a recording's trip id is derived.
@@ -72,6 +90,10 @@ pub struct IngestConfig {
 pub struct IngestStage {
     config: IngestConfig,
     mapping: ValidMapping,
+    /// `config.mapping` as read: a relative path missing from the working directory
+    /// falls back to the source checkout, like the simulate stage's inputs, so the
+    /// built-in quickstart runs from any directory.
+    mapping_path: PathBuf,
 }
 
 /// Reads and checks a mapping file.
@@ -95,15 +117,20 @@ impl IngestStage {
         {
             return Err(spec.problem(&["recordings"], "empty list; give a directory or at least one file"));
         }
-        let mapping = load_mapping(&config.mapping).map_err(|m| spec.problem(&["mapping"], m))?;
+        let mapping_path = crate::stages::simulate::resolve(&config.mapping);
+        let mapping = load_mapping(&mapping_path).map_err(|m| spec.problem(&["mapping"], m))?;
         if mapping.channels.is_empty() {
             return Err(spec.problem(&["mapping"], "the mapping has no [[channels]]; nothing would be ingested"));
         }
-        Ok(Box::new(IngestStage { config, mapping }))
+        Ok(Box::new(IngestStage { config, mapping, mapping_path }))
     }
 
-    /// The recordings to ingest, sorted by path, each with its trip id.
-    fn files(&self) -> Result<Vec<(PathBuf, String)>, String> {
+    /// The recordings to ingest, sorted by path, each with its trip id; `out` (the
+    /// output root) is needed for a dataset source only.
+    fn files(&self, out: Option<&Path>) -> Result<Vec<Source>, String> {
+        let plain = |v: Vec<(PathBuf, String)>| {
+            v.into_iter().map(|(path, trip_id)| Source { path, trip_id, expected_sha256: None }).collect()
+        };
         match &self.config.recordings {
             RecordingsSource::Dir(root) => {
                 if !root.is_dir() {
@@ -115,25 +142,39 @@ impl IngestStage {
                 let mut files = Vec::new();
                 scan(root, &mut files)?;
                 files.sort();
-                Ok(files
-                    .into_iter()
-                    .map(|p| {
-                        let t = self.trip(Some(root), &p);
-                        (p, t)
-                    })
-                    .collect())
+                Ok(plain(
+                    files
+                        .into_iter()
+                        .map(|p| {
+                            let t = self.trip(Some(root), &p);
+                            (p, t)
+                        })
+                        .collect(),
+                ))
             }
             RecordingsSource::Files(list) => {
                 let mut files = list.clone();
                 files.sort();
                 files.dedup();
-                Ok(files
-                    .into_iter()
-                    .map(|p| {
-                        let t = self.trip(None, &p);
-                        (p, t)
-                    })
-                    .collect())
+                Ok(plain(
+                    files
+                        .into_iter()
+                        .map(|p| {
+                            let t = self.trip(None, &p);
+                            (p, t)
+                        })
+                        .collect(),
+                ))
+            }
+            RecordingsSource::Dataset { dataset } => {
+                let out = out.ok_or("a dataset source is listed at run time only")?;
+                let mut files = listed_files(out, dataset)?;
+                files.sort_by(|a, b| a.path.cmp(&b.path));
+                files.dedup_by(|a, b| a.path == b.path);
+                for f in &mut files {
+                    f.trip_id = self.trip(None, &f.path);
+                }
+                Ok(files)
             }
         }
     }
@@ -158,6 +199,35 @@ impl IngestStage {
             }
         }
     }
+}
+
+/// The files a dataset lists: `path` (relative to the output root) and, when present,
+/// `sha256` of the content the listing stage wrote.
+fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, String> {
+    use crate::stages::ml_data::col_str;
+    use arrow::array::Array;
+    let ds = crate::dataset::Dataset::open(&out.join(dataset))
+        .map_err(|e| format!("recordings dataset `{dataset}`: {e}"))?;
+    let mut files = Vec::new();
+    for f in &ds.files {
+        let what = format!("{dataset} {}", f.rel_path);
+        for b in crate::dataset::read_file(f).map_err(|e| format!("{what}: {e}"))? {
+            let paths = col_str(&b, "path", &what).map_err(|e| e.to_string())?;
+            let sha = b.schema().index_of("sha256").is_ok().then(|| col_str(&b, "sha256", &what)).transpose();
+            let sha = sha.map_err(|e| e.to_string())?;
+            for i in 0..b.num_rows() {
+                if paths.is_null(i) {
+                    return Err(format!("{what}: row {i}: `path` is null"));
+                }
+                files.push(Source {
+                    path: out.join(paths.value(i)),
+                    trip_id: String::new(),
+                    expected_sha256: sha.filter(|c| c.is_valid(i)).map(|c| c.value(i).to_string()),
+                });
+            }
+        }
+    }
+    Ok(files)
 }
 
 /// Recursive `*.mcap` listing; hidden entries (`.name`) are skipped.
@@ -196,6 +266,7 @@ pub fn recordings_schema() -> SchemaRef {
         plain_field("path", DataType::Utf8, "file path as scanned"),
         plain_field("trip_id", DataType::Utf8, "trip the recording belongs to"),
         plain_field("status", DataType::Utf8, "ok | partial | failed"),
+        field("error_kind", DataType::Utf8, true, None, "failure category (docs/stages/ingest.md); null when ok"),
         field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
         field("start_time_ns", DataType::Int64, true, Some("ns"), "earliest message log time, ns since the Unix epoch"),
         field("end_time_ns", DataType::Int64, true, Some("ns"), "latest message log time, ns since the Unix epoch"),
@@ -259,6 +330,7 @@ struct Outcome {
     trip_id: String,
     recording_id: Option<String>,
     status: &'static str,
+    error_kind: Option<&'static str>,
     error: Option<String>,
     start_ns: Option<i64>,
     end_ns: Option<i64>,
@@ -274,12 +346,13 @@ struct Outcome {
 }
 
 impl Outcome {
-    fn failed(path: &Path, trip_id: &str, recording_id: Option<String>, error: String) -> Self {
+    fn failed(path: &Path, trip_id: &str, recording_id: Option<String>, kind: &'static str, error: String) -> Self {
         Outcome {
             path: path.display().to_string(),
             trip_id: trip_id.to_string(),
             recording_id,
             status: "failed",
+            error_kind: Some(kind),
             error: Some(error),
             start_ns: None,
             end_ns: None,
@@ -301,25 +374,37 @@ fn ns(v: u64) -> i64 {
 }
 
 /// Ingests one file; never panics on its content, every problem becomes a `failed` outcome.
-fn ingest_one(path: &Path, trip_id: &str, mapping: &ValidMapping, schema: &SchemaRef) -> Outcome {
+fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outcome {
+    let (path, trip_id) = (src.path.as_path(), src.trip_id.as_str());
     let file = match McapFile::open(path) {
         Ok(f) => f,
-        Err(e) => return Outcome::failed(path, trip_id, file_sha256(path).ok(), e.to_string()),
+        Err(e) => return Outcome::failed(path, trip_id, file_sha256(path).ok(), e.kind(), e.to_string()),
     };
     let id = file.recording_id();
+    if let Some(expected) = &src.expected_sha256
+        && *expected != id
+    {
+        let e = format!(
+            "{}: content (sha256 {id}) differs from the sha256 {expected} its listing dataset recorded; the file \
+             changed after it was written (rerun the stage that wrote it, e.g. with --force)",
+            path.display()
+        );
+        return Outcome::failed(path, trip_id, Some(id), "changed_since_listed", e);
+    }
     let rec = match read_mcap(&file, mapping) {
         Ok(r) => r,
-        Err(e) => return Outcome::failed(path, trip_id, Some(id), e.to_string()),
+        Err(e) => return Outcome::failed(path, trip_id, Some(id), e.kind(), e.to_string()),
     };
     drop(file);
-    let mut out = Outcome::failed(path, trip_id, Some(id.clone()), String::new());
+    let mut out = Outcome::failed(path, trip_id, Some(id.clone()), "", String::new());
     out.start_ns = Some(ns(rec.summary.start_log_time_ns));
     out.end_ns = Some(ns(rec.summary.end_log_time_ns));
     out.messages = Some(ns(rec.summary.message_count));
     out.decode_failures = rec.failures.len() as i64;
     match surface(&rec, mapping, &id, schema, &mut out) {
         Ok(()) => out,
-        Err(e) => {
+        Err((kind, e)) => {
+            out.error_kind = Some(kind);
             out.error = Some(format!("{}: {e}", path.display()));
             out.surface = None;
             out.samples = 0;
@@ -340,20 +425,26 @@ fn surface(
     id: &str,
     schema: &SchemaRef,
     out: &mut Outcome,
-) -> Result<(), String> {
+) -> Result<(), (&'static str, String)> {
     let series: Vec<_> = rec.series.iter().filter(|s| !s.t_s.is_empty()).cloned().collect();
     if series.is_empty() {
         let topics: Vec<&str> = mapping.channels.iter().map(|c| c.topic.as_str()).collect();
         return Err(if rec.plan.assignments.is_empty() {
             let file_topics: Vec<&str> = rec.summary.topics.iter().map(|t| t.topic.as_str()).collect();
-            format!(
-                "no mapped topics: none of the mapping's topics {topics:?} is in the file (file topics: {file_topics:?})"
+            let kind = if rec.summary.message_count == 0 { "empty" } else { "no_mapped_topics" };
+            (
+                kind,
+                format!(
+                    "no mapped topics: none of the mapping's topics {topics:?} is in the file (file topics: \
+                     {file_topics:?}, {} messages)",
+                    rec.summary.message_count
+                ),
             )
         } else {
-            format!("mapped topics {topics:?} are present but have no messages")
+            ("empty", format!("mapped topics {topics:?} are present but have no messages"))
         });
     }
-    let frame = align(&series, &mapping.alignment).map_err(|e| e.to_string())?;
+    let frame = align(&series, &mapping.alignment).map_err(|e| (e.kind(), e.to_string()))?;
     let origin = frame.t_s.first().copied().unwrap_or(0.0);
     out.aligned_start_ns = Some(ns(rec.t0_ns).saturating_add((origin * 1e9).round() as i64));
     for s in &series {
@@ -390,32 +481,50 @@ fn surface(
         columns.push(Arc::new(Float64Array::from(col)));
     }
     columns.push(Arc::new(BooleanArray::from(in_gap)));
-    out.surface = Some(RecordBatch::try_new(schema.clone(), columns).map_err(|e| e.to_string())?);
+    out.surface = Some(RecordBatch::try_new(schema.clone(), columns).map_err(|e| ("internal", e.to_string()))?);
     out.samples = n as i64;
 
-    let mut problems = Vec::new();
+    // (kind, message); the first kind names the row's error_kind.
+    let mut problems: Vec<(&'static str, String)> = Vec::new();
     for (c, topic) in &rec.plan.missing {
-        problems.push(format!("channel {c} missing (topic {topic} not in file)"));
+        problems.push(("missing_channel", format!("channel {c} missing (topic {topic} not in file)")));
     }
     for s in rec.series.iter().filter(|s| s.t_s.is_empty()) {
-        problems.push(format!("channel {} missing (topic {} has no messages)", s.channel, s.topic));
+        problems.push(("missing_channel", format!("channel {} missing (topic {} has no messages)", s.channel, s.topic)));
     }
     if let Some(f) = rec.failures.first() {
-        problems.push(format!(
+        let kind = if rec.failures.iter().all(|f| f.reason.starts_with("non-finite")) {
+            "non_finite_values"
+        } else {
+            "decode_failures"
+        };
+        problems.push((kind, format!(
             "{} mapped messages did not decode; first: topic {} sequence {} log time {} ns: {}",
             rec.failures.len(),
             f.topic,
             f.sequence,
             f.log_time_ns,
             f.reason
+        )));
+    }
+    for b in &rec.backwards {
+        problems.push((
+            "time_backwards",
+            format!(
+                "time runs backwards on topic {} ({} samples earlier than their predecessor; first at message {}: \
+                 {:.9} s after {:.9} s); samples were sorted by time",
+                b.topic, b.steps, b.first_message_index, b.first_to_s, b.first_from_s
+            ),
         ));
     }
     if problems.is_empty() {
         out.status = "ok";
+        out.error_kind = None;
         out.error = None;
     } else {
         out.status = "partial";
-        out.error = Some(problems.join("; "));
+        out.error_kind = Some(problems[0].0);
+        out.error = Some(problems.into_iter().map(|p| p.1).collect::<Vec<_>>().join("; "));
     }
     Ok(())
 }
@@ -439,6 +548,7 @@ fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
         s(|r| Some(&r.path)),
         s(|r| Some(&r.trip_id)),
         s(|r| Some(r.status)),
+        s(|r| r.error_kind),
         s(|r| r.error.as_deref()),
         i(|r| r.start_ns),
         i(|r| r.end_ns),
@@ -498,10 +608,14 @@ impl Stage for IngestStage {
         let label = match &self.config.recordings {
             RecordingsSource::Dir(d) => d.display().to_string(),
             RecordingsSource::Files(_) => "recordings".into(),
+            // The listing dataset's content hash covers each file's sha256.
+            RecordingsSource::Dataset { dataset } => {
+                return vec![StageInput::File(self.mapping_path.clone()), StageInput::Dataset(dataset.clone())];
+            }
         };
         // A listing error here yields an empty set; `run` reports it.
-        let paths = self.files().unwrap_or_default().into_iter().map(|(p, _)| p).collect();
-        vec![StageInput::File(self.config.mapping.clone()), StageInput::Files { label, paths }]
+        let paths = self.files(None).unwrap_or_default().into_iter().map(|f| f.path).collect();
+        vec![StageInput::File(self.mapping_path.clone()), StageInput::Files { label, paths }]
     }
 
     fn outputs(&self) -> Vec<String> {
@@ -513,13 +627,13 @@ impl Stage for IngestStage {
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
-        let files = self.files()?;
+        let files = self.files(Some(ctx.out()))?;
         let schema = surface_schema();
         let bar = crate::progress::bar(files.len() as u64, "ingest");
         let mut rows: Vec<Outcome> = files
             .par_iter()
-            .map(|(p, trip)| {
-                let o = ingest_one(p, trip, &self.mapping, &schema);
+            .map(|src| {
+                let o = ingest_one(src, &self.mapping, &schema);
                 bar.inc(1);
                 o
             })

@@ -3,6 +3,7 @@
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
 pub mod evaluate;
+pub mod export_mcap;
 pub mod fatigue;
 pub mod features;
 pub mod ingest;
@@ -19,6 +20,7 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("features", features::FeaturesStage::factory);
     registry.register("train", train::TrainStage::factory);
     registry.register("evaluate", evaluate::EvaluateStage::factory);
+    registry.register("export_mcap", export_mcap::ExportMcapStage::factory);
     registry.register("ingest", ingest::IngestStage::factory);
     registry.register("fatigue", fatigue::FatigueStage::factory);
 }

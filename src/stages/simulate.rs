@@ -84,7 +84,7 @@ pub struct SimulateStage {
 
 /// A relative input path that is missing from the working directory falls back to the source checkout
 /// the binary was built from, so the built-in quickstart (`datasets/...` paths) runs from any directory.
-fn resolve(path: &std::path::Path) -> PathBuf {
+pub(crate) fn resolve(path: &std::path::Path) -> PathBuf {
     if path.is_relative() && !path.exists() {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
         if p.exists() {

@@ -1,0 +1,474 @@
+//! `export_mcap`: simulated runs (`runs`, `surface`, optionally `downhole`) → one MCAP
+//! recording per run plus the `exported_recordings` dataset that lists them.
+//!
+//! Files go to `<out>/<dir>/<trip>/<label>-<run_id>.mcap` (format: `recordings::export`).
+//! The stage owns `<out>/<dir>`: it builds the new tree in a hidden sibling directory and
+//! swaps it in only when every run was written, so a failed export leaves the previous
+//! tree intact and a finished one never mixes old and new files. `ingest` reads them back
+//! with `recordings = { dataset = "exported_recordings" }` and the mapping
+//! `datasets/mappings/drilltwin_export.toml`. `drilltwin export-mcap` calls
+//! [`export_runs`] directly. Column reference: docs/stages/ingest.md.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Component, Path, PathBuf};
+use std::sync::Arc;
+
+use arrow::array::{Array, AsArray, RecordBatch};
+use arrow::datatypes::{DataType, Schema, SchemaRef, UInt64Type};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::hash::sha256_hex;
+use crate::dataset::units::{field, plain_field, si_field};
+use crate::dataset::{Dataset, read_file};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use crate::recordings::export::DEFAULT_EPOCH_NS;
+use crate::recordings::{ExportOptions, ExportSeries, SurfaceChannel, write_run};
+use crate::stages::ml_data::{col_bool, col_f64, col_str, ints, partition_value, strings, write_atomic};
+
+/// `[stages.export_mcap]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportMcapConfig {
+    /// Directory under the output root that receives the files (owned by the stage). Default `mcap`.
+    #[serde(default = "default_dir")]
+    pub dir: String,
+    /// Trip name: the sub-directory of `dir`, which ingest turns into the trip id. Default `simulated`.
+    #[serde(default = "default_trip")]
+    pub trip: String,
+    /// Only these runs: each entry is a run id or a label (default: every run).
+    #[serde(default)]
+    pub runs: Vec<String>,
+    /// At most this many runs per measured label, the first by run id (default: no limit).
+    #[serde(default)]
+    pub per_label: Option<usize>,
+    /// Also export the downhole truth channels (`/downhole/...`). Default false.
+    #[serde(default)]
+    pub downhole: bool,
+    /// Log time of t = 0, ns since the Unix epoch. Default 2024-01-01T00:00:00Z.
+    #[serde(default = "default_epoch")]
+    pub epoch_ns: u64,
+}
+
+fn default_dir() -> String {
+    "mcap".into()
+}
+fn default_trip() -> String {
+    "simulated".into()
+}
+fn default_epoch() -> u64 {
+    DEFAULT_EPOCH_NS
+}
+
+/// What to export and how (shared by the stage and `drilltwin export-mcap`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportRequest {
+    /// Run ids or labels to keep (empty: all).
+    pub runs: Vec<String>,
+    /// At most this many runs per label.
+    pub per_label: Option<usize>,
+    /// Include `/downhole/...` channels.
+    pub downhole: bool,
+    /// Trip sub-directory.
+    pub trip: String,
+    /// Writer options.
+    pub options: ExportOptions,
+}
+
+/// One written file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportedFile {
+    /// Path relative to the export root, `/`-separated: `<trip>/<label>-<run_id>.mcap`.
+    pub rel_path: String,
+    /// Run id.
+    pub run_id: String,
+    /// Measured label.
+    pub label: String,
+    /// Intended label (empty when the `runs` dataset is not available).
+    pub intended_label: String,
+    /// Scenario name (empty when the `runs` dataset is not available).
+    pub scenario: String,
+    /// Lowercase hex SHA-256 of the file (= ingest's recording id).
+    pub sha256: String,
+    /// Messages written.
+    pub messages: u64,
+    /// File size, bytes.
+    pub bytes: u64,
+    /// Samples per channel.
+    pub samples: u64,
+    /// Last minus first sample time, s.
+    pub duration_s: f64,
+}
+
+/// Surface column → (topic, quantity, SI unit).
+const SURFACE: [(&str, SurfaceChannel); 5] = [
+    ("motor_current_a", SurfaceChannel::MotorCurrent),
+    ("axial_accel_m_s2", SurfaceChannel::AxialAcceleration),
+    ("rotary_speed_rad_s", SurfaceChannel::RotarySpeed),
+    ("hook_load_n", SurfaceChannel::HookLoad),
+    ("surface_torque_nm", SurfaceChannel::SurfaceTorque),
+];
+
+/// Downhole column → (quantity, SI unit); `contact` (Boolean) is exported as 0/1.
+const DOWNHOLE: [(&str, &str, &str); 7] = [
+    ("bit_speed_rad_s", "bit_speed", "rad/s"),
+    ("wob_n", "wob", "N"),
+    ("bit_torque_nm", "bit_torque", "N*m"),
+    ("lateral_disp_m", "lateral_disp", "m"),
+    ("lateral_x_m", "lateral_x", "m"),
+    ("lateral_y_m", "lateral_y", "m"),
+    ("contact", "contact", "1"),
+];
+
+/// Topic of a surface channel in exported files.
+pub fn surface_topic(c: SurfaceChannel) -> String {
+    format!("/surface/{}", c.name())
+}
+
+/// Identity of a run from the `runs` dataset.
+#[derive(Debug, Clone, Default)]
+struct RunInfo {
+    string: String,
+    scenario: String,
+    intended_label: String,
+    seed: Option<u64>,
+    run_index: Option<u64>,
+    sample_rate_hz: Option<f64>,
+}
+
+/// One run's series: times and named columns.
+#[derive(Debug, Default)]
+struct Series {
+    label: String,
+    t: Vec<f64>,
+    cols: BTreeMap<String, Vec<f64>>,
+}
+
+fn read_runs_info(runs: &Dataset) -> Result<BTreeMap<String, RunInfo>, StageError> {
+    let mut out = BTreeMap::new();
+    for f in &runs.files {
+        let what = format!("runs {}", f.rel_path);
+        for b in read_file(f)? {
+            let id = col_str(&b, "run_id", &what)?;
+            let string = col_str(&b, "string", &what)?;
+            let scenario = col_str(&b, "scenario", &what)?;
+            let intended = col_str(&b, "intended_label", &what)?;
+            let rate = col_f64(&b, "sample_rate_hz", &what)?;
+            let u = |name: &str| b.column_by_name(name).and_then(|c| c.as_primitive_opt::<UInt64Type>().cloned());
+            let (seed, index) = (u("seed"), u("run_index"));
+            for i in 0..b.num_rows() {
+                out.insert(
+                    id.value(i).to_string(),
+                    RunInfo {
+                        string: string.value(i).to_string(),
+                        scenario: scenario.value(i).to_string(),
+                        intended_label: intended.value(i).to_string(),
+                        seed: seed.as_ref().map(|c| c.value(i)),
+                        run_index: index.as_ref().map(|c| c.value(i)),
+                        sample_rate_hz: Some(rate.value(i)),
+                    },
+                );
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Reads the selected runs of a `label=`-partitioned series dataset (`surface` or `downhole`).
+fn read_series(
+    ds: &Dataset,
+    name: &str,
+    columns: &[&str],
+    keep: &dyn Fn(&str, &str) -> bool,
+) -> Result<BTreeMap<String, Series>, StageError> {
+    let mut runs: BTreeMap<String, Series> = BTreeMap::new();
+    for f in &ds.files {
+        let what = format!("{name} {}", f.rel_path);
+        let label = partition_value(f, "label")?;
+        for b in read_file(f)? {
+            let ids = col_str(&b, "run_id", &what)?;
+            let t = col_f64(&b, "t_s", &what)?;
+            let cols: Vec<Vec<Option<f64>>> = columns
+                .iter()
+                .map(|c| -> Result<Vec<Option<f64>>, StageError> {
+                    if *c == "contact" {
+                        Ok(col_bool(&b, c, &what)?.iter().map(|v| v.map(|x| if x { 1.0 } else { 0.0 })).collect())
+                    } else {
+                        Ok(col_f64(&b, c, &what)?.iter().collect())
+                    }
+                })
+                .collect::<Result<_, _>>()?;
+            for i in 0..b.num_rows() {
+                let id = ids.value(i);
+                if !keep(id, label) {
+                    continue;
+                }
+                let s = runs.entry(id.to_string()).or_insert_with(|| Series {
+                    label: label.to_string(),
+                    t: Vec::new(),
+                    cols: columns.iter().map(|c| (c.to_string(), Vec::new())).collect(),
+                });
+                if s.label != label {
+                    return Err(format!("{what}: run `{id}` appears under labels `{}` and `{label}`", s.label).into());
+                }
+                if t.is_null(i) {
+                    return Err(format!("{what}: row {i} (run `{id}`): t_s is null").into());
+                }
+                s.t.push(t.value(i));
+                for (c, v) in columns.iter().zip(&cols) {
+                    let x = v[i].ok_or_else(|| format!("{what}: row {i} (run `{id}`): `{c}` is null"))?;
+                    s.cols.get_mut(*c).expect("inserted").push(x);
+                }
+            }
+        }
+    }
+    Ok(runs)
+}
+
+/// Writes the selected runs of `surface` (and `downhole`) under `dest/<trip>/`, one file
+/// per run, each atomically; returns them sorted by path. `runs` supplies scenario and
+/// intended label for the metadata record.
+pub fn export_runs(
+    surface: &Dataset,
+    runs: Option<&Dataset>,
+    downhole: Option<&Dataset>,
+    req: &ExportRequest,
+    dest: &Path,
+) -> Result<Vec<ExportedFile>, StageError> {
+    check_component("trip", &req.trip)?;
+    let info = match runs {
+        Some(r) => read_runs_info(r)?,
+        None => BTreeMap::new(),
+    };
+    let wanted: BTreeSet<&str> = req.runs.iter().map(String::as_str).collect();
+    let keep = |id: &str, label: &str| wanted.is_empty() || wanted.contains(id) || wanted.contains(label);
+    let surface_cols: Vec<&str> = SURFACE.iter().map(|s| s.0).collect();
+    let mut selected = read_series(surface, "surface", &surface_cols, &keep)?;
+    if !wanted.is_empty() {
+        let labels: BTreeSet<&str> = selected.values().map(|s| s.label.as_str()).collect();
+        let unknown: Vec<&&str> =
+            wanted.iter().filter(|w| !selected.contains_key(**w) && !labels.contains(**w)).collect();
+        if !unknown.is_empty() {
+            return Err(format!("runs filter: {unknown:?} match no run id or label of the surface dataset").into());
+        }
+    }
+    if let Some(n) = req.per_label {
+        let mut per: BTreeMap<String, usize> = BTreeMap::new();
+        selected.retain(|_, s| {
+            let c = per.entry(s.label.clone()).or_default();
+            *c += 1;
+            *c <= n
+        });
+    }
+    if selected.is_empty() {
+        return Err("surface: no runs to export (the dataset is empty or the filter removed every run)".into());
+    }
+    let dh = match (req.downhole, downhole) {
+        (false, _) => BTreeMap::new(),
+        (true, None) => return Err("downhole export asked for, but there is no downhole dataset".into()),
+        (true, Some(d)) => {
+            let cols: Vec<&str> = DOWNHOLE.iter().map(|d| d.0).collect();
+            read_series(d, "downhole", &cols, &|id, _| selected.contains_key(id))?
+        }
+    };
+    let dir = dest.join(&req.trip);
+    let jobs: Vec<(&String, &Series)> = selected.iter().collect();
+    let mut files = jobs
+        .par_iter()
+        .map(|(id, s)| export_one(id, s, dh.get(*id), info.get(*id), req, &dir))
+        .collect::<Result<Vec<_>, StageError>>()?;
+    files.sort_by(|a, b| a.rel_path.cmp(&b.rel_path));
+    Ok(files)
+}
+
+fn export_one(
+    run_id: &str,
+    s: &Series,
+    downhole: Option<&Series>,
+    info: Option<&RunInfo>,
+    req: &ExportRequest,
+    dir: &Path,
+) -> Result<ExportedFile, StageError> {
+    let topics: Vec<(String, &str, &str, &[f64], &[f64])> = SURFACE
+        .iter()
+        .map(|(col, c)| (surface_topic(*c), c.name(), c.si_unit(), s.t.as_slice(), s.cols[*col].as_slice()))
+        .chain(downhole.into_iter().flat_map(|d| {
+            DOWNHOLE.iter().map(|(col, q, unit)| (format!("/downhole/{q}"), *q, *unit, d.t.as_slice(), d.cols[*col].as_slice()))
+        }))
+        .collect();
+    let series: Vec<ExportSeries> = topics
+        .iter()
+        .map(|(topic, quantity, unit, t_s, values)| ExportSeries { topic, quantity, unit, t_s, values })
+        .collect();
+    let info = info.cloned().unwrap_or_default();
+    let mut meta = BTreeMap::from([
+        ("run_id".to_string(), run_id.to_string()),
+        ("label".to_string(), s.label.clone()),
+        ("intended_label".to_string(), info.intended_label.clone()),
+        ("scenario".to_string(), info.scenario.clone()),
+        ("string".to_string(), info.string.clone()),
+        ("trip".to_string(), req.trip.clone()),
+        ("epoch_ns".to_string(), req.options.epoch_ns.to_string()),
+    ]);
+    for (k, v) in [("seed", info.seed), ("run_index", info.run_index)] {
+        if let Some(v) = v {
+            meta.insert(k.to_string(), v.to_string());
+        }
+    }
+    if let Some(r) = info.sample_rate_hz {
+        meta.insert("sample_rate_hz".to_string(), format!("{r}"));
+    }
+    let bytes = write_run(&series, &meta, &req.options).map_err(|e| format!("run `{run_id}`: {e}"))?;
+    let name = format!("{}-{run_id}.mcap", s.label);
+    write_atomic(&dir.join(&name), &bytes)?;
+    Ok(ExportedFile {
+        rel_path: format!("{}/{name}", req.trip),
+        run_id: run_id.to_string(),
+        label: s.label.clone(),
+        intended_label: info.intended_label,
+        scenario: info.scenario,
+        sha256: sha256_hex(&bytes),
+        messages: series.iter().map(|x| x.values.len() as u64).sum(),
+        bytes: bytes.len() as u64,
+        samples: s.t.len() as u64,
+        duration_s: s.t.last().copied().unwrap_or(0.0) - s.t.first().copied().unwrap_or(0.0),
+    })
+}
+
+/// A single plain path component: no separators, no `.`/`..`, not hidden.
+fn check_component(key: &str, v: &str) -> Result<(), String> {
+    let mut c = Path::new(v).components();
+    match (c.next(), c.next()) {
+        (Some(Component::Normal(_)), None) if !v.starts_with('.') && !v.contains(['/', '\\']) => Ok(()),
+        _ => Err(format!("`{key}` must be one plain directory name (no `/`, `..` or leading `.`), got `{v}`")),
+    }
+}
+
+/// Schema of `exported_recordings`.
+pub fn exported_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("path", DataType::Utf8, "MCAP file, relative to the output root"),
+        plain_field("run_id", DataType::Utf8, "simulation run"),
+        plain_field("label", DataType::Utf8, "measured label of the run"),
+        plain_field("intended_label", DataType::Utf8, "label the scenario was designed to produce"),
+        plain_field("scenario", DataType::Utf8, "scenario name"),
+        plain_field("trip_id", DataType::Utf8, "trip (sub-directory) the file was written to"),
+        plain_field("sha256", DataType::Utf8, "SHA-256 hex of the file = ingest's recording_id"),
+        plain_field("messages", DataType::Int64, "messages in the file"),
+        field("bytes", DataType::Int64, false, Some("B"), "file size"),
+        plain_field("samples", DataType::Int64, "samples per channel"),
+        si_field("duration_s", DataType::Float64, "last sample time - first sample time"),
+    ]))
+}
+
+/// The stage.
+pub struct ExportMcapStage {
+    config: ExportMcapConfig,
+}
+
+impl ExportMcapStage {
+    /// Factory for the registry.
+    pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
+        let config: ExportMcapConfig = spec.config()?;
+        check_component("dir", &config.dir).map_err(|m| spec.problem(&["dir"], m))?;
+        check_component("trip", &config.trip).map_err(|m| spec.problem(&["trip"], m))?;
+        if config.per_label == Some(0) {
+            return Err(spec.problem(&["per_label"], "must be at least 1 (omit it to export every run)"));
+        }
+        Ok(Box::new(ExportMcapStage { config }))
+    }
+}
+
+impl Stage for ExportMcapStage {
+    fn name(&self) -> &str {
+        "export_mcap"
+    }
+    fn inputs(&self) -> Vec<StageInput> {
+        let mut v = vec![StageInput::Dataset("runs".into()), StageInput::Dataset("surface".into())];
+        if self.config.downhole {
+            v.push(StageInput::Dataset("downhole".into()));
+        }
+        v
+    }
+    fn outputs(&self) -> Vec<String> {
+        vec!["exported_recordings".into()]
+    }
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).unwrap_or_default()
+    }
+    fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
+        let out = ctx.out().to_path_buf();
+        let target = out.join(&self.config.dir);
+        if target.join(crate::dataset::MANIFEST_FILE).exists() {
+            return Err(format!(
+                "export_mcap.dir `{}` is a dataset of the output root; choose another directory",
+                self.config.dir
+            )
+            .into());
+        }
+        let surface = ctx.open("surface")?;
+        let runs = ctx.open("runs")?;
+        let downhole = if self.config.downhole { Some(ctx.open("downhole")?) } else { None };
+        let req = ExportRequest {
+            runs: self.config.runs.clone(),
+            per_label: self.config.per_label,
+            downhole: self.config.downhole,
+            trip: self.config.trip.clone(),
+            options: ExportOptions { epoch_ns: self.config.epoch_ns, ..ExportOptions::default() },
+        };
+        let staging = out.join(format!(".{}.staging-{}", self.config.dir, std::process::id()));
+        let _ = std::fs::remove_dir_all(&staging);
+        let files = match export_runs(&surface, Some(&runs), downhole.as_ref(), &req, &staging) {
+            Ok(f) => f,
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&staging);
+                return Err(e);
+            }
+        };
+        swap_dir(&staging, &target)?;
+        let prefix = |f: &ExportedFile| format!("{}/{}", self.config.dir, f.rel_path);
+        let batch = RecordBatch::try_new(
+            exported_schema(),
+            vec![
+                strings(files.iter().map(prefix)),
+                strings(files.iter().map(|f| &f.run_id)),
+                strings(files.iter().map(|f| &f.label)),
+                strings(files.iter().map(|f| &f.intended_label)),
+                strings(files.iter().map(|f| &f.scenario)),
+                strings(files.iter().map(|_| &self.config.trip)),
+                strings(files.iter().map(|f| &f.sha256)),
+                ints(files.iter().map(|f| f.messages as i64).collect()),
+                ints(files.iter().map(|f| f.bytes as i64).collect()),
+                ints(files.iter().map(|f| f.samples as i64).collect()),
+                crate::stages::ml_data::floats(files.iter().map(|f| f.duration_s).collect()),
+            ],
+        )?;
+        let mut w = ctx.writer("exported_recordings", exported_schema(), &[])?;
+        w.write(&[], &batch)?;
+        ctx.commit(w)?;
+        Ok(())
+    }
+}
+
+/// Replaces `target` by `staging`: the old tree is renamed aside first and removed
+/// after the new one is in place, so `target` is never half-written.
+fn swap_dir(staging: &Path, target: &Path) -> Result<(), StageError> {
+    if !staging.exists() {
+        std::fs::create_dir_all(staging).map_err(|e| format!("creating {}: {e}", staging.display()))?;
+    }
+    let old: Option<PathBuf> = target.exists().then(|| {
+        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        target.with_file_name(format!(".{name}.old-{}", std::process::id()))
+    });
+    if let Some(old) = &old {
+        let _ = std::fs::remove_dir_all(old);
+        std::fs::rename(target, old)
+            .map_err(|e| format!("moving {} aside to {}: {e}", target.display(), old.display()))?;
+    }
+    std::fs::rename(staging, target)
+        .map_err(|e| format!("moving {} to {}: {e}", staging.display(), target.display()))?;
+    if let Some(old) = old {
+        std::fs::remove_dir_all(&old).map_err(|e| format!("removing {}: {e}", old.display()))?;
+    }
+    Ok(())
+}
