@@ -4,8 +4,10 @@ mod util;
 
 mod cli;
 mod dataset;
+mod export_mcap;
 mod fatigue;
 mod ingest;
 mod ml;
 mod pipeline;
+mod py_fixtures;
 mod simulate;

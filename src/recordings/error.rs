@@ -22,6 +22,12 @@ pub enum RecordingError {
         #[source]
         source: std::io::Error,
     },
+    /// The file has no bytes at all (an interrupted copy, a recorder that never started).
+    #[error("{}: file is empty (0 bytes)", path.display())]
+    Empty {
+        /// File being read.
+        path: PathBuf,
+    },
     /// The bytes are not an MCAP file (wrong/missing magic, truncated, too short).
     #[error("{}: not a valid MCAP file: {reason}", path.display())]
     NotMcap {
@@ -140,6 +146,7 @@ impl RecordingError {
         match self {
             Self::Io { .. } => "io",
             Self::TooLarge { .. } => "too_large",
+            Self::Empty { .. } => "empty",
             Self::NotMcap { reason, .. } if reason.contains("truncated") => "truncated",
             Self::NotMcap { .. } => "not_mcap",
             Self::Corrupt { .. } => "corrupt",

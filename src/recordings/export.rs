@@ -141,7 +141,10 @@ pub fn write_run(
     let schema = w.add_schema(SCALAR_SCHEMA, "jsonschema", SCALAR_JSON_SCHEMA.as_bytes())?;
     let mut ids = Vec::with_capacity(series.len());
     for s in series {
-        let meta = BTreeMap::from([("quantity".to_string(), s.quantity.to_string()), ("unit".to_string(), s.unit.to_string())]);
+        let meta = BTreeMap::from([
+            ("quantity".to_string(), s.quantity.to_string()),
+            ("unit".to_string(), s.unit.to_string()),
+        ]);
         ids.push(w.add_channel(schema, s.topic, "json", &meta)?);
     }
     // K-way merge by (log time, series index): time order across channels, deterministic ties.

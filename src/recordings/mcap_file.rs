@@ -331,7 +331,8 @@ impl McapFile {
         // channel id -> (channel, count, first, last)
         let mut seen: BTreeMap<u16, (Arc<mcap::Channel<'static>>, u64, u64, u64)> = BTreeMap::new();
         let mut stream =
-            mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into()).map_err(|e| self.mcap_err("starting the linear message scan", e))?;
+            mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into())
+                .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
         let mut total = 0u64;
         let (mut start, mut end) = (u64::MAX, 0u64);
         for (i, msg) in stream.by_ref().enumerate() {
@@ -498,8 +499,9 @@ impl McapFile {
                 }
             }
             _ => {
-                let stream = mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into())
-                    .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
+                let stream =
+                    mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into())
+                        .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
                 for msg in stream {
                     let msg = msg.map_err(|e| self.mcap_err(&format!("streaming message #{index}"), e))?;
                     f(to_ref(&msg, index))?;
@@ -581,6 +583,9 @@ fn topic_summary(
 /// all, truncated download) get a message saying what was expected.
 fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
     let not = |reason: String| RecordingError::NotMcap { path: path.to_path_buf(), reason };
+    if bytes.is_empty() {
+        return Err(RecordingError::Empty { path: path.to_path_buf() });
+    }
     if bytes.len() < MAGIC.len() {
         return Err(not(format!("file is {} bytes long; expected at least the 8-byte MCAP magic", bytes.len())));
     }

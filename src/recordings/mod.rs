@@ -38,13 +38,13 @@ pub mod reader;
 pub use align::{AlignedFrame, GapRecord, align};
 pub use decode::{DecodeError, Decoder, Sample};
 pub use error::{RecordingError, Result};
+pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
 pub use mapping::{
     AlignMethod, AlignParams, ChannelSpec, MappingSpec, SurfaceChannel, TimeSource, UnitConversion, ValidMapping,
 };
 pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, TopicSummary};
 pub use plan::{ChannelAssignment, ReadPlan};
 pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, TimeBackwards, read_mcap, read_recording};
-pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
 
 #[doc(hidden)]
 pub mod testing;

@@ -158,7 +158,9 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
     // Dense routing table indexed by channel id: one bounds-checked load per
     // message instead of a hash lookup.
     let max_id = plan.assignments.iter().map(|a| a.channel_id as usize).max().unwrap_or(0);
-    let mut route: Vec<Option<(usize, usize)>> = vec![None; max_id + 1];
+    // A topic may feed several channels (JointState velocity and effort), so each
+    // channel id routes to a list of (assignment, series) pairs.
+    let mut route: Vec<Vec<(usize, usize)>> = vec![Vec::new(); max_id + 1];
     for (ai, a) in plan.assignments.iter().enumerate() {
         let si = match series.iter().position(|s| s.0 == a.channel) {
             Some(si) => si,
@@ -171,7 +173,7 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
                 series.len() - 1
             }
         };
-        route[a.channel_id as usize] = Some((ai, si));
+        route[a.channel_id as usize].push((ai, si));
     }
     let mut backwards: Vec<TimeBackwards> = series
         .iter()
@@ -187,57 +189,60 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
     let mut failures = Vec::new();
     let mut decoded = 0usize;
     file.for_each_message(|m| {
-        let Some(&Some((ai, si))) = route.get(m.channel.id as usize) else { return Ok(()) };
-        let a = &plan.assignments[ai];
-        let fail = |reason: String| DecodeFailure {
-            message_index: m.index,
-            topic: a.topic.clone(),
-            channel_id: a.channel_id,
-            sequence: m.sequence,
-            log_time_ns: m.log_time_ns,
-            reason,
-        };
-        match a.decoder.decode(m.data) {
-            Ok(s) => {
-                let t_ns: i64 = match a.time {
-                    TimeSource::LogTime => m.log_time_ns as i64,
-                    TimeSource::HeaderStamp => match s.header_stamp_ns {
-                        Some(t) => t,
-                        None => {
-                            failures.push(fail("message has no header stamp".into()));
-                            return Ok(());
-                        }
-                    },
-                };
-                let t = (t_ns - t0_ns as i64) as f64 * 1e-9;
-                let v = a.conversion.apply(s.value);
-                if decoded >= MAX_DECODED_SAMPLES {
-                    return Err(RecordingError::TooLarge {
-                        path: file.path().to_path_buf(),
-                        what: "decoded samples".into(),
-                        value: decoded as u64 + 1,
-                        limit: MAX_DECODED_SAMPLES as u64,
-                    });
-                }
-                if v.is_finite() {
-                    if let Some(&(prev, _)) = series[si].3.last()
-                        && t < prev
-                    {
-                        let b = &mut backwards[si];
-                        if b.steps == 0 {
-                            b.first_message_index = m.index;
-                            b.first_from_s = prev;
-                            b.first_to_s = t;
-                        }
-                        b.steps += 1;
+        let Some(targets) = route.get(m.channel.id as usize) else { return Ok(()) };
+        for &(ai, si) in targets {
+            let a = &plan.assignments[ai];
+            let fail = |reason: String| DecodeFailure {
+                message_index: m.index,
+                topic: a.topic.clone(),
+                channel_id: a.channel_id,
+                sequence: m.sequence,
+                log_time_ns: m.log_time_ns,
+                reason,
+            };
+            match a.decoder.decode(m.data) {
+                Ok(s) => {
+                    let t_ns: i64 = match a.time {
+                        TimeSource::LogTime => m.log_time_ns as i64,
+                        TimeSource::HeaderStamp => match s.header_stamp_ns {
+                            Some(t) => t,
+                            None => {
+                                failures.push(fail("message has no header stamp".into()));
+                                continue;
+                            }
+                        },
+                    };
+                    // i128: both clocks come from the file and may be anywhere in their ranges.
+                    let t = (t_ns as i128 - t0_ns as i128) as f64 * 1e-9;
+                    let v = a.conversion.apply(s.value);
+                    if decoded >= MAX_DECODED_SAMPLES {
+                        return Err(RecordingError::TooLarge {
+                            path: file.path().to_path_buf(),
+                            what: "decoded samples".into(),
+                            value: decoded as u64 + 1,
+                            limit: MAX_DECODED_SAMPLES as u64,
+                        });
                     }
-                    series[si].3.push((t, v));
-                    decoded += 1;
-                } else {
-                    failures.push(fail(format!("non-finite value {}", s.value)));
+                    if v.is_finite() {
+                        if let Some(&(prev, _)) = series[si].3.last()
+                            && t < prev
+                        {
+                            let b = &mut backwards[si];
+                            if b.steps == 0 {
+                                b.first_message_index = m.index;
+                                b.first_from_s = prev;
+                                b.first_to_s = t;
+                            }
+                            b.steps += 1;
+                        }
+                        series[si].3.push((t, v));
+                        decoded += 1;
+                    } else {
+                        failures.push(fail(format!("non-finite value {}", s.value)));
+                    }
                 }
+                Err(e) => failures.push(fail(e.to_string())),
             }
-            Err(e) => failures.push(fail(e.to_string())),
         }
         Ok(())
     })?;

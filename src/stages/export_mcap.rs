@@ -293,7 +293,9 @@ fn export_one(
         .iter()
         .map(|(col, c)| (surface_topic(*c), c.name(), c.si_unit(), s.t.as_slice(), s.cols[*col].as_slice()))
         .chain(downhole.into_iter().flat_map(|d| {
-            DOWNHOLE.iter().map(|(col, q, unit)| (format!("/downhole/{q}"), *q, *unit, d.t.as_slice(), d.cols[*col].as_slice()))
+            DOWNHOLE
+                .iter()
+                .map(|(col, q, unit)| (format!("/downhole/{q}"), *q, *unit, d.t.as_slice(), d.cols[*col].as_slice()))
         }))
         .collect();
     let series: Vec<ExportSeries> = topics

@@ -490,7 +490,8 @@ fn surface(
         problems.push(("missing_channel", format!("channel {c} missing (topic {topic} not in file)")));
     }
     for s in rec.series.iter().filter(|s| s.t_s.is_empty()) {
-        problems.push(("missing_channel", format!("channel {} missing (topic {} has no messages)", s.channel, s.topic)));
+        problems
+            .push(("missing_channel", format!("channel {} missing (topic {} has no messages)", s.channel, s.topic)));
     }
     if let Some(f) = rec.failures.first() {
         let kind = if rec.failures.iter().all(|f| f.reason.starts_with("non-finite")) {
@@ -498,14 +499,17 @@ fn surface(
         } else {
             "decode_failures"
         };
-        problems.push((kind, format!(
-            "{} mapped messages did not decode; first: topic {} sequence {} log time {} ns: {}",
-            rec.failures.len(),
-            f.topic,
-            f.sequence,
-            f.log_time_ns,
-            f.reason
-        )));
+        problems.push((
+            kind,
+            format!(
+                "{} mapped messages did not decode; first: topic {} sequence {} log time {} ns: {}",
+                rec.failures.len(),
+                f.topic,
+                f.sequence,
+                f.log_time_ns,
+                f.reason
+            ),
+        ));
     }
     for b in &rec.backwards {
         problems.push((
