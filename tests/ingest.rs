@@ -424,3 +424,197 @@ fn undecodable_and_nan_messages_are_counted_and_the_file_is_partial() {
     assert_eq!(rs.null_count(), 0);
     assert!((0..s.num_rows()).all(|k| (rs.value(k) - std::f64::consts::PI).abs() < 1e-9));
 }
+
+/// A file written message by message in the given order (log times need not be
+/// sorted), one JSON channel `/mc` with `message_encoding`, uncompressed chunks.
+fn in_order(times: &[u64], message_encoding: &str, value: impl Fn(usize) -> String) -> Vec<u8> {
+    let mut w = mcap::WriteOptions::new()
+        .compression(None)
+        .chunk_size(Some(4096))
+        .create(std::io::Cursor::new(Vec::new()))
+        .unwrap();
+    let sid = w.add_schema("drilltwin/Scalar", "jsonschema", b"{}").unwrap();
+    let cid = w.add_channel(sid, "/mc", message_encoding, &Default::default()).unwrap();
+    for (k, &t) in times.iter().enumerate() {
+        let h = mcap::records::MessageHeader { channel_id: cid, sequence: k as u32, log_time: t, publish_time: t };
+        w.write_to_known_channel(&h, value(k).as_bytes()).unwrap();
+    }
+    w.finish().unwrap();
+    w.into_inner().into_inner()
+}
+
+/// Deterministic byte positions (xorshift, fixed seed) in `lo..hi`.
+fn positions(seed: u64, n: usize, lo: usize, hi: usize) -> Vec<usize> {
+    let mut x = seed;
+    (0..n)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            lo + (x % (hi - lo) as u64) as usize
+        })
+        .collect()
+}
+
+#[test]
+fn damaged_corpus_gets_one_row_per_file_with_a_specific_reason_and_good_files_still_succeed() {
+    let wd = Workdir::new();
+    wd.write("map.toml", MAPPING);
+    const UNCOMPRESSED: Layout = Layout { comp: Comp::None, summary: true, chunks: true };
+    let sources = [
+        ("zstd", good(0..0, true, ZSTD)),
+        ("none", good(0..0, true, UNCOMPRESSED)),
+        ("nosum", good(0..0, true, NO_SUMMARY)),
+    ];
+    // file -> expected error_kind of a failed row; None = may be ok, partial or failed (any known kind).
+    let mut expect: Vec<(String, Option<&str>)> = Vec::new();
+    let mut add = |wd: &Workdir, name: String, bytes: &[u8], kind: Option<&'static str>| {
+        put(wd, &format!("rec/bad/{name}"), bytes);
+        expect.push((name, kind));
+    };
+    for (tag, g) in &sources {
+        put(&wd, &format!("rec/good/{tag}.mcap"), g);
+        // Truncated: the tail (and its trailing magic) is gone, wherever the cut falls.
+        for cut in [16, 100, g.len() / 3, g.len() / 2, g.len() - 30, g.len() - 1] {
+            add(&wd, format!("trunc_{tag}_{cut}.mcap"), &g[..cut], Some("truncated"));
+        }
+        // Bit flips at seeded positions anywhere between the magics: any outcome but a panic.
+        for (i, p) in positions(0x5eed + tag.len() as u64, 8, 8, g.len() - 8).into_iter().enumerate() {
+            let mut b = g.clone();
+            b[p] ^= 1 << (i % 8);
+            add(&wd, format!("flip_{tag}_{p}.mcap"), &b, None);
+        }
+    }
+    // Bit flips inside CRC-protected chunk data (uncompressed chunks carry a CRC of their
+    // records): the CRC check must catch a changed digit of a JSON value.
+    let (_, plain) = &sources[1];
+    let needle = b"\"value\":5.5";
+    let at = plain.windows(needle.len()).position(|w| w == needle).expect("JSON payload in the plain chunk");
+    for (i, off) in [9usize, 10].into_iter().enumerate() {
+        let mut b = plain.clone();
+        b[at + off] ^= 1 << i;
+        add(&wd, format!("crcflip_{off}.mcap"), &b, Some("corrupt_crc"));
+    }
+    // Wrong schema: /mc carries CDR Float64, the mapping reads a JSON field `value`;
+    // /rs carries an unknown ROS type.
+    let wrong = write_mcap(
+        &[
+            TestChannel { topic: "/mc".into(), kind: "float64", messages: vec![(T0_NS, Payload::Float64(1.0))] },
+            TestChannel { topic: "/rs".into(), kind: "thing", messages: vec![(T0_NS, Payload::Raw(vec![0, 1, 0, 0]))] },
+        ],
+        ZSTD,
+    );
+    add(&wd, "wrong_schema.mcap".into(), &wrong, Some("bad_field"));
+    let unknown_type = write_mcap(
+        &[TestChannel { topic: "/rs".into(), kind: "thing", messages: vec![(T0_NS, Payload::Raw(vec![0, 1, 0, 0]))] }],
+        ZSTD,
+    );
+    add(&wd, "unknown_schema.mcap".into(), &unknown_type, Some("unsupported_encoding"));
+    let times: Vec<u64> = (0..20).map(|k| T0_NS + k * STEP_NS).collect();
+    add(
+        &wd,
+        "unknown_encoding.mcap".into(),
+        &in_order(&times, "msgpack", |_| "\u{81}".into()),
+        Some("unsupported_encoding"),
+    );
+    add(&wd, "empty.mcap".into(), b"", Some("empty"));
+    add(&wd, "no_messages.mcap".into(), &write_mcap(&[], ZSTD), Some("empty"));
+    add(
+        &wd,
+        "all_nan.mcap".into(),
+        &write_mcap(
+            &[TestChannel {
+                topic: "/rs".into(),
+                kind: "float64",
+                messages: (0..10).map(|k| (T0_NS + k * STEP_NS, Payload::Float64(f64::NAN))).collect(),
+            }],
+            ZSTD,
+        ),
+        Some("nothing_decoded"),
+    );
+    add(&wd, "garbage.mcap".into(), b"\x89MCAP0\r\nnot really\x89MCAP0\r\n", None);
+    add(
+        &wd,
+        "far_apart.mcap".into(),
+        &in_order(&[T0_NS, T0_NS + 1_000_000_000_000_000_000], "json", |_| r#"{"value":1}"#.into()),
+        Some("align"),
+    );
+    // Partial, with their reason category: time running backwards, NaN values.
+    let mut back = times.clone();
+    back.swap(5, 12);
+    put(&wd, "rec/partial/backwards.mcap", &in_order(&back, "json", |k| format!(r#"{{"value":{k}}}"#)));
+    let nan = write_mcap(
+        &[
+            TestChannel {
+                topic: "/mc".into(),
+                kind: "json",
+                messages: (0..20).map(|k| (T0_NS + k * STEP_NS, Payload::Json(1.0))).collect(),
+            },
+            TestChannel {
+                topic: "/rs".into(),
+                kind: "float64",
+                messages: (0..20)
+                    .map(|k| (T0_NS + k * STEP_NS, Payload::Float64(if k == 3 { f64::NAN } else { 60.0 })))
+                    .collect(),
+            },
+            TestChannel {
+                topic: "/hl".into(),
+                kind: "json",
+                messages: (0..20).map(|k| (T0_NS + k * STEP_NS, Payload::Json(1.0))).collect(),
+            },
+        ],
+        ZSTD,
+    );
+    put(&wd, "rec/partial/nan.mcap", &nan);
+
+    let summary = run_lib(&wd, &pipeline_text(&wd));
+    let r = table(&wd, "recordings");
+    let n_files = expect.len() + sources.len() + 2;
+    assert_eq!(r.num_rows(), n_files, "every file gets exactly one row");
+    let (status, kind, error) = (strs(&r, "status"), strs(&r, "error_kind"), strs(&r, "error"));
+    const KINDS: [&str; 14] = [
+        "io",
+        "empty",
+        "not_mcap",
+        "truncated",
+        "corrupt",
+        "corrupt_crc",
+        "too_large",
+        "unsupported_encoding",
+        "bad_field",
+        "nothing_decoded",
+        "no_mapped_topics",
+        "align",
+        "decode_failures",
+        "missing_channel",
+    ];
+    let mut failed = 0;
+    for i in 0..r.num_rows() {
+        let path = strs(&r, "path").value(i);
+        if status.value(i) == "failed" {
+            failed += 1;
+            assert!(KINDS.contains(&kind.value(i)), "{path}: unknown kind {}", kind.value(i));
+            assert!(error.value(i).contains(path.rsplit('/').next().unwrap()), "{path}: {}", error.value(i));
+        }
+    }
+    assert_eq!(summary.failed_items(), failed);
+    for (name, want) in &expect {
+        let i = row(&r, &format!("bad/{name}"));
+        if let Some(want) = want {
+            assert_eq!(status.value(i), "failed", "{name}: {:?}", error.is_valid(i).then(|| error.value(i)));
+            assert_eq!(kind.value(i), *want, "{name}: {}", error.value(i));
+        }
+    }
+    for (tag, _) in &sources {
+        let i = row(&r, &format!("good/{tag}.mcap"));
+        assert_eq!(status.value(i), "ok", "{tag}");
+        assert!(kind.is_null(i) && error.is_null(i));
+        assert_eq!(i64s(&r, "samples").value(i), 101);
+    }
+    let i = row(&r, "partial/backwards.mcap");
+    assert_eq!((status.value(i), kind.value(i)), ("partial", "missing_channel"), "{}", error.value(i));
+    assert!(error.value(i).contains("time runs backwards on topic /mc"), "{}", error.value(i));
+    let i = row(&r, "partial/nan.mcap");
+    assert_eq!((status.value(i), kind.value(i)), ("partial", "non_finite_values"), "{}", error.value(i));
+    assert!(error.value(i).contains("non-finite value NaN"), "{}", error.value(i));
+}

@@ -11,7 +11,6 @@
 //! The whole file is read into memory: the `mcap` readers work on `&[u8]`, and
 //! drilling recordings are tens to hundreds of MB, which fits comfortably.
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -328,63 +327,42 @@ impl McapFile {
     /// still listed (with zero messages), so both summaries list the same topics.
     pub fn streamed_summary(&self) -> Result<RecordingSummary> {
         let (profile, library) = self.header()?;
-        // channel id -> (channel, count, first, last)
-        let mut seen: BTreeMap<u16, (Arc<mcap::Channel<'static>>, u64, u64, u64)> = BTreeMap::new();
-        let mut stream =
-            mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into())
-                .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
+        // channel id -> (count, first, last)
+        let mut seen: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
+        let mut declared: BTreeMap<u16, Arc<mcap::Channel<'static>>> = BTreeMap::new();
         let mut total = 0u64;
         let (mut start, mut end) = (u64::MAX, 0u64);
-        for (i, msg) in stream.by_ref().enumerate() {
-            let msg = msg.map_err(|e| self.mcap_err(&format!("streaming message #{i} (after {total} messages)"), e))?;
-            total += 1;
-            start = start.min(msg.log_time);
-            end = end.max(msg.log_time);
-            let entry =
-                seen.entry(msg.channel.id).or_insert_with(|| (Arc::new(owned_channel(&msg.channel)), 0, u64::MAX, 0));
-            entry.1 += 1;
-            entry.2 = entry.2.min(msg.log_time);
-            entry.3 = entry.3.max(msg.log_time);
-        }
+        self.stream(
+            |c| {
+                declared.entry(c.id).or_insert_with(|| c.clone());
+            },
+            |msg| {
+                total += 1;
+                start = start.min(msg.log_time_ns);
+                end = end.max(msg.log_time_ns);
+                let entry = seen.entry(msg.channel.id).or_insert((0, u64::MAX, 0));
+                entry.0 += 1;
+                entry.1 = entry.1.min(msg.log_time_ns);
+                entry.2 = entry.2.max(msg.log_time_ns);
+                Ok(())
+            },
+        )?;
         if total == 0 {
             start = 0;
         }
         let span = end.saturating_sub(start);
-        let mut topics: Vec<TopicSummary> =
-            seen.values().map(|(c, n, first, last)| topic_summary(c, *n, Some(*first), Some(*last), span)).collect();
         if let Some(summary) = &self.summary {
             for c in summary.channels.values() {
-                if !seen.contains_key(&c.id) {
-                    topics.push(topic_summary(c, 0, None, None, span));
-                }
-            }
-        } else {
-            // Without a summary, channels with no messages are only visible as
-            // Channel records in the data section.
-            for rec in mcap::read::ChunkFlattener::new(&self.bytes)
-                .map_err(|e| self.mcap_err("scanning channel records", e))?
-            {
-                // The message scan above already succeeded on these bytes; an
-                // error here just ends the extra channel scan.
-                let Ok(rec) = rec else { break };
-                if let mcap::records::Record::Channel(c) = rec
-                    && !seen.contains_key(&c.id)
-                    && !topics.iter().any(|t| t.channel_id == c.id)
-                {
-                    topics.push(TopicSummary {
-                        channel_id: c.id,
-                        topic: c.topic.clone(),
-                        message_encoding: c.message_encoding.clone(),
-                        schema_name: String::new(),
-                        schema_encoding: String::new(),
-                        message_count: 0,
-                        first_log_time_ns: None,
-                        last_log_time_ns: None,
-                        rate_hz: None,
-                    });
-                }
+                declared.entry(c.id).or_insert_with(|| c.clone());
             }
         }
+        let mut topics: Vec<TopicSummary> = declared
+            .values()
+            .map(|c| match seen.get(&c.id) {
+                Some(&(n, first, last)) => topic_summary(c, n, Some(first), Some(last), span),
+                None => topic_summary(c, 0, None, None, span),
+            })
+            .collect();
         topics.sort_by_key(|t| t.channel_id);
         Ok(RecordingSummary {
             path: self.path.clone(),
@@ -398,6 +376,89 @@ impl McapFile {
             has_summary: self.summary.is_some(),
             topics,
         })
+    }
+
+    /// Linear scan of the data section (chunks flattened) up to the DataEnd record:
+    /// `on_channel` for every new Channel record, `on_message` for every message.
+    ///
+    /// Our own loop over the sans-io reader rather than `mcap::MessageStream`: that one
+    /// (mcap 0.26, via `ChunkFlattener`) sets no record length limit, so a corrupt length
+    /// inside a compressed chunk makes it reserve whatever the length says (an abort on a
+    /// 2^61-byte allocation, found by the damaged-file test). Here every record is
+    /// bounded by [`stream_record_limit`] and chunk CRCs are checked.
+    fn stream<C, F>(&self, mut on_channel: C, mut on_message: F) -> Result<u64>
+    where
+        C: FnMut(&Arc<mcap::Channel<'static>>),
+        F: FnMut(MessageRef<'_>) -> Result<()>,
+    {
+        let ctx = |index: u64| format!("streaming the data section (after {index} messages)");
+        let mut reader = mcap::sans_io::LinearReader::new_with_options(
+            mcap::sans_io::LinearReaderOptions::default()
+                .with_validate_chunk_crcs(true)
+                .with_record_length_limit(stream_record_limit(self.bytes.len())),
+        );
+        let mut channels = mcap::read::ChannelAccumulator::default();
+        // Dense cache by channel id so a message costs no hash lookup or refcount.
+        let mut by_id: Vec<Option<Arc<mcap::Channel<'static>>>> = Vec::new();
+        let mut rest = self.bytes.as_slice();
+        let mut index = 0u64;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| self.mcap_err(&ctx(index), e))? {
+                mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                mcap::sans_io::LinearReadEvent::Record { data, opcode } => match opcode {
+                    mcap::records::op::SCHEMA | mcap::records::op::CHANNEL => {
+                        let rec = mcap::parse_record(opcode, data).map_err(|e| self.mcap_err(&ctx(index), e))?;
+                        let added = match rec {
+                            mcap::records::Record::Schema { header, data } => {
+                                channels.add_schema_from_slice(header, &data)
+                            }
+                            mcap::records::Record::Channel(c) => {
+                                let id = c.id;
+                                let known = by_id.get(id as usize).is_some_and(Option::is_some);
+                                channels.add_channel(c).map(|()| {
+                                    if let (false, Some(ch)) = (known, channels.get(id)) {
+                                        let i = id as usize;
+                                        if by_id.len() <= i {
+                                            by_id.resize(i + 1, None);
+                                        }
+                                        on_channel(&ch);
+                                        by_id[i] = Some(ch);
+                                    }
+                                })
+                            }
+                            _ => Ok(()),
+                        };
+                        added.map_err(|e| self.mcap_err(&ctx(index), e))?;
+                    }
+                    mcap::records::op::MESSAGE => {
+                        let (h, payload) = parse_message_header(data).ok_or_else(|| RecordingError::Corrupt {
+                            path: self.path.clone(),
+                            reason: format!("{}: message record shorter than its 22-byte header", ctx(index)),
+                        })?;
+                        let channel = by_id.get(h.channel_id as usize).and_then(Option::as_ref).ok_or_else(|| {
+                            self.mcap_err(&ctx(index), mcap::McapError::UnknownChannel(h.sequence, h.channel_id))
+                        })?;
+                        on_message(MessageRef {
+                            channel,
+                            sequence: h.sequence,
+                            log_time_ns: h.log_time,
+                            publish_time_ns: h.publish_time,
+                            index,
+                            data: payload,
+                        })?;
+                        index += 1;
+                    }
+                    mcap::records::op::DATA_END => break,
+                    _ => {}
+                },
+            }
+        }
+        Ok(index)
     }
 
     /// Calls `f` for every message, via the indexed path when possible.
@@ -499,14 +560,7 @@ impl McapFile {
                 }
             }
             _ => {
-                let stream =
-                    mcap::MessageStream::new_with_options(&self.bytes, mcap::read::Options::ValidateChunkCrcs.into())
-                        .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
-                for msg in stream {
-                    let msg = msg.map_err(|e| self.mcap_err(&format!("streaming message #{index}"), e))?;
-                    f(to_ref(&msg, index))?;
-                    index += 1;
-                }
+                index = self.stream(|_| {}, f)?;
             }
         }
         Ok(index)
@@ -523,34 +577,6 @@ fn parse_message_header(data: &[u8]) -> Option<(mcap::records::MessageHeader, &[
         publish_time: u64::from_le_bytes(h[14..22].try_into().ok()?),
     };
     Some((header, &data[22..]))
-}
-
-fn to_ref<'a>(msg: &'a mcap::Message<'a>, index: u64) -> MessageRef<'a> {
-    MessageRef {
-        channel: &msg.channel,
-        sequence: msg.sequence,
-        log_time_ns: msg.log_time,
-        publish_time_ns: msg.publish_time,
-        index,
-        data: &msg.data,
-    }
-}
-
-fn owned_channel(c: &mcap::Channel<'_>) -> mcap::Channel<'static> {
-    mcap::Channel {
-        id: c.id,
-        topic: c.topic.clone(),
-        schema: c.schema.as_ref().map(|s| {
-            Arc::new(mcap::Schema {
-                id: s.id,
-                name: s.name.clone(),
-                encoding: s.encoding.clone(),
-                data: Cow::Owned(s.data.to_vec()),
-            })
-        }),
-        message_encoding: c.message_encoding.clone(),
-        metadata: c.metadata.clone(),
-    }
 }
 
 fn topic_summary(
@@ -609,6 +635,16 @@ fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Largest uncompressed chunk accepted (writers use 1-8 MiB chunks).
 pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Smallest record length limit of the streaming path: a record inside a compressed
+/// chunk may legitimately be longer than the (compressed) file.
+pub const MIN_STREAM_RECORD_LIMIT: usize = 64 << 20;
+
+/// Longest record the streaming path accepts in a file of `file_len` bytes: the file
+/// size, but at least [`MIN_STREAM_RECORD_LIMIT`] and at most [`MAX_CHUNK_BYTES`].
+pub fn stream_record_limit(file_len: usize) -> usize {
+    file_len.clamp(MIN_STREAM_RECORD_LIMIT, MAX_CHUNK_BYTES as usize)
+}
 
 /// Largest recording accepted: the whole file is read into memory.
 pub const MAX_FILE_BYTES: u64 = 4 << 30;
