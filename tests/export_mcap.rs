@@ -267,3 +267,11 @@ fn export_mcap_command_filters_runs_and_refuses_the_dataset_root_as_destination(
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("dataset root"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn quickstart_exports_its_runs_and_ingests_them_after_the_export() {
+    let q = ValidPipeline::quickstart(&StageRegistry::builtin()).unwrap();
+    let names = q.stage_names();
+    let pos = |s: &str| names.iter().position(|n| n == s).unwrap_or_else(|| panic!("quickstart lacks {s}: {names:?}"));
+    assert!(pos("simulate") < pos("export_mcap") && pos("export_mcap") < pos("ingest"), "{names:?}");
+}

@@ -11,3 +11,4 @@ mod ml;
 mod pipeline;
 mod py_fixtures;
 mod simulate;
+mod untrusted;
