@@ -311,3 +311,21 @@ fn limits_are_documented_values() {
     assert_eq!(MAX_DECODED_SAMPLES, 100_000_000);
     assert_eq!(MAX_ALIGNED_ROWS, 50_000_000);
 }
+
+/// Inputs the fuzz target (fuzz/README.md) or a bug report turned up: each must come out
+/// of the whole ingest path as a result or an error, never a panic.
+#[test]
+fn regression_inputs_fail_cleanly() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap/regressions");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "md") {
+            continue;
+        }
+        let kind = ingest_kind(std::fs::read(&p).unwrap());
+        assert!(!kind.is_empty(), "{}", p.display());
+        n += 1;
+    }
+    assert!(n >= 1, "the regression corpus is empty");
+}
