@@ -80,11 +80,14 @@ const COLUMNS: [&str; 5] =
     ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm"];
 
 /// run_id → (t, columns) from a table with a `run_id` or `recording_id` key column.
-fn by_key(b: &RecordBatch, key: &str) -> BTreeMap<String, (Vec<f64>, Vec<Vec<Option<f64>>>)> {
+/// Times and per-column values of one run or recording.
+type Rows = (Vec<f64>, Vec<Vec<Option<f64>>>);
+
+fn by_key(b: &RecordBatch, key: &str) -> BTreeMap<String, Rows> {
     let ids = strs(b, key);
     let t = f64s(b, "t_s");
     let cols: Vec<&Float64Array> = COLUMNS.iter().map(|c| f64s(b, c)).collect();
-    let mut out: BTreeMap<String, (Vec<f64>, Vec<Vec<Option<f64>>>)> = BTreeMap::new();
+    let mut out: BTreeMap<String, Rows> = BTreeMap::new();
     for i in 0..b.num_rows() {
         let e = out.entry(ids.value(i).to_string()).or_insert_with(|| (Vec::new(), vec![Vec::new(); COLUMNS.len()]));
         e.0.push(t.value(i));

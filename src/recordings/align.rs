@@ -120,7 +120,7 @@ pub fn align(series: &[ChannelSeries], params: &AlignParams) -> Result<AlignedFr
     let rows = ((end - start) * params.rate_hz + 1e-9).floor() + 1.0;
     // Log times come from the file: two messages 30 years apart would otherwise
     // ask for a grid of 10^11 rows. Checked in f64 before any allocation.
-    if !(rows <= MAX_ALIGNED_ROWS as f64) {
+    if rows.is_nan() || rows > MAX_ALIGNED_ROWS as f64 {
         return Err(RecordingError::Align {
             reason: format!(
                 "the common span {:.3} s at {} Hz needs {rows:.0} grid rows, more than the limit of {MAX_ALIGNED_ROWS}; \

@@ -222,16 +222,53 @@ impl McapFile {
 
     /// Header profile and library (first record of the file).
     fn header(&self) -> Result<(String, String)> {
-        let mut reader =
-            mcap::read::LinearReader::new(&self.bytes).map_err(|e| self.mcap_err("reading the header record", e))?;
-        match reader.next() {
-            Some(Ok(mcap::records::Record::Header(h))) => Ok((h.profile, h.library)),
-            Some(Ok(_)) | None => Err(RecordingError::NotMcap {
+        let mut found = None;
+        self.scan_raw(|opcode, data| {
+            if opcode == mcap::records::op::HEADER {
+                found = Some(match mcap::parse_record(opcode, data) {
+                    Ok(mcap::records::Record::Header(h)) => Ok((h.profile, h.library)),
+                    Ok(_) => Ok((String::new(), String::new())),
+                    Err(e) => Err(e),
+                });
+            }
+            false
+        })?;
+        match found {
+            Some(Ok(h)) => Ok(h),
+            Some(Err(e)) => Err(self.mcap_err("reading the header record", e)),
+            None => Err(RecordingError::NotMcap {
                 path: self.path.clone(),
                 reason: "expected a Header record right after the leading magic".into(),
             }),
-            Some(Err(e)) => Err(self.mcap_err("reading the header record", e)),
         }
+    }
+
+    /// Raw records in file order (chunks flattened), bounded like [`Self::stream`], until
+    /// `f` returns false. Only the records a caller asks for are parsed: `mcap::parse_record`
+    /// (0.26) panics on some malformed records (an Attachment shorter than its header, found
+    /// by the fuzz target), so parsing everything in passing is not safe.
+    fn scan_raw(&self, mut f: impl FnMut(u8, &[u8]) -> bool) -> Result<()> {
+        let mut reader = mcap::sans_io::LinearReader::new_with_options(
+            mcap::sans_io::LinearReaderOptions::default()
+                .with_record_length_limit(stream_record_limit(self.bytes.len())),
+        );
+        let mut rest = self.bytes.as_slice();
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| self.mcap_err("scanning records", e))? {
+                mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                mcap::sans_io::LinearReadEvent::Record { data, opcode } => {
+                    if !f(opcode, data) {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Every Metadata record of the file, in file order: `(name, key/value map)`.
@@ -274,14 +311,21 @@ impl McapFile {
                 }
             }
             _ => {
-                let reader = mcap::read::LinearReader::new(&self.bytes)
-                    .map_err(|e| self.mcap_err("scanning for metadata records", e))?;
-                for rec in reader {
-                    match rec.map_err(|e| self.mcap_err("scanning for metadata records", e))? {
-                        mcap::records::Record::Metadata(md) => out.push((md.name, md.metadata)),
-                        mcap::records::Record::DataEnd(_) => break,
-                        _ => {}
+                let mut first_err = None;
+                self.scan_raw(|opcode, data| match opcode {
+                    mcap::records::op::METADATA => {
+                        match mcap::parse_record(opcode, data) {
+                            Ok(mcap::records::Record::Metadata(md)) => out.push((md.name, md.metadata)),
+                            Ok(_) => {}
+                            Err(e) => first_err = Some(e),
+                        }
+                        first_err.is_none()
                     }
+                    mcap::records::op::DATA_END => false,
+                    _ => true,
+                })?;
+                if let Some(e) = first_err {
+                    return Err(self.mcap_err("reading a metadata record", e));
                 }
             }
         }

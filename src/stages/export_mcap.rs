@@ -281,6 +281,9 @@ pub fn export_runs(
     Ok(files)
 }
 
+/// (topic, quantity, unit, times, values) of one exported channel.
+type TopicData<'a> = (String, &'a str, &'a str, &'a [f64], &'a [f64]);
+
 fn export_one(
     run_id: &str,
     s: &Series,
@@ -289,7 +292,7 @@ fn export_one(
     req: &ExportRequest,
     dir: &Path,
 ) -> Result<ExportedFile, StageError> {
-    let topics: Vec<(String, &str, &str, &[f64], &[f64])> = SURFACE
+    let topics: Vec<TopicData> = SURFACE
         .iter()
         .map(|(col, c)| (surface_topic(*c), c.name(), c.si_unit(), s.t.as_slice(), s.cols[*col].as_slice()))
         .chain(downhole.into_iter().flat_map(|d| {
