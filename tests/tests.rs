@@ -4,11 +4,14 @@ mod util;
 
 mod cli;
 mod dataset;
+mod export_mcap;
 mod fatigue;
 mod ingest;
 mod ml;
 mod pipeline;
 mod post_trip;
+mod py_fixtures;
 mod report;
 mod simulate;
 mod study;
+mod untrusted;

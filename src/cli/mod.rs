@@ -2,6 +2,7 @@
 //! each with a single `run`.
 
 mod evaluate;
+mod export_mcap;
 mod fatigue;
 mod features;
 mod ingest;
@@ -61,6 +62,8 @@ pub enum Command {
     Ingest(ingest::Args),
     /// Write the self-contained HTML run report `<out>/report/index.html` (`run` does this at the end).
     Report(report::Args),
+    /// Write simulated runs as MCAP recordings (one file per run, JSON channels); --out is the destination.
+    ExportMcap(export_mcap::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -79,6 +82,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Train(args) => train::run(&global, args),
         Command::Evaluate(args) => evaluate::run(&global, args),
         Command::Ingest(args) => ingest::run(&global, args),
+        Command::ExportMcap(args) => export_mcap::run(&global, args),
         Command::Fatigue(args) => fatigue::run(&global, args),
         Command::Report(args) => report::run(&global, args),
     }

@@ -11,7 +11,6 @@
 //! The whole file is read into memory: the `mcap` readers work on `&[u8]`, and
 //! drilling recordings are tens to hundreds of MB, which fits comfortably.
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -152,8 +151,20 @@ const MAGIC: &[u8] = mcap::MAGIC;
 
 impl McapFile {
     /// Reads `path` and validates its framing (magic bytes, summary section).
+    ///
+    /// Files larger than [`MAX_FILE_BYTES`] are rejected before anything is read.
     pub fn open(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|source| RecordingError::Io { path: path.to_path_buf(), source })?;
+        let io = |source| RecordingError::Io { path: path.to_path_buf(), source };
+        let len = std::fs::metadata(path).map_err(io)?.len();
+        if len > MAX_FILE_BYTES {
+            return Err(RecordingError::TooLarge {
+                path: path.to_path_buf(),
+                what: "file size".into(),
+                value: len,
+                limit: MAX_FILE_BYTES,
+            });
+        }
+        let bytes = std::fs::read(path).map_err(io)?;
         Self::from_bytes(path, bytes)
     }
 
@@ -211,16 +222,114 @@ impl McapFile {
 
     /// Header profile and library (first record of the file).
     fn header(&self) -> Result<(String, String)> {
-        let mut reader =
-            mcap::read::LinearReader::new(&self.bytes).map_err(|e| self.mcap_err("reading the header record", e))?;
-        match reader.next() {
-            Some(Ok(mcap::records::Record::Header(h))) => Ok((h.profile, h.library)),
-            Some(Ok(_)) | None => Err(RecordingError::NotMcap {
+        let mut found = None;
+        self.scan_raw(|opcode, data| {
+            if opcode == mcap::records::op::HEADER {
+                found = Some(match mcap::parse_record(opcode, data) {
+                    Ok(mcap::records::Record::Header(h)) => Ok((h.profile, h.library)),
+                    Ok(_) => Ok((String::new(), String::new())),
+                    Err(e) => Err(e),
+                });
+            }
+            false
+        })?;
+        match found {
+            Some(Ok(h)) => Ok(h),
+            Some(Err(e)) => Err(self.mcap_err("reading the header record", e)),
+            None => Err(RecordingError::NotMcap {
                 path: self.path.clone(),
                 reason: "expected a Header record right after the leading magic".into(),
             }),
-            Some(Err(e)) => Err(self.mcap_err("reading the header record", e)),
         }
+    }
+
+    /// Raw records in file order (chunks flattened), bounded like [`Self::stream`], until
+    /// `f` returns false. Only the records a caller asks for are parsed: `mcap::parse_record`
+    /// (0.26) panics on some malformed records (an Attachment shorter than its header, found
+    /// by the fuzz target), so parsing everything in passing is not safe.
+    fn scan_raw(&self, mut f: impl FnMut(u8, &[u8]) -> bool) -> Result<()> {
+        let mut reader = mcap::sans_io::LinearReader::new_with_options(
+            mcap::sans_io::LinearReaderOptions::default()
+                .with_record_length_limit(stream_record_limit(self.bytes.len())),
+        );
+        let mut rest = self.bytes.as_slice();
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| self.mcap_err("scanning records", e))? {
+                mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                mcap::sans_io::LinearReadEvent::Record { data, opcode } => {
+                    if !f(opcode, data) {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Every Metadata record of the file, in file order: `(name, key/value map)`.
+    ///
+    /// Uses the summary's metadata indexes when there are any (each index is checked
+    /// against the file bounds before it is followed), else scans the top-level records
+    /// (Metadata records are never inside chunks).
+    pub fn metadata(&self) -> Result<Vec<(String, BTreeMap<String, String>)>> {
+        let mut out = Vec::new();
+        let corrupt = |reason: String| RecordingError::Corrupt { path: self.path.clone(), reason };
+        match &self.summary {
+            Some(s) if !s.metadata_indexes.is_empty() => {
+                let mut indexes: Vec<&mcap::records::MetadataIndex> = s.metadata_indexes.iter().collect();
+                indexes.sort_by_key(|m| m.offset);
+                for m in indexes {
+                    let range = usize::try_from(m.offset)
+                        .ok()
+                        .zip(usize::try_from(m.length).ok())
+                        .and_then(|(a, n)| Some(a..a.checked_add(n)?))
+                        .filter(|r| r.end <= self.bytes.len())
+                        .ok_or_else(|| {
+                            corrupt(format!(
+                                "metadata index `{}` points at bytes {}+{} outside the {}-byte file",
+                                m.name,
+                                m.offset,
+                                m.length,
+                                self.bytes.len()
+                            ))
+                        })?;
+                    match mcap::read::LinearReader::sans_magic(&self.bytes[range]).next() {
+                        Some(Ok(mcap::records::Record::Metadata(md))) => out.push((md.name, md.metadata)),
+                        Some(Err(e)) => return Err(self.mcap_err(&format!("reading metadata `{}`", m.name), e)),
+                        _ => {
+                            return Err(corrupt(format!(
+                                "metadata index `{}` at byte {} does not point at a Metadata record",
+                                m.name, m.offset
+                            )));
+                        }
+                    }
+                }
+            }
+            _ => {
+                let mut first_err = None;
+                self.scan_raw(|opcode, data| match opcode {
+                    mcap::records::op::METADATA => {
+                        match mcap::parse_record(opcode, data) {
+                            Ok(mcap::records::Record::Metadata(md)) => out.push((md.name, md.metadata)),
+                            Ok(_) => {}
+                            Err(e) => first_err = Some(e),
+                        }
+                        first_err.is_none()
+                    }
+                    mcap::records::op::DATA_END => false,
+                    _ => true,
+                })?;
+                if let Some(e) = first_err {
+                    return Err(self.mcap_err("reading a metadata record", e));
+                }
+            }
+        }
+        Ok(out)
     }
 
     /// Summary using the Statistics record when present, else streaming counts.
@@ -262,62 +371,42 @@ impl McapFile {
     /// still listed (with zero messages), so both summaries list the same topics.
     pub fn streamed_summary(&self) -> Result<RecordingSummary> {
         let (profile, library) = self.header()?;
-        // channel id -> (channel, count, first, last)
-        let mut seen: BTreeMap<u16, (Arc<mcap::Channel<'static>>, u64, u64, u64)> = BTreeMap::new();
-        let mut stream =
-            mcap::MessageStream::new(&self.bytes).map_err(|e| self.mcap_err("starting the linear message scan", e))?;
+        // channel id -> (count, first, last)
+        let mut seen: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
+        let mut declared: BTreeMap<u16, Arc<mcap::Channel<'static>>> = BTreeMap::new();
         let mut total = 0u64;
         let (mut start, mut end) = (u64::MAX, 0u64);
-        for (i, msg) in stream.by_ref().enumerate() {
-            let msg = msg.map_err(|e| self.mcap_err(&format!("streaming message #{i} (after {total} messages)"), e))?;
-            total += 1;
-            start = start.min(msg.log_time);
-            end = end.max(msg.log_time);
-            let entry =
-                seen.entry(msg.channel.id).or_insert_with(|| (Arc::new(owned_channel(&msg.channel)), 0, u64::MAX, 0));
-            entry.1 += 1;
-            entry.2 = entry.2.min(msg.log_time);
-            entry.3 = entry.3.max(msg.log_time);
-        }
+        self.stream(
+            |c| {
+                declared.entry(c.id).or_insert_with(|| c.clone());
+            },
+            |msg| {
+                total += 1;
+                start = start.min(msg.log_time_ns);
+                end = end.max(msg.log_time_ns);
+                let entry = seen.entry(msg.channel.id).or_insert((0, u64::MAX, 0));
+                entry.0 += 1;
+                entry.1 = entry.1.min(msg.log_time_ns);
+                entry.2 = entry.2.max(msg.log_time_ns);
+                Ok(())
+            },
+        )?;
         if total == 0 {
             start = 0;
         }
         let span = end.saturating_sub(start);
-        let mut topics: Vec<TopicSummary> =
-            seen.values().map(|(c, n, first, last)| topic_summary(c, *n, Some(*first), Some(*last), span)).collect();
         if let Some(summary) = &self.summary {
             for c in summary.channels.values() {
-                if !seen.contains_key(&c.id) {
-                    topics.push(topic_summary(c, 0, None, None, span));
-                }
-            }
-        } else {
-            // Without a summary, channels with no messages are only visible as
-            // Channel records in the data section.
-            for rec in mcap::read::ChunkFlattener::new(&self.bytes)
-                .map_err(|e| self.mcap_err("scanning channel records", e))?
-            {
-                // The message scan above already succeeded on these bytes; an
-                // error here just ends the extra channel scan.
-                let Ok(rec) = rec else { break };
-                if let mcap::records::Record::Channel(c) = rec
-                    && !seen.contains_key(&c.id)
-                    && !topics.iter().any(|t| t.channel_id == c.id)
-                {
-                    topics.push(TopicSummary {
-                        channel_id: c.id,
-                        topic: c.topic.clone(),
-                        message_encoding: c.message_encoding.clone(),
-                        schema_name: String::new(),
-                        schema_encoding: String::new(),
-                        message_count: 0,
-                        first_log_time_ns: None,
-                        last_log_time_ns: None,
-                        rate_hz: None,
-                    });
-                }
+                declared.entry(c.id).or_insert_with(|| c.clone());
             }
         }
+        let mut topics: Vec<TopicSummary> = declared
+            .values()
+            .map(|c| match seen.get(&c.id) {
+                Some(&(n, first, last)) => topic_summary(c, n, Some(first), Some(last), span),
+                None => topic_summary(c, 0, None, None, span),
+            })
+            .collect();
         topics.sort_by_key(|t| t.channel_id);
         Ok(RecordingSummary {
             path: self.path.clone(),
@@ -331,6 +420,89 @@ impl McapFile {
             has_summary: self.summary.is_some(),
             topics,
         })
+    }
+
+    /// Linear scan of the data section (chunks flattened) up to the DataEnd record:
+    /// `on_channel` for every new Channel record, `on_message` for every message.
+    ///
+    /// Our own loop over the sans-io reader rather than `mcap::MessageStream`: that one
+    /// (mcap 0.26, via `ChunkFlattener`) sets no record length limit, so a corrupt length
+    /// inside a compressed chunk makes it reserve whatever the length says (an abort on a
+    /// 2^61-byte allocation, found by the damaged-file test). Here every record is
+    /// bounded by [`stream_record_limit`] and chunk CRCs are checked.
+    fn stream<C, F>(&self, mut on_channel: C, mut on_message: F) -> Result<u64>
+    where
+        C: FnMut(&Arc<mcap::Channel<'static>>),
+        F: FnMut(MessageRef<'_>) -> Result<()>,
+    {
+        let ctx = |index: u64| format!("streaming the data section (after {index} messages)");
+        let mut reader = mcap::sans_io::LinearReader::new_with_options(
+            mcap::sans_io::LinearReaderOptions::default()
+                .with_validate_chunk_crcs(true)
+                .with_record_length_limit(stream_record_limit(self.bytes.len())),
+        );
+        let mut channels = mcap::read::ChannelAccumulator::default();
+        // Dense cache by channel id so a message costs no hash lookup or refcount.
+        let mut by_id: Vec<Option<Arc<mcap::Channel<'static>>>> = Vec::new();
+        let mut rest = self.bytes.as_slice();
+        let mut index = 0u64;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| self.mcap_err(&ctx(index), e))? {
+                mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                mcap::sans_io::LinearReadEvent::Record { data, opcode } => match opcode {
+                    mcap::records::op::SCHEMA | mcap::records::op::CHANNEL => {
+                        let rec = mcap::parse_record(opcode, data).map_err(|e| self.mcap_err(&ctx(index), e))?;
+                        let added = match rec {
+                            mcap::records::Record::Schema { header, data } => {
+                                channels.add_schema_from_slice(header, &data)
+                            }
+                            mcap::records::Record::Channel(c) => {
+                                let id = c.id;
+                                let known = by_id.get(id as usize).is_some_and(Option::is_some);
+                                channels.add_channel(c).map(|()| {
+                                    if let (false, Some(ch)) = (known, channels.get(id)) {
+                                        let i = id as usize;
+                                        if by_id.len() <= i {
+                                            by_id.resize(i + 1, None);
+                                        }
+                                        on_channel(&ch);
+                                        by_id[i] = Some(ch);
+                                    }
+                                })
+                            }
+                            _ => Ok(()),
+                        };
+                        added.map_err(|e| self.mcap_err(&ctx(index), e))?;
+                    }
+                    mcap::records::op::MESSAGE => {
+                        let (h, payload) = parse_message_header(data).ok_or_else(|| RecordingError::Corrupt {
+                            path: self.path.clone(),
+                            reason: format!("{}: message record shorter than its 22-byte header", ctx(index)),
+                        })?;
+                        let channel = by_id.get(h.channel_id as usize).and_then(Option::as_ref).ok_or_else(|| {
+                            self.mcap_err(&ctx(index), mcap::McapError::UnknownChannel(h.sequence, h.channel_id))
+                        })?;
+                        on_message(MessageRef {
+                            channel,
+                            sequence: h.sequence,
+                            log_time_ns: h.log_time,
+                            publish_time_ns: h.publish_time,
+                            index,
+                            data: payload,
+                        })?;
+                        index += 1;
+                    }
+                    mcap::records::op::DATA_END => break,
+                    _ => {}
+                },
+            }
+        }
+        Ok(index)
     }
 
     /// Calls `f` for every message, via the indexed path when possible.
@@ -364,9 +536,16 @@ impl McapFile {
                             chunk.chunk_start_offset, chunk.chunk_length
                         )
                     };
-                    check_chunk(&self.bytes, chunk).map_err(|reason| RecordingError::NotMcap {
-                        path: self.path.clone(),
-                        reason: format!("{}: {reason}", ctx()),
+                    check_chunk(&self.bytes, chunk).map_err(|e| match e {
+                        ChunkProblem::Corrupt(reason) => {
+                            RecordingError::Corrupt { path: self.path.clone(), reason: format!("{}: {reason}", ctx()) }
+                        }
+                        ChunkProblem::TooLarge(value) => RecordingError::TooLarge {
+                            path: self.path.clone(),
+                            what: format!("{}: uncompressed chunk size", ctx()),
+                            value,
+                            limit: MAX_CHUNK_BYTES,
+                        },
                     })?;
                     let start = chunk.chunk_start_offset as usize;
                     let end = start.saturating_add(chunk.chunk_length as usize).min(self.bytes.len());
@@ -375,7 +554,13 @@ impl McapFile {
                     // chunk's (validated) uncompressed size, so a corrupt record
                     // length cannot trigger a huge allocation, and payloads are
                     // borrowed from the decompressed chunk instead of copied.
-                    let limit = (chunk.uncompressed_size.max(chunk.chunk_length)) as usize;
+                    // Both sizes are bounded: the uncompressed size by
+                    // `check_chunk` (≤ MAX_CHUNK_BYTES), the record length by
+                    // the file's real size, so a declared length cannot make
+                    // the reader reserve more than that.
+                    let limit = usize::try_from(chunk.uncompressed_size)
+                        .unwrap_or(usize::MAX)
+                        .max(usize::try_from(chunk.chunk_length).unwrap_or(usize::MAX).min(self.bytes.len()));
                     let mut reader = mcap::sans_io::LinearReader::new_with_options(
                         mcap::sans_io::LinearReaderOptions::default()
                             .with_skip_start_magic(true)
@@ -397,7 +582,7 @@ impl McapFile {
                                     continue;
                                 }
                                 let (h, payload) =
-                                    parse_message_header(data).ok_or_else(|| RecordingError::NotMcap {
+                                    parse_message_header(data).ok_or_else(|| RecordingError::Corrupt {
                                         path: self.path.clone(),
                                         reason: format!("{}: message record shorter than its 22-byte header", ctx()),
                                     })?;
@@ -419,13 +604,7 @@ impl McapFile {
                 }
             }
             _ => {
-                let stream = mcap::MessageStream::new(&self.bytes)
-                    .map_err(|e| self.mcap_err("starting the linear message scan", e))?;
-                for msg in stream {
-                    let msg = msg.map_err(|e| self.mcap_err(&format!("streaming message #{index}"), e))?;
-                    f(to_ref(&msg, index))?;
-                    index += 1;
-                }
+                index = self.stream(|_| {}, f)?;
             }
         }
         Ok(index)
@@ -442,34 +621,6 @@ fn parse_message_header(data: &[u8]) -> Option<(mcap::records::MessageHeader, &[
         publish_time: u64::from_le_bytes(h[14..22].try_into().ok()?),
     };
     Some((header, &data[22..]))
-}
-
-fn to_ref<'a>(msg: &'a mcap::Message<'a>, index: u64) -> MessageRef<'a> {
-    MessageRef {
-        channel: &msg.channel,
-        sequence: msg.sequence,
-        log_time_ns: msg.log_time,
-        publish_time_ns: msg.publish_time,
-        index,
-        data: &msg.data,
-    }
-}
-
-fn owned_channel(c: &mcap::Channel<'_>) -> mcap::Channel<'static> {
-    mcap::Channel {
-        id: c.id,
-        topic: c.topic.clone(),
-        schema: c.schema.as_ref().map(|s| {
-            Arc::new(mcap::Schema {
-                id: s.id,
-                name: s.name.clone(),
-                encoding: s.encoding.clone(),
-                data: Cow::Owned(s.data.to_vec()),
-            })
-        }),
-        message_encoding: c.message_encoding.clone(),
-        metadata: c.metadata.clone(),
-    }
 }
 
 fn topic_summary(
@@ -502,6 +653,9 @@ fn topic_summary(
 /// all, truncated download) get a message saying what was expected.
 fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
     let not = |reason: String| RecordingError::NotMcap { path: path.to_path_buf(), reason };
+    if bytes.is_empty() {
+        return Err(RecordingError::Empty { path: path.to_path_buf() });
+    }
     if bytes.len() < MAGIC.len() {
         return Err(not(format!("file is {} bytes long; expected at least the 8-byte MCAP magic", bytes.len())));
     }
@@ -524,13 +678,48 @@ fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Largest uncompressed chunk accepted (writers use 1-8 MiB chunks).
-const MAX_CHUNK_BYTES: u64 = 1 << 30;
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Smallest record length limit of the streaming path: a record inside a compressed
+/// chunk may legitimately be longer than the (compressed) file.
+pub const MIN_STREAM_RECORD_LIMIT: usize = 64 << 20;
+
+/// Longest record the streaming path accepts in a file of `file_len` bytes: the file
+/// size, but at least [`MIN_STREAM_RECORD_LIMIT`] and at most [`MAX_CHUNK_BYTES`].
+pub fn stream_record_limit(file_len: usize) -> usize {
+    file_len.clamp(MIN_STREAM_RECORD_LIMIT, MAX_CHUNK_BYTES as usize)
+}
+
+/// Largest recording accepted: the whole file is read into memory.
+pub const MAX_FILE_BYTES: u64 = 4 << 30;
 
 /// Cross-checks a chunk record against its index before the mcap crate
 /// decompresses it: `Summary::stream_chunk` sizes its output buffer from the
 /// chunk header without a limit, so a corrupt size would abort the process
 /// with an allocation failure instead of returning an error.
-fn check_chunk(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::Result<(), String> {
+fn check_chunk(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::Result<(), ChunkProblem> {
+    check_chunk_layout(bytes, index)?;
+    if index.uncompressed_size > MAX_CHUNK_BYTES {
+        return Err(ChunkProblem::TooLarge(index.uncompressed_size));
+    }
+    Ok(())
+}
+
+/// Why a chunk is refused before decompression.
+enum ChunkProblem {
+    /// Inconsistent sizes or offsets.
+    Corrupt(String),
+    /// Declared uncompressed size above [`MAX_CHUNK_BYTES`].
+    TooLarge(u64),
+}
+
+impl From<String> for ChunkProblem {
+    fn from(s: String) -> Self {
+        ChunkProblem::Corrupt(s)
+    }
+}
+
+fn check_chunk_layout(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::Result<(), String> {
     let start = usize::try_from(index.chunk_start_offset).map_err(|_| "chunk offset out of range".to_string())?;
     let rd = |at: usize, n: usize| -> std::result::Result<&[u8], String> {
         at.checked_add(n)
@@ -551,11 +740,6 @@ fn check_chunk(bytes: &[u8], index: &mcap::records::ChunkIndex) -> std::result::
             "chunk header sizes (uncompressed {uncompressed}, compressed {compressed}) disagree with the chunk index \
              ({}, {}); the file is corrupt",
             index.uncompressed_size, index.compressed_size
-        ));
-    }
-    if uncompressed > MAX_CHUNK_BYTES {
-        return Err(format!(
-            "chunk claims {uncompressed} uncompressed bytes, more than the {MAX_CHUNK_BYTES}-byte limit"
         ));
     }
     if compression.is_empty() && uncompressed != compressed {
