@@ -338,7 +338,12 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
     let factor = match trained.resample_hz {
         Some(target) if rate_in > target * (1.0 + 1e-6) => match decimation_factor(rate_in, target) {
             Ok(f) => f,
-            Err(e) => return Outcome::failed(format!("recording_surface rate vs training sample_rate_hz: {e}"), Some(rate_in)),
+            Err(e) => {
+                return Outcome::failed(
+                    format!("recording_surface rate vs training sample_rate_hz: {e}"),
+                    Some(rate_in),
+                );
+            }
         },
         _ => 1,
     };

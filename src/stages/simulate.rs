@@ -104,6 +104,26 @@ fn read_toml<T: serde::de::DeserializeOwned>(
     toml::from_str(&text).map_err(|e| spec.problem(&[key], format!("invalid file `{}`: {e}", path.display())))
 }
 
+/// Checks the durations and the sample rate of a simulation configuration, naming the key: shared
+/// by `simulate` and the design studies, which run the same simulations.
+pub(crate) fn check_timing(spec: &StageSpec, cfg: &SimulateConfig) -> Result<(), PipelineError> {
+    if !(cfg.duration_s.is_finite() && cfg.duration_s > 0.0) {
+        return Err(
+            spec.problem(&["duration_s"], format!("must be a positive number of seconds, got {}", cfg.duration_s))
+        );
+    }
+    if !(cfg.warmup_s.is_finite() && cfg.warmup_s >= 0.0) {
+        return Err(spec.problem(&["warmup_s"], format!("must be >= 0 s, got {}", cfg.warmup_s)));
+    }
+    if !(cfg.sample_rate_hz.is_finite() && cfg.sample_rate_hz > 0.0 && cfg.sample_rate_hz <= 20_000.0) {
+        return Err(spec.problem(&["sample_rate_hz"], format!("must be in (0, 20000] Hz, got {}", cfg.sample_rate_hz)));
+    }
+    if cfg.duration_s * cfg.sample_rate_hz < 3.0 {
+        return Err(spec.problem(&["duration_s"], "must hold at least 3 samples at sample_rate_hz"));
+    }
+    Ok(())
+}
+
 impl SimulateStage {
     /// Factory for the registry: checks the configuration and both input files.
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
@@ -111,22 +131,7 @@ impl SimulateStage {
         if cfg.runs_per_scenario == 0 {
             return Err(spec.problem(&["runs_per_scenario"], "must be at least 1"));
         }
-        if !(cfg.duration_s.is_finite() && cfg.duration_s > 0.0) {
-            return Err(
-                spec.problem(&["duration_s"], format!("must be a positive number of seconds, got {}", cfg.duration_s))
-            );
-        }
-        if !(cfg.warmup_s.is_finite() && cfg.warmup_s >= 0.0) {
-            return Err(spec.problem(&["warmup_s"], format!("must be >= 0 s, got {}", cfg.warmup_s)));
-        }
-        if !(cfg.sample_rate_hz.is_finite() && cfg.sample_rate_hz > 0.0 && cfg.sample_rate_hz <= 20_000.0) {
-            return Err(
-                spec.problem(&["sample_rate_hz"], format!("must be in (0, 20000] Hz, got {}", cfg.sample_rate_hz))
-            );
-        }
-        if cfg.duration_s * cfg.sample_rate_hz < 3.0 {
-            return Err(spec.problem(&["duration_s"], "must hold at least 3 samples at sample_rate_hz"));
-        }
+        check_timing(spec, &cfg)?;
         if let Some(e) = cfg.max_energy_j
             && !(e.is_finite() && e > 0.0)
         {

@@ -266,24 +266,7 @@ impl StudySim {
 
     /// Checks durations and rates like `simulate` does, naming the key.
     pub(crate) fn check(&self, spec: &StageSpec) -> Result<(), PipelineError> {
-        let c = &self.cfg;
-        if !(c.duration_s.is_finite() && c.duration_s > 0.0) {
-            return Err(
-                spec.problem(&["duration_s"], format!("must be a positive number of seconds, got {}", c.duration_s))
-            );
-        }
-        if !(c.warmup_s.is_finite() && c.warmup_s >= 0.0) {
-            return Err(spec.problem(&["warmup_s"], format!("must be >= 0 s, got {}", c.warmup_s)));
-        }
-        if !(c.sample_rate_hz.is_finite() && c.sample_rate_hz > 0.0 && c.sample_rate_hz <= 20_000.0) {
-            return Err(
-                spec.problem(&["sample_rate_hz"], format!("must be in (0, 20000] Hz, got {}", c.sample_rate_hz))
-            );
-        }
-        if c.duration_s * c.sample_rate_hz < 3.0 {
-            return Err(spec.problem(&["duration_s"], "must hold at least 3 samples at sample_rate_hz"));
-        }
-        Ok(())
+        super::simulate::check_timing(spec, &self.cfg)
     }
 }
 
