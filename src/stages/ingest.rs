@@ -572,7 +572,8 @@ fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
         i(|r| Some(r.samples)),
         i(|r| Some(r.gaps.len() as i64)),
         Arc::new(Float64Array::from(
-            rows.iter().map(|r| r.gaps.iter().map(|g| g.2 - g.1).sum::<f64>()).collect::<Vec<_>>(),
+            // fold from +0.0: an empty f64 sum is -0.0
+            rows.iter().map(|r| r.gaps.iter().fold(0.0, |a, g| a + (g.2 - g.1))).collect::<Vec<_>>(),
         )) as ArrayRef,
     ]);
     Ok(RecordBatch::try_new(recordings_schema(), cols)?)
