@@ -53,10 +53,10 @@ pub struct FluidStudyConfig {
     /// Recorded duration per run (s).
     pub duration_s: f64,
     /// Discarded start transient (s). Default 1.
-    #[serde(default = "default_warmup")]
+    #[serde(default = "super::simulate::default_warmup")]
     pub warmup_s: f64,
     /// Output sample rate (Hz). Default 1000.
-    #[serde(default = "default_rate")]
+    #[serde(default = "super::simulate::default_rate")]
     pub sample_rate_hz: f64,
     /// Segment (0 = top) carrying the scenario's mass imbalance (default: the twin's choice, the
     /// segment above the bit on a string without collars). The thesis uses element 11 of 22.
@@ -70,12 +70,6 @@ pub struct FluidStudyConfig {
     pub figures: bool,
 }
 
-fn default_warmup() -> f64 {
-    1.0
-}
-fn default_rate() -> f64 {
-    1000.0
-}
 fn default_true() -> bool {
     true
 }

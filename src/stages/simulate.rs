@@ -61,10 +61,12 @@ pub struct SimulateConfig {
     pub sensor_noise: ChannelNoise,
 }
 
-fn default_warmup() -> f64 {
+/// Default warm-up (s) of every stage that simulates.
+pub(crate) fn default_warmup() -> f64 {
     1.0
 }
-fn default_rate() -> f64 {
+/// Default output sample rate (Hz) of every stage that simulates.
+pub(crate) fn default_rate() -> f64 {
     1000.0
 }
 

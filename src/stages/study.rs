@@ -96,10 +96,10 @@ pub struct StudyConfig {
     /// Recorded duration per point (s, > 0).
     pub duration_s: f64,
     /// Discarded start transient (s, ≥ 0). Default 1.
-    #[serde(default = "default_warmup")]
+    #[serde(default = "super::simulate::default_warmup")]
     pub warmup_s: f64,
     /// Output sample rate (Hz, > 0). Default 1000.
-    #[serde(default = "default_rate")]
+    #[serde(default = "super::simulate::default_rate")]
     pub sample_rate_hz: f64,
     /// Seed of the scenario sample and of a Latin hypercube (default: the pipeline seed).
     #[serde(default)]
@@ -128,12 +128,6 @@ pub struct StudyConfig {
     pub figures: bool,
 }
 
-fn default_warmup() -> f64 {
-    1.0
-}
-fn default_rate() -> f64 {
-    1000.0
-}
 fn default_true() -> bool {
     true
 }
