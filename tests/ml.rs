@@ -157,6 +157,35 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     // Confusion rows: per level 3 folds + pooled, 10 × 11 cells each; pooled counts = windows.
     let conf = Dataset::open(&out.join("confusion")).unwrap().read_table().unwrap();
     assert_eq!(conf.num_rows(), 3 * 4 * 110);
+    // Predictions: one row per test window and level; grouped by fold they give the confusion counts.
+    let pred = Dataset::open(&out.join("predictions")).unwrap().read_table().unwrap();
+    assert_eq!(pred.num_rows(), 3 * 240);
+    let col = |t: &arrow::array::RecordBatch, c: &str| t.column_by_name(c).unwrap().as_string::<i32>().clone();
+    let (pn, pt, pp) = (col(&pred, "noise"), col(&pred, "true_label"), col(&pred, "predicted_label"));
+    let pf = pred.column_by_name("fold").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
+    let mut from_predictions: BTreeMap<(String, String, String, String), i64> = BTreeMap::new();
+    for i in 0..pred.num_rows() {
+        let key = (pn.value(i).into(), pf.value(i).to_string(), pt.value(i).into(), pp.value(i).into());
+        *from_predictions.entry(key).or_default() += 1;
+    }
+    let (cn, cf, ct, cp) =
+        (col(&conf, "noise"), col(&conf, "fold"), col(&conf, "true_label"), col(&conf, "predicted_label"));
+    let cc = conf.column_by_name("count").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
+    let from_confusion: BTreeMap<(String, String, String, String), i64> = (0..conf.num_rows())
+        .filter(|&i| cf.value(i) != "pooled" && cc.value(i) > 0)
+        .map(|i| ((cn.value(i).into(), cf.value(i).into(), ct.value(i).into(), cp.value(i).into()), cc.value(i)))
+        .collect();
+    assert_eq!(from_predictions, from_confusion);
+    let post = pred.column_by_name("posteriors").unwrap().as_list::<i32>();
+    for i in 0..pred.num_rows() {
+        let p = post.value(i);
+        let p = p.as_primitive::<Float64Type>();
+        assert_eq!(p.len(), 10);
+        assert!((p.values().iter().sum::<f64>() - 1.0).abs() < 1e-9);
+    }
+    let windows = pred.column_by_name("window_id").unwrap().as_string::<i32>();
+    let distinct: BTreeSet<(&str, &str)> = (0..pred.num_rows()).map(|i| (pn.value(i), windows.value(i))).collect();
+    assert_eq!(distinct.len(), pred.num_rows(), "a window is predicted once per level");
     // Models: 10 labels × (3 folds + all) × 2 trained levels; faults are never trained.
     let models = Dataset::open(&out.join("models")).unwrap().read_table().unwrap();
     assert_eq!(models.num_rows(), 80);
@@ -239,7 +268,7 @@ fn one_and_two_threads_give_the_same_bytes() {
         let o = wd.drilltwin(&["--threads", threads, "--out", &out, "evaluate", "--pipeline", "ml.toml"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let mut t = Vec::new();
-        for d in ["windows", "scalers", "models", "training_curves", "confusion", "metrics"] {
+        for d in ["windows", "scalers", "models", "training_curves", "confusion", "metrics", "predictions"] {
             t.push((d, tree_bytes(&wd.join(&out).join(d))));
         }
         t.push(("metrics.json", vec![(String::new(), std::fs::read(wd.join(&out).join("metrics.json")).unwrap())]));

@@ -1,4 +1,4 @@
-//! `evaluate` stage: `windows`, `models` → `confusion`, `metrics`, plus the stage-owned files
+//! `evaluate` stage: `windows`, `models` → `confusion`, `metrics`, `predictions`, plus the stage-owned files
 //! `<out>/figures/confusion_<noise>.{png,svg}` and `<out>/metrics.json`.
 //!
 //! Every test window of fold `f` is classified by the models of fold `f` (trained without it):
@@ -7,7 +7,7 @@
 //! baseline turns a macro-F1 drop beyond `margin` into a stage error, raised before the
 //! datasets are committed so the failure repeats on every rerun. See docs/stages/ml.md.
 
-use arrow::array::RecordBatch;
+use arrow::array::{BooleanArray, RecordBatch};
 use arrow::datatypes::{DataType, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -16,15 +16,16 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use super::ml_data::{
-    FOLD_POOLED, ModelRecord, WindowsTable, floats, ints, label_key, read_models, read_windows, strings, write_atomic,
+    FOLD_POOLED, LevelWindows, ModelRecord, WindowsTable, floats, ints, label_key, list_f64, list_f64_type, list_utf8,
+    read_models, read_windows, strings, utf8_item, write_atomic,
 };
-use crate::dataset::units::plain_field;
+use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
     BaselineSummary, ConfusionMatrix, CrossValReport, HeatmapParams, MetricsSummary, NoiseLevelMetrics,
     check_regression, metrics_rows, render_png, render_svg,
 };
 use crate::features::NoiseSpec;
-use crate::hmm::{GmmHmmClassifier, Sequence, UnknownRule};
+use crate::hmm::{Classification, GmmHmmClassifier, Sequence, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
 /// Configuration of `[stages.evaluate]`.
@@ -94,6 +95,36 @@ pub fn metrics_schema() -> SchemaRef {
     ]))
 }
 
+/// Schema of `predictions`: one row per test window and noise level, the
+/// per-window outcome the confusion counts are summed from (columns as in
+/// classify's `recording_windows`).
+pub fn predictions_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("fold", DataType::Int64, "test fold of the window's run"),
+        plain_field("window_id", DataType::Utf8, "window id, as in `windows`"),
+        plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"),
+        si_field("t_start_s", DataType::Float64, "window start in the run"),
+        plain_field("true_label", DataType::Utf8, "label of the run"),
+        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
+        plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"),
+        plain_field("posterior", DataType::Float64, "posterior probability of best_label"),
+        plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"),
+        plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"),
+        plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
+        plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"),
+        plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"),
+    ]))
+}
+
+/// The outcome of one test window.
+struct Prediction {
+    fold: usize,
+    /// Index into the level's fold list of windows.
+    window: usize,
+    classification: Classification,
+    labels: Arc<Vec<String>>,
+}
+
 fn classifier(models: &[ModelRecord]) -> Result<GmmHmmClassifier<String>, StageError> {
     let labels = models.iter().map(|m| m.label.clone()).collect();
     let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
@@ -101,17 +132,19 @@ fn classifier(models: &[ModelRecord]) -> Result<GmmHmmClassifier<String>, StageE
         .with_unknown_rule(UnknownRule::PerLabel { thresholds })?)
 }
 
-/// Classifies the windows of one level with `models_of(fold)` and returns one matrix per fold.
+/// Classifies the windows of one level with `models_of(fold)` and returns one matrix per fold,
+/// plus every window's outcome in fold order.
 fn evaluate_level(
     windows: &WindowsTable,
     level: &str,
     labels: &[String],
     models: &BTreeMap<(String, String), Vec<ModelRecord>>,
     model_level: &str,
-) -> Result<Vec<ConfusionMatrix>, StageError> {
+) -> Result<(Vec<ConfusionMatrix>, Vec<Prediction>), StageError> {
     let d = windows.channels.len();
     let lw = &windows.levels[level];
     let mut out = Vec::new();
+    let mut predictions = Vec::new();
     for f in 0..windows.k() {
         let mut cm = ConfusionMatrix::new(labels.to_vec())?;
         let ws = lw.folds.get(&f).map(Vec::as_slice).unwrap_or(&[]);
@@ -127,21 +160,46 @@ fn evaluate_level(
                 .into());
             }
             let clf = classifier(ms)?;
-            let preds: Vec<Option<usize>> = ws
+            let model_labels = Arc::new(clf.labels().to_vec());
+            let preds: Vec<Classification> = ws
                 .par_iter()
-                .map(|w| -> Result<Option<usize>, StageError> {
-                    let c = clf.classify(&Sequence::new(&w.frames, d)?)?;
-                    Ok(c.label)
-                })
+                .map(|w| -> Result<Classification, StageError> { Ok(clf.classify(&Sequence::new(&w.frames, d)?)?) })
                 .collect::<Result<_, _>>()?;
-            for (w, p) in ws.iter().zip(preds) {
-                let predicted = p.map_or(crate::evaluate::UNKNOWN, |i| clf.labels()[i].as_str());
+            for (i, (w, c)) in ws.iter().zip(preds).enumerate() {
+                let predicted = c.label.map_or(crate::evaluate::UNKNOWN, |i| clf.labels()[i].as_str());
                 cm.add(&w.label, predicted)?;
+                predictions.push(Prediction { fold: f, window: i, classification: c, labels: model_labels.clone() });
             }
         }
         out.push(cm);
     }
-    Ok(out)
+    Ok((out, predictions))
+}
+
+/// The `predictions` rows of one level.
+fn predictions_batch(schema: &SchemaRef, level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBatch, StageError> {
+    let win = |p: &Prediction| &level.folds[&p.fold][p.window];
+    let name = |p: &Prediction, i: Option<usize>| -> String {
+        i.map_or(crate::evaluate::UNKNOWN.to_string(), |i| p.labels[i].clone())
+    };
+    Ok(RecordBatch::try_new(
+        schema.clone(),
+        vec![
+            ints(ps.iter().map(|p| p.fold as i64).collect()),
+            strings(ps.iter().map(|p| win(p).window_id.as_str())),
+            strings(ps.iter().map(|p| win(p).run_id.as_str())),
+            floats(ps.iter().map(|p| win(p).t_start_s).collect()),
+            strings(ps.iter().map(|p| win(p).label.as_str())),
+            strings(ps.iter().map(|p| name(p, p.classification.label))),
+            strings(ps.iter().map(|p| name(p, Some(p.classification.best)))),
+            floats(ps.iter().map(|p| p.classification.probabilities[p.classification.best]).collect()),
+            Arc::new(BooleanArray::from(ps.iter().map(|p| p.classification.label.is_none()).collect::<Vec<_>>())),
+            floats(ps.iter().map(|p| p.classification.mean_log_likelihoods[p.classification.best]).collect()),
+            list_utf8(&ps.iter().map(|p| p.labels.to_vec()).collect::<Vec<_>>()),
+            list_f64(ps.iter().map(|p| p.classification.log_likelihoods.as_slice())),
+            list_f64(ps.iter().map(|p| p.classification.probabilities.as_slice())),
+        ],
+    )?)
 }
 
 fn fold_name(fold: Option<usize>) -> String {
@@ -160,7 +218,7 @@ impl Stage for EvaluateStage {
         v
     }
     fn outputs(&self) -> Vec<String> {
-        vec!["confusion".into(), "metrics".into()]
+        vec!["confusion".into(), "metrics".into(), "predictions".into()]
     }
     fn config(&self) -> serde_json::Value {
         serde_json::to_value(&self.config).expect("config serialises")
@@ -178,11 +236,13 @@ impl Stage for EvaluateStage {
         labels.sort_by_key(|l| label_key(l));
         let clean = NoiseSpec::None.level_name();
         let mut reports: Vec<(String, bool, CrossValReport)> = Vec::new();
+        let mut predictions: Vec<Vec<Prediction>> = Vec::new();
         for level in windows.level_order() {
             let fault = windows.levels[&level].fault;
             let model_level = if fault { clean.as_str() } else { level.as_str() };
-            let folds = evaluate_level(&windows, &level, &labels, &models, model_level)?;
+            let (folds, ps) = evaluate_level(&windows, &level, &labels, &models, model_level)?;
             reports.push((level, fault, CrossValReport::from_folds(folds)?));
+            predictions.push(ps);
         }
         let fault_pooled: Vec<&ConfusionMatrix> = reports.iter().filter(|r| r.1).map(|r| r.2.pooled()).collect();
         let all_faults = if fault_pooled.is_empty() { None } else { Some(ConfusionMatrix::sum(fault_pooled)?) };
@@ -239,6 +299,13 @@ impl Stage for EvaluateStage {
         let ms = metrics_schema();
         let mut cw = ctx.writer("confusion", cs.clone(), &["noise"])?;
         let mut mw = ctx.writer("metrics", ms.clone(), &["noise"])?;
+        let ps = predictions_schema();
+        let mut pw = ctx.writer("predictions", ps.clone(), &["noise"])?;
+        for ((level, _, _), preds) in reports.iter().zip(&predictions) {
+            if !preds.is_empty() {
+                pw.write(&[level], &predictions_batch(&ps, &windows.levels[level], preds)?)?;
+            }
+        }
         for (level, _, r) in &reports {
             let rows = r.confusion_rows();
             let b = RecordBatch::try_new(
@@ -277,6 +344,7 @@ impl Stage for EvaluateStage {
         }
         ctx.commit(cw)?;
         ctx.commit(mw)?;
+        ctx.commit(pw)?;
         Ok(())
     }
 }
