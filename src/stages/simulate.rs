@@ -14,6 +14,7 @@ use arrow::record_batch::RecordBatch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::dataset::DatasetWriter;
 use crate::dataset::hash::json_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::physics::{IntegrationParams, InterfaceLoads, StringSpec};
@@ -509,73 +510,106 @@ impl SimulateStage {
         Ok(())
     }
 
+    /// Writes `surface`, `downhole` and `loads`. The three writers are independent, so their
+    /// Parquet encoding runs in parallel (it is most of the stage's serial tail after the
+    /// parallel simulation); each writer still sees its batches in the same order, so the
+    /// bytes do not depend on the thread count.
     fn write_series(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
-        let (ss, ls, ds) = (surface_schema(), loads_schema(), downhole_schema());
-        let mut ws = ctx.writer("surface", ss.clone(), &["label"])?;
-        let mut wl = ctx.writer("loads", ls.clone(), &["label"])?;
-        let mut wd = ctx.writer("downhole", ds.clone(), &["label"])?;
-        for label in Label::ALL {
-            for r in results {
-                let Ok(d) = &r.outcome else { continue };
-                if d.label != label {
-                    continue;
-                }
-                let part = [label.as_str()];
-                let s = &d.surface;
-                let n = s.t_s.len();
-                let b = RecordBatch::try_new(
-                    ss.clone(),
-                    vec![
-                        strs(n, &r.run_id),
-                        f64s(s.t_s.iter().copied()),
-                        f64s(s.motor_current_a.iter().copied()),
-                        f64s(s.axial_accel_m_s2.iter().copied()),
-                        f64s(s.rotary_speed_rad_s.iter().copied()),
-                        f64s(s.hook_load_n.iter().copied()),
-                        f64s(s.surface_torque_nm.iter().copied()),
-                    ],
-                )?;
-                ws.write(&part, &b)?;
-                let h = &d.downhole;
-                let n = h.t.len();
-                let b = RecordBatch::try_new(
-                    ds.clone(),
-                    vec![
-                        strs(n, &r.run_id),
-                        f64s(h.t.iter().copied()),
-                        f64s(h.bit_speed.iter().copied()),
-                        f64s(h.wob.iter().copied()),
-                        f64s(h.bit_torque.iter().copied()),
-                        f64s(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
-                        f64s(h.lat_x.iter().copied()),
-                        f64s(h.lat_y.iter().copied()),
-                        Arc::new(BooleanArray::from(h.contact.clone())),
-                    ],
-                )?;
-                wd.write(&part, &b)?;
-                for ((name, _), l) in self.locations.iter().zip(&d.loads) {
-                    let n = l.len();
-                    let b = RecordBatch::try_new(
-                        ls.clone(),
-                        vec![
-                            strs(n, &r.run_id),
-                            f64s(h.t.iter().copied().take(n)),
-                            strs(n, name),
-                            f64s(l.iter().map(|x| x.bending_xz)),
-                            f64s(l.iter().map(|x| x.bending_yz)),
-                            f64s(l.iter().map(|x| x.shear_x)),
-                            f64s(l.iter().map(|x| x.shear_y)),
-                            f64s(l.iter().map(|x| x.axial)),
-                            f64s(l.iter().map(|x| x.torque)),
-                        ],
-                    )?;
-                    wl.write(&part, &b)?;
-                }
-            }
-        }
+        let mut ws = ctx.writer("surface", surface_schema(), &["label"])?;
+        let mut wl = ctx.writer("loads", loads_schema(), &["label"])?;
+        let mut wd = ctx.writer("downhole", downhole_schema(), &["label"])?;
+        // Partition order: labels in canonical order, runs by id within a label.
+        let ordered: Vec<(Label, &RunResult, &RunData)> = Label::ALL
+            .into_iter()
+            .flat_map(|label| {
+                results.iter().filter_map(move |r| match &r.outcome {
+                    Ok(d) if d.label == label => Some((label, r, d)),
+                    _ => None,
+                })
+            })
+            .collect();
+        let (surface, (downhole, loads)) = rayon::join(
+            || write_surface(&mut ws, &ordered),
+            || rayon::join(|| write_downhole(&mut wd, &ordered), || self.write_loads(&mut wl, &ordered)),
+        );
+        surface?;
+        downhole?;
+        loads?;
         ctx.commit(ws)?;
         ctx.commit(wl)?;
         ctx.commit(wd)?;
         Ok(())
     }
+
+    fn write_loads(&self, w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
+        let ls = loads_schema();
+        for (label, r, d) in ordered {
+            let t = &d.downhole.t;
+            for ((name, _), l) in self.locations.iter().zip(&d.loads) {
+                let n = l.len();
+                let b = RecordBatch::try_new(
+                    ls.clone(),
+                    vec![
+                        strs(n, &r.run_id),
+                        f64s(t.iter().copied().take(n)),
+                        strs(n, name),
+                        f64s(l.iter().map(|x| x.bending_xz)),
+                        f64s(l.iter().map(|x| x.bending_yz)),
+                        f64s(l.iter().map(|x| x.shear_x)),
+                        f64s(l.iter().map(|x| x.shear_y)),
+                        f64s(l.iter().map(|x| x.axial)),
+                        f64s(l.iter().map(|x| x.torque)),
+                    ],
+                )?;
+                w.write(&[label.as_str()], &b)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn write_surface(w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
+    let ss = surface_schema();
+    for (label, r, d) in ordered {
+        let s = &d.surface;
+        let n = s.t_s.len();
+        let b = RecordBatch::try_new(
+            ss.clone(),
+            vec![
+                strs(n, &r.run_id),
+                f64s(s.t_s.iter().copied()),
+                f64s(s.motor_current_a.iter().copied()),
+                f64s(s.axial_accel_m_s2.iter().copied()),
+                f64s(s.rotary_speed_rad_s.iter().copied()),
+                f64s(s.hook_load_n.iter().copied()),
+                f64s(s.surface_torque_nm.iter().copied()),
+            ],
+        )?;
+        w.write(&[label.as_str()], &b)?;
+    }
+    Ok(())
+}
+
+fn write_downhole(w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
+    let ds = downhole_schema();
+    for (label, r, d) in ordered {
+        let h = &d.downhole;
+        let n = h.t.len();
+        let b = RecordBatch::try_new(
+            ds.clone(),
+            vec![
+                strs(n, &r.run_id),
+                f64s(h.t.iter().copied()),
+                f64s(h.bit_speed.iter().copied()),
+                f64s(h.wob.iter().copied()),
+                f64s(h.bit_torque.iter().copied()),
+                f64s(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
+                f64s(h.lat_x.iter().copied()),
+                f64s(h.lat_y.iter().copied()),
+                Arc::new(BooleanArray::from(h.contact.clone())),
+            ],
+        )?;
+        w.write(&[label.as_str()], &b)?;
+    }
+    Ok(())
 }
