@@ -345,6 +345,8 @@ fn runs_schema() -> SchemaRef {
         n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
         n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
         n("whirl_index", None, "orbit ratio + contact rate (+1 for backward whirl): the whirl severity score"),
+        n("wob_mean_n", Some("N"), "mean downhole WOB over the recorded part (truth; wob_n is the setpoint)"),
+        n("bit_speed_mean_rad_s", Some("rad/s"), "mean bit speed over the recorded part (truth)"),
     ]))
 }
 
@@ -503,6 +505,8 @@ impl SimulateStage {
             m(|x| x.precession_rate),
             m(|x| x.orbit_ratio),
             m(|x| x.whirl_index),
+            truth_mean(results, |d| &d.downhole.wob),
+            truth_mean(results, |d| &d.downhole.bit_speed),
         ];
         let mut w = ctx.writer("runs", schema.clone(), &[])?;
         w.write(&[], &RecordBatch::try_new(schema, cols)?)?;
@@ -566,6 +570,23 @@ impl SimulateStage {
         }
         Ok(())
     }
+}
+
+/// Per-run mean of a downhole truth series (null for a failed run).
+fn truth_mean(results: &[RunResult], series: fn(&RunData) -> &Vec<f64>) -> ArrayRef {
+    Arc::new(Float64Array::from(
+        results
+            .iter()
+            .map(|r| {
+                r.outcome
+                    .as_ref()
+                    .ok()
+                    .map(series)
+                    .filter(|x| !x.is_empty())
+                    .map(|x| x.iter().sum::<f64>() / x.len() as f64)
+            })
+            .collect::<Vec<_>>(),
+    ))
 }
 
 fn write_surface(w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
