@@ -42,6 +42,12 @@ pub enum HoistMode {
         line_stiffness: f64,
         /// Block feed rate, i.e. rate of penetration (m/s, downward positive).
         feed_rate: f64,
+        /// Auto-driller gain (1/s): on top of the feed, the block moves so that the hook load
+        /// returns to W_b − WOB_set, cancelling the mean top-force error at this rate, as an
+        /// auto-driller in WOB mode does. Without it the static WOB is set by where the string's
+        /// top settles against the drill line, not by the setpoint. Well below the string's
+        /// axial modes, so vibration passes through. 0 = brake locked.
+        hold_rate: f64,
     },
     /// Lab rig: the motor platform, on springs, is lowered to compress them.
     Platform {
@@ -74,10 +80,11 @@ impl Hoist {
     /// Checked constructor, block at its initial position.
     pub fn new(mode: HoistMode) -> Result<Self> {
         match mode {
-            HoistMode::HookLoad { buoyed_weight, wob_setpoint, line_stiffness, feed_rate } => {
+            HoistMode::HookLoad { buoyed_weight, wob_setpoint, line_stiffness, feed_rate, hold_rate } => {
                 require_non_negative("buoyed_weight", buoyed_weight)?;
                 require_non_negative("wob_setpoint", wob_setpoint)?;
                 require_positive("line_stiffness", line_stiffness)?;
+                require_non_negative("hold_rate", hold_rate)?;
                 if !feed_rate.is_finite() {
                     return Err(ScenarioError::InvalidParameter {
                         name: "feed_rate".into(),
@@ -127,10 +134,20 @@ impl Hoist {
         w + self.top_force(top_displacement)
     }
 
-    /// Advance the block by its feed rate over `dt` (s) (the platform does not move).
-    pub fn step(&mut self, dt: f64) {
-        if let HoistMode::HookLoad { feed_rate, .. } = self.mode {
-            self.state.block_position += feed_rate * dt;
+    /// Locks the brake: the auto-driller stops (hold rate 0) and the block only moves at its feed
+    /// rate from here on. No effect on the platform.
+    pub fn lock_brake(&mut self) {
+        if let HoistMode::HookLoad { hold_rate, .. } = &mut self.mode {
+            *hold_rate = 0.0;
+        }
+    }
+
+    /// Advance the block over `dt` (s) by its feed rate and the auto-driller's correction for the
+    /// top force at the top element's displacement `top_displacement` (m); the platform does not move.
+    pub fn step(&mut self, dt: f64, top_displacement: f64) {
+        if let HoistMode::HookLoad { buoyed_weight, wob_setpoint, line_stiffness, feed_rate, hold_rate } = self.mode {
+            let error = self.top_force(top_displacement) - (wob_setpoint - buoyed_weight);
+            self.state.block_position += feed_rate * dt - hold_rate * error / line_stiffness * dt;
         }
     }
 }
@@ -147,15 +164,42 @@ mod tests {
             wob_setpoint: 100e3,
             line_stiffness: 5e6,
             feed_rate: 10.0 / 3600.0,
+            hold_rate: 0.0,
         })
         .unwrap();
         assert_relative_eq!(h.hook_load(0.0), 1.1e6);
         assert_relative_eq!(wob_from_hook_load(1.2e6, h.hook_load(0.0)), 100e3);
         assert_relative_eq!(h.static_wob(0.0), 100e3);
         // Bit drills slower than the block feeds → WOB builds up through the line stiffness.
-        h.step(3600.0);
+        h.step(3600.0, 0.0);
         assert_relative_eq!(h.static_wob(0.0), 100e3 + 5e6 * 10.0);
         assert_relative_eq!(h.static_wob(10.0), 100e3, max_relative = 1e-9);
+    }
+
+    #[test]
+    fn auto_driller_restores_the_setpoint_wob_at_its_rate() {
+        // The top has settled 5 cm lower than the block was set for: with the brake locked the
+        // line unloads by k·0.05 = 50 kN of WOB. The auto-driller removes the error as e^(−g t).
+        let k = 1e6;
+        let mode = |hold_rate| HoistMode::HookLoad {
+            buoyed_weight: 1.2e6,
+            wob_setpoint: 100e3,
+            line_stiffness: k,
+            feed_rate: 0.0,
+            hold_rate,
+        };
+        let mut locked = Hoist::new(mode(0.0)).unwrap();
+        let mut held = Hoist::new(mode(0.5)).unwrap();
+        let dt = 1e-3;
+        for _ in 0..4000 {
+            locked.step(dt, 0.05);
+            held.step(dt, 0.05);
+        }
+        assert_relative_eq!(locked.static_wob(0.05), 50e3, max_relative = 1e-12);
+        // After 4 s at g = 0.5/s the remaining error is 50 kN · e^(−2) (explicit Euler: (1 − g dt)^4000).
+        let expected = 100e3 - 50e3 * (1.0 - 0.5 * dt).powi(4000);
+        assert_relative_eq!(held.static_wob(0.05), expected, max_relative = 1e-9);
+        assert_relative_eq!((1.0 - 0.5 * dt).powi(4000), (-2.0f64).exp(), max_relative = 2e-3);
     }
 
     #[test]
@@ -182,6 +226,7 @@ mod tests {
             wob_setpoint: -1.0,
             line_stiffness: 1.0,
             feed_rate: 0.0,
+            hold_rate: 0.0,
         })
         .unwrap_err();
         assert!(e.to_string().contains("wob_setpoint"));

@@ -77,6 +77,9 @@ pub struct TwinSettings {
     pub top_drive: Option<TopDriveParams>,
     /// Field hoist line stiffness (N/m).
     pub line_stiffness: f64,
+    /// Field auto-driller gain (1/s) holding the hook load at W_b − WOB_set during the warm-up (see
+    /// [`HoistMode`]); the brake is locked when recording starts.
+    pub autodriller_rate: f64,
     /// Lab platform spring stiffness (N/m): soft, so the WOB is set by the spring compression.
     pub platform_stiffness: f64,
     /// Length (s) of the start-up settling phase at the beginning of the warm-up (see [`Settle`]); 0 = none.
@@ -98,6 +101,7 @@ impl Default for TwinSettings {
             formation_roughness: 0.2,
             top_drive: None,
             line_stiffness: 1e6,
+            autodriller_rate: 1.0,
             platform_stiffness: 2e4,
             settle_s: 0.5,
             settle_omega_n: 30.0,
@@ -115,6 +119,9 @@ pub struct TwinLoads {
     pub hoist: Hoist,
     /// Bit–rock friction law at the bit segment.
     pub bit: StribeckBit,
+    /// Largest bit-torque slope (N·m·s/rad) the explicit step integrates stably on the bit
+    /// segment: |T_bit| ≤ this · |ω_bit| (0.5 J/h).
+    pub max_bit_damping: f64,
     /// Bottom profile under the bit.
     pub bottom: Bottom,
     /// Bottom contact stiffness (N/m) and damping (N·s/m).
@@ -208,7 +215,8 @@ impl ExternalLoads for TwinLoads {
             self.bottom_stiffness,
             self.bottom_damping,
         );
-        let mut tb = self.bit.torque(omega, w);
+        let mut tb =
+            self.bit.torque(omega, w).clamp(-self.max_bit_damping * omega.abs(), self.max_bit_damping * omega.abs());
         if let Some(r) = &self.ripple {
             tb *= 1.0 + r.amplitude * (r.lobes as f64 * angle).sin();
         }
@@ -225,7 +233,7 @@ impl ExternalLoads for TwinLoads {
         let dt = state.t - self.t_prev;
         if dt > 0.0 {
             self.top_drive.step(dt, state.vel(0, DOF_SPIN));
-            self.hoist.step(dt);
+            self.hoist.step(dt, state.pos(0, DOF_Z));
         }
         self.t_prev = state.t;
     }
@@ -360,6 +368,7 @@ impl Twin {
                 wob_setpoint: sample.wob_n,
                 line_stiffness: settings.line_stiffness,
                 feed_rate: 0.0,
+                hold_rate: settings.autodriller_rate,
             },
         };
         let hoist = Hoist::new(hoist_mode)?;
@@ -367,10 +376,17 @@ impl Twin {
         let dt = sim.dt();
         let bit_j = sim.string().segments()[bit_segment].polar_inertia;
         let bit_mass = sim.string().segments()[bit_segment].mass;
-        // Regularisation speed: keep the friction slope W r μ_s/ω_reg a stable explicit damper
-        // (c·h/J ≤ 0.25) at three times the nominal WOB, and ≪ the Stribeck speed.
+        // Regularisation speed: the friction slope W r μ_s/ω_reg must be a stable explicit damper
+        // on the bit segment (c·h/J ≤ 0.25 at three times the nominal WOB) and ω_reg ≪ the
+        // Stribeck speed. On a heavy string with a light bit segment (field: 100 kN on a 1.5 m
+        // collar) the first bound exceeds the second by far (≈ 6.6 rad/s against a 1–2 rad/s
+        // Stribeck speed), which would turn the velocity-weakening bit into a viscous damper and
+        // suppress stick-slip. So ω_reg takes the smaller of the two, at most ω_s/4, and the
+        // bit torque is capped at the damping the step can integrate stably (`max_bit_damping`,
+        // c·h/J = 0.5), which only binds in the band around zero speed.
         let w_max = 3.0 * sample.wob_n.max(1.0);
-        let reg = (4.0 * w_max * bit_radius * sample.mu_static * dt / bit_j).max(0.02);
+        let reg =
+            (4.0 * w_max * bit_radius * sample.mu_static * dt / bit_j).min(sample.stribeck_speed_rad_s / 4.0).max(0.02);
         let bit = sample.stribeck_bit(bit_radius, reg)?;
         let bottom = match (sample.cam_profile(), sample.formation(settings.formation_roughness)?) {
             (Some(c), _) => Bottom::Cam(c),
@@ -392,6 +408,7 @@ impl Twin {
             top_drive,
             hoist,
             bit,
+            max_bit_damping: 0.5 * bit_j / dt,
             bottom,
             bottom_stiffness,
             bottom_damping: 2.0 * settings.bottom_damping_ratio * (bottom_stiffness * bit_mass).sqrt(),
@@ -425,6 +442,9 @@ impl Twin {
             settle.until = settle.until.min(self.sim.state().t + warmup);
         }
         self.sim.advance(warmup, &mut self.loads)?;
+        // The driller sets the WOB during the warm-up (auto-driller on the hook load), then locks
+        // the brake: the recorded dynamics see a fixed block, as before the WOB was set.
+        self.loads.hoist.lock_brake();
         let rate = self.sim.params().output_rate;
         let n_samples = (duration * rate - 1e-9).ceil().max(0.0) as usize;
         let steps = self.sim.plan().steps_per_sample;
