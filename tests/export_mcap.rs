@@ -209,7 +209,7 @@ fn a_file_changed_after_export_is_reported_not_silently_ingested() {
     std::fs::write(&p, &bytes).unwrap();
     let p2 =
         ValidPipeline::from_source(TomlSource { file: "rt.toml".into(), text }, &StageRegistry::builtin()).unwrap();
-    let opts = RunOptions { out: wd.join("out"), force: false, from: Some("ingest".into()), only: None };
+    let opts = RunOptions { out: wd.join("out"), force: false, from: Some("ingest".into()), only: None, shard: None };
     let summary = pipeline::run(&p2, &opts).unwrap();
     assert_eq!(summary.failed_items(), 1);
     let r = table(&wd, "recordings");

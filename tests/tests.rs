@@ -12,6 +12,7 @@ mod pipeline;
 mod post_trip;
 mod py_fixtures;
 mod report;
+mod scale;
 mod simulate;
 mod study;
 mod untrusted;

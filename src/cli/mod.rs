@@ -7,6 +7,7 @@ mod fatigue;
 mod features;
 mod ingest;
 mod inspect;
+mod merge;
 mod report;
 mod run;
 mod simulate;
@@ -62,6 +63,8 @@ pub enum Command {
     Ingest(ingest::Args),
     /// Write the self-contained HTML run report `<out>/report/index.html` (`run` does this at the end).
     Report(report::Args),
+    /// Merge the output roots of `run --shard i/n` into --out: the datasets of a single-machine run.
+    Merge(merge::Args),
     /// Write simulated runs as MCAP recordings (one file per run, JSON channels); --out is the destination.
     ExportMcap(export_mcap::Args),
 }
@@ -85,6 +88,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::ExportMcap(args) => export_mcap::run(&global, args),
         Command::Fatigue(args) => fatigue::run(&global, args),
         Command::Report(args) => report::run(&global, args),
+        Command::Merge(args) => merge::run(&global, args),
     }
 }
 

@@ -22,6 +22,11 @@ pub struct Args {
     /// Do not write the HTML run report `<out>/report/index.html` at the end.
     #[arg(long)]
     pub no_report: bool,
+    /// Run as shard INDEX/COUNT (0-based, e.g. 0/4): only the shardable stages (simulate, ingest,
+    /// classify with `models_from`) run, each on its share of the runs or recordings; combine the
+    /// shard roots with `drilltwin merge` (docs/scale.md). Implies --no-report.
+    #[arg(long, value_name = "INDEX/COUNT")]
+    pub shard: Option<pipeline::Shard>,
 }
 
 /// Loads, checks and runs the pipeline, writes the run report, then prints the summary.
@@ -40,12 +45,13 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let opts = RunOptions { out: global.out.clone(), force: global.force, from: args.from, only: None };
+    let opts =
+        RunOptions { out: global.out.clone(), force: global.force, from: args.from, only: None, shard: args.shard };
     let summary = pipeline::run(&pipeline, &opts).with_context(|| format!("pipeline {}", pipeline.source.file))?;
     if !global.quiet {
         println!("{summary}");
     }
-    if !args.no_report {
+    if !args.no_report && args.shard.is_none() {
         let path = drilltwin::report::write_report(&global.out).context("writing the run report")?;
         if !global.quiet {
             println!("report: {}", path.display());

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use super::DatasetError;
+use super::shard::Shard;
 
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "_manifest.json";
@@ -35,6 +36,11 @@ pub struct Manifest {
     pub config_hash: String,
     /// Inputs (datasets or files) with the content hash each had when read.
     pub inputs: Vec<InputRef>,
+    /// Written by a sharded run (`drilltwin run --shard i/n`): the dataset holds
+    /// only this shard's items and `drilltwin merge` combines it with the other
+    /// shards. Absent for complete datasets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
     /// Hive partition keys, outermost first.
     pub partition_keys: Vec<String>,
     /// Total row count.

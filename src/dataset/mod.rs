@@ -20,16 +20,19 @@
 //! - [`Dataset`]: open ours or any Parquet file / hive directory and read it.
 //! - [`Manifest`]: provenance, inventory and the content hash used for caching.
 //! - [`units`]: the column-name suffix conventions and field constructors.
+//! - [`Shard`]: which slice of a stage's items a sharded run processes.
 
 mod error;
 pub mod hash;
 mod manifest;
 pub mod partition;
 mod reader;
+mod shard;
 pub mod units;
 mod writer;
 
 pub use error::DatasetError;
 pub use manifest::{ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION};
 pub use reader::{Dataset, DatasetFile, read_file, read_file_head};
-pub use writer::{DatasetWriter, FILE_ROWS, Provenance, ROW_GROUP_ROWS, UNITS_KV_KEY};
+pub use shard::Shard;
+pub use writer::{DatasetWriter, FILE_ROWS, Provenance, ROW_GROUP_ROWS, UNITS_KV_KEY, WRITE_CHUNK_ROWS};

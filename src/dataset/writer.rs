@@ -6,6 +6,16 @@
 //! dataset already exists. A writer that errors, is dropped or is killed
 //! leaves the previous complete dataset untouched; its leftovers are removed
 //! by the next writer of the same dataset.
+//!
+//! # Bytes depend on rows only
+//!
+//! The Parquet encoder decides page and dictionary boundaries per call it
+//! receives, so the same rows handed over in differently sized batches give
+//! different bytes. The writer therefore re-chunks every partition's rows
+//! into calls of exactly [`WRITE_CHUNK_ROWS`] (the last one shorter): a
+//! partition file's bytes are a function of its sequence of rows alone. That
+//! is what lets `drilltwin merge` rebuild a sharded run's datasets with the
+//! very bytes of a single-machine run, whatever batches each stage wrote.
 
 use arrow::array::RecordBatch;
 use arrow::datatypes::SchemaRef;
@@ -22,6 +32,7 @@ use super::DatasetError;
 use super::hash::{file_sha256, json_sha256, sha256_hex};
 use super::manifest::{ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest, PartitionEntry, SCHEMA_VERSION};
 use super::partition::partition_dir;
+use super::shard::Shard;
 use super::units::{DESCRIPTION_KEY, UNIT_KEY, field_unit};
 
 /// Rows per Parquet row group. Small enough that a writer per partition stays
@@ -29,6 +40,11 @@ use super::units::{DESCRIPTION_KEY, UNIT_KEY, field_unit};
 pub const ROW_GROUP_ROWS: usize = 128 * 1024;
 /// Rows per file before a partition rolls over to the next `part-NNNNN`.
 pub const FILE_ROWS: usize = 4 * 1024 * 1024;
+/// Rows per call into the Parquet encoder (see the module docs). A multiple
+/// of the encoder's mini-batch (1024 rows) that divides [`ROW_GROUP_ROWS`]
+/// and [`FILE_ROWS`], so row groups and files end on chunk boundaries.
+pub const WRITE_CHUNK_ROWS: usize = 8 * 1024;
+const _: () = assert!(ROW_GROUP_ROWS % WRITE_CHUNK_ROWS == 0 && FILE_ROWS % WRITE_CHUNK_ROWS == 0);
 /// File-level key-value metadata key holding `{column: unit}` as JSON, for
 /// readers such as DuckDB that ignore Arrow field metadata.
 pub const UNITS_KV_KEY: &str = "drilltwin:units";
@@ -42,23 +58,38 @@ pub struct Provenance {
     pub config: serde_json::Value,
     /// Inputs with their content hashes.
     pub inputs: Vec<InputRef>,
+    /// The slice of the stage's items this dataset holds, in a sharded run
+    /// (`drilltwin run --shard`); `None` for a complete dataset.
+    pub shard: Option<Shard>,
 }
 
 impl Provenance {
     /// Provenance of a stage run.
     pub fn new(stage: impl Into<String>, config: serde_json::Value, mut inputs: Vec<InputRef>) -> Self {
         inputs.sort();
-        Provenance { stage: stage.into(), config, inputs }
+        Provenance { stage: stage.into(), config, inputs, shard: None }
+    }
+
+    /// The same provenance for shard `shard` of the stage's items.
+    pub fn with_shard(mut self, shard: Option<Shard>) -> Self {
+        self.shard = shard;
+        self
     }
 
     /// Hash that identifies the stage configuration for caching: the config
     /// plus the stage name and crate version, since new code may change output.
+    /// A shard is part of it (a shard's datasets never pass for complete ones);
+    /// without one the hash is that of the plain stage run.
     pub fn config_hash(&self) -> String {
-        json_sha256(&serde_json::json!({
+        let mut v = serde_json::json!({
             "stage": self.stage,
             "crate_version": env!("CARGO_PKG_VERSION"),
             "config": self.config,
-        }))
+        });
+        if let Some(shard) = self.shard {
+            v["shard"] = serde_json::json!(shard);
+        }
+        json_sha256(&v)
     }
 }
 
@@ -66,6 +97,15 @@ struct OpenPart {
     writer: ArrowWriter<File>,
     rel_path: String,
     rows: usize,
+}
+
+/// A partition being written: rows waiting for a full chunk, and its open file.
+#[derive(Default)]
+struct PartitionBuffer {
+    /// Slices of the caller's batches, fewer than [`WRITE_CHUNK_ROWS`] rows in all.
+    pending: Vec<RecordBatch>,
+    pending_rows: usize,
+    part: Option<OpenPart>,
 }
 
 /// Writes one dataset; see the module docs for the atomicity guarantee.
@@ -77,9 +117,9 @@ pub struct DatasetWriter {
     partition_keys: Vec<String>,
     provenance: Provenance,
     props: WriterProperties,
-    /// Open part per partition directory (relative path), kept ordered so that
-    /// closing and listing are deterministic.
-    open: BTreeMap<String, OpenPart>,
+    /// Buffer and open part per partition directory (relative path), kept
+    /// ordered so that closing and listing are deterministic.
+    open: BTreeMap<String, PartitionBuffer>,
     next_part: BTreeMap<String, usize>,
     finished: Vec<FileEntry>,
     committed: bool,
@@ -171,16 +211,58 @@ impl DatasetWriter {
             return Ok(());
         }
         let dir = partition_dir(&self.partition_keys, partition);
-        if !self.open.contains_key(&dir) {
-            let part = self.open_part(&dir)?;
-            self.open.insert(dir.clone(), part);
+        let mut buf = self.open.remove(&dir).unwrap_or_default();
+        let result = self.feed(&dir, &mut buf, batch);
+        self.open.insert(dir, buf);
+        result
+    }
+
+    /// Hands `batch` to the partition's file in chunks of exactly [`WRITE_CHUNK_ROWS`], keeping the
+    /// remainder for the next call or [`DatasetWriter::commit`].
+    fn feed(&mut self, dir: &str, buf: &mut PartitionBuffer, batch: &RecordBatch) -> Result<(), DatasetError> {
+        let n = batch.num_rows();
+        let mut offset = 0;
+        if buf.pending_rows > 0 {
+            let take = (WRITE_CHUNK_ROWS - buf.pending_rows).min(n);
+            buf.pending.push(batch.slice(0, take));
+            buf.pending_rows += take;
+            offset = take;
+            if buf.pending_rows < WRITE_CHUNK_ROWS {
+                return Ok(());
+            }
+            let chunk = self.take_pending(buf)?;
+            self.write_chunk(dir, buf, &chunk)?;
         }
-        let part = self.open.get_mut(&dir).expect("just inserted");
+        while n - offset >= WRITE_CHUNK_ROWS {
+            self.write_chunk(dir, buf, &batch.slice(offset, WRITE_CHUNK_ROWS))?;
+            offset += WRITE_CHUNK_ROWS;
+        }
+        if offset < n {
+            buf.pending.push(batch.slice(offset, n - offset));
+            buf.pending_rows = n - offset;
+        }
+        Ok(())
+    }
+
+    fn take_pending(&self, buf: &mut PartitionBuffer) -> Result<RecordBatch, DatasetError> {
+        let parts = std::mem::take(&mut buf.pending);
+        buf.pending_rows = 0;
+        arrow::compute::concat_batches(&self.schema, &parts)
+            .map_err(|e| DatasetError::Schema { dataset: self.name.clone(), message: e.to_string() })
+    }
+
+    /// Writes one chunk into the partition's open file (opening one if needed) and rolls over
+    /// to the next `part-NNNNN` at [`FILE_ROWS`].
+    fn write_chunk(&mut self, dir: &str, buf: &mut PartitionBuffer, chunk: &RecordBatch) -> Result<(), DatasetError> {
+        if buf.part.is_none() {
+            buf.part = Some(self.open_part(dir)?);
+        }
+        let part = buf.part.as_mut().expect("just opened");
         let path = self.tmp.join(&part.rel_path);
-        part.writer.write(batch).map_err(DatasetError::parquet(&path))?;
-        part.rows += batch.num_rows();
+        part.writer.write(chunk).map_err(DatasetError::parquet(&path))?;
+        part.rows += chunk.num_rows();
         if part.rows >= FILE_ROWS {
-            let part = self.open.remove(&dir).expect("present");
+            let part = buf.part.take().expect("present");
             self.close_part(part)?;
         }
         Ok(())
@@ -219,8 +301,14 @@ impl DatasetWriter {
     /// place atomically, replacing any previous version.
     pub fn commit(mut self) -> Result<Manifest, DatasetError> {
         let open = std::mem::take(&mut self.open);
-        for (_, part) in open {
-            self.close_part(part)?;
+        for (dir, mut buf) in open {
+            if buf.pending_rows > 0 {
+                let chunk = self.take_pending(&mut buf)?;
+                self.write_chunk(&dir, &mut buf, &chunk)?;
+            }
+            if let Some(part) = buf.part.take() {
+                self.close_part(part)?;
+            }
         }
         self.finished.sort_by(|a, b| a.path.cmp(&b.path));
         let mut partitions: BTreeMap<String, u64> = BTreeMap::new();
@@ -237,6 +325,7 @@ impl DatasetWriter {
             config: self.provenance.config.clone(),
             config_hash: self.provenance.config_hash(),
             inputs: self.provenance.inputs.clone(),
+            shard: self.provenance.shard,
             partition_keys: self.partition_keys.clone(),
             rows: self.finished.iter().map(|f| f.rows).sum(),
             partitions: partitions.into_iter().map(|(path, rows)| PartitionEntry { path, rows }).collect(),

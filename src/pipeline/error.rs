@@ -63,6 +63,22 @@ pub enum PipelineError {
         /// The dataset it declared.
         dataset: String,
     },
+    /// `--shard` was given but no stage of the pipeline can run in a shard.
+    #[error(
+        "shard {shard}: no stage of this pipeline can run in a shard (stages: {stages:?}); only simulate, ingest and classify (with `models_from`) are shardable, see docs/scale.md"
+    )]
+    NothingToShard {
+        /// The shard asked for.
+        shard: crate::dataset::Shard,
+        /// Stages of the pipeline.
+        stages: Vec<String>,
+    },
+    /// Shard roots cannot be merged: overlapping, missing or inconsistent shards.
+    #[error("merge: {message}")]
+    Merge {
+        /// What is wrong, naming the shard roots, datasets and items involved.
+        message: String,
+    },
     /// A dataset operation failed.
     #[error(transparent)]
     Dataset(#[from] DatasetError),

@@ -20,12 +20,15 @@
 //! content hashes ("cached").
 
 mod error;
+mod merge;
 mod runner;
 mod spec;
 mod stage;
 mod toml_source;
 
+pub use crate::dataset::Shard;
 pub use error::PipelineError;
+pub use merge::{MergeOrder, MergeSummary, MergedDataset, merge};
 pub use runner::{OutputLock, RUN_RECORD_FILE, RunOptions, RunSummary, StageReport, StageStatus, run};
 pub use spec::{PipelineMeta, QUICKSTART, StageFactory, StageRegistry, StageSpec, ValidPipeline, quickstart_source};
 pub use stage::{Stage, StageContext, StageError, StageInput};

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use super::PipelineError;
 use super::spec::ValidPipeline;
 use super::stage::{StageContext, StageInput, input_ref};
-use crate::dataset::{DatasetError, Manifest, Provenance};
+use crate::dataset::{DatasetError, Manifest, Provenance, Shard};
 
 /// How to run a pipeline.
 #[derive(Debug, Clone)]
@@ -21,12 +21,15 @@ pub struct RunOptions {
     pub from: Option<String>,
     /// Run only this stage and what it needs upstream (the stage subcommands).
     pub only: Option<String>,
+    /// Run as shard `i/n`: only the shardable stages run, each on its share of
+    /// the items; the others are skipped (docs/scale.md).
+    pub shard: Option<Shard>,
 }
 
 impl RunOptions {
     /// Default options writing to `out`.
     pub fn new(out: impl Into<PathBuf>) -> Self {
-        RunOptions { out: out.into(), force: false, from: None, only: None }
+        RunOptions { out: out.into(), force: false, from: None, only: None, shard: None }
     }
 }
 
@@ -66,6 +69,11 @@ pub struct RunSummary {
     pub stages: Vec<StageReport>,
     /// Total wall time.
     pub wall: Duration,
+    /// The shard this run processed (`--shard`), if any.
+    pub shard: Option<Shard>,
+    /// Stages of the pipeline a shard run left out: not shardable, or reading
+    /// a dataset that only a complete run has. They run after the merge.
+    pub skipped: Vec<String>,
 }
 
 /// File under the output root that holds the last run's summary as JSON
@@ -79,7 +87,8 @@ impl RunSummary {
         self.stages.iter().map(|s| s.failed_items).sum()
     }
 
-    /// The summary as written to [`RUN_RECORD_FILE`]: pipeline, `finished_at`
+    /// The summary as written to [`RUN_RECORD_FILE`]: pipeline, `shard` (`i/n` or
+    /// null), `skipped` (stages a shard run left out), `finished_at`
     /// (RFC 3339 UTC), `wall_s`, and per stage `stage`, `status` (`ran` or
     /// `cached`), `rows`, `datasets`, `wall_s`, `failed_items`.
     pub fn to_json(&self) -> serde_json::Value {
@@ -99,6 +108,8 @@ impl RunSummary {
             .collect();
         serde_json::json!({
             "pipeline": self.pipeline,
+            "shard": self.shard.map(|s| s.to_string()),
+            "skipped": self.skipped,
             "finished_at": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
             "wall_s": self.wall.as_secs_f64(),
             "stages": stages,
@@ -118,7 +129,10 @@ impl StageStatus {
 
 impl fmt::Display for RunSummary {
     fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        writeln!(f, "pipeline `{}`", self.pipeline)?;
+        match self.shard {
+            Some(shard) => writeln!(f, "pipeline `{}`, shard {shard}", self.pipeline)?,
+            None => writeln!(f, "pipeline `{}`", self.pipeline)?,
+        }
         writeln!(f, "{:<16} {:<7} {:>12} {:>9}  datasets", "stage", "status", "rows", "wall_s")?;
         for s in &self.stages {
             let status = s.status.as_str();
@@ -142,6 +156,9 @@ impl fmt::Display for RunSummary {
             self.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.rows).sum::<u64>(),
             self.wall.as_secs_f64()
         )?;
+        if !self.skipped.is_empty() {
+            write!(f, "\nnot run in a shard (run them after `drilltwin merge`): {}", self.skipped.join(", "))?;
+        }
         for s in self.stages.iter().filter(|s| s.failed_items > 0) {
             write!(f, "\nstage `{}`: {} items failed (see its datasets)", s.stage, s.failed_items)?;
         }
@@ -196,6 +213,19 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         }
         None => (0..pipeline.stages.len()).collect(),
     };
+    let mut skipped = Vec::new();
+    let selected = match opts.shard {
+        None => selected,
+        Some(shard) => {
+            let in_shard = shard_stages(pipeline);
+            let (run, skip): (Vec<usize>, Vec<usize>) = selected.into_iter().partition(|&i| in_shard[i]);
+            if run.is_empty() {
+                return Err(PipelineError::NothingToShard { shard, stages: pipeline.stage_names() });
+            }
+            skipped = skip.into_iter().map(|i| pipeline.stages[i].name().to_string()).collect();
+            run
+        }
+    };
     let mut reports = Vec::new();
     for (i, stage) in pipeline.stages.iter().enumerate() {
         if !selected.contains(&i) {
@@ -217,7 +247,7 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
                 }
             }
         }
-        let provenance = Provenance::new(&name, stage.config(), inputs);
+        let provenance = Provenance::new(&name, stage.config(), inputs).with_shard(opts.shard);
         let outputs = stage.outputs();
         let cached = if forced[i] { None } else { cached_outputs(&opts.out, &outputs, &provenance)? };
         let (status, manifests, failed_items) = match cached {
@@ -249,9 +279,34 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         tracing::info!(stage = %report.stage, rows = report.rows, wall_s = report.wall.as_secs_f64(), "done");
         reports.push(report);
     }
-    let summary = RunSummary { pipeline: pipeline.meta.name.clone(), stages: reports, wall: started.elapsed() };
+    let summary = RunSummary {
+        pipeline: pipeline.meta.name.clone(),
+        stages: reports,
+        wall: started.elapsed(),
+        shard: opts.shard,
+        skipped,
+    };
     write_run_record(&opts.out, &summary)?;
     Ok(summary)
+}
+
+/// Which stages a shard run executes: the shardable ones whose dataset inputs
+/// (of this output root) all come from stages that run in the shard too. A
+/// stage reading e.g. `models` from a non-shardable `train` would see no
+/// models in a shard root, so it waits for the merge like `train` itself.
+fn shard_stages(pipeline: &ValidPipeline) -> Vec<bool> {
+    let mut runs = vec![false; pipeline.stages.len()];
+    for (i, stage) in pipeline.stages.iter().enumerate() {
+        // Stages are in dependency order, so every producer was decided already.
+        runs[i] = stage.shardable()
+            && stage.inputs().iter().all(|input| match input {
+                StageInput::Dataset(d) => {
+                    (0..i).any(|j| runs[j] && pipeline.stages[j].outputs().contains(d))
+                }
+                StageInput::File(_) | StageInput::Files { .. } | StageInput::External { .. } => true,
+            });
+    }
+    runs
 }
 
 /// Writes [`RUN_RECORD_FILE`] atomically (temp file + rename) while the lock is held.

@@ -4,7 +4,7 @@ use arrow::datatypes::SchemaRef;
 use std::path::{Path, PathBuf};
 
 use crate::dataset::{
-    Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance,
+    Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, Shard,
     hash::{file_sha256, sha256_hex},
 };
 
@@ -68,6 +68,13 @@ pub trait Stage: Send + Sync {
     fn config(&self) -> serde_json::Value;
     /// Does the work.
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError>;
+    /// Whether the stage can run on a share of its items (`drilltwin run --shard i/n`): it then
+    /// processes only the items [`StageContext::shard`] contains, writes its rows in an order
+    /// given by sort keys (`crate::stages::merge_order`), and `drilltwin merge` rebuilds the
+    /// complete datasets from the shards. Default: not shardable.
+    fn shardable(&self) -> bool {
+        false
+    }
 }
 
 /// What a running stage may touch: its inputs and writers for its outputs.
@@ -87,6 +94,11 @@ impl StageContext {
     /// The output root.
     pub fn out(&self) -> &Path {
         &self.out
+    }
+
+    /// The shard this run processes (`--shard`), `None` for a complete run.
+    pub fn shard(&self) -> Option<Shard> {
+        self.provenance.shard
     }
 
     /// Opens an input dataset by name.

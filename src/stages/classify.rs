@@ -39,6 +39,10 @@ use crate::hmm::{GmmHmmClassifier, Sequence, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::SurfaceChannel;
 
+/// Row order of the outputs, for `drilltwin merge`; see [`crate::stages::merge_order`].
+pub(crate) const MERGE_ORDER: &[(&str, &[&str])] =
+    &[("recording_windows", &["recording_id"]), ("recording_classification", &["recording_id", "path"])];
+
 /// `[stages.classify]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -500,6 +504,13 @@ impl Stage for ClassifyStage {
 
     fn config(&self) -> serde_json::Value {
         serde_json::to_value(&self.config).unwrap_or_default()
+    }
+
+    /// In a shard run, `recordings` is already the shard's share (ingest ran in the same shard),
+    /// so the shard classifies exactly its own recordings; without `models_from` the models come
+    /// from the non-shardable `train` and the runner leaves classify for after the merge.
+    fn shardable(&self) -> bool {
+        true
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {

@@ -201,6 +201,29 @@ impl IngestStage {
     }
 }
 
+/// Row order of the outputs, for `drilltwin merge`: recordings by (recording id, path), the
+/// per-recording tables by recording id; see [`crate::stages::merge_order`].
+pub(crate) const MERGE_ORDER: &[(&str, &[&str])] = &[
+    ("recordings", &["recording_id", "path"]),
+    ("recording_surface", &["recording_id"]),
+    ("recording_gaps", &["recording_id"]),
+];
+
+/// The files of `shard` (all without one). A file's shard follows its content (the SHA-256 that
+/// becomes its recording id; the path when it cannot be read), so copies of one recording land
+/// in the same shard and `classify` marks the later ones `duplicate` as a complete run does.
+fn in_shard(files: Vec<Source>, shard: Option<crate::dataset::Shard>) -> Vec<Source> {
+    let Some(shard) = shard else { return files };
+    let keep: Vec<bool> = files
+        .par_iter()
+        .map(|f| {
+            let key = f.expected_sha256.clone().or_else(|| file_sha256(&f.path).ok());
+            shard.contains(&key.unwrap_or_else(|| f.path.display().to_string()))
+        })
+        .collect();
+    files.into_iter().zip(keep).filter_map(|(f, k)| k.then_some(f)).collect()
+}
+
 /// The files a dataset lists: `path` (relative to the output root) and, when present,
 /// `sha256` of the content the listing stage wrote.
 fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, String> {
@@ -631,8 +654,12 @@ impl Stage for IngestStage {
         serde_json::to_value(&self.config).unwrap_or_default()
     }
 
+    fn shardable(&self) -> bool {
+        true
+    }
+
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
-        let files = self.files(Some(ctx.out()))?;
+        let files = in_shard(self.files(Some(ctx.out()))?, ctx.shard());
         let schema = surface_schema();
         let bar = crate::progress::bar(files.len() as u64, "ingest");
         let mut rows: Vec<Outcome> = files

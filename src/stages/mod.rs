@@ -32,3 +32,18 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("classify", classify::ClassifyStage::factory);
     registry.register("life", life::LifeStage::factory);
 }
+
+/// The sort keys (UTF-8 columns, nulls first) by which shardable stage `stage` orders the rows
+/// of its output `dataset`: within every partition, rows are sorted by them, and the rows of one
+/// key are one item's (a run, a recording), written together in the item's own order. The merge
+/// of shards (`drilltwin merge`) interleaves the shards' items by these keys and so restores
+/// the row order, and with it the bytes, of a complete run. `None`: not a shardable output.
+pub fn merge_order(stage: &str, dataset: &str) -> Option<&'static [&'static str]> {
+    let table = match stage {
+        "simulate" => simulate::MERGE_ORDER,
+        "ingest" => ingest::MERGE_ORDER,
+        "classify" => classify::MERGE_ORDER,
+        _ => return None,
+    };
+    table.iter().find(|(d, _)| *d == dataset).map(|(_, keys)| *keys)
+}

@@ -70,6 +70,11 @@ pub(crate) fn default_rate() -> f64 {
     1000.0
 }
 
+/// Row order of the outputs, for `drilltwin merge`: every dataset is sorted by `run_id` (a run's
+/// rows stay together, in time and location order); see [`crate::stages::merge_order`].
+pub(crate) const MERGE_ORDER: &[(&str, &[&str])] =
+    &[("runs", &["run_id"]), ("surface", &["run_id"]), ("loads", &["run_id"]), ("downhole", &["run_id"])];
+
 /// Dense (simulation output) rate as a multiple of the sample rate: room for the anti-alias filter.
 const OVERSAMPLE: usize = 4;
 
@@ -413,8 +418,14 @@ impl Stage for SimulateStage {
         v["seed"] = serde_json::json!(self.seed);
         v
     }
+    fn shardable(&self) -> bool {
+        true
+    }
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
-        let samples = self.samples()?;
+        let mut samples = self.samples()?;
+        if let Some(shard) = ctx.shard() {
+            samples.retain(|s| shard.contains(&self.run_id(s)));
+        }
         let bar = crate::progress::bar(samples.len() as u64, "simulate");
         let interfaces: Vec<usize> = self.locations.iter().map(|l| l.1).collect();
         let mut results: Vec<RunResult> = samples
