@@ -101,11 +101,11 @@ fn recording(level: f64) -> Vec<u8> {
 const MAPPING: &str = "[alignment]\nrate_hz = 10.0\ngap_factor = 3.0\nmethod = \"linear\"\n\n\
                        [[channels]]\nchannel = \"motor_current\"\ntopic = \"/mc\"\nfield = \"value\"\nunit = \"A\"\n";
 
-/// Seven recordings in two trips: one a byte copy of another (copies must share a shard, as
+/// Twelve recordings in two trips: one a byte copy of another (copies must share a shard, as
 /// classify marks the later one a duplicate) and one corrupt (a failed item). Returns the
 /// pipeline text of an ingest stage over them.
 fn recordings(wd: &Workdir) -> String {
-    for (i, trip) in ["T1", "T1", "T1", "T2", "T2"].iter().enumerate() {
+    for (i, trip) in ["T1", "T1", "T1", "T1", "T1", "T2", "T2", "T2", "T2", "T2"].iter().enumerate() {
         let p = wd.join(&format!("rec/{trip}/r{i}.mcap"));
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(&p, recording(i as f64)).unwrap();
