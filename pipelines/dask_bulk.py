@@ -84,10 +84,20 @@ def run_shard(drilltwin: str, pipeline: str, shards_dir: str, index: int, count:
             shutil.rmtree(tmp)
         else:
             tmp.rename(final)
-        return {"index": index, "returncode": proc.returncode, "stderr": proc.stderr[-2000:]}
+        return {"index": index, "returncode": proc.returncode, "stderr": proc.stderr[-2000:], "worker": _worker_name()}
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _worker_name() -> str:
+    """The Dask worker's name, for the driver's report of where each shard ran."""
+    try:
+        from dask.distributed import get_worker
+
+        return str(get_worker().name)
+    except (ImportError, ValueError):
+        return "?"
 
 
 def make_client(args: argparse.Namespace):
@@ -172,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                 fatal.append(str(e))
                 continue
             failed_items |= r["returncode"] == 1
-            print(f"shard {r['index']}/{args.shards}: exit {r['returncode']}", flush=True)
+            print(f"shard {r['index']}/{args.shards}: exit {r['returncode']} on {r['worker']}", flush=True)
         if fatal:
             for e in fatal:
                 print(f"dask_bulk: {e}", file=sys.stderr)

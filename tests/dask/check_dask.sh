@@ -42,7 +42,7 @@ pids=()
 cleanup() {
     for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null || true; done
     for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
-    rm -rf "$work"
+    rm -rf "$work" 2>/dev/null || { sleep 1; rm -rf "$work"; }
 }
 trap cleanup EXIT
 export DASK_CONFIG="$work/dask-config"          # no ~/.config/dask leaks in
@@ -89,35 +89,45 @@ with Client(sys.argv[1], timeout="30s") as c:
     c.wait_for_workers(2, timeout=60)
 EOF
 
-batch() {  # batch ROOT: the driver on the two workers, its exit code checked against the single run
-    set +e
-    PATH="$target/release:$PATH" "$py" pipelines/dask_bulk.py "$pipeline" --root "$1" --shards 3 \
-        --scheduler "$address" --drilltwin "$bin" --threads 1 --retries 2
-    local rc=$?
-    set -e
-    echo "check_dask: driver exit $rc"
-    [[ $rc == "$single_rc" ]] || { echo "check_dask: driver exit $rc, single run $single_rc" >&2; exit 1; }
+driver() {  # driver ROOT: pipelines/dask_bulk.py on the two workers, 3 shards
+    "$py" pipelines/dask_bulk.py "$pipeline" --root "$1" --shards 3 --scheduler "$address" \
+        --drilltwin "$bin" --threads 1 --retries 2
+}
+check_rc() {
+    echo "check_dask: driver exit $1"
+    [[ $1 == "$single_rc" ]] || { echo "check_dask: driver exit $1, single run $single_rc" >&2; exit 1; }
 }
 
 echo "check_dask: batch on 2 workers"
-batch "$work/batch1"
+set +e
+driver "$work/batch1"
+rc=$?
+set -e
+check_rc $rc
 "$py" tests/dask/compare.py "$work/single" "$work/batch1/merged"
 
 echo "check_dask: batch again, one worker killed mid-batch"
-batch "$work/batch2" &
-driver=$!
-pids+=($driver)
+driver "$work/batch2" > "$work/batch2.log" 2>&1 &
+driver_pid=$!
+pids+=($driver_pid)
 # Both workers busy (one shard's temporary directory each) means the one killed holds a running task.
-for _ in $(seq 600); do
-    n=$(find "$work/batch2/shards" -maxdepth 1 -name '.*.tmp-*' 2>/dev/null | wc -l)
+n=0
+for _ in $(seq 1200); do
+    n=$(find "$work/batch2/shards" -maxdepth 1 -name '.*.tmp-*' 2>/dev/null | wc -l || true)
     [[ $n -ge 2 ]] && break
-    sleep 0.1
+    sleep 0.05
 done
-[[ ${n:-0} -ge 2 ]] || { echo "check_dask: shard tasks did not start" >&2; exit 1; }
+[[ $n -ge 2 ]] || { cat "$work/batch2.log"; echo "check_dask: shard tasks did not start" >&2; exit 1; }
 kill -9 "${worker_pids[0]}"
-echo "check_dask: killed worker 1 (pid ${worker_pids[0]}) with two shard tasks running"
-wait "$driver"
+echo "check_dask: killed worker w1 (pid ${worker_pids[0]}) while both workers ran a shard task"
+set +e
+wait "$driver_pid"
+rc=$?
+set -e
+cat "$work/batch2.log"
+check_rc $rc
+# The scheduler saw the worker go (and so rescheduled the task it held).
+grep -i "remove worker" "$work/scheduler.log" | grep -q "w1" \
+    || { cat "$work/scheduler.log"; echo "check_dask: the scheduler did not notice the killed worker" >&2; exit 1; }
 "$py" tests/dask/compare.py "$work/single" "$work/batch2/merged"
-grep -q "w1" "$work/scheduler.log" && grep -qi "remove worker\|lost" "$work/scheduler.log" \
-    && echo "check_dask: scheduler noticed the lost worker"
 echo "check_dask: ok"
