@@ -24,8 +24,7 @@ fn shard_assignment_is_a_partition_and_stable() {
     for count in 1..=5u32 {
         let mut sizes = vec![0usize; count as usize];
         for k in &keys {
-            let owners: Vec<u32> =
-                (0..count).filter(|&i| Shard::new(i, count).unwrap().contains(k)).collect();
+            let owners: Vec<u32> = (0..count).filter(|&i| Shard::new(i, count).unwrap().contains(k)).collect();
             assert_eq!(owners.len(), 1, "{k} is in shards {owners:?} of {count}");
             sizes[owners[0] as usize] += 1;
             // Independent of the crate: the first 8 bytes of SHA-256, big-endian, modulo the count.
@@ -66,9 +65,8 @@ fn writer_bytes_depend_on_the_rows_only() {
     .unwrap();
     let wd = Workdir::new();
     let mut hashes = BTreeSet::new();
-    for (k, cuts) in [vec![n], vec![1, 999, 7000, 11_000, n - 19_000], vec![WRITE_CHUNK_ROWS - 1, 2, n]]
-        .into_iter()
-        .enumerate()
+    for (k, cuts) in
+        [vec![n], vec![1, 999, 7000, 11_000, n - 19_000], vec![WRITE_CHUNK_ROWS - 1, 2, n]].into_iter().enumerate()
     {
         let root = wd.join(&format!("r{k}"));
         let mut w =
@@ -140,8 +138,11 @@ fn batch(wd: &Workdir) -> String {
 }
 
 fn run(text: &str, out: &Path, shard: Option<Shard>) -> pipeline::RunSummary {
-    let p = ValidPipeline::from_source(TomlSource { file: "scale.toml".into(), text: text.into() }, &StageRegistry::builtin())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let p = ValidPipeline::from_source(
+        TomlSource { file: "scale.toml".into(), text: text.into() },
+        &StageRegistry::builtin(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     pipeline::run(&p, &RunOptions { shard, ..RunOptions::new(out) }).unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -149,7 +150,8 @@ fn manifest(root: &Path, d: &str) -> Manifest {
     Manifest::read(&root.join(d)).unwrap()
 }
 
-const SHARDED: [&str; 7] = ["runs", "surface", "loads", "downhole", "recordings", "recording_surface", "recording_gaps"];
+const SHARDED: [&str; 7] =
+    ["runs", "surface", "loads", "downhole", "recordings", "recording_surface", "recording_gaps"];
 
 #[test]
 fn merge_of_two_shards_equals_the_single_run() {
@@ -254,7 +256,8 @@ fn merge_refuses_overlapping_missing_and_foreign_shards() {
 #[test]
 fn a_pipeline_without_shardable_stages_refuses_to_shard() {
     let wd = Workdir::new();
-    let text = format!("[pipeline]\nname = \"t\"\n\n[stages.fatigue]\nlocations = {:?}\n", data("locations/lab_rig.toml"));
+    let text =
+        format!("[pipeline]\nname = \"t\"\n\n[stages.fatigue]\nlocations = {:?}\n", data("locations/lab_rig.toml"));
     let p = ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text }, &StageRegistry::builtin()).unwrap();
     let e = pipeline::run(&p, &RunOptions { shard: Some(Shard::new(0, 2).unwrap()), ..RunOptions::new(wd.join("o")) })
         .unwrap_err()

@@ -34,7 +34,13 @@ impl PipelineArg {
 /// Runs stage `name` of `source` (and its upstream), printing the summary.
 pub fn run_stage(global: &Global, source: TomlSource, name: &str) -> anyhow::Result<ExitCode> {
     let pipeline = ValidPipeline::from_source(source, &StageRegistry::builtin())?;
-    let opts = RunOptions { out: global.out.clone(), force: global.force, from: None, only: Some(name.to_string()), shard: None };
+    let opts = RunOptions {
+        out: global.out.clone(),
+        force: global.force,
+        from: None,
+        only: Some(name.to_string()),
+        shard: None,
+    };
     let summary =
         pipeline::run(&pipeline, &opts).with_context(|| format!("stage `{name}` of {}", pipeline.source.file))?;
     if !global.quiet {

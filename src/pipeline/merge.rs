@@ -109,7 +109,10 @@ pub fn merge(out: &Path, shards: &[PathBuf], order: MergeOrder) -> Result<MergeS
             .iter()
             .find(|n| {
                 !merged.contains_key(*n)
-                    && roots[0].manifests[*n].inputs.iter().all(|i| !names.contains(&i.name) || merged.contains_key(&i.name))
+                    && roots[0].manifests[*n]
+                        .inputs
+                        .iter()
+                        .all(|i| !names.contains(&i.name) || merged.contains_key(&i.name))
             })
             .ok_or_else(|| err(format!("the shard datasets {names:?} read each other in a cycle")))?
             .clone();
@@ -127,7 +130,8 @@ pub fn merge(out: &Path, shards: &[PathBuf], order: MergeOrder) -> Result<MergeS
 
 /// The shard datasets of one root; anything with a manifest must be one.
 fn read_shard_root(root: &Path) -> Result<ShardRoot, PipelineError> {
-    let entries = std::fs::read_dir(root).map_err(|e| err(format!("cannot list shard root {}: {e}", root.display())))?;
+    let entries =
+        std::fs::read_dir(root).map_err(|e| err(format!("cannot list shard root {}: {e}", root.display())))?;
     let mut manifests = BTreeMap::new();
     for entry in entries {
         let entry = entry.map_err(DatasetError::io(root))?;
@@ -185,7 +189,8 @@ fn order_roots(mut roots: Vec<ShardRoot>) -> Result<Vec<ShardRoot>, PipelineErro
             )));
         }
     }
-    let missing: Vec<String> = (0..count).filter(|i| !by_index.contains_key(i)).map(|i| format!("{i}/{count}")).collect();
+    let missing: Vec<String> =
+        (0..count).filter(|i| !by_index.contains_key(i)).map(|i| format!("{i}/{count}")).collect();
     if !missing.is_empty() {
         let given: Vec<String> =
             by_index.values().map(|(s, k)| format!("{} ({s})", roots[*k].root.display())).collect();
@@ -200,7 +205,10 @@ fn order_roots(mut roots: Vec<ShardRoot>) -> Result<Vec<ShardRoot>, PipelineErro
 fn check_consistent(roots: &[ShardRoot], name: &str, order: MergeOrder) -> Result<(), PipelineError> {
     let first = &roots[0].manifests[name];
     if order(&first.stage, name).is_none() {
-        return Err(err(format!("dataset `{name}` of stage `{}` has no merge order (not a shardable output)", first.stage)));
+        return Err(err(format!(
+            "dataset `{name}` of stage `{}` has no merge order (not a shardable output)",
+            first.stage
+        )));
     }
     if first.crate_version != env!("CARGO_PKG_VERSION") {
         return Err(err(format!(

@@ -300,9 +300,7 @@ fn shard_stages(pipeline: &ValidPipeline) -> Vec<bool> {
         // Stages are in dependency order, so every producer was decided already.
         runs[i] = stage.shardable()
             && stage.inputs().iter().all(|input| match input {
-                StageInput::Dataset(d) => {
-                    (0..i).any(|j| runs[j] && pipeline.stages[j].outputs().contains(d))
-                }
+                StageInput::Dataset(d) => (0..i).any(|j| runs[j] && pipeline.stages[j].outputs().contains(d)),
                 StageInput::File(_) | StageInput::Files { .. } | StageInput::External { .. } => true,
             });
     }
