@@ -84,10 +84,11 @@ mod tests {
 
     #[test]
     fn assignment_follows_the_sha256_of_the_key() {
-        // SHA-256("abc") = ba7816bf 8f01cfea ... (FIPS 180-2 B.1): 0xba7816bf8f01cfea mod 7 = 3.
-        assert_eq!(0xba78_16bf_8f01_cfea_u64 % 7, 3);
-        assert_eq!(Shard::of("abc", 7), 3);
-        assert!(Shard { index: 3, count: 7 }.contains("abc"));
+        // SHA-256("abc") = ba7816bf 8f01cfea ... (FIPS 180-2 B.1), and
+        // 0xba7816bf8f01cfea = 13436514500253700074 = 7 * 1919502071464814296 + 2.
+        assert_eq!(Shard::of("abc", 7), 2);
+        assert!(Shard { index: 2, count: 7 }.contains("abc"));
+        assert_eq!(Shard::of("abc", 2), 0); // ...cfea is even
         assert_eq!(Shard::of("abc", 1), 0);
     }
 }
