@@ -44,7 +44,7 @@ pub const FILE_ROWS: usize = 4 * 1024 * 1024;
 /// of the encoder's mini-batch (1024 rows) that divides [`ROW_GROUP_ROWS`]
 /// and [`FILE_ROWS`], so row groups and files end on chunk boundaries.
 pub const WRITE_CHUNK_ROWS: usize = 8 * 1024;
-const _: () = assert!(ROW_GROUP_ROWS % WRITE_CHUNK_ROWS == 0 && FILE_ROWS % WRITE_CHUNK_ROWS == 0);
+const _: () = assert!(ROW_GROUP_ROWS.is_multiple_of(WRITE_CHUNK_ROWS) && FILE_ROWS.is_multiple_of(WRITE_CHUNK_ROWS));
 /// File-level key-value metadata key holding `{column: unit}` as JSON, for
 /// readers such as DuckDB that ignore Arrow field metadata.
 pub const UNITS_KV_KEY: &str = "drilltwin:units";
