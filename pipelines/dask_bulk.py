@@ -145,7 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--connect-timeout", default="30s", help="how long to wait for --scheduler (default 30s)")
     p.add_argument("--no-finish", action="store_true",
                    help="stop after the merge (do not run the rest of the pipeline on ROOT/merged)")
-    p.add_argument("--force", action="store_true", help="clear ROOT/shards and ROOT/merged first")
+    p.add_argument("--force", action="store_true",
+                   help="also clear ROOT/merged first (ROOT/shards is always cleared; without --force the final "
+                        "run reuses what is cached in ROOT/merged)")
     args = p.parse_args(argv)
     if args.shards < 1:
         p.error("--shards must be at least 1")
@@ -155,7 +157,6 @@ def main(argv: list[str] | None = None) -> int:
     shards_dir = root / "shards"
     merged = root / "merged"
     if args.force:
-        shutil.rmtree(shards_dir, ignore_errors=True)
         shutil.rmtree(merged, ignore_errors=True)
     # Shards of an earlier batch would be merged with this one's: always start the shard set clean.
     shutil.rmtree(shards_dir, ignore_errors=True)
