@@ -234,6 +234,8 @@ fn merge_refuses_overlapping_missing_and_foreign_shards() {
     assert!(e.contains("both shard 0/3") && e.contains("overlapping"), "{e}");
     let e = merge(&[&roots[0], &roots[2]]);
     assert!(e.contains("missing shard(s) 1/3"), "{e}");
+    let e = pipeline::merge(&roots[1], &roots, drilltwin::stages::merge_order).unwrap_err().to_string();
+    assert!(e.contains("is also a shard root"), "{e}");
     // A complete run's root is not a shard.
     run(&text, &wd.join("full"), None);
     let full = wd.join("full");

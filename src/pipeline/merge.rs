@@ -84,6 +84,10 @@ pub fn merge(out: &Path, shards: &[PathBuf], order: MergeOrder) -> Result<MergeS
     if shards.is_empty() {
         return Err(err("no shard roots given"));
     }
+    let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
+    if let Some(r) = shards.iter().find(|r| same(r, out)) {
+        return Err(err(format!("the output root {} is also a shard root; merge into another directory", r.display())));
+    }
     let roots = shards.iter().map(|r| read_shard_root(r)).collect::<Result<Vec<_>, _>>()?;
     let roots = order_roots(roots)?;
     let names: Vec<String> = roots[0].manifests.keys().cloned().collect();
