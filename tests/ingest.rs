@@ -294,7 +294,7 @@ fn fail_on_error_stops_the_stage_and_writes_nothing() {
     let text = pipeline_text(&wd) + "fail_on_error = true\n";
     let p = ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text }, &StageRegistry::builtin()).unwrap();
     let e = pipeline::run(&p, &RunOptions::new(wd.join("out"))).err().expect("must fail").to_string();
-    assert!(e.contains("6 of 9 recordings failed"), "{e}");
+    assert!(e.contains("failed (fail_on_error = true; nothing written)"), "{e}");
     assert!(!wd.join("out/recordings").exists());
 }
 
@@ -598,8 +598,15 @@ fn damaged_corpus_gets_one_row_per_file_with_a_specific_reason_and_good_files_st
         }
     }
     assert_eq!(summary.failed_items(), failed);
+    let dup_of = strs(&r, "duplicate_of");
     for (name, want) in &expect {
-        let i = row(&r, &format!("bad/{name}"));
+        let mut i = row(&r, &format!("bad/{name}"));
+        if status.value(i) == "duplicate" {
+            // Equal bytes (e.g. the first 16 bytes of two layouts): judged by the first path's row.
+            let first = dup_of.value(i).to_string();
+            assert_ne!(first, strs(&r, "path").value(i));
+            i = row(&r, &first);
+        }
         if let Some(want) = want {
             assert_eq!(status.value(i), "failed", "{name}: {:?}", error.is_valid(i).then(|| error.value(i)));
             assert_eq!(kind.value(i), *want, "{name}: {}", error.value(i));
@@ -617,4 +624,162 @@ fn damaged_corpus_gets_one_row_per_file_with_a_specific_reason_and_good_files_st
     let i = row(&r, "partial/nan.mcap");
     assert_eq!((status.value(i), kind.value(i)), ("partial", "non_finite_values"), "{}", error.value(i));
     assert!(error.value(i).contains("non-finite value NaN"), "{}", error.value(i));
+}
+
+fn run_into(wd: &Workdir, text: &str, out: &str) -> pipeline::RunSummary {
+    let p =
+        ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text: text.into() }, &StageRegistry::builtin())
+            .unwrap_or_else(|e| panic!("{e}"));
+    pipeline::run(&p, &RunOptions::new(wd.join(out))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The ingest stage's note: (processed, reused, duplicates).
+fn counts(s: &pipeline::RunSummary) -> (u64, u64, u64) {
+    let st = s.stages.iter().find(|st| st.stage == "ingest").expect("ingest ran");
+    assert_eq!(st.status, StageStatus::Ran, "{s}");
+    let note = st.notes.first().unwrap_or_else(|| panic!("no note: {s}"));
+    let num = |what: &str| -> u64 {
+        let i = note.find(what).unwrap_or_else(|| panic!("{what} in {note}"));
+        note[..i].trim_end().rsplit([' ', ',', ':']).next().unwrap().parse().unwrap()
+    };
+    (num(" processed"), num(" reused"), num(" duplicates"))
+}
+
+/// The rerun's datasets equal, byte for byte, those of a fresh run over the same directory.
+fn assert_same_as_fresh(wd: &Workdir, text: &str, fresh: &str) {
+    let _ = std::fs::remove_dir_all(wd.join(fresh));
+    let s = run_into(wd, text, fresh);
+    assert_eq!(counts(&s).1, 0, "a fresh run reuses nothing");
+    assert_eq!(tree_bytes(&wd.join("out")), tree_bytes(&wd.join(fresh)));
+    for d in ["recordings", "recording_surface", "recording_gaps"] {
+        let m = |o: &str| Dataset::open(&wd.join(o).join(d)).unwrap().manifest.unwrap().content_hash;
+        assert_eq!(m("out"), m(fresh), "{d}");
+    }
+}
+
+#[test]
+fn rerun_reuses_unchanged_files_and_equals_a_fresh_run() {
+    let wd = Workdir::new();
+    put(&wd, "rec/T1/a.mcap", &good(0..0, true, ZSTD));
+    put(&wd, "rec/T1/b.mcap", &good(31..60, true, NO_SUMMARY)); // has a gap
+    put(&wd, "rec/T1/partial.mcap", &good(0..0, false, ZSTD));
+    put(&wd, "rec/T2/c.mcap", &good(5..6, true, ZSTD));
+    put(&wd, "rec/T2/d.mcap", &good(70..90, true, ZSTD)); // has a gap
+    let g = good(0..0, true, ZSTD);
+    put(&wd, "rec/T2/corrupt.mcap", &g[..g.len() / 2]);
+    wd.write("map.toml", MAPPING);
+    let text = pipeline_text(&wd);
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (6, 0, 0));
+    assert_eq!(s.failed_items(), 1);
+
+    // One file changed: only it is parsed again; the reused failure still counts.
+    put(&wd, "rec/T1/b.mcap", &good(40..45, true, ZSTD));
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (1, 5, 0), "{s}");
+    assert_eq!(s.failed_items(), 1);
+    assert_same_as_fresh(&wd, &text, "fresh1");
+
+    // One file removed: its rows disappear, nothing is parsed.
+    std::fs::remove_file(wd.join("rec/T2/c.mcap")).unwrap();
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (0, 5, 0));
+    let r = table(&wd, "recordings");
+    assert_eq!(r.num_rows(), 5);
+    assert!(!strs(&r, "path").iter().flatten().any(|p| p.ends_with("c.mcap")));
+    assert_same_as_fresh(&wd, &text, "fresh2");
+
+    // One file added (in a new trip): only it is parsed.
+    put(&wd, "rec/T3/e.mcap", &good(1..3, true, NO_SUMMARY));
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (1, 5, 0));
+    assert_same_as_fresh(&wd, &text, "fresh3");
+
+    // A changed mapping reuses nothing.
+    wd.write("map.toml", &MAPPING.replace("gap_factor = 3.0", "gap_factor = 4.0"));
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (6, 0, 0));
+    assert_same_as_fresh(&wd, &text, "fresh4");
+
+    // --force reruns the stage, still reusing (the outputs are the same either way).
+    let p =
+        ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text: text.clone() }, &StageRegistry::builtin())
+            .unwrap();
+    let mut opts = RunOptions::new(wd.join("out"));
+    opts.force = true;
+    let s = pipeline::run(&p, &opts).unwrap();
+    assert_eq!(counts(&s), (0, 6, 0));
+    assert!(s.to_string().contains("0 processed, 6 reused"), "{s}");
+    assert_same_as_fresh(&wd, &text, "fresh5");
+}
+
+#[test]
+fn damaged_previous_outputs_are_not_reused() {
+    let wd = Workdir::new();
+    put(&wd, "rec/T1/a.mcap", &good(0..0, true, ZSTD));
+    put(&wd, "rec/T1/b.mcap", &good(31..60, true, ZSTD));
+    wd.write("map.toml", MAPPING);
+    let text = pipeline_text(&wd);
+    run_into(&wd, &text, "out");
+    // The surface was rewritten by another run (other inputs recorded than in `recordings`):
+    // the three outputs no longer come from one run, so everything is parsed again.
+    let m = wd.join("out/recording_surface/_manifest.json");
+    let j = std::fs::read_to_string(&m).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&j).unwrap();
+    let mut v2 = v.clone();
+    v2["inputs"][0]["content_hash"] = serde_json::Value::String("0".repeat(64));
+    std::fs::write(&m, serde_json::to_string_pretty(&v2).unwrap()).unwrap();
+    put(&wd, "rec/T1/c.mcap", &good(1..2, true, ZSTD));
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (3, 0, 0));
+    assert_same_as_fresh(&wd, &text, "fresh");
+}
+
+#[test]
+fn duplicate_content_is_ingested_once_under_the_first_path() {
+    let wd = Workdir::new();
+    let a = good(0..0, true, ZSTD);
+    put(&wd, "rec/T1/a.mcap", &a);
+    put(&wd, "rec/T2/copy.mcap", &a);
+    put(&wd, "rec/T1/z_copy.mcap", &a);
+    put(&wd, "rec/T1/b.mcap", &good(31..60, true, ZSTD));
+    wd.write("map.toml", MAPPING);
+    let text = pipeline_text(&wd);
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (2, 0, 2));
+    assert_eq!(s.failed_items(), 0, "a duplicate is not a failure");
+    let r = table(&wd, "recordings");
+    let first = wd.join("rec/T1/a.mcap").display().to_string();
+    let ia = row(&r, "T1/a.mcap");
+    assert_eq!(strs(&r, "status").value(ia), "ok");
+    assert!(strs(&r, "duplicate_of").is_null(ia));
+    let id = strs(&r, "recording_id").value(ia).to_string();
+    for name in ["T2/copy.mcap", "T1/z_copy.mcap"] {
+        let i = row(&r, name);
+        assert_eq!(strs(&r, "status").value(i), "duplicate");
+        assert_eq!(strs(&r, "recording_id").value(i), id);
+        assert_eq!(strs(&r, "duplicate_of").value(i), first);
+        assert_eq!(i64s(&r, "samples").value(i), 0);
+        assert!(strs(&r, "error_kind").is_null(i));
+    }
+    // The content's surface rows are written once, in the first path's trip.
+    let surface = Dataset::open(&wd.join("out/recording_surface")).unwrap();
+    let ids = surface.read_table().unwrap();
+    let n = strs(&ids, "recording_id").iter().filter(|v| *v == Some(id.as_str())).count();
+    assert_eq!(n as i64, i64s(&r, "samples").value(ia));
+    assert_eq!(n, 101, "10 s at 10 Hz, both ends included");
+    assert!(surface.partitions().iter().all(|p| p != "trip_id=T2"), "{:?}", surface.partitions());
+
+    // The first path removed: the next copy in path order takes over, as in a fresh run.
+    std::fs::remove_file(wd.join("rec/T1/a.mcap")).unwrap();
+    let s = run_into(&wd, &text, "out");
+    assert_eq!(counts(&s), (1, 1, 1));
+    let r = table(&wd, "recordings");
+    let i = row(&r, "T1/z_copy.mcap");
+    assert_eq!(strs(&r, "status").value(i), "ok");
+    assert_eq!(
+        strs(&r, "duplicate_of").value(row(&r, "T2/copy.mcap")),
+        wd.join("rec/T1/z_copy.mcap").display().to_string()
+    );
+    assert_same_as_fresh(&wd, &text, "fresh");
 }

@@ -55,6 +55,9 @@ pub struct StageReport {
     /// Items the stage could not process while it still finished (e.g. bad
     /// recordings); 0 for a cached stage.
     pub failed_items: u64,
+    /// What the stage noted about its run ([`StageContext::note`]), e.g. items reused from
+    /// its previous outputs; empty for a cached stage.
+    pub notes: Vec<String>,
 }
 
 /// What a run did.
@@ -81,7 +84,7 @@ impl RunSummary {
 
     /// The summary as written to [`RUN_RECORD_FILE`]: pipeline, `finished_at`
     /// (RFC 3339 UTC), `wall_s`, and per stage `stage`, `status` (`ran` or
-    /// `cached`), `rows`, `datasets`, `wall_s`, `failed_items`.
+    /// `cached`), `rows`, `datasets`, `wall_s`, `failed_items`, `notes`.
     pub fn to_json(&self) -> serde_json::Value {
         let stages: Vec<serde_json::Value> = self
             .stages
@@ -94,6 +97,7 @@ impl RunSummary {
                     "datasets": s.datasets,
                     "wall_s": s.wall.as_secs_f64(),
                     "failed_items": s.failed_items,
+                    "notes": s.notes,
                 })
             })
             .collect();
@@ -142,6 +146,11 @@ impl fmt::Display for RunSummary {
             self.stages.iter().filter(|s| s.status == StageStatus::Ran).map(|s| s.rows).sum::<u64>(),
             self.wall.as_secs_f64()
         )?;
+        for s in &self.stages {
+            for n in &s.notes {
+                write!(f, "\nstage `{}`: {n}", s.stage)?;
+            }
+        }
         for s in self.stages.iter().filter(|s| s.failed_items > 0) {
             write!(f, "\nstage `{}`: {} items failed (see its datasets)", s.stage, s.failed_items)?;
         }
@@ -220,22 +229,23 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         let provenance = Provenance::new(&name, stage.config(), inputs);
         let outputs = stage.outputs();
         let cached = if forced[i] { None } else { cached_outputs(&opts.out, &outputs, &provenance)? };
-        let (status, manifests, failed_items) = match cached {
+        let (status, manifests, failed_items, notes) = match cached {
             Some(manifests) => {
                 tracing::info!(stage = %name, "cached");
-                (StageStatus::Cached, manifests, 0)
+                (StageStatus::Cached, manifests, 0, Vec::new())
             }
             None => {
                 tracing::info!(stage = %name, "running");
                 let mut ctx = StageContext::new(&opts.out, provenance, outputs.clone());
                 stage.run(&mut ctx).map_err(|source| PipelineError::Stage { stage: name.clone(), source })?;
+                let notes = ctx.take_notes();
                 let (manifests, failed_items) = ctx.finish();
                 for o in &outputs {
                     if !manifests.iter().any(|m| &m.dataset == o) {
                         return Err(PipelineError::MissingOutput { stage: name, dataset: o.clone() });
                     }
                 }
-                (StageStatus::Ran, manifests, failed_items)
+                (StageStatus::Ran, manifests, failed_items, notes)
             }
         };
         let report = StageReport {
@@ -245,6 +255,7 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             datasets: outputs,
             wall: t0.elapsed(),
             failed_items,
+            notes,
         };
         tracing::info!(stage = %report.stage, rows = report.rows, wall_s = report.wall.as_secs_f64(), "done");
         reports.push(report);

@@ -77,11 +77,19 @@ pub struct StageContext {
     outputs: Vec<String>,
     committed: Vec<Manifest>,
     failed_items: u64,
+    notes: Vec<String>,
 }
 
 impl StageContext {
     pub(crate) fn new(out: &Path, provenance: Provenance, outputs: Vec<String>) -> Self {
-        StageContext { out: out.to_path_buf(), provenance, outputs, committed: Vec::new(), failed_items: 0 }
+        StageContext {
+            out: out.to_path_buf(),
+            provenance,
+            outputs,
+            committed: Vec::new(),
+            failed_items: 0,
+            notes: Vec::new(),
+        }
     }
 
     /// The output root.
@@ -132,6 +140,17 @@ impl StageContext {
     /// whole succeeded; the run summary reports them and the CLI exits with 1.
     pub fn record_item_failures(&mut self, n: u64) {
         self.failed_items += n;
+    }
+
+    /// Adds a line to the stage's entry in the run summary (e.g. how many items were
+    /// reused from the stage's previous outputs).
+    pub fn note(&mut self, text: impl Into<String>) {
+        self.notes.push(text.into());
+    }
+
+    /// The notes recorded so far, emptied.
+    pub(crate) fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
     }
 
     /// Committed manifests and the number of failed items.

@@ -20,10 +20,12 @@ use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::dataset::InputRef;
 use crate::dataset::hash::file_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::{MappingSpec, McapFile, Recording, SurfaceChannel, ValidMapping, align, read_mcap};
+use crate::stages::ingest_reuse::{PreviousIngest, PreviousRow, matching_previous};
 
 /// Where the recordings are: a directory scanned recursively for `*.mcap`, explicit
 /// files, or the file list of a dataset written by an upstream stage.
@@ -268,6 +270,7 @@ pub fn recordings_schema() -> SchemaRef {
         plain_field("status", DataType::Utf8, "ok | partial | failed"),
         field("error_kind", DataType::Utf8, true, None, "failure category (docs/stages/ingest.md); null when ok"),
         field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
+        field("duplicate_of", DataType::Utf8, true, None, "status duplicate: the path whose row holds this content"),
         field("start_time_ns", DataType::Int64, true, Some("ns"), "earliest message log time, ns since the Unix epoch"),
         field("end_time_ns", DataType::Int64, true, Some("ns"), "latest message log time, ns since the Unix epoch"),
         field("duration_s", DataType::Float64, true, Some("s"), "end - start"),
@@ -332,6 +335,8 @@ struct Outcome {
     status: &'static str,
     error_kind: Option<&'static str>,
     error: Option<String>,
+    /// Status `duplicate`: the first path (sorted) with the same content.
+    duplicate_of: Option<String>,
     start_ns: Option<i64>,
     end_ns: Option<i64>,
     aligned_start_ns: Option<i64>,
@@ -354,6 +359,7 @@ impl Outcome {
             status: "failed",
             error_kind: Some(kind),
             error: Some(error),
+            duplicate_of: None,
             start_ns: None,
             end_ns: None,
             aligned_start_ns: None,
@@ -366,6 +372,16 @@ impl Outcome {
             gaps: Vec::new(),
             surface: None,
         }
+    }
+
+    /// A second path with content already ingested under `first`: no data of its own.
+    fn duplicate(src: &Source, id: &str, first: &Path) -> Self {
+        let mut o = Outcome::failed(&src.path, &src.trip_id, Some(id.to_string()), "", String::new());
+        o.status = "duplicate";
+        o.error_kind = None;
+        o.error = None;
+        o.duplicate_of = Some(first.display().to_string());
+        o
     }
 }
 
@@ -554,6 +570,7 @@ fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
         s(|r| Some(r.status)),
         s(|r| r.error_kind),
         s(|r| r.error.as_deref()),
+        s(|r| r.duplicate_of.as_deref()),
         i(|r| r.start_ns),
         i(|r| r.end_ns),
         Arc::new(Float64Array::from(
@@ -604,6 +621,149 @@ fn gaps_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
     )?)
 }
 
+/// What to do with one file.
+enum Action {
+    /// Parse, decode and align it.
+    Process,
+    /// Copy its rows from the previous outputs.
+    Reuse(PreviousRow),
+    /// Same content as the file at this index of the listing, which is ingested instead.
+    Duplicate(usize),
+}
+
+/// One file of the listing with its content hash and what to do with it.
+struct Planned {
+    file: usize,
+    recording_id: Option<String>,
+    action: Action,
+}
+
+/// Hashes every file (in parallel) and decides, per file, whether to process, reuse or mark it
+/// as a duplicate; sorted by (recording id, path), the order of every output.
+///
+/// Duplicates: of the paths sharing one content hash, the first in path order is ingested;
+/// the others get a `duplicate` row naming it, and no surface or gap rows.
+fn plan(files: &[Source], previous: Option<&PreviousIngest>) -> Vec<Planned> {
+    let ids: Vec<Option<String>> = files.par_iter().map(|f| file_sha256(&f.path).ok()).collect();
+    let mut order: Vec<usize> = (0..files.len()).collect();
+    order.sort_by(|&a, &b| ids[a].cmp(&ids[b]).then_with(|| files[a].path.cmp(&files[b].path)));
+    let mut out: Vec<Planned> = Vec::with_capacity(files.len());
+    let mut first: Option<(usize, &str)> = None;
+    for i in order {
+        let src = &files[i];
+        let id = ids[i].clone();
+        let action = match (id.as_deref(), first) {
+            (Some(id), Some((f, fid))) if fid == id => Action::Duplicate(f),
+            (Some(id), _) => {
+                first = Some((i, ids[i].as_deref().expect("some")));
+                let listed_ok = src.expected_sha256.as_deref().is_none_or(|e| e == id);
+                let path = src.path.display().to_string();
+                match previous.and_then(|p| p.reusable(&path, id, &src.trip_id)).filter(|_| listed_ok) {
+                    Some(row) => Action::Reuse(row.clone()),
+                    None => Action::Process,
+                }
+            }
+            (None, _) => Action::Process,
+        };
+        out.push(Planned { file: i, recording_id: id, action });
+    }
+    out
+}
+
+/// One file's output rows, new or reused: its `recordings` row, its gap rows and its surface.
+struct Rows {
+    recording_id: Option<String>,
+    path: String,
+    trip_id: String,
+    status: String,
+    error: Option<String>,
+    record: RecordBatch,
+    gaps: RecordBatch,
+    surface: Option<RecordBatch>,
+}
+
+impl Rows {
+    fn from_outcome(mut o: Outcome) -> Result<Self, StageError> {
+        let surface = o.surface.take();
+        Ok(Rows {
+            record: recordings_batch(std::slice::from_ref(&o))?,
+            gaps: gaps_batch(std::slice::from_ref(&o))?,
+            recording_id: o.recording_id,
+            path: o.path,
+            trip_id: o.trip_id,
+            status: o.status.to_string(),
+            error: o.error,
+            surface,
+        })
+    }
+
+    fn reused(
+        src: &Source,
+        recording_id: Option<String>,
+        status: String,
+        record: RecordBatch,
+        gaps: RecordBatch,
+        surface: Option<RecordBatch>,
+    ) -> Result<Self, StageError> {
+        let error = (status == "failed").then(|| {
+            use arrow::array::Array;
+            let e = record.column_by_name("error").and_then(|c| c.as_any().downcast_ref::<StringArray>().cloned());
+            e.filter(|e| e.is_valid(0)).map(|e| e.value(0).to_string()).unwrap_or_default()
+        });
+        Ok(Rows {
+            recording_id,
+            path: src.path.display().to_string(),
+            trip_id: src.trip_id.clone(),
+            status,
+            error,
+            record,
+            gaps,
+            surface,
+        })
+    }
+
+    fn without_surface(mut self) -> Self {
+        self.surface = None;
+        self
+    }
+}
+
+impl IngestStage {
+    /// The stage's previous outputs in `out`, when rows of them can be reused (same config,
+    /// same mapping content, one consistent run, current schemas).
+    fn previous(&self, out: &Path) -> Result<Option<PreviousIngest>, StageError> {
+        let mapping = InputRef {
+            name: format!("file:{}", self.mapping_path.display()),
+            content_hash: file_sha256(&self.mapping_path)?,
+        };
+        let outputs = ["recordings", "recording_surface", "recording_gaps"];
+        let Some(sets) = matching_previous(out, self.name(), &self.config(), &outputs, &[mapping]) else {
+            return Ok(None);
+        };
+        Ok(PreviousIngest::open(sets, recordings_schema(), surface_schema(), gaps_schema())?)
+    }
+
+    /// Ingests a planned file; a file whose content no longer has the planned hash changed
+    /// while the run read it and fails (its rows would otherwise be out of order).
+    fn ingest_planned(&self, src: &Source, p: &Planned, schema: &SchemaRef) -> Outcome {
+        let o = ingest_one(src, &self.mapping, schema);
+        match (&p.recording_id, &o.recording_id) {
+            (Some(planned), Some(read)) if planned != read => Outcome::failed(
+                &src.path,
+                &src.trip_id,
+                Some(read.clone()),
+                "changed_during_run",
+                format!(
+                    "{}: content changed while ingest ran (sha256 {planned} when listed, {read} when read); \
+                     rerun the stage",
+                    src.path.display()
+                ),
+            ),
+            _ => o,
+        }
+    }
+}
+
 impl Stage for IngestStage {
     fn name(&self) -> &str {
         "ingest"
@@ -634,48 +794,93 @@ impl Stage for IngestStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let files = self.files(Some(ctx.out()))?;
         let schema = surface_schema();
-        let bar = crate::progress::bar(files.len() as u64, "ingest");
-        let mut rows: Vec<Outcome> = files
-            .par_iter()
-            .map(|src| {
-                let o = ingest_one(src, &self.mapping, &schema);
+        let mut previous = self.previous(ctx.out())?;
+        let plan = plan(&files, previous.as_ref());
+        let bar = crate::progress::bar(plan.len() as u64, "ingest");
+        let mut surface_w = ctx.writer("recording_surface", schema.clone(), &["trip_id"])?;
+        let mut rows: Vec<Rows> = Vec::with_capacity(plan.len());
+        let (mut processed, mut reused, mut duplicates, mut n_failed) = (0u64, 0u64, 0u64, 0u64);
+        // Chunks in recording-id order keep memory to a few recordings per thread while the
+        // surface is written in the same order as one sorted pass would.
+        let chunk = (rayon::current_num_threads() * 4).max(8);
+        for part in plan.chunks(chunk) {
+            let fresh: Vec<Option<Outcome>> = part
+                .par_iter()
+                .map(|p| matches!(p.action, Action::Process).then(|| self.ingest_planned(&files[p.file], p, &schema)))
+                .collect();
+            for (p, o) in part.iter().zip(fresh) {
+                let src = &files[p.file];
+                let done = match (&p.action, o) {
+                    (Action::Process, Some(o)) => {
+                        processed += 1;
+                        Rows::from_outcome(o)?
+                    }
+                    (Action::Duplicate(first), _) => {
+                        duplicates += 1;
+                        let id = p.recording_id.as_deref().unwrap_or_default();
+                        Rows::from_outcome(Outcome::duplicate(src, id, &files[*first].path))?
+                    }
+                    (Action::Reuse(row), _) => {
+                        let id = p.recording_id.as_deref().unwrap_or_default();
+                        let prev = previous.as_mut().expect("reuse is planned from previous outputs");
+                        match prev.take(row, id) {
+                            Ok(Some((record, gaps, surface))) => {
+                                reused += 1;
+                                Rows::reused(src, p.recording_id.clone(), row.status.clone(), record, gaps, surface)?
+                            }
+                            other => {
+                                if let Err(e) = other {
+                                    tracing::warn!(
+                                        "{}: previous rows unreadable, ingesting again: {e}",
+                                        src.path.display()
+                                    );
+                                }
+                                processed += 1;
+                                Rows::from_outcome(self.ingest_planned(src, p, &schema))?
+                            }
+                        }
+                    }
+                    (Action::Process, None) => unreachable!("processed above"),
+                };
                 bar.inc(1);
-                o
-            })
-            .collect();
-        bar.finish_and_clear();
-        rows.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
-        let failed: Vec<&Outcome> = rows.iter().filter(|r| r.status == "failed").collect();
-        for f in &failed {
-            tracing::warn!("{}: failed: {}", f.path, f.error.as_deref().unwrap_or(""));
-        }
-        if self.config.fail_on_error
-            && let Some(f) = failed.first()
-        {
-            return Err(format!(
-                "{} of {} recordings failed (fail_on_error = true); first: {}",
-                failed.len(),
-                rows.len(),
-                f.error.as_deref().unwrap_or("")
-            )
-            .into());
-        }
-        let n_failed = failed.len() as u64;
-
-        let mut w = ctx.writer("recordings", recordings_schema(), &[])?;
-        w.write(&[], &recordings_batch(&rows)?)?;
-        ctx.commit(w)?;
-        let mut w = ctx.writer("recording_surface", schema, &["trip_id"])?;
-        for r in &rows {
-            if let Some(b) = &r.surface {
-                w.write(&[&r.trip_id], b)?;
+                if done.status == "failed" {
+                    n_failed += 1;
+                    tracing::warn!("{}: failed: {}", done.path, done.error.as_deref().unwrap_or(""));
+                    if self.config.fail_on_error {
+                        return Err(format!(
+                            "recording {} failed (fail_on_error = true; nothing written): {}",
+                            done.path,
+                            done.error.as_deref().unwrap_or("")
+                        )
+                        .into());
+                    }
+                }
+                if let Some(b) = &done.surface {
+                    surface_w.write(&[&done.trip_id], b)?;
+                }
+                rows.push(done.without_surface());
             }
         }
+        bar.finish_and_clear();
+        // Already in this order unless a file changed while the run read it.
+        rows.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
+        ctx.commit(surface_w)?;
+        let concat = |schema: SchemaRef, batches: Vec<&RecordBatch>| {
+            arrow::compute::concat_batches(&schema, batches).map_err(StageError::from)
+        };
+        let mut w = ctx.writer("recordings", recordings_schema(), &[])?;
+        w.write(&[], &concat(recordings_schema(), rows.iter().map(|r| &r.record).collect())?)?;
         ctx.commit(w)?;
         let mut w = ctx.writer("recording_gaps", gaps_schema(), &[])?;
-        w.write(&[], &gaps_batch(&rows)?)?;
+        w.write(&[], &concat(gaps_schema(), rows.iter().map(|r| &r.gaps).collect())?)?;
         ctx.commit(w)?;
         ctx.record_item_failures(n_failed);
+        let note = format!(
+            "{} files: {processed} processed, {reused} reused from the previous run, {duplicates} duplicates",
+            plan.len()
+        );
+        tracing::info!("ingest: {note}");
+        ctx.note(note);
         Ok(())
     }
 }

@@ -9,6 +9,7 @@ pub mod fatigue;
 pub mod features;
 pub mod fluid_study;
 pub mod ingest;
+mod ingest_reuse;
 pub mod life;
 pub mod ml_data;
 pub mod train;
