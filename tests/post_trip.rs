@@ -625,3 +625,16 @@ fn shipped_post_trip_pipeline_loads() {
         }
     }
 }
+
+#[test]
+fn shipped_post_trip_pipeline_loads_from_any_directory() {
+    // Mapping and inventory are relative paths; from a directory without them they come
+    // from the source checkout, so the run gets as far as the missing recordings directory.
+    let wd = crate::util::Workdir::new();
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/post_trip.toml");
+    let o = wd.drilltwin(&["--out", "o", "run", p]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(!err.contains("inventory") && !err.contains("mapping"), "{err}");
+    assert!(err.contains("recordings directory"), "{err}");
+}

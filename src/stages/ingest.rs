@@ -8,7 +8,11 @@
 //! `in_gap`. Files are processed in parallel; a bad file does not stop the
 //! batch: it gets a `recordings` row with status `failed` and the reason, no
 //! surface rows, and counts as a failed item (the CLI then exits with 1).
-//! Column reference: docs/stages/ingest.md.
+//! Paths with the same content are ingested once, under the first path; the
+//! others get a `duplicate` row. A rerun reuses the rows of files whose path and
+//! content hash are unchanged from the stage's previous outputs
+//! (`ingest_reuse`), so only new and changed files are parsed and the result
+//! equals a fresh run. Column reference: docs/stages/ingest.md.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -267,7 +271,7 @@ pub fn recordings_schema() -> SchemaRef {
         field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file content (null if unreadable)"),
         plain_field("path", DataType::Utf8, "file path as scanned"),
         plain_field("trip_id", DataType::Utf8, "trip the recording belongs to"),
-        plain_field("status", DataType::Utf8, "ok | partial | failed"),
+        plain_field("status", DataType::Utf8, "ok | partial | failed | duplicate"),
         field("error_kind", DataType::Utf8, true, None, "failure category (docs/stages/ingest.md); null when ok"),
         field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
         field("duplicate_of", DataType::Utf8, true, None, "status duplicate: the path whose row holds this content"),

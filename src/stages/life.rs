@@ -174,6 +174,10 @@ impl Inventory {
 pub struct LifeStage {
     config: LifeConfig,
     inventory: Inventory,
+    /// `config.inventory` as read: a relative path missing from the working directory falls
+    /// back to the source checkout (as ingest's mapping), so the shipped post-trip pipeline
+    /// runs from any directory.
+    inventory_path: PathBuf,
     params: LifeParams,
     locations: Option<PathBuf>,
 }
@@ -182,7 +186,8 @@ impl LifeStage {
     /// Builds the stage from its pipeline table (reads and checks the inventory).
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let mut config: LifeConfig = spec.config()?;
-        let inventory = Inventory::from_path(&config.inventory).map_err(|m| spec.problem(&["inventory"], m))?;
+        let inventory_path = crate::stages::simulate::resolve(&config.inventory);
+        let inventory = Inventory::from_path(&inventory_path).map_err(|m| spec.problem(&["inventory"], m))?;
         if config.samples == 0 {
             return Err(spec.problem(&["samples"], "at least one Monte Carlo sample is needed"));
         }
@@ -194,7 +199,11 @@ impl LifeStage {
         {
             return Err(spec.problem(&["unknown"], "as_label needs a label name"));
         }
-        let locations = config.locations.clone().or_else(|| inventory.inventory.locations.clone());
+        let locations = config
+            .locations
+            .clone()
+            .or_else(|| inventory.inventory.locations.clone())
+            .map(|p| crate::stages::simulate::resolve(&p));
         if config.sequence_aware {
             match &locations {
                 None => {
@@ -224,7 +233,7 @@ impl LifeStage {
             seed,
         };
         let locations = if config.sequence_aware { locations } else { None };
-        Ok(Box::new(LifeStage { config, inventory, params, locations }))
+        Ok(Box::new(LifeStage { config, inventory, inventory_path, params, locations }))
     }
 
     fn db_input(&self, dataset: &str) -> StageInput {
@@ -663,7 +672,7 @@ impl Stage for LifeStage {
             StageInput::Dataset("recording_windows".into()),
             self.db_input("damage_rates"),
             self.db_input("run_damage"),
-            StageInput::File(self.config.inventory.clone()),
+            StageInput::File(self.inventory_path.clone()),
         ];
         if let Some(l) = &self.locations {
             v.push(self.db_input("stress_history"));
