@@ -783,3 +783,37 @@ fn duplicate_content_is_ingested_once_under_the_first_path() {
     );
     assert_same_as_fresh(&wd, &text, "fresh");
 }
+
+#[test]
+fn reused_recordings_longer_than_one_read_batch_equal_a_fresh_run() {
+    // 70,001 rows at 1 kHz: more than the 65,536-row batches the previous surface is read in,
+    // so the reused rows of one recording are joined from two batches.
+    let wd = Workdir::new();
+    wd.write("map.toml", &MAPPING.replace("rate_hz = 10.0", "rate_hz = 1000.0"));
+    let long = |offset: f64| {
+        let t = |k: u64| T0_NS + k * 1_000_000;
+        let chan = |topic: &str, kind: &'static str, v: &dyn Fn(u64) -> Payload| TestChannel {
+            topic: topic.into(),
+            kind,
+            messages: (0..70_001u64).map(|k| (t(k), v(k))).collect(),
+        };
+        write_mcap(
+            &[
+                chan("/mc", "json", &|k| Payload::Json(offset + (k % 97) as f64)),
+                chan("/rs", "float64", &|_| Payload::Float64(60.0)),
+                chan("/hl", "json", &|_| Payload::Json(100.0)),
+            ],
+            ZSTD,
+        )
+    };
+    put(&wd, "rec/T1/long1.mcap", &long(0.0));
+    put(&wd, "rec/T1/long2.mcap", &long(1.0));
+    put(&wd, "rec/T1/short.mcap", &good(0..0, true, ZSTD));
+    let text = pipeline_text(&wd);
+    assert_eq!(counts(&run_into(&wd, &text, "out")), (3, 0, 0));
+    put(&wd, "rec/T1/short.mcap", &good(3..9, true, ZSTD));
+    assert_eq!(counts(&run_into(&wd, &text, "out")), (1, 2, 0));
+    let r = table(&wd, "recordings");
+    assert_eq!(i64s(&r, "samples").value(row(&r, "long1.mcap")), 70_001);
+    assert_same_as_fresh(&wd, &text, "fresh");
+}
