@@ -230,3 +230,62 @@ fn scenario_signatures_and_surface_separability() {
         assert!(separable, "{label} not separable from normal on the surface channels");
     }
 }
+
+/// Issue #4, field string: the calibrated field scenarios show their signatures in downhole truth
+/// (docs/stages/simulate.md, "Label agreement on the field string"), the auto-driller sets the
+/// mean WOB to the setpoint, and the two scenarios documented as not reaching their label
+/// (whirl_high, and stick_slip_low in part) are flagged rather than relabelled.
+#[test]
+fn field_scenarios_show_their_signatures() {
+    let w = Workdir::new();
+    let out = w.join("o");
+    let text = format!(
+        r#"[pipeline]
+name = "field"
+seed = 42
+[stages.simulate]
+string = "{}"
+scenarios = "{}"
+runs_per_scenario = 2
+warmup_s = 5.0
+duration_s = 10.0
+sample_rate_hz = 200.0
+locations = ["bit_sub"]
+"#,
+        crate_path("datasets/strings/ch5_field_string.toml"),
+        crate_path("datasets/scenarios/field_string.toml")
+    );
+    simulate_into(&text, &out, 2);
+    let runs = table(&out, "runs");
+    let s = Sweep { runs: runs.clone(), surface: table(&out, "surface") };
+    let labels = strings(&runs, "label");
+    let intended = strings(&runs, "intended_label");
+    let agrees = runs.column_by_name("label_agrees").unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
+    for i in 0..runs.num_rows() {
+        assert_eq!(agrees.value(i), labels[i] == intended[i], "label_agrees is the comparison");
+        let int = intended[i].as_deref().unwrap();
+        if !matches!(int, "stick_slip_low" | "whirl_high") {
+            assert_eq!(labels[i], intended[i], "run {i}: field scenario {int} measured {:?}", labels[i]);
+        }
+    }
+    // Backward whirl is not reached on this string (documented): flagged, measured whirl_medium.
+    for (l, int) in labels.iter().zip(&intended) {
+        if int.as_deref() == Some("whirl_high") {
+            assert_eq!(l.as_deref(), Some("whirl_medium"));
+        }
+    }
+    // The auto-driller holds the hook load: mean WOB within 2 % of the setpoint (REFERENCE: the
+    // hook load sets the WOB); before it, every field run settled near 98 kN whatever the setpoint.
+    let set = floats(&runs, "wob_n");
+    let mean_wob = floats(&runs, "wob_mean_n");
+    for (s, m) in set.iter().zip(&mean_wob) {
+        assert!((m / s - 1.0).abs() < 0.02, "mean WOB {m} N for setpoint {s} N");
+    }
+    let ssi = by_scenario(&s, "ssi");
+    let wf = by_scenario(&s, "wob_fluctuation");
+    let wi = by_scenario(&s, "whirl_index");
+    assert!(ssi["normal"] < 0.1 && ssi["stick_slip_medium"] > 0.6 && ssi["stick_slip_high"] >= 1.0, "{ssi:?}");
+    assert!(wf["normal"] < 0.2 && wf["bit_bounce_low"] < wf["bit_bounce_medium"], "{wf:?}");
+    assert!(wf["bit_bounce_medium"] < wf["bit_bounce_high"] && wf["bit_bounce_high"] >= 1.0, "{wf:?}");
+    assert!(wi["normal"] < 0.4 && wi["whirl_low"] < wi["whirl_medium"], "{wi:?}");
+}

@@ -101,7 +101,7 @@ impl Default for TwinSettings {
             formation_roughness: 0.2,
             top_drive: None,
             line_stiffness: 1e6,
-            autodriller_rate: 1.0,
+            autodriller_rate: 4.0,
             platform_stiffness: 2e4,
             settle_s: 0.5,
             settle_omega_n: 30.0,
