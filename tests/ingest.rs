@@ -247,7 +247,7 @@ fn batch_with_bad_files_finishes_and_records_each_failure() {
         if tk > 3.0 + 1e-6 && tk < 6.0 - 1e-6 {
             assert!(gap.value(k) && mc.is_null(k), "t {tk} should be in the gap");
             assert!(!rs.is_null(k), "other channels keep their values inside the gap");
-        } else if tk < 3.0 - 1e-6 || tk > 6.0 + 1e-6 {
+        } else if !(3.0 - 1e-6..=6.0 + 1e-6).contains(&tk) {
             assert!(!gap.value(k) && !mc.is_null(k), "t {tk}");
             assert!((mc.value(k) - (5.0 + tk)).abs() < 1e-9);
         }
@@ -293,7 +293,7 @@ fn fail_on_error_stops_the_stage_and_writes_nothing() {
     batch(&wd);
     let text = pipeline_text(&wd) + "fail_on_error = true\n";
     let p = ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text }, &StageRegistry::builtin()).unwrap();
-    let e = pipeline::run(&p, &RunOptions::new(wd.join("out"))).err().expect("must fail").to_string();
+    let e = pipeline::run(&p, &RunOptions::new(wd.join("out"))).expect_err("must fail").to_string();
     assert!(e.contains("failed (fail_on_error = true; nothing written)"), "{e}");
     assert!(!wd.join("out/recordings").exists());
 }

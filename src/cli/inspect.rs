@@ -68,10 +68,10 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     for k in &keys {
         println!("  {k:<width$}  {:<24} {:<18} hive partition", "Utf8", "-");
     }
-    if args.manifest {
-        if let Some(m) = &ds.manifest {
-            print!("{}", m.to_json());
-        }
+    if args.manifest
+        && let Some(m) = &ds.manifest
+    {
+        print!("{}", m.to_json());
     }
     if args.head > 0 {
         let mut rows = Vec::new();

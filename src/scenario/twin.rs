@@ -296,7 +296,7 @@ impl Twin {
         params: IntegrationParams,
     ) -> Result<Twin, TwinError> {
         let mut spec = spec.clone();
-        let td_params = settings.top_drive.clone().unwrap_or(match sample.rig {
+        let td_params = settings.top_drive.unwrap_or(match sample.rig {
             Rig::LabRig => TopDriveParams::lab_rig(),
             Rig::FieldString => TopDriveParams::field(),
         });
