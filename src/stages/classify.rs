@@ -27,15 +27,15 @@ use serde::{Deserialize, Serialize};
 use super::features::{FeaturesConfig, decimation_factor};
 use super::ingest::surface_column;
 use super::ml_data::{
-    FOLD_ALL, ModelRecord, bools, col_bool, col_f64, col_list, col_str, floats, ints, list_f64, list_f64_type,
-    list_utf8, partition_value, read_models, read_scalers, strings, utf8_item,
+    FOLD_ALL, ModelRecord, classification_columns, classification_fields, col_bool, col_f64, col_list, col_str, floats,
+    ints, partition_value, read_models, read_scalers, strings,
 };
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file, read_file_head};
 use crate::features::{
     NoiseSpec, Signals, StandardScaler, Window, WindowParams, WindowValidParams, seconds_to_samples,
 };
-use crate::hmm::{GmmHmmClassifier, Sequence, UnknownRule};
+use crate::hmm::{Classification, GmmHmmClassifier, Sequence, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::SurfaceChannel;
 
@@ -82,22 +82,19 @@ impl ClassifyStage {
 
 /// Schema of `recording_windows` (partitioned by `trip_id`).
 pub fn recording_windows_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"),
-        plain_field("window", DataType::Int64, "index on the recording's regular window grid (gaps leave holes)"),
-        si_field("t_start_s", DataType::Float64, "first sample, same clock as recording_surface.t_s"),
-        si_field("t_end_s", DataType::Float64, "end of the window: t_start_s + length samples / rate"),
-        field("start_time_ns", DataType::Int64, false, Some("ns"), "t_start_s as ns since the Unix epoch"),
-        si_field("weight_s", DataType::Float64, "time the window stands for in damage sums: the hop"),
-        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
-        plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"),
-        plain_field("posterior", DataType::Float64, "posterior probability of best_label"),
-        plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"),
-        plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"),
-        plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
-        plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"),
-        plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"),
-    ]))
+    Arc::new(Schema::new(
+        [
+            plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"),
+            plain_field("window", DataType::Int64, "index on the recording's regular window grid (gaps leave holes)"),
+            si_field("t_start_s", DataType::Float64, "first sample, same clock as recording_surface.t_s"),
+            si_field("t_end_s", DataType::Float64, "end of the window: t_start_s + length samples / rate"),
+            field("start_time_ns", DataType::Int64, false, Some("ns"), "t_start_s as ns since the Unix epoch"),
+            si_field("weight_s", DataType::Float64, "time the window stands for in damage sums: the hop"),
+        ]
+        .into_iter()
+        .chain(classification_fields())
+        .collect::<Vec<_>>(),
+    ))
 }
 
 /// Schema of `recording_classification` (one row per recording of `recordings`).
@@ -157,11 +154,7 @@ struct Scored {
     t_end_s: f64,
     start_ns: i64,
     weight_s: f64,
-    label: Option<usize>,
-    best: usize,
-    mean_ll: f64,
-    log_likelihoods: Vec<f64>,
-    probabilities: Vec<f64>,
+    classification: Classification,
 }
 
 struct Outcome {
@@ -430,11 +423,7 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
                 t_end_s: t_start_s + t as f64 * dt,
                 start_ns: rec.aligned_start_ns.unwrap_or(0).saturating_add((t_start_s * 1e9).round() as i64),
                 weight_s: hop_s,
-                label: c.label,
-                best: c.best,
-                mean_ll: c.mean_log_likelihoods[c.best],
-                log_likelihoods: c.log_likelihoods,
-                probabilities: c.probabilities,
+                classification: c,
             })
         })
         .collect();
@@ -457,32 +446,23 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
 
 fn windows_batch(id: &str, o: &Outcome, labels: &[String]) -> Result<RecordBatch, StageError> {
     let w = &o.windows;
-    let name = |i: Option<usize>| i.map_or(crate::evaluate::UNKNOWN, |i| labels[i].as_str());
-    Ok(RecordBatch::try_new(
-        recording_windows_schema(),
-        vec![
-            strings(std::iter::repeat_n(id, w.len())),
-            ints(w.iter().map(|s| s.window).collect()),
-            floats(w.iter().map(|s| s.t_start_s).collect()),
-            floats(w.iter().map(|s| s.t_end_s).collect()),
-            ints(w.iter().map(|s| s.start_ns).collect()),
-            floats(w.iter().map(|s| s.weight_s).collect()),
-            strings(w.iter().map(|s| name(s.label))),
-            strings(w.iter().map(|s| name(Some(s.best)))),
-            floats(w.iter().map(|s| s.probabilities[s.best]).collect()),
-            bools(w.iter().map(|s| s.label.is_none()).collect()),
-            floats(w.iter().map(|s| s.mean_ll).collect()),
-            list_utf8(&vec![labels.to_vec(); w.len()]),
-            list_f64(w.iter().map(|s| s.log_likelihoods.as_slice())),
-            list_f64(w.iter().map(|s| s.probabilities.as_slice())),
-        ],
-    )?)
+    let cs: Vec<&Classification> = w.iter().map(|s| &s.classification).collect();
+    let mut columns = vec![
+        strings(std::iter::repeat_n(id, w.len())),
+        ints(w.iter().map(|s| s.window).collect()),
+        floats(w.iter().map(|s| s.t_start_s).collect()),
+        floats(w.iter().map(|s| s.t_end_s).collect()),
+        ints(w.iter().map(|s| s.start_ns).collect()),
+        floats(w.iter().map(|s| s.weight_s).collect()),
+    ];
+    columns.extend(classification_columns(labels, &cs));
+    Ok(RecordBatch::try_new(recording_windows_schema(), columns)?)
 }
 
 fn dominant(o: &Outcome, labels: &[String]) -> Option<String> {
     let mut counts = vec![0usize; labels.len() + 1];
     for w in &o.windows {
-        counts[w.label.unwrap_or(labels.len())] += 1;
+        counts[w.classification.label.unwrap_or(labels.len())] += 1;
     }
     let best =
         (0..counts.len()).filter(|&i| counts[i] > 0).max_by(|&a, &b| counts[a].cmp(&counts[b]).then(b.cmp(&a)))?;
@@ -599,7 +579,11 @@ impl Stage for ClassifyStage {
                 Arc::new(arrow::array::Float64Array::from(rows.iter().map(|(_, o)| o.rate_hz).collect::<Vec<_>>())),
                 ints(rows.iter().map(|(_, o)| o.windows.len() as i64).collect()),
                 ints(rows.iter().map(|(_, o)| o.skipped as i64).collect()),
-                ints(rows.iter().map(|(_, o)| o.windows.iter().filter(|w| w.label.is_none()).count() as i64).collect()),
+                ints(
+                    rows.iter()
+                        .map(|(_, o)| o.windows.iter().filter(|w| w.classification.label.is_none()).count() as i64)
+                        .collect(),
+                ),
                 floats(rows.iter().map(|(_, o)| o.windows.iter().map(|w| w.weight_s).sum()).collect()),
                 Arc::new(arrow::array::StringArray::from(
                     rows.iter().map(|(_, o)| dominant(o, &labels)).collect::<Vec<_>>(),

@@ -7,7 +7,7 @@
 //! baseline turns a macro-F1 drop beyond `margin` into a stage error, raised before the
 //! datasets are committed so the failure repeats on every rerun. See docs/stages/ml.md.
 
-use arrow::array::{BooleanArray, RecordBatch};
+use arrow::array::RecordBatch;
 use arrow::datatypes::{DataType, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -16,8 +16,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use super::ml_data::{
-    FOLD_POOLED, LevelWindows, ModelRecord, WindowsTable, floats, ints, label_key, list_f64, list_f64_type, list_utf8,
-    read_models, read_windows, strings, utf8_item, write_atomic,
+    FOLD_POOLED, LevelWindows, ModelRecord, WindowsTable, classification_columns, classification_fields, floats, ints,
+    label_key, read_models, read_windows, strings, write_atomic,
 };
 use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
@@ -99,21 +99,18 @@ pub fn metrics_schema() -> SchemaRef {
 /// per-window outcome the confusion counts are summed from (columns as in
 /// classify's `recording_windows`).
 pub fn predictions_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("fold", DataType::Int64, "test fold of the window's run"),
-        plain_field("window_id", DataType::Utf8, "window id, as in `windows`"),
-        plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"),
-        si_field("t_start_s", DataType::Float64, "window start in the run"),
-        plain_field("true_label", DataType::Utf8, "label of the run"),
-        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
-        plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"),
-        plain_field("posterior", DataType::Float64, "posterior probability of best_label"),
-        plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"),
-        plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"),
-        plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
-        plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"),
-        plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"),
-    ]))
+    Arc::new(Schema::new(
+        [
+            plain_field("fold", DataType::Int64, "test fold of the window's run"),
+            plain_field("window_id", DataType::Utf8, "window id, as in `windows`"),
+            plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"),
+            si_field("t_start_s", DataType::Float64, "window start in the run"),
+            plain_field("true_label", DataType::Utf8, "label of the run"),
+        ]
+        .into_iter()
+        .chain(classification_fields())
+        .collect::<Vec<_>>(),
+    ))
 }
 
 /// The outcome of one test window.
@@ -176,30 +173,19 @@ fn evaluate_level(
     Ok((out, predictions))
 }
 
-/// The `predictions` rows of one level.
+/// The `predictions` rows of one level and fold (one classifier, so one label list).
 fn predictions_batch(schema: &SchemaRef, level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBatch, StageError> {
     let win = |p: &Prediction| &level.folds[&p.fold][p.window];
-    let name = |p: &Prediction, i: Option<usize>| -> String {
-        i.map_or(crate::evaluate::UNKNOWN.to_string(), |i| p.labels[i].clone())
-    };
-    Ok(RecordBatch::try_new(
-        schema.clone(),
-        vec![
-            ints(ps.iter().map(|p| p.fold as i64).collect()),
-            strings(ps.iter().map(|p| win(p).window_id.as_str())),
-            strings(ps.iter().map(|p| win(p).run_id.as_str())),
-            floats(ps.iter().map(|p| win(p).t_start_s).collect()),
-            strings(ps.iter().map(|p| win(p).label.as_str())),
-            strings(ps.iter().map(|p| name(p, p.classification.label))),
-            strings(ps.iter().map(|p| name(p, Some(p.classification.best)))),
-            floats(ps.iter().map(|p| p.classification.probabilities[p.classification.best]).collect()),
-            Arc::new(BooleanArray::from(ps.iter().map(|p| p.classification.label.is_none()).collect::<Vec<_>>())),
-            floats(ps.iter().map(|p| p.classification.mean_log_likelihoods[p.classification.best]).collect()),
-            list_utf8(&ps.iter().map(|p| p.labels.to_vec()).collect::<Vec<_>>()),
-            list_f64(ps.iter().map(|p| p.classification.log_likelihoods.as_slice())),
-            list_f64(ps.iter().map(|p| p.classification.probabilities.as_slice())),
-        ],
-    )?)
+    let mut columns = vec![
+        ints(ps.iter().map(|p| p.fold as i64).collect()),
+        strings(ps.iter().map(|p| win(p).window_id.as_str())),
+        strings(ps.iter().map(|p| win(p).run_id.as_str())),
+        floats(ps.iter().map(|p| win(p).t_start_s).collect()),
+        strings(ps.iter().map(|p| win(p).label.as_str())),
+    ];
+    let cs: Vec<&Classification> = ps.iter().map(|p| &p.classification).collect();
+    columns.extend(classification_columns(ps.first().map_or(&[][..], |p| p.labels.as_slice()), &cs));
+    Ok(RecordBatch::try_new(schema.clone(), columns)?)
 }
 
 fn fold_name(fold: Option<usize>) -> String {
@@ -302,8 +288,8 @@ impl Stage for EvaluateStage {
         let ps = predictions_schema();
         let mut pw = ctx.writer("predictions", ps.clone(), &["noise"])?;
         for ((level, _, _), preds) in reports.iter().zip(&predictions) {
-            if !preds.is_empty() {
-                pw.write(&[level], &predictions_batch(&ps, &windows.levels[level], preds)?)?;
+            for fold in preds.chunk_by(|a, b| a.fold == b.fold) {
+                pw.write(&[level], &predictions_batch(&ps, &windows.levels[level], fold)?)?;
             }
         }
         for (level, _, r) in &reports {

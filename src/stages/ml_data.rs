@@ -18,10 +18,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
+use crate::dataset::units::plain_field;
 use crate::dataset::{Dataset, DatasetFile, read_file};
 use crate::evaluate::VIBRATION_LABELS;
 use crate::features::{NoiseSpec, ScalerRow, StandardScaler};
-use crate::hmm::{CovarianceType, GmmHmm, GmmHmmParts};
+use crate::hmm::{Classification, CovarianceType, GmmHmm, GmmHmmParts};
 use crate::pipeline::StageError;
 
 /// Fold key of the scaler and models fitted on every window (used by `classify`).
@@ -48,6 +49,36 @@ pub fn list_f64<'a>(rows: impl IntoIterator<Item = &'a [f64]>) -> ArrayRef {
     let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
     let values = Float64Array::from_iter_values(rows.iter().flat_map(|r| r.iter().copied()));
     Arc::new(ListArray::new(f64_item(), offsets, Arc::new(values), None))
+}
+
+/// The per-window classification columns shared by classify's `recording_windows` and
+/// evaluate's `predictions`, in schema order.
+pub fn classification_fields() -> Vec<Field> {
+    vec![
+        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
+        plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"),
+        plain_field("posterior", DataType::Float64, "posterior probability of best_label"),
+        plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"),
+        plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"),
+        plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
+        plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"),
+        plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"),
+    ]
+}
+
+/// The [`classification_fields`] columns of windows classified by a classifier with `labels`.
+pub fn classification_columns(labels: &[String], cs: &[&Classification]) -> Vec<ArrayRef> {
+    let name = |i: Option<usize>| i.map_or(crate::evaluate::UNKNOWN, |i| labels[i].as_str());
+    vec![
+        strings(cs.iter().map(|c| name(c.label))),
+        strings(cs.iter().map(|c| name(Some(c.best)))),
+        floats(cs.iter().map(|c| c.probabilities[c.best]).collect()),
+        bools(cs.iter().map(|c| c.label.is_none()).collect()),
+        floats(cs.iter().map(|c| c.mean_log_likelihoods[c.best]).collect()),
+        list_utf8(&vec![labels.to_vec(); cs.len()]),
+        list_f64(cs.iter().map(|c| c.log_likelihoods.as_slice())),
+        list_f64(cs.iter().map(|c| c.probabilities.as_slice())),
+    ]
 }
 
 /// Builds a `List<Utf8>` array, one list per row.
