@@ -84,6 +84,53 @@ fn writer_bytes_depend_on_the_rows_only() {
     assert_eq!(hashes.len(), 1, "the same rows in other batches gave other bytes");
 }
 
+#[test]
+fn parallel_partition_writes_give_the_bytes_of_sequential_writes() {
+    let n = 2 * WRITE_CHUNK_ROWS + 77;
+    let schema = Arc::new(Schema::new(vec![
+        plain_field("i", DataType::Int64, "index"),
+        plain_field("x", DataType::Float64, "value"),
+    ]));
+    let batch = |seed: i64, len: usize| {
+        RecordBatch::try_new(
+            schema.clone(),
+            vec![
+                Arc::new(Int64Array::from_iter_values((0..len as i64).map(|i| i + seed))),
+                Arc::new(Float64Array::from_iter_values((0..len).map(|i| ((i as i64 + seed) as f64 * 0.11).cos()))),
+            ],
+        )
+        .unwrap()
+    };
+    // Partition p gets batches of uneven sizes; "b" is listed twice to check that both lists land in order.
+    let plan: Vec<(&str, Vec<RecordBatch>)> = vec![
+        ("a", vec![batch(0, n), batch(5, 10)]),
+        ("b", vec![batch(1, 3), batch(2, WRITE_CHUNK_ROWS)]),
+        ("c", vec![batch(3, 1)]),
+        ("b", vec![batch(4, n)]),
+    ];
+    let wd = Workdir::new();
+    let provenance = || Provenance::new("t", serde_json::json!({}), vec![]);
+    let mut sequential = DatasetWriter::create(&wd.join("seq"), "d", schema.clone(), &["p"], provenance()).unwrap();
+    for (p, batches) in &plan {
+        for b in batches {
+            sequential.write(&[p], b).unwrap();
+        }
+    }
+    let expected = sequential.commit().unwrap();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let root = wd.join(&format!("par{threads}"));
+        let manifest = pool.install(|| {
+            let mut w = DatasetWriter::create(&root, "d", schema.clone(), &["p"], provenance()).unwrap();
+            w.write_partitions(plan.iter().map(|(p, b)| (vec![p.to_string()], b.clone())).collect()).unwrap();
+            w.commit().unwrap()
+        });
+        assert_eq!(manifest.content_hash, expected.content_hash, "{threads} threads");
+        assert_eq!(manifest.files, expected.files);
+    }
+    assert_eq!(expected.rows as usize, 2 * n + 10 + 3 + WRITE_CHUNK_ROWS + 1);
+}
+
 const T0_NS: u64 = 1_700_000_000_000_000_000;
 
 /// A 10 s recording at 10 Hz of the export mapping's motor current; `level` makes contents differ.

@@ -23,6 +23,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -99,13 +100,119 @@ struct OpenPart {
     rows: usize,
 }
 
-/// A partition being written: rows waiting for a full chunk, and its open file.
+/// What the partitions of one dataset share while they are encoded; borrowed immutably, so
+/// independent partitions can be encoded on different threads.
+struct Encoder<'a> {
+    name: &'a str,
+    tmp: &'a Path,
+    schema: &'a SchemaRef,
+    props: &'a WriterProperties,
+}
+
+/// A partition being written: rows waiting for a full chunk, its open file and its closed files.
+/// Everything a partition's bytes depend on lives here, none of it shared with other partitions.
 #[derive(Default)]
 struct PartitionBuffer {
     /// Slices of the caller's batches, fewer than [`WRITE_CHUNK_ROWS`] rows in all.
     pending: Vec<RecordBatch>,
     pending_rows: usize,
     part: Option<OpenPart>,
+    /// Number of the next `part-NNNNN` file.
+    next_part: usize,
+    finished: Vec<FileEntry>,
+}
+
+impl PartitionBuffer {
+    /// Hands `batch` to the partition's file in chunks of exactly [`WRITE_CHUNK_ROWS`], keeping the
+    /// remainder for the next call or [`PartitionBuffer::finish`].
+    fn feed(&mut self, enc: &Encoder, dir: &str, batch: &RecordBatch) -> Result<(), DatasetError> {
+        let n = batch.num_rows();
+        let mut offset = 0;
+        if self.pending_rows > 0 {
+            let take = (WRITE_CHUNK_ROWS - self.pending_rows).min(n);
+            self.pending.push(batch.slice(0, take));
+            self.pending_rows += take;
+            offset = take;
+            if self.pending_rows < WRITE_CHUNK_ROWS {
+                return Ok(());
+            }
+            let chunk = self.take_pending(enc)?;
+            self.write_chunk(enc, dir, &chunk)?;
+        }
+        while n - offset >= WRITE_CHUNK_ROWS {
+            self.write_chunk(enc, dir, &batch.slice(offset, WRITE_CHUNK_ROWS))?;
+            offset += WRITE_CHUNK_ROWS;
+        }
+        if offset < n {
+            self.pending.push(batch.slice(offset, n - offset));
+            self.pending_rows = n - offset;
+        }
+        Ok(())
+    }
+
+    fn take_pending(&mut self, enc: &Encoder) -> Result<RecordBatch, DatasetError> {
+        let parts = std::mem::take(&mut self.pending);
+        self.pending_rows = 0;
+        arrow::compute::concat_batches(enc.schema, &parts)
+            .map_err(|e| DatasetError::Schema { dataset: enc.name.to_string(), message: e.to_string() })
+    }
+
+    /// Writes one chunk into the partition's open file (opening one if needed) and rolls over
+    /// to the next `part-NNNNN` at [`FILE_ROWS`].
+    fn write_chunk(&mut self, enc: &Encoder, dir: &str, chunk: &RecordBatch) -> Result<(), DatasetError> {
+        if self.part.is_none() {
+            self.part = Some(self.open_part(enc, dir)?);
+        }
+        let part = self.part.as_mut().expect("just opened");
+        let path = enc.tmp.join(&part.rel_path);
+        part.writer.write(chunk).map_err(DatasetError::parquet(&path))?;
+        part.rows += chunk.num_rows();
+        if part.rows >= FILE_ROWS {
+            let part = self.part.take().expect("present");
+            self.close_part(enc, part)?;
+        }
+        Ok(())
+    }
+
+    fn open_part(&mut self, enc: &Encoder, dir: &str) -> Result<OpenPart, DatasetError> {
+        let file_name = format!("part-{:05}.parquet", self.next_part);
+        self.next_part += 1;
+        let rel_path = if dir.is_empty() { file_name } else { format!("{dir}/{file_name}") };
+        let path = enc.tmp.join(&rel_path);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(DatasetError::io(parent))?;
+        }
+        let file = File::create(&path).map_err(DatasetError::io(&path))?;
+        let writer = ArrowWriter::try_new(file, enc.schema.clone(), Some(enc.props.clone()))
+            .map_err(DatasetError::parquet(&path))?;
+        Ok(OpenPart { writer, rel_path, rows: 0 })
+    }
+
+    fn close_part(&mut self, enc: &Encoder, part: OpenPart) -> Result<(), DatasetError> {
+        let path = enc.tmp.join(&part.rel_path);
+        let file = part.writer.into_inner().map_err(DatasetError::parquet(&path))?;
+        file.sync_all().map_err(DatasetError::io(&path))?;
+        let bytes = file.metadata().map_err(DatasetError::io(&path))?.len();
+        self.finished.push(FileEntry {
+            path: part.rel_path,
+            rows: part.rows as u64,
+            bytes,
+            sha256: file_sha256(&path)?,
+        });
+        Ok(())
+    }
+
+    /// Writes the remaining rows and closes the open file.
+    fn finish(&mut self, enc: &Encoder, dir: &str) -> Result<(), DatasetError> {
+        if self.pending_rows > 0 {
+            let chunk = self.take_pending(enc)?;
+            self.write_chunk(enc, dir, &chunk)?;
+        }
+        if let Some(part) = self.part.take() {
+            self.close_part(enc, part)?;
+        }
+        Ok(())
+    }
 }
 
 /// Writes one dataset; see the module docs for the atomicity guarantee.
@@ -117,11 +224,9 @@ pub struct DatasetWriter {
     partition_keys: Vec<String>,
     provenance: Provenance,
     props: WriterProperties,
-    /// Buffer and open part per partition directory (relative path), kept
+    /// Buffer, open part and closed files per partition directory (relative path), kept
     /// ordered so that closing and listing are deterministic.
     open: BTreeMap<String, PartitionBuffer>,
-    next_part: BTreeMap<String, usize>,
-    finished: Vec<FileEntry>,
     committed: bool,
 }
 
@@ -179,8 +284,6 @@ impl DatasetWriter {
             provenance,
             props,
             open: BTreeMap::new(),
-            next_part: BTreeMap::new(),
-            finished: Vec::new(),
             committed: false,
         })
     }
@@ -195,6 +298,51 @@ impl DatasetWriter {
     /// Rows land in files in call order, so callers that compute in parallel
     /// must write in a deterministic order to get deterministic bytes.
     pub fn write(&mut self, partition: &[&str], batch: &RecordBatch) -> Result<(), DatasetError> {
+        let dir = self.check(partition, batch)?;
+        if batch.num_rows() == 0 {
+            return Ok(());
+        }
+        let mut buf = self.open.remove(&dir).unwrap_or_default();
+        let result = buf.feed(&self.encoder(), &dir, batch);
+        self.open.insert(dir, buf);
+        result
+    }
+
+    /// Appends batches to several partitions at once, encoding the partitions in parallel: each
+    /// partition's files depend on nothing but its own rows. Within a partition the rows land in the
+    /// order given (a partition listed twice gets both lists, in order), so the bytes equal those of
+    /// the same [`write`](Self::write) calls made one by one, whatever the thread count.
+    pub fn write_partitions(&mut self, parts: Vec<(Vec<String>, Vec<RecordBatch>)>) -> Result<(), DatasetError> {
+        let mut work: BTreeMap<String, Vec<RecordBatch>> = BTreeMap::new();
+        for (partition, batches) in parts {
+            let values: Vec<&str> = partition.iter().map(String::as_str).collect();
+            for batch in batches {
+                let dir = self.check(&values, &batch)?;
+                if batch.num_rows() > 0 {
+                    work.entry(dir).or_default().push(batch);
+                }
+            }
+        }
+        let mut jobs: Vec<(String, PartitionBuffer, Vec<RecordBatch>)> = work
+            .into_iter()
+            .map(|(dir, batches)| {
+                let buf = self.open.remove(&dir).unwrap_or_default();
+                (dir, buf, batches)
+            })
+            .collect();
+        let enc = self.encoder();
+        let results: Vec<Result<(), DatasetError>> = jobs
+            .par_iter_mut()
+            .map(|(dir, buf, batches)| batches.iter().try_for_each(|b| buf.feed(&enc, dir, b)))
+            .collect();
+        for (dir, buf, _) in jobs {
+            self.open.insert(dir, buf);
+        }
+        results.into_iter().collect()
+    }
+
+    /// Checks a batch against the partition keys and the schema; returns its partition directory.
+    fn check(&self, partition: &[&str], batch: &RecordBatch) -> Result<String, DatasetError> {
         if partition.len() != self.partition_keys.len() {
             return Err(DatasetError::Schema {
                 dataset: self.name.clone(),
@@ -207,116 +355,30 @@ impl DatasetWriter {
                 message: format!("batch schema {:?} differs from dataset schema {:?}", batch.schema(), self.schema),
             });
         }
-        if batch.num_rows() == 0 {
-            return Ok(());
-        }
-        let dir = partition_dir(&self.partition_keys, partition);
-        let mut buf = self.open.remove(&dir).unwrap_or_default();
-        let result = self.feed(&dir, &mut buf, batch);
-        self.open.insert(dir, buf);
-        result
+        Ok(partition_dir(&self.partition_keys, partition))
     }
 
-    /// Hands `batch` to the partition's file in chunks of exactly [`WRITE_CHUNK_ROWS`], keeping the
-    /// remainder for the next call or [`DatasetWriter::commit`].
-    fn feed(&mut self, dir: &str, buf: &mut PartitionBuffer, batch: &RecordBatch) -> Result<(), DatasetError> {
-        let n = batch.num_rows();
-        let mut offset = 0;
-        if buf.pending_rows > 0 {
-            let take = (WRITE_CHUNK_ROWS - buf.pending_rows).min(n);
-            buf.pending.push(batch.slice(0, take));
-            buf.pending_rows += take;
-            offset = take;
-            if buf.pending_rows < WRITE_CHUNK_ROWS {
-                return Ok(());
-            }
-            let chunk = self.take_pending(buf)?;
-            self.write_chunk(dir, buf, &chunk)?;
-        }
-        while n - offset >= WRITE_CHUNK_ROWS {
-            self.write_chunk(dir, buf, &batch.slice(offset, WRITE_CHUNK_ROWS))?;
-            offset += WRITE_CHUNK_ROWS;
-        }
-        if offset < n {
-            buf.pending.push(batch.slice(offset, n - offset));
-            buf.pending_rows = n - offset;
-        }
-        Ok(())
-    }
-
-    fn take_pending(&self, buf: &mut PartitionBuffer) -> Result<RecordBatch, DatasetError> {
-        let parts = std::mem::take(&mut buf.pending);
-        buf.pending_rows = 0;
-        arrow::compute::concat_batches(&self.schema, &parts)
-            .map_err(|e| DatasetError::Schema { dataset: self.name.clone(), message: e.to_string() })
-    }
-
-    /// Writes one chunk into the partition's open file (opening one if needed) and rolls over
-    /// to the next `part-NNNNN` at [`FILE_ROWS`].
-    fn write_chunk(&mut self, dir: &str, buf: &mut PartitionBuffer, chunk: &RecordBatch) -> Result<(), DatasetError> {
-        if buf.part.is_none() {
-            buf.part = Some(self.open_part(dir)?);
-        }
-        let part = buf.part.as_mut().expect("just opened");
-        let path = self.tmp.join(&part.rel_path);
-        part.writer.write(chunk).map_err(DatasetError::parquet(&path))?;
-        part.rows += chunk.num_rows();
-        if part.rows >= FILE_ROWS {
-            let part = buf.part.take().expect("present");
-            self.close_part(part)?;
-        }
-        Ok(())
-    }
-
-    fn open_part(&mut self, dir: &str) -> Result<OpenPart, DatasetError> {
-        let n = self.next_part.entry(dir.to_string()).or_insert(0);
-        let file_name = format!("part-{:05}.parquet", *n);
-        *n += 1;
-        let rel_path = if dir.is_empty() { file_name } else { format!("{dir}/{file_name}") };
-        let path = self.tmp.join(&rel_path);
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(DatasetError::io(parent))?;
-        }
-        let file = File::create(&path).map_err(DatasetError::io(&path))?;
-        let writer = ArrowWriter::try_new(file, self.schema.clone(), Some(self.props.clone()))
-            .map_err(DatasetError::parquet(&path))?;
-        Ok(OpenPart { writer, rel_path, rows: 0 })
-    }
-
-    fn close_part(&mut self, part: OpenPart) -> Result<(), DatasetError> {
-        let path = self.tmp.join(&part.rel_path);
-        let file = part.writer.into_inner().map_err(DatasetError::parquet(&path))?;
-        file.sync_all().map_err(DatasetError::io(&path))?;
-        let bytes = file.metadata().map_err(DatasetError::io(&path))?.len();
-        self.finished.push(FileEntry {
-            path: part.rel_path,
-            rows: part.rows as u64,
-            bytes,
-            sha256: file_sha256(&path)?,
-        });
-        Ok(())
+    fn encoder(&self) -> Encoder<'_> {
+        Encoder { name: &self.name, tmp: &self.tmp, schema: &self.schema, props: &self.props }
     }
 
     /// Finishes every file, writes the manifest and moves the dataset into
     /// place atomically, replacing any previous version.
     pub fn commit(mut self) -> Result<Manifest, DatasetError> {
-        let open = std::mem::take(&mut self.open);
-        for (dir, mut buf) in open {
-            if buf.pending_rows > 0 {
-                let chunk = self.take_pending(&mut buf)?;
-                self.write_chunk(&dir, &mut buf, &chunk)?;
-            }
-            if let Some(part) = buf.part.take() {
-                self.close_part(part)?;
-            }
-        }
-        self.finished.sort_by(|a, b| a.path.cmp(&b.path));
+        // Closing a file flushes its last row group, syncs and hashes it: per partition, so in parallel.
+        let mut open = std::mem::take(&mut self.open);
+        let enc = self.encoder();
+        let closed: Vec<Result<(), DatasetError>> =
+            open.par_iter_mut().map(|(dir, buf)| buf.finish(&enc, dir)).collect();
+        closed.into_iter().collect::<Result<(), DatasetError>>()?;
+        let mut finished: Vec<FileEntry> = open.into_values().flat_map(|b| b.finished).collect();
+        finished.sort_by(|a, b| a.path.cmp(&b.path));
         let mut partitions: BTreeMap<String, u64> = BTreeMap::new();
-        for f in &self.finished {
+        for f in &finished {
             let dir = f.path.rsplit_once('/').map(|(d, _)| d.to_string()).unwrap_or_default();
             *partitions.entry(dir).or_default() += f.rows;
         }
-        let identity: String = self.finished.iter().map(|f| format!("{}\t{}\n", f.path, f.sha256)).collect();
+        let identity: String = finished.iter().map(|f| format!("{}\t{}\n", f.path, f.sha256)).collect();
         let manifest = Manifest {
             schema_version: SCHEMA_VERSION,
             dataset: self.name.clone(),
@@ -327,9 +389,9 @@ impl DatasetWriter {
             inputs: self.provenance.inputs.clone(),
             shard: self.provenance.shard,
             partition_keys: self.partition_keys.clone(),
-            rows: self.finished.iter().map(|f| f.rows).sum(),
+            rows: finished.iter().map(|f| f.rows).sum(),
             partitions: partitions.into_iter().map(|(path, rows)| PartitionEntry { path, rows }).collect(),
-            files: self.finished.clone(),
+            files: finished.clone(),
             columns: self
                 .schema
                 .fields()

@@ -14,7 +14,6 @@ use arrow::record_batch::RecordBatch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::DatasetWriter;
 use crate::dataset::hash::json_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::physics::{IntegrationParams, InterfaceLoads, StringSpec};
@@ -525,27 +524,48 @@ impl SimulateStage {
         Ok(())
     }
 
-    /// Writes `surface`, `downhole` and `loads`. The three writers are independent, so their
-    /// Parquet encoding runs in parallel (it is most of the stage's serial tail after the
-    /// parallel simulation); each writer still sees its batches in the same order, so the
-    /// bytes do not depend on the thread count.
+    /// Writes `surface`, `downhole` and `loads`. Every (dataset, label) partition is an independent
+    /// file, so the batches are built and the Parquet encoding runs in parallel over all of them (it
+    /// is the stage's serial tail after the parallel simulation otherwise); each partition still sees
+    /// its runs in id order, so the bytes do not depend on the thread count.
     fn write_series(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
         let mut ws = ctx.writer("surface", surface_schema(), &["label"])?;
         let mut wl = ctx.writer("loads", loads_schema(), &["label"])?;
         let mut wd = ctx.writer("downhole", downhole_schema(), &["label"])?;
         // Partition order: labels in canonical order, runs by id within a label.
-        let ordered: Vec<(Label, &RunResult, &RunData)> = Label::ALL
+        let by_label: Vec<(Label, Vec<(&RunResult, &RunData)>)> = Label::ALL
             .into_iter()
-            .flat_map(|label| {
-                results.iter().filter_map(move |r| match &r.outcome {
-                    Ok(d) if d.label == label => Some((label, r, d)),
-                    _ => None,
-                })
+            .map(|label| {
+                let runs = results
+                    .iter()
+                    .filter_map(|r| match &r.outcome {
+                        Ok(d) if d.label == label => Some((r, d)),
+                        _ => None,
+                    })
+                    .collect();
+                (label, runs)
             })
             .collect();
+        let partitions = |batches: fn(&Self, &RunResult, &RunData) -> Result<Vec<RecordBatch>, StageError>| {
+            by_label
+                .par_iter()
+                .map(|(label, runs)| {
+                    let mut out = Vec::new();
+                    for (r, d) in runs {
+                        out.extend(batches(self, r, d)?);
+                    }
+                    Ok((vec![label.as_str().to_string()], out))
+                })
+                .collect::<Result<Vec<_>, StageError>>()
+        };
         let (surface, (downhole, loads)) = rayon::join(
-            || write_surface(&mut ws, &ordered),
-            || rayon::join(|| write_downhole(&mut wd, &ordered), || self.write_loads(&mut wl, &ordered)),
+            || -> Result<(), StageError> { Ok(ws.write_partitions(partitions(surface_batches)?)?) },
+            || {
+                rayon::join(
+                    || -> Result<(), StageError> { Ok(wd.write_partitions(partitions(downhole_batches)?)?) },
+                    || -> Result<(), StageError> { Ok(wl.write_partitions(partitions(Self::loads_batches)?)?) },
+                )
+            },
         );
         surface?;
         downhole?;
@@ -556,13 +576,16 @@ impl SimulateStage {
         Ok(())
     }
 
-    fn write_loads(&self, w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
+    /// One `loads` batch per configured interface of a run.
+    fn loads_batches(&self, r: &RunResult, d: &RunData) -> Result<Vec<RecordBatch>, StageError> {
         let ls = loads_schema();
-        for (label, r, d) in ordered {
-            let t = &d.downhole.t;
-            for ((name, _), l) in self.locations.iter().zip(&d.loads) {
+        let t = &d.downhole.t;
+        self.locations
+            .iter()
+            .zip(&d.loads)
+            .map(|((name, _), l)| {
                 let n = l.len();
-                let b = RecordBatch::try_new(
+                Ok(RecordBatch::try_new(
                     ls.clone(),
                     vec![
                         strs(n, &r.run_id),
@@ -575,11 +598,9 @@ impl SimulateStage {
                         f64s(l.iter().map(|x| x.axial)),
                         f64s(l.iter().map(|x| x.torque)),
                     ],
-                )?;
-                w.write(&[label.as_str()], &b)?;
-            }
-        }
-        Ok(())
+                )?)
+            })
+            .collect()
     }
 }
 
@@ -600,48 +621,40 @@ fn truth_mean(results: &[RunResult], series: fn(&RunData) -> &Vec<f64>) -> Array
     ))
 }
 
-fn write_surface(w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
-    let ss = surface_schema();
-    for (label, r, d) in ordered {
-        let s = &d.surface;
-        let n = s.t_s.len();
-        let b = RecordBatch::try_new(
-            ss.clone(),
-            vec![
-                strs(n, &r.run_id),
-                f64s(s.t_s.iter().copied()),
-                f64s(s.motor_current_a.iter().copied()),
-                f64s(s.axial_accel_m_s2.iter().copied()),
-                f64s(s.rotary_speed_rad_s.iter().copied()),
-                f64s(s.hook_load_n.iter().copied()),
-                f64s(s.surface_torque_nm.iter().copied()),
-            ],
-        )?;
-        w.write(&[label.as_str()], &b)?;
-    }
-    Ok(())
+/// The run's `surface` batch.
+fn surface_batches(_: &SimulateStage, r: &RunResult, d: &RunData) -> Result<Vec<RecordBatch>, StageError> {
+    let s = &d.surface;
+    let n = s.t_s.len();
+    Ok(vec![RecordBatch::try_new(
+        surface_schema(),
+        vec![
+            strs(n, &r.run_id),
+            f64s(s.t_s.iter().copied()),
+            f64s(s.motor_current_a.iter().copied()),
+            f64s(s.axial_accel_m_s2.iter().copied()),
+            f64s(s.rotary_speed_rad_s.iter().copied()),
+            f64s(s.hook_load_n.iter().copied()),
+            f64s(s.surface_torque_nm.iter().copied()),
+        ],
+    )?])
 }
 
-fn write_downhole(w: &mut DatasetWriter, ordered: &[(Label, &RunResult, &RunData)]) -> Result<(), StageError> {
-    let ds = downhole_schema();
-    for (label, r, d) in ordered {
-        let h = &d.downhole;
-        let n = h.t.len();
-        let b = RecordBatch::try_new(
-            ds.clone(),
-            vec![
-                strs(n, &r.run_id),
-                f64s(h.t.iter().copied()),
-                f64s(h.bit_speed.iter().copied()),
-                f64s(h.wob.iter().copied()),
-                f64s(h.bit_torque.iter().copied()),
-                f64s(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
-                f64s(h.lat_x.iter().copied()),
-                f64s(h.lat_y.iter().copied()),
-                Arc::new(BooleanArray::from(h.contact.clone())),
-            ],
-        )?;
-        w.write(&[label.as_str()], &b)?;
-    }
-    Ok(())
+/// The run's `downhole` batch.
+fn downhole_batches(_: &SimulateStage, r: &RunResult, d: &RunData) -> Result<Vec<RecordBatch>, StageError> {
+    let h = &d.downhole;
+    let n = h.t.len();
+    Ok(vec![RecordBatch::try_new(
+        downhole_schema(),
+        vec![
+            strs(n, &r.run_id),
+            f64s(h.t.iter().copied()),
+            f64s(h.bit_speed.iter().copied()),
+            f64s(h.wob.iter().copied()),
+            f64s(h.bit_torque.iter().copied()),
+            f64s(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
+            f64s(h.lat_x.iter().copied()),
+            f64s(h.lat_y.iter().copied()),
+            Arc::new(BooleanArray::from(h.contact.clone())),
+        ],
+    )?])
 }
