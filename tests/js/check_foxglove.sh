@@ -9,6 +9,6 @@ if ! command -v npm > /dev/null; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm > /dev/null
 fi
 if [[ ! -d "$here/node_modules/@mcap/core" ]]; then
-    (cd "$here" && npm install --silent --no-audit --no-fund --package-lock=false)
+    (cd "$here" && npm ci --silent --no-audit --no-fund)
 fi
 node "$here/check_foxglove.mjs" "$@"
