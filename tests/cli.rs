@@ -60,7 +60,10 @@ fn a_missing_pipeline_file_exits_2() {
     let wd = Workdir::new();
     let o = wd.drilltwin(&["run", "nope.toml"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("nope.toml"), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("nope.toml"), "{e}");
+    // The OS error is said once, not once per level of the error chain.
+    assert_eq!(e.matches("No such file or directory").count(), 1, "{e}");
 }
 
 #[test]
