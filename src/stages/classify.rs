@@ -31,7 +31,7 @@ use super::ml_data::{
     ints, partition_value, read_models, read_scalers, strings,
 };
 use crate::dataset::units::{field, plain_field, si_field};
-use crate::dataset::{Dataset, read_file, read_file_head};
+use crate::dataset::{Dataset, DatasetFile, read_file, read_file_head};
 use crate::features::{
     NoiseSpec, Signals, StandardScaler, Window, WindowParams, WindowValidParams, seconds_to_samples,
 };
@@ -255,17 +255,17 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
     Ok(out)
 }
 
-/// The surface rows of every recording, by recording id, in stored (time) order.
-fn read_surface(ds: &Dataset, needed: &[&'static str]) -> Result<BTreeMap<String, Surface>, StageError> {
+/// The surface rows of every recording in `files` (part files of `recording_surface`, in dataset
+/// order), by recording id, in stored (time) order.
+fn read_surface(files: &[&DatasetFile], needed: &[&'static str]) -> Result<BTreeMap<String, Surface>, StageError> {
     let mut out: BTreeMap<String, Surface> = BTreeMap::new();
     // Two files with the same content share a recording id and both have surface rows; only the
     // first block of an id (contiguous rows, time increasing) is kept, so copies are never merged
     // into one series. A recording's rows may span part files of its partition.
     let mut closed: std::collections::BTreeSet<String> = Default::default();
     let mut last: Option<String> = None;
-    for f in &ds.files {
+    for f in files {
         let what = format!("recording_surface {}", f.rel_path);
-        partition_value(f, "trip_id")?;
         for b in read_file(f)? {
             let id = col_str(&b, "recording_id", &what)?;
             let t = col_f64(&b, "t_s", &what)?;
@@ -504,7 +504,7 @@ impl Stage for ClassifyStage {
         let needed = needed_columns(&trained.window)?;
         let mut recordings = read_recordings(&ctx.open("recordings")?)?;
         recordings.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
-        let surface = read_surface(&ctx.open("recording_surface")?, &needed)?;
+        let surface_ds = ctx.open("recording_surface")?;
         let labels: Vec<String> = trained.classifier.labels().to_vec();
         let bar = crate::progress::bar(recordings.len() as u64, "classify");
         // The first path of a recording id is classified; later copies of the same content are not.
@@ -517,34 +517,63 @@ impl Stage for ClassifyStage {
                 (first != r.path).then(|| first.to_string())
             })
             .collect();
-        let outcomes: Vec<Outcome> = recordings
-            .par_iter()
+        let mut outcomes: Vec<Option<Outcome>> = recordings
+            .iter()
             .zip(&duplicate_of)
-            .map(|(r, dup)| {
-                let o = match (&r.recording_id, r.ingest_status.as_str()) {
-                    (Some(_), _) if dup.is_some() => Outcome {
-                        status: "duplicate",
-                        error: Some(format!("same content as {}; classified once", dup.as_deref().unwrap_or(""))),
-                        rate_hz: None,
-                        skipped: 0,
-                        windows: Vec::new(),
-                    },
-                    (Some(id), "ok" | "partial") => classify_one(r, surface.get(id), &trained, &needed),
-                    _ => Outcome {
-                        status: "not_ingested",
-                        error: Some(format!(
-                            "ingest status {}: {}",
-                            r.ingest_status,
-                            r.ingest_error.as_deref().unwrap_or("")
-                        )),
-                        rate_hz: None,
-                        skipped: 0,
-                        windows: Vec::new(),
-                    },
-                };
-                bar.inc(1);
-                o
+            .map(|(r, dup)| match (&r.recording_id, r.ingest_status.as_str()) {
+                (Some(_), _) if dup.is_some() => Some(Outcome {
+                    status: "duplicate",
+                    error: Some(format!("same content as {}; classified once", dup.as_deref().unwrap_or(""))),
+                    rate_hz: None,
+                    skipped: 0,
+                    windows: Vec::new(),
+                }),
+                (Some(_), "ok" | "partial") => None,
+                _ => Some(Outcome {
+                    status: "not_ingested",
+                    error: Some(format!(
+                        "ingest status {}: {}",
+                        r.ingest_status,
+                        r.ingest_error.as_deref().unwrap_or("")
+                    )),
+                    rate_hz: None,
+                    skipped: 0,
+                    windows: Vec::new(),
+                }),
             })
+            .collect();
+        // One trip at a time: a recording's surface rows are in its trip's partition, so only one
+        // trip's signals are in memory (a bulk batch of thousands of recordings would not fit).
+        let mut trips: BTreeMap<&str, Vec<&DatasetFile>> = BTreeMap::new();
+        for f in &surface_ds.files {
+            trips.entry(partition_value(f, "trip_id")?).or_default().push(f);
+        }
+        for (trip, files) in trips {
+            let todo: Vec<usize> =
+                (0..recordings.len()).filter(|&i| outcomes[i].is_none() && recordings[i].trip_id == trip).collect();
+            if todo.is_empty() {
+                continue;
+            }
+            let surface = read_surface(&files, &needed)?;
+            let scored: Vec<Outcome> = todo
+                .par_iter()
+                .map(|&i| {
+                    let r = &recordings[i];
+                    let o =
+                        classify_one(r, r.recording_id.as_deref().and_then(|id| surface.get(id)), &trained, &needed);
+                    bar.inc(1);
+                    o
+                })
+                .collect();
+            for (i, o) in todo.into_iter().zip(scored) {
+                outcomes[i] = Some(o);
+            }
+        }
+        // Recordings whose trip has no surface rows at all.
+        let outcomes: Vec<Outcome> = recordings
+            .iter()
+            .zip(outcomes)
+            .map(|(r, o)| o.unwrap_or_else(|| classify_one(r, None, &trained, &needed)))
             .collect();
         bar.finish_and_clear();
 
