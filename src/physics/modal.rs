@@ -197,8 +197,9 @@ pub fn static_solve(string: &DrillString, family: Family, f: &DVector<f64>) -> R
         .ok_or_else(|| PhysicsError::Linalg(format!("{family:?} stiffness is singular (is the string restrained?)")))
 }
 
-/// Static equilibrium of the string under its net weight (gravity − buoyancy − axial drag at the centred
-/// position), at rest and centred: solves the axial family; lateral and torsional DOF stay zero.
+/// Static equilibrium of the string under the axial part of its net weight (gravity − buoyancy, times cos of the
+/// inclination, − axial drag at the centred position), at rest and centred: solves the axial family; lateral and
+/// torsional DOF stay zero (in an inclined hole the lateral part still has to settle the string onto the low side).
 pub fn static_equilibrium(string: &DrillString) -> Result<StringState> {
     let n = string.n_segments();
     let mut f = DVector::zeros(n);
@@ -208,7 +209,7 @@ pub fn static_equilibrium(string: &DrillString) -> Result<StringState> {
             (Some(fl), None) => fl.axial_drag_force(1.0) * s.drag_scale,
             _ => 0.0,
         };
-        f[i] = s.net_weight - drag;
+        f[i] = s.axial_weight - drag;
     }
     let z = static_solve(string, Family::Axial, &f)?;
     let mut st = string.zero_state();

@@ -21,8 +21,14 @@ pub struct Segment {
     pub outer_radius: f64,
     /// Radial clearance r_well − r_contact (m); infinite without a wellbore.
     pub clearance: f64,
-    /// Net axial gravity force m·g − U (N, down positive).
+    /// Net weight m·g − U (N): gravity minus buoyancy, along the true vertical.
     pub net_weight: f64,
+    /// Axial part of the net weight, `net_weight·cos(inc)` (N, down the hole positive); equals `net_weight` in a
+    /// vertical hole.
+    pub axial_weight: f64,
+    /// Lateral part of the net weight, `net_weight·sin(inc)` (N), toward the low side of an inclined hole (+x);
+    /// zero in a vertical hole.
+    pub lateral_weight: f64,
     /// Critical lateral damping 2√(k m) with k = 192 EI/l³ (N·s/m).
     pub critical_lateral_damping: f64,
     /// Axial-drag scale l / l_ref (dimensionless).

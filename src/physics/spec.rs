@@ -53,6 +53,10 @@ pub struct StringSpec {
     /// Interface damping ratio ζ_s (dimensionless). Default 0.02.
     #[serde(default)]
     pub structural_damping_ratio: Option<f64>,
+    /// Inclination of a straight hole from the vertical (degrees, 0 ≤ inc < 90). Default 0 (vertical); see
+    /// [`crate::physics::DrillStringBuilder::inclination`].
+    #[serde(default)]
+    pub inclination_deg: Option<f64>,
     /// Named materials referenced by elements.
     #[serde(default)]
     pub materials: BTreeMap<String, Material>,
@@ -432,6 +436,15 @@ impl StringSpec {
             .structural_damping(self.structural_damping_ratio.unwrap_or(0.02));
         if let Some(g) = self.gravity.filter(|g| !(g.is_finite() && *g >= 0.0)) {
             return Err(spec_err("gravity", format!("must be finite and ≥ 0, got {g}")));
+        }
+        if let Some(inc) = self.inclination_deg {
+            if !(inc.is_finite() && (0.0..90.0).contains(&inc)) {
+                return Err(spec_err(
+                    "inclination_deg",
+                    format!("must be finite with 0 ≤ inclination_deg < 90 (degrees from vertical), got {inc}"),
+                ));
+            }
+            b = b.inclination(inc.to_radians());
         }
         for e in elements {
             b = b.element(e);

@@ -108,6 +108,7 @@ pub struct DrillString {
     pub(crate) fluid: Option<FluidModel>,
     pub(crate) fluid_cache: Option<FluidCache>,
     pub(crate) gravity: f64,
+    pub(crate) inclination: f64,
     pub(crate) structural_damping_ratio: f64,
 }
 
@@ -120,6 +121,7 @@ pub struct DrillStringBuilder {
     well: Option<Wellbore>,
     fluid: Option<FluidModel>,
     gravity: f64,
+    inclination: f64,
     structural_damping_ratio: f64,
 }
 
@@ -132,6 +134,7 @@ impl Default for DrillStringBuilder {
             well: None,
             fluid: None,
             gravity: STANDARD_GRAVITY,
+            inclination: 0.0,
             structural_damping_ratio: 0.02,
         }
     }
@@ -173,6 +176,16 @@ impl DrillStringBuilder {
         self.gravity = g;
         self
     }
+    /// Inclination of a straight hole from the vertical (rad, 0 ≤ inc < π/2). Default 0 (vertical).
+    ///
+    /// The string axis z then runs down the hole and the x axis toward its low side: each segment's net weight
+    /// splits into `net_weight·cos(inc)` along z and `net_weight·sin(inc)` along +x, so in a wellbore the string
+    /// lies on the low side (x > 0) and the wall friction carries the lateral part. Lateral boundary springs stay
+    /// on the hole axis. A vertical hole gives exactly the same forces as before inclination existed.
+    pub fn inclination(mut self, rad: f64) -> Self {
+        self.inclination = rad;
+        self
+    }
     /// Damping ratio ζ_s of every interface damper, c = 2ζ_s√(k m_red) (dimensionless). Default 0.02.
     pub fn structural_damping(mut self, zeta: f64) -> Self {
         self.structural_damping_ratio = zeta;
@@ -193,6 +206,12 @@ impl DrillStringBuilder {
         }
         if !(self.gravity.is_finite() && self.gravity >= 0.0) {
             return Err(spec_err("gravity", "must be finite and ≥ 0"));
+        }
+        if !(self.inclination.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&self.inclination)) {
+            return Err(spec_err(
+                "inclination",
+                format!("must be finite with 0 ≤ inclination < π/2 rad, got {}", self.inclination),
+            ));
         }
         if !(self.structural_damping_ratio.is_finite() && self.structural_damping_ratio >= 0.0) {
             return Err(spec_err("structural_damping_ratio", "must be finite and ≥ 0"));
@@ -238,6 +257,8 @@ impl DrillStringBuilder {
         }
         let g = self.gravity;
         let zeta = self.structural_damping_ratio;
+        // cos 0 = 1 and sin 0 = 0 exactly: a vertical hole keeps the axial weight bit-identical
+        let (sin_inc, cos_inc) = self.inclination.sin_cos();
         let mut depth = 0.0;
         let segments: Vec<Segment> = self
             .elements
@@ -246,6 +267,7 @@ impl DrillStringBuilder {
                 let d = depth + 0.5 * e.length;
                 depth += e.length;
                 let buoy = self.fluid.as_ref().map_or(0.0, |f| f.buoyancy_force(e.displaced_volume, g));
+                let net_weight = e.mass * g - buoy;
                 Segment {
                     mass: e.mass,
                     transverse_inertia: e.transverse_inertia,
@@ -255,7 +277,9 @@ impl DrillStringBuilder {
                     contact_radius: e.contact_radius,
                     outer_radius: e.outer_radius,
                     clearance: self.well.as_ref().map_or(f64::INFINITY, |w| w.radius - e.contact_radius),
-                    net_weight: e.mass * g - buoy,
+                    net_weight,
+                    axial_weight: net_weight * cos_inc,
+                    lateral_weight: net_weight * sin_inc,
                     critical_lateral_damping: critical_damping(
                         lateral_beam_stiffness(e.length, e.compliance.bending),
                         e.mass,
@@ -315,6 +339,7 @@ impl DrillStringBuilder {
             fluid_cache: self.fluid.as_ref().map(FluidCache::new),
             fluid: self.fluid,
             gravity: g,
+            inclination: self.inclination,
             structural_damping_ratio: zeta,
         })
     }
@@ -470,6 +495,10 @@ impl DrillString {
     pub fn gravity(&self) -> f64 {
         self.gravity
     }
+    /// Hole inclination from the vertical (rad); see [`DrillStringBuilder::inclination`].
+    pub fn inclination(&self) -> f64 {
+        self.inclination
+    }
     /// Interface damping ratio ζ_s (dimensionless).
     pub fn structural_damping_ratio(&self) -> f64 {
         self.structural_damping_ratio
@@ -570,7 +599,11 @@ impl DrillString {
             let o = DOF_PER_SEGMENT * i;
             let (qs, vs) = (&q[o..o + 6], &v[o..o + 6]);
             let fs = &mut f[o..o + 6];
-            fs[2] += s.net_weight;
+            fs[2] += s.axial_weight;
+            if s.lateral_weight != 0.0 {
+                // inclined hole: toward the low side (+x); skipped when vertical so the sums stay bit-identical
+                fs[0] += s.lateral_weight;
+            }
             if gyroscopic {
                 let h = s.polar_inertia * vs[5];
                 fs[3] -= h * vs[4];
@@ -649,7 +682,10 @@ impl DrillString {
                 * (s.mass * (v[o] * v[o] + v[o + 1] * v[o + 1] + v[o + 2] * v[o + 2])
                     + s.transverse_inertia * (v[o + 3] * v[o + 3] + v[o + 4] * v[o + 4])
                     + s.polar_inertia * v[o + 5] * v[o + 5]);
-            en.gravity -= s.net_weight * q[o + 2];
+            en.gravity -= s.axial_weight * q[o + 2];
+            if s.lateral_weight != 0.0 {
+                en.gravity -= s.lateral_weight * q[o];
+            }
             if self.well.is_some() {
                 let pen = q[o].hypot(q[o + 1]) - s.clearance;
                 if pen > 0.0 {
@@ -668,7 +704,8 @@ pub struct Energy {
     pub kinetic: f64,
     /// Elastic energy of interface and boundary springs (J).
     pub elastic: f64,
-    /// Potential of net weight (gravity minus buoyancy) relative to the reference configuration (J).
+    /// Potential of net weight (gravity minus buoyancy, axial and lateral parts) relative to the reference
+    /// configuration (J).
     pub gravity: f64,
     /// Elastic energy of wall-contact springs (J).
     pub contact: f64,

@@ -156,6 +156,29 @@ fn invalid_specs_name_the_key() {
     );
 }
 
+/// `inclination_deg` is optional (default vertical), converted to radians, and anything outside 0 ≤ inc < 90 or
+/// non-finite is rejected naming the key; the builder checks the radian value the same way.
+#[test]
+fn inclination_deg_is_validated() {
+    assert_eq!(parse(MINIMAL).unwrap().build().unwrap().inclination(), 0.0);
+    let s = parse(&format!("inclination_deg = 30.0\n{MINIMAL}")).unwrap().build().unwrap();
+    assert!((s.inclination() - std::f64::consts::PI / 6.0).abs() < 1e-15);
+    let seg = &s.segments()[0];
+    assert!((seg.axial_weight - seg.net_weight * 0.75f64.sqrt()).abs() < 1e-9 * seg.net_weight);
+    assert!((seg.lateral_weight - 0.5 * seg.net_weight).abs() < 1e-9 * seg.net_weight);
+    for bad in ["90.0", "-1.0", "120.0", "nan", "inf"] {
+        let text = format!("inclination_deg = {bad}\n{MINIMAL}");
+        assert_eq!(err_key(&text), "inclination_deg", "inclination_deg = {bad}");
+        let msg = parse(&text).unwrap().check().unwrap_err().to_string();
+        assert!(msg.contains("inclination_deg") && msg.contains("90"), "{msg}");
+    }
+    let e = Element::tube(ElementKind::DrillPipe, 10.0, 0.0635, 0.054, Material::steel()).unwrap();
+    for bad in [std::f64::consts::FRAC_PI_2, -0.1, f64::NAN] {
+        let r = DrillString::builder().element(e.clone()).inclination(bad).build();
+        assert!(matches!(r, Err(PhysicsError::InvalidSpec { ref key, .. }) if key == "inclination"), "{bad}");
+    }
+}
+
 #[test]
 fn unknown_kinds_and_fields_are_rejected_by_the_parser() {
     let e = parse(&MINIMAL.replace("kind = \"drill_pipe\"", "kind = \"drill_banana\"")).unwrap_err().to_string();
