@@ -2,6 +2,7 @@
 
 mod common;
 mod dynamics;
+mod inclined;
 mod modal_oracles;
 mod specs;
 mod statics;
