@@ -1,5 +1,6 @@
-//! Physics domain library: a lumped-segment (rigid segments + spring–damper interfaces) model of a vertical
-//! drill string, after the thesis' 3D bond-graph model (chapters 2–6).
+//! Physics domain library: a lumped-segment (rigid segments + spring–damper interfaces) model of a drill string
+//! in a vertical (default) or straight inclined hole ([`DrillStringBuilder::inclination`]), after the thesis' 3D
+//! bond-graph model (chapters 2–6).
 //!
 //! - [`DrillString`] (built with [`DrillString::builder`] or from a TOML [`StringSpec`]) holds the resolved
 //!   segments, interfaces, boundary conditions, wellbore contact and drilling fluid.

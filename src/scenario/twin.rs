@@ -346,7 +346,8 @@ impl Twin {
                 .rposition(|k| matches!(k, ElementKind::DrillCollar))
                 .unwrap_or(bit_segment.saturating_sub(1)),
         };
-        let weight: f64 = string.segments().iter().map(|s| s.net_weight).sum();
+        // the hoist carries the axial part of the weight (equal to the net weight in a vertical hole)
+        let weight: f64 = string.segments().iter().map(|s| s.axial_weight).sum();
         let hoist_mode = match sample.rig {
             Rig::LabRig => {
                 // Static WOB = weight + k_p (c − z_top). The platform springs are soft (k_p below) so the

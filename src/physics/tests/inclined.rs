@@ -166,8 +166,9 @@ fn p6_friction() -> StribeckFriction {
 /// Δτ = 2T_s(1 − f_rat), min = T_s(1 − 2(1 − f_rat)), period = Δτ/(k ω_TD) + π/ω_n.
 ///
 /// Numerics, both measured when this test was written: the default linearly implicit friction divides the
-/// friction by 1 + g·h/m_eff (g = F/v) and at the automatic step (0.11 ms) caps the static peak near 0.17 instead
-/// of 0.3, so this test uses the plain law at 5 µs, which is stable for this slope and leaves the peak alone. The
+/// friction by 1 + g·h/m_eff (g = F/v): at the automatic step (0.11 ms) the BHA broke away at 0.21·W·r_c instead of
+/// 0.29 and then slid steadily without stick-slip, so this test uses the plain law at 5 µs, which is stable for this
+/// slope and leaves the peak alone. The
 /// regularised law creeps while "stuck" and breaks away on its rising branch: at v_brk 0.5 mm/s the breakaway
 /// came early (swing −9 % against the climb-corrected oracle), at 2 mm/s the creep lengthened the period (+4 %);
 /// the test runs at 1 mm/s (v_brk ≪ ω_TD·r_c = 31 mm/s) and holds all three figures within 3 %.
