@@ -92,6 +92,8 @@ struct Cycle {
     min_torque: f64,
     normal_range: (f64, f64),
     mean_torque: f64,
+    /// (t, top torque) samples of the whole run (s, N·m).
+    torque: Vec<(f64, f64)>,
 }
 
 /// Run `s` (top speed-driven) from its axial equilibrium lying on the low side, at rest, for `t_end` s, and measure
@@ -140,6 +142,7 @@ fn run(s: DrillString, rubbing: &[usize], watch: usize, omega_td: f64, t_end: f6
         min_torque,
         normal_range: range(&nsum[a..b]),
         mean_torque: tq[a..b].iter().sum::<f64>() / (b - a) as f64,
+        torque: t.iter().copied().zip(tq.iter().copied()).collect(),
     }
 }
 
@@ -258,10 +261,16 @@ fn p6_lumped_bha_on_the_wall() {
 /// T_s = τ_m, T_c = f_rat·τ_m, which assumes the whole string sticks and breaks away at once. Distributed
 /// friction does not do that here: winding from rest, the twist front runs down with the upper string already
 /// sliding (kinetic friction), so the top torque climbs to the kinetic total τ_k = Σ μ_k N_i r_i and stays near
-/// it, with slip events that travel along the string (quasi-period ≈ 1.4 s at the bottom, not periodic). The
-/// bounds that hold: the mean top torque is τ_k (steady sliding, climb-corrected N as in the module doc, within
-/// 3 %); the top torque stays within the P6 band [τ_m(1 − 2(1 − f_rat)), τ_m]; the swing is below P6's (measured
-/// ≈ 36 % of it when this test was written).
+/// it, with slip events that travel along the string (not periodic). The bounds that hold: the mean top torque is
+/// τ_k (steady sliding, climb-corrected N as in the module doc, within 3 %); the top torque stays within the P6
+/// band [τ_m(1 − 2(1 − f_rat)), τ_m]; the swing is below P6's (measured 37 % of it when this test was written).
+///
+/// Wind-up from rest (derived): the torsional wave the top can launch, Z·ω_TD with Z = I_p√(Gρ) ≈ 300 N·m·s/rad,
+/// is ≈ 90 N·m ≪ τ_k, so the wind-up is quasi-static. The upper string [0, x_f] slides with kinetic friction
+/// f_k = τ_k/L per metre, so T(x) = f_k(x_f − x); the string below x_f has not moved, so the top has turned by
+/// ∫₀^{x_f} T/GJ dx = f_k x_f²/(2GJ) = ω_TD·t. Hence T_top² = 2·GJ·f_k·ω_TD·t until the front reaches the bottom at
+/// t* = τ_k L/(2GJ ω_TD) ≈ 5 s. The test fits T_top² over 0.5–3 s and checks the slope within 3 % (with f_s in
+/// place of f_k it would be 31 % off).
 #[test]
 fn p6_distributed_pipe_on_the_wall() {
     let inc = 30f64.to_radians();
@@ -310,6 +319,20 @@ fn p6_distributed_pipe_on_the_wall() {
         m.normal_range.0 / w,
         m.normal_range.1 / w,
     );
+    // wind-up: least-squares slope of T_top² against t over 0.5–3 s
+    let gj = steel().shear_modulus * PI / 2.0 * (0.0635f64.powi(4) - 0.054f64.powi(4));
+    let wind = 2.0 * gj * (tau_k / 1000.0) * omega_td;
+    let pts: Vec<(f64, f64)> =
+        m.torque.iter().filter(|(t, _)| (0.5..3.0).contains(t)).map(|&(t, q)| (t, q * q)).collect();
+    let np = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    let (sxx, sxy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0 * p.0, b + p.0 * p.1));
+    let slope = (np * sxy - sx * sy) / (np * sxx - sx * sx);
+    eprintln!(
+        "  wind-up T² slope {slope:.4e} vs 2·GJ·f_k·ω_TD {wind:.4e} N²m²/s ({:+.1} %)",
+        100.0 * (slope / wind - 1.0)
+    );
+    assert!((slope - wind).abs() < 0.03 * wind, "wind-up slope {slope} vs {wind}");
     assert!((m.mean_torque - tau_k).abs() < 0.03 * tau_k, "mean top torque {} vs τ_k {tau_k}", m.mean_torque);
     assert!(m.max_torque < tau_m, "max top torque {} above τ_m {tau_m}", m.max_torque);
     assert!(m.min_torque > p6_min, "min top torque {} below the P6 minimum {p6_min}", m.min_torque);
