@@ -263,7 +263,8 @@ fn p6_lumped_bha_on_the_wall() {
 /// sliding (kinetic friction), so the top torque climbs to the kinetic total τ_k = Σ μ_k N_i r_i and stays near
 /// it, with slip events that travel along the string (not periodic). The bounds that hold: the mean top torque is
 /// τ_k (steady sliding, climb-corrected N as in the module doc, within 3 %); the top torque stays within the P6
-/// band [τ_m(1 − 2(1 − f_rat)), τ_m]; the swing is below P6's (measured 37 % of it when this test was written).
+/// band [τ_m(1 − 2(1 − f_rat)), τ_m]; the swing is below P6's (measured 37 % of it when this test was written, and
+/// 19 % with the pipe in 40 × 25 m segments: the slip events are partly a lumping effect).
 ///
 /// Wind-up from rest (derived): the torsional wave the top can launch, Z·ω_TD with Z = I_p√(Gρ) ≈ 300 N·m·s/rad,
 /// is ≈ 90 N·m ≪ τ_k, so the wind-up is quasi-static. The upper string [0, x_f] slides with kinetic friction
