@@ -109,8 +109,11 @@ fn run_batch(run_id: &str, location: &str, m_amp: f64, nan_at: Option<usize>) ->
     .unwrap()
 }
 
+/// (run, location, amplitude) rows of one label.
+type LabelLoads<'a> = Vec<(&'a str, &'a str, f64)>;
+
 /// Writes a `loads` dataset: label → [(run, location, amplitude)].
-fn write_loads(out: &Path, parts: &[(&str, Vec<(&str, &str, f64)>)], nan: Option<usize>) {
+fn write_loads(out: &Path, parts: &[(&str, LabelLoads)], nan: Option<usize>) {
     let prov = Provenance::new("simulate", serde_json::json!({"synthetic": true}), vec![]);
     let mut w = DatasetWriter::create(out, "loads", loads_schema(), &["label"], prov).unwrap();
     for (label, runs) in parts {

@@ -251,6 +251,8 @@ pub fn whirl_index(orbit_ratio: f64, contact_fraction: f64, direction: WhirlDire
 pub fn orbit_ratio(x: &[f64], y: &[f64], clearance: f64) -> Result<f64> {
     require_same_len("lateral_x", x.len(), "lateral_y", y.len())?;
     require_len("lateral_x", x.len(), 1)?;
+    // NaN-aware on purpose: a NaN clearance (no wellbore) must take this branch too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(clearance > 0.0) || clearance.is_infinite() {
         return Ok(0.0);
     }

@@ -134,6 +134,9 @@ pub fn curves_schema() -> SchemaRef {
     ]))
 }
 
+/// A label's training windows (each one's frames, flattened) and the run each came from.
+type LabelWindows = (Vec<Vec<f64>>, Vec<String>);
+
 struct Task {
     noise: String,
     fold: String,
@@ -204,8 +207,7 @@ impl Stage for TrainStage {
             }
             for fold in &fold_keys {
                 let to = scalers.get(fold).ok_or_else(|| format!("scalers: no fold `{fold}`; rerun features"))?;
-                let mut by_label: std::collections::BTreeMap<(usize, String), (Vec<Vec<f64>>, Vec<String>)> =
-                    Default::default();
+                let mut by_label: std::collections::BTreeMap<(usize, String), LabelWindows> = Default::default();
                 for (f, ws) in &level.folds {
                     if f.to_string() == *fold {
                         continue;
