@@ -233,8 +233,8 @@ fn scenario_signatures_and_surface_separability() {
 
 /// Issue #4, field string: the calibrated field scenarios show their signatures in downhole truth
 /// (docs/stages/simulate.md, "Label agreement on the field string"), the auto-driller sets the
-/// mean WOB to the setpoint, and the two scenarios documented as not reaching their label
-/// (whirl_high, and stick_slip_low in part) are flagged rather than relabelled.
+/// mean WOB to the setpoint, and whirl_high, documented as not reaching backward whirl in mud, is
+/// flagged rather than relabelled.
 #[test]
 fn field_scenarios_show_their_signatures() {
     let w = Workdir::new();
@@ -264,14 +264,18 @@ locations = ["bit_sub"]
     for i in 0..runs.num_rows() {
         assert_eq!(agrees.value(i), labels[i] == intended[i], "label_agrees is the comparison");
         let int = intended[i].as_deref().unwrap();
-        if !matches!(int, "stick_slip_low" | "whirl_high") {
+        if int != "whirl_high" {
             assert_eq!(labels[i], intended[i], "run {i}: field scenario {int} measured {:?}", labels[i]);
         }
     }
-    // Backward whirl is not reached on this string (documented): flagged, measured whirl_medium.
-    for (l, int) in labels.iter().zip(&intended) {
+    // Backward whirl is not reached on this string in mud (documented; see
+    // `field_backward_whirl_is_held_off_by_mud_damping`): forward whirl riding on the wall,
+    // measured whirl_medium and flagged.
+    let precession = floats(&runs, "precession_rate_rad_s");
+    for ((l, int), p) in labels.iter().zip(&intended).zip(&precession) {
         if int.as_deref() == Some("whirl_high") {
             assert_eq!(l.as_deref(), Some("whirl_medium"));
+            assert!(*p > 0.0, "whirl_high precession {p} rad/s: backward whirl would now be reached");
         }
     }
     // The auto-driller holds the hook load: mean WOB within 2 % of the setpoint (REFERENCE: the
@@ -285,7 +289,55 @@ locations = ["bit_sub"]
     let wf = by_scenario(&s, "wob_fluctuation");
     let wi = by_scenario(&s, "whirl_index");
     assert!(ssi["normal"] < 0.1 && ssi["stick_slip_medium"] > 0.6 && ssi["stick_slip_high"] >= 1.0, "{ssi:?}");
+    assert!(ssi["stick_slip_low"] < ssi["stick_slip_medium"] && ssi["stick_slip_medium"] < ssi["stick_slip_high"]);
     assert!(wf["normal"] < 0.2 && wf["bit_bounce_low"] < wf["bit_bounce_medium"], "{wf:?}");
     assert!(wf["bit_bounce_medium"] < wf["bit_bounce_high"] && wf["bit_bounce_high"] >= 1.0, "{wf:?}");
     assert!(wi["normal"] < 0.4 && wi["whirl_low"] < wi["whirl_medium"], "{wi:?}");
+}
+
+/// Why field whirl_high stays forward (docs/stages/simulate.md): the wall contact and its
+/// linearly implicit Stribeck friction do sustain backward whirl on the field BHA. With the
+/// string's eq. 3.6 mud damping replaced by none, the same whirl_high runs roll backwards on the
+/// wall, at a precession below the pure-rolling rate −Ω·r_c/c (contact radius over radial
+/// clearance: 82.55 mm / 25.4 mm for the 6.5-in collars in the 8.5-in hole) because the contact
+/// slips part of the time. So the barrier is the lateral mud damping, not the contact mechanics.
+#[test]
+fn field_backward_whirl_is_held_off_by_mud_damping() {
+    let w = Workdir::new();
+    let string = std::fs::read_to_string(crate_path("datasets/strings/ch5_field_string.toml")).unwrap();
+    let undamped = string.replace(r#"lateral_damping = "eq36""#, r#"lateral_damping = "none""#);
+    assert_ne!(undamped, string, "the field string names its lateral damping model");
+    let string_path = w.write("undamped.toml", &undamped);
+    let out = w.join("o");
+    let text = format!(
+        r#"[pipeline]
+name = "field_undamped"
+seed = 42
+[stages.simulate]
+string = "{}"
+scenarios = "{}"
+runs_per_scenario = 2
+labels = ["whirl_high"]
+warmup_s = 5.0
+duration_s = 10.0
+sample_rate_hz = 200.0
+locations = ["bit_sub"]
+"#,
+        string_path.display(),
+        crate_path("datasets/scenarios/field_string.toml")
+    );
+    simulate_into(&text, &out, 2);
+    let runs = table(&out, "runs");
+    assert_eq!(runs.num_rows(), 2);
+    let labels = strings(&runs, "label");
+    let precession = floats(&runs, "precession_rate_rad_s");
+    let spin = floats(&runs, "speed_setpoint_rad_s");
+    let contact = floats(&runs, "contact_rate");
+    let rolling_ratio = 0.08255 / 0.0254;
+    for i in 0..runs.num_rows() {
+        assert_eq!(labels[i].as_deref(), Some("whirl_high"), "run {i}");
+        let r = -precession[i] / (spin[i] * rolling_ratio);
+        assert!(r > 0.5 && r < 1.05, "run {i}: precession {} rad/s = {r} × pure rolling", precession[i]);
+        assert!(contact[i] > 0.5, "run {i}: contact rate {}", contact[i]);
+    }
 }
