@@ -451,7 +451,8 @@ mod tests {
 
     /// Within each phenomenon, the driver the thesis names grows with severity (ranges compared by
     /// midpoint): friction contrast μ_s − μ_c and 1/rpm for stick-slip, cam lift / formation amplitude
-    /// for bit bounce, imbalance for whirl.
+    /// for bit bounce, imbalance for forward whirl (low → medium) and wall friction for backward
+    /// whirl (medium → high).
     #[test]
     fn builtin_severity_drivers_are_ordered() {
         let mid = |r: ParamRange| 0.5 * (r.min + r.max);
@@ -476,7 +477,14 @@ mod tests {
                     mid(b.cam_lift_m) + mid(b.formation_amplitude_m) > mid(a.cam_lift_m) + mid(a.formation_amplitude_m)
                 );
                 let (a, b) = (by(Label::Whirl(w[0])), by(Label::Whirl(w[1])));
-                assert!(mid(b.imbalance_kg_m) > mid(a.imbalance_kg_m));
+                // Backward whirl (high) is driven by the wall friction that rolls the collar
+                // backwards (the lab's rubber skins); a larger imbalance instead holds the orbit in
+                // forward synchronous whirl (field string, docs/stages/simulate.md).
+                if w[1] == Severity::High {
+                    assert!(mid(b.wall_friction) > mid(a.wall_friction), "{} vs {}", a.name, b.name);
+                } else {
+                    assert!(mid(b.imbalance_kg_m) > mid(a.imbalance_kg_m), "{} vs {}", a.name, b.name);
+                }
             }
         }
     }
