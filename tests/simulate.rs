@@ -233,8 +233,7 @@ fn scenario_signatures_and_surface_separability() {
 
 /// Issue #4, field string: the calibrated field scenarios show their signatures in downhole truth
 /// (docs/stages/simulate.md, "Label agreement on the field string"), the auto-driller sets the
-/// mean WOB to the setpoint, and whirl_high, documented as not reaching backward whirl in mud, is
-/// flagged rather than relabelled.
+/// mean WOB to the setpoint, and every run measures its intended label, whirl_high as backward whirl.
 #[test]
 fn field_scenarios_show_their_signatures() {
     let w = Workdir::new();
@@ -264,18 +263,15 @@ locations = ["bit_sub"]
     for i in 0..runs.num_rows() {
         assert_eq!(agrees.value(i), labels[i] == intended[i], "label_agrees is the comparison");
         let int = intended[i].as_deref().unwrap();
-        if int != "whirl_high" {
-            assert_eq!(labels[i], intended[i], "run {i}: field scenario {int} measured {:?}", labels[i]);
-        }
+        assert_eq!(labels[i], intended[i], "run {i}: field scenario {int} measured {:?}", labels[i]);
     }
-    // Backward whirl is not reached on this string in mud (documented; see
-    // `field_backward_whirl_is_held_off_by_mud_damping`): forward whirl riding on the wall,
-    // measured whirl_medium and flagged.
+    // whirl_high is backward whirl (negative precession); low and medium whirl forward.
     let precession = floats(&runs, "precession_rate_rad_s");
-    for ((l, int), p) in labels.iter().zip(&intended).zip(&precession) {
-        if int.as_deref() == Some("whirl_high") {
-            assert_eq!(l.as_deref(), Some("whirl_medium"));
-            assert!(*p > 0.0, "whirl_high precession {p} rad/s: backward whirl would now be reached");
+    for (int, p) in intended.iter().zip(&precession) {
+        match int.as_deref() {
+            Some("whirl_high") => assert!(*p < 0.0, "whirl_high precession {p} rad/s"),
+            Some("whirl_low" | "whirl_medium") => assert!(*p > 0.0, "{int:?} precession {p} rad/s"),
+            _ => {}
         }
     }
     // The auto-driller holds the hook load: mean WOB within 2 % of the setpoint (REFERENCE: the
@@ -293,16 +289,16 @@ locations = ["bit_sub"]
     assert!(wf["normal"] < 0.2 && wf["bit_bounce_low"] < wf["bit_bounce_medium"], "{wf:?}");
     assert!(wf["bit_bounce_medium"] < wf["bit_bounce_high"] && wf["bit_bounce_high"] >= 1.0, "{wf:?}");
     assert!(wi["normal"] < 0.4 && wi["whirl_low"] < wi["whirl_medium"], "{wi:?}");
+    assert!(wi["whirl_medium"] < wi["whirl_high"] && wi["whirl_high"] >= 2.2, "{wi:?}");
 }
 
-/// Why field whirl_high stays forward (docs/stages/simulate.md): the wall contact and its
-/// linearly implicit Stribeck friction do sustain backward whirl on the field BHA. With the
-/// string's eq. 3.6 mud damping replaced by none, the same whirl_high runs roll backwards on the
-/// wall, at a precession below the pure-rolling rate −Ω·r_c/c (contact radius over radial
-/// clearance: 82.55 mm / 25.4 mm for the 6.5-in collars in the 8.5-in hole) because the contact
-/// slips part of the time. So the barrier is the lateral mud damping, not the contact mechanics.
+/// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
+/// string's eq. 3.6 mud damping replaced by none, whirl_high runs roll backwards on the wall at a
+/// precession below the pure-rolling rate −Ω·r_c/c (contact radius over radial clearance: 82.55 mm
+/// / 25.4 mm for the 6.5-in collars in the 8.5-in hole), because the contact slips part of the
+/// time, and stay in contact most of it.
 #[test]
-fn field_backward_whirl_is_held_off_by_mud_damping() {
+fn field_backward_whirl_without_mud_rolls_below_the_pure_rolling_rate() {
     let w = Workdir::new();
     let string = std::fs::read_to_string(crate_path("datasets/strings/ch5_field_string.toml")).unwrap();
     let undamped = string.replace(r#"lateral_damping = "eq36""#, r#"lateral_damping = "none""#);

@@ -49,10 +49,16 @@ pub struct FluidModel {
     /// Apply buoyancy U = Vρg. Default true.
     #[serde(default = "default_true")]
     pub buoyancy: bool,
-    /// Length of the FSI repeating unit to which eq. 3.7's force refers (m); the drag on an element is
-    /// scaled by `element length / drag_reference_length`. Default 10 m.
+    /// Length of the FSI repeating unit to which eq. 3.7's force and eq. 3.6's critical damping refer
+    /// (m); the drag and the lateral damping coefficient of an element are scaled by `element length /
+    /// drag_reference_length`, so both act per metre whatever the element length. Default 10 m.
     #[serde(default = "default_ref_len")]
     pub drag_reference_length: f64,
+    /// Take the lateral damping as ζ of each element's own critical damping instead of per metre
+    /// (thesis §3.2.1.2 literally, whose elements were the 10 m repeating units). Mesh-dependent: the
+    /// damping per metre then grows as 1/l² as elements get shorter. Default false.
+    #[serde(default)]
+    pub damping_per_element: bool,
     /// Clamp the inputs of eq. 3.6/3.7 to the DoE ranges of Table 3.1/3.2 (d_min 6.46–36.46 mm, τ 0–10 Pa,
     /// κ 0–2, ρ 1000–1750 kg/m³, v 0.1–1.5 m/s) instead of extrapolating. Default true.
     #[serde(default = "default_true")]
@@ -72,6 +78,7 @@ impl FluidModel {
             axial_drag: true,
             buoyancy: true,
             drag_reference_length: 10.0,
+            damping_per_element: false,
             clamp_to_doe_range: true,
         }
     }

@@ -29,7 +29,10 @@ pub struct Segment {
     /// Lateral part of the net weight, `net_weight·sin(inc)` (N), toward the low side of an inclined hole (+x);
     /// zero in a vertical hole.
     pub lateral_weight: f64,
-    /// Critical lateral damping 2√(k m) with k = 192 EI/l³ (N·s/m).
+    /// Lateral damping at ζ = 1 (N·s/m): the critical damping 2√(k m), k = 192 EI/l³, of the fluid
+    /// model's FSI repeating unit (`drag_reference_length`) with this element's section, times
+    /// l / l_ref, so that the fluid damping per metre does not depend on the element length.
+    /// Without a fluid model, that of the element itself.
     pub critical_lateral_damping: f64,
     /// Axial-drag scale l / l_ref (dimensionless).
     pub drag_scale: f64,

@@ -280,10 +280,18 @@ impl DrillStringBuilder {
                     net_weight,
                     axial_weight: net_weight * cos_inc,
                     lateral_weight: net_weight * sin_inc,
-                    critical_lateral_damping: critical_damping(
-                        lateral_beam_stiffness(e.length, e.compliance.bending),
-                        e.mass,
-                    ),
+                    critical_lateral_damping: {
+                        // Eq. 3.6's ζ is a fraction of C_c of the FSI repeating unit (length l_ref), so
+                        // the damping per metre is ζ·C_c(l_ref)/l_ref for the element's section; an
+                        // element of length l gets l times that. Taking C_c of the element itself
+                        // (∝ 1/l) would make the damping per metre grow as 1/l² with mesh refinement.
+                        let l_ref = match &self.fluid {
+                            Some(f) if !f.damping_per_element => f.drag_reference_length,
+                            _ => e.length,
+                        };
+                        let s = l_ref / e.length;
+                        critical_damping(lateral_beam_stiffness(l_ref, e.compliance.bending * s), e.mass * s) / s
+                    },
                     drag_scale: self.fluid.as_ref().map_or(0.0, |f| e.length / f.drag_reference_length),
                 }
             })

@@ -17,13 +17,15 @@ fn steel() -> Material {
     Material { youngs_modulus: 200e9, shear_modulus: 77e9, density: 8000.0 }
 }
 
-/// Lateral (mud-like) damping only: constant ratio of each segment's critical lateral damping, no buoyancy, no drag.
+/// Lateral (mud-like) damping only: constant ratio of each segment's own critical lateral damping, no
+/// buoyancy, no drag.
 fn lateral_damping(ratio: f64) -> FluidModel {
     FluidModel {
         lateral_damping: LateralDampingModel::Constant,
         constant_damping_ratio: ratio,
         axial_drag: false,
         buoyancy: false,
+        damping_per_element: true,
         ..FluidModel::new(0.0, 0.0, 0.0, 0.0)
     }
 }

@@ -16,6 +16,7 @@ fn simply_supported_beam(n: usize, pin: f64) -> (DrillString, f64) {
     let damping = FluidModel {
         lateral_damping: LateralDampingModel::Constant,
         constant_damping_ratio: 0.001,
+        damping_per_element: true,
         axial_drag: false,
         buoyancy: false,
         ..FluidModel::new(0.0, 0.0, 0.0, 0.0)
@@ -97,4 +98,31 @@ fn hanging_string_tension_equals_buoyed_weight_below() {
     assert!((hook - hook0).abs() < 1e-6 * hook0, "{hook} vs {hook0}");
     let max_v = sim.state().v.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(max_v < 1e-6, "drift {max_v}");
+}
+
+/// Eq. 3.6 lateral damping acts per metre: a 20 m tube split into 2 or 8 elements carries the same
+/// total damping coefficient, ζ·C_c(l_ref)·L/l_ref with C_c(l_ref) = 2√(192·EI/l_ref³ · ρA·l_ref) of the
+/// fluid's 10 m repeating unit (§3.2.1.2). With `damping_per_element` each element takes its own
+/// C_c (∝ 1/l), so the total grows fourfold when the element count doubles.
+#[test]
+fn fluid_damping_per_metre_does_not_depend_on_the_mesh() {
+    let (ro, ri, total): (f64, f64, f64) = (0.0635, 0.054, 20.0);
+    let steel = Material::steel();
+    let area = std::f64::consts::PI * (ro * ro - ri * ri);
+    let ei = steel.youngs_modulus * std::f64::consts::PI * (ro.powi(4) - ri.powi(4)) / 4.0;
+    let l_ref: f64 = 10.0;
+    let c_ref = 2.0 * (192.0 * ei / l_ref.powi(3) * steel.density * area * l_ref).sqrt();
+    let expected = c_ref * total / l_ref;
+    let sum = |n: usize, per_element: bool| {
+        let e = Element::tube(ElementKind::DrillPipe, total / n as f64, ro, ri, steel).unwrap();
+        let fluid = FluidModel { damping_per_element: per_element, ..FluidModel::new(1200.0, 5.0, 0.5, 0.8) };
+        let s = DrillString::builder().repeat(n, e).fluid(fluid).build().unwrap();
+        s.segments().iter().map(|g| g.critical_lateral_damping).sum::<f64>()
+    };
+    for n in [2, 8] {
+        let c = sum(n, false);
+        assert!((c - expected).abs() / expected < 1e-9, "{n} elements: {c} vs {expected}");
+    }
+    let (c2, c4) = (sum(2, true), sum(4, true));
+    assert!((c4 / c2 - 4.0).abs() < 1e-9, "per element: {c2} → {c4}");
 }
