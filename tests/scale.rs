@@ -11,7 +11,7 @@ use std::sync::Arc;
 use arrow::array::{Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow::datatypes::{DataType, Schema};
 use drilltwin::dataset::units::plain_field;
-use drilltwin::dataset::{Dataset, DatasetWriter, Manifest, Provenance, Shard, WRITE_CHUNK_ROWS};
+use drilltwin::dataset::{Dataset, DatasetError, DatasetWriter, Manifest, Provenance, Shard, WRITE_CHUNK_ROWS};
 use drilltwin::pipeline::{self, RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline};
 use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap};
 use sha2::{Digest, Sha256};
@@ -122,7 +122,8 @@ fn parallel_partition_writes_give_the_bytes_of_sequential_writes() {
         let root = wd.join(&format!("par{threads}"));
         let manifest = pool.install(|| {
             let mut w = DatasetWriter::create(&root, "d", schema.clone(), &["p"], provenance()).unwrap();
-            w.write_partitions(plan.iter().map(|(p, b)| (vec![p.to_string()], b.clone())).collect()).unwrap();
+            let parts = plan.iter().map(|(p, b)| (vec![p.to_string()], b.clone().into_iter().map(Ok))).collect();
+            w.write_partitions::<_, DatasetError>(parts).unwrap();
             w.commit().unwrap()
         });
         assert_eq!(manifest.content_hash, expected.content_hash, "{threads} threads");

@@ -215,6 +215,17 @@ impl PartitionBuffer {
     }
 }
 
+/// A batch must have the dataset's file schema.
+fn check_schema(enc: &Encoder, batch: &RecordBatch) -> Result<(), DatasetError> {
+    if batch.schema().fields() != enc.schema.fields() {
+        return Err(DatasetError::Schema {
+            dataset: enc.name.to_string(),
+            message: format!("batch schema {:?} differs from dataset schema {:?}", batch.schema(), enc.schema),
+        });
+    }
+    Ok(())
+}
+
 /// Writes one dataset; see the module docs for the atomicity guarantee.
 pub struct DatasetWriter {
     root: PathBuf,
@@ -309,50 +320,67 @@ impl DatasetWriter {
     }
 
     /// Appends batches to several partitions at once, encoding the partitions in parallel: each
-    /// partition's files depend on nothing but its own rows. Within a partition the rows land in the
-    /// order given (a partition listed twice gets both lists, in order), so the bytes equal those of
-    /// the same [`write`](Self::write) calls made one by one, whatever the thread count.
-    pub fn write_partitions(&mut self, parts: Vec<(Vec<String>, Vec<RecordBatch>)>) -> Result<(), DatasetError> {
-        let mut work: BTreeMap<String, Vec<RecordBatch>> = BTreeMap::new();
+    /// partition's files depend on nothing but its own rows. Each partition's batches come from an
+    /// iterator that is consumed on the worker encoding that partition, so batches can be built
+    /// lazily (at most one per worker in memory). Within a partition the rows land in the order
+    /// given (a partition listed twice gets both lists, in order), so the bytes equal those of the
+    /// same [`write`](Self::write) calls made one by one, whatever the thread count. The first error
+    /// (in partition order) is returned; the writer is then not worth committing.
+    pub fn write_partitions<I, E>(&mut self, parts: Vec<(Vec<String>, I)>) -> Result<(), E>
+    where
+        I: IntoIterator<Item = Result<RecordBatch, E>> + Send,
+        E: From<DatasetError> + Send,
+    {
+        let mut work: BTreeMap<String, Vec<I>> = BTreeMap::new();
         for (partition, batches) in parts {
             let values: Vec<&str> = partition.iter().map(String::as_str).collect();
-            for batch in batches {
-                let dir = self.check(&values, &batch)?;
-                if batch.num_rows() > 0 {
-                    work.entry(dir).or_default().push(batch);
-                }
-            }
+            work.entry(self.check_partition(&values)?).or_default().push(batches);
         }
-        let mut jobs: Vec<(String, PartitionBuffer, Vec<RecordBatch>)> = work
+        let jobs: Vec<(String, PartitionBuffer, Vec<I>)> = work
             .into_iter()
-            .map(|(dir, batches)| {
+            .map(|(dir, lists)| {
                 let buf = self.open.remove(&dir).unwrap_or_default();
-                (dir, buf, batches)
+                (dir, buf, lists)
             })
             .collect();
         let enc = self.encoder();
-        let results: Vec<Result<(), DatasetError>> = jobs
-            .par_iter_mut()
-            .map(|(dir, buf, batches)| batches.iter().try_for_each(|b| buf.feed(&enc, dir, b)))
+        let done: Vec<(String, PartitionBuffer, Result<(), E>)> = jobs
+            .into_par_iter()
+            .map(|(dir, mut buf, lists)| {
+                let result = lists.into_iter().flatten().try_for_each(|batch| {
+                    let batch = batch?;
+                    check_schema(&enc, &batch)?;
+                    if batch.num_rows() > 0 {
+                        buf.feed(&enc, &dir, &batch)?;
+                    }
+                    Ok(())
+                });
+                (dir, buf, result)
+            })
             .collect();
-        for (dir, buf, _) in jobs {
+        let mut first_error = Ok(());
+        for (dir, buf, result) in done {
             self.open.insert(dir, buf);
+            if first_error.is_ok() {
+                first_error = result;
+            }
         }
-        results.into_iter().collect()
+        first_error
     }
 
     /// Checks a batch against the partition keys and the schema; returns its partition directory.
     fn check(&self, partition: &[&str], batch: &RecordBatch) -> Result<String, DatasetError> {
+        let dir = self.check_partition(partition)?;
+        check_schema(&self.encoder(), batch)?;
+        Ok(dir)
+    }
+
+    /// Checks the number of partition values; returns the partition directory.
+    fn check_partition(&self, partition: &[&str]) -> Result<String, DatasetError> {
         if partition.len() != self.partition_keys.len() {
             return Err(DatasetError::Schema {
                 dataset: self.name.clone(),
                 message: format!("{} partition values given for keys {:?}", partition.len(), self.partition_keys),
-            });
-        }
-        if batch.schema().fields() != self.schema.fields() {
-            return Err(DatasetError::Schema {
-                dataset: self.name.clone(),
-                message: format!("batch schema {:?} differs from dataset schema {:?}", batch.schema(), self.schema),
             });
         }
         Ok(partition_dir(&self.partition_keys, partition))

@@ -546,24 +546,27 @@ impl SimulateStage {
                 (label, runs)
             })
             .collect();
-        let partitions = |batches: fn(&Self, &RunResult, &RunData) -> Result<Vec<RecordBatch>, StageError>| {
+        // Each partition's batches are built on the worker that encodes it, one run at a time, so
+        // the Arrow copy of a run's series lives only while that run is being encoded.
+        type Batches = fn(&SimulateStage, &RunResult, &RunData) -> Result<Vec<RecordBatch>, StageError>;
+        let partitions = |batches: Batches| {
             by_label
-                .par_iter()
+                .iter()
                 .map(|(label, runs)| {
-                    let mut out = Vec::new();
-                    for (r, d) in runs {
-                        out.extend(batches(self, r, d)?);
-                    }
-                    Ok((vec![label.as_str().to_string()], out))
+                    let lazy = runs.iter().flat_map(move |(r, d)| match batches(self, r, d) {
+                        Ok(v) => v.into_iter().map(Ok).collect::<Vec<_>>(),
+                        Err(e) => vec![Err(e)],
+                    });
+                    (vec![label.as_str().to_string()], lazy)
                 })
-                .collect::<Result<Vec<_>, StageError>>()
+                .collect::<Vec<_>>()
         };
         let (surface, (downhole, loads)) = rayon::join(
-            || -> Result<(), StageError> { Ok(ws.write_partitions(partitions(surface_batches)?)?) },
+            || ws.write_partitions(partitions(surface_batches)),
             || {
                 rayon::join(
-                    || -> Result<(), StageError> { Ok(wd.write_partitions(partitions(downhole_batches)?)?) },
-                    || -> Result<(), StageError> { Ok(wl.write_partitions(partitions(Self::loads_batches)?)?) },
+                    || wd.write_partitions(partitions(downhole_batches)),
+                    || wl.write_partitions(partitions(Self::loads_batches)),
                 )
             },
         );
