@@ -200,6 +200,10 @@ fn scenario_signatures_and_surface_separability() {
     assert!(wi["whirl_low"] < wi["whirl_medium"] && wi["whirl_medium"] < wi["whirl_high"]);
     assert!(wi["whirl_low"] > wi["normal"] + 0.2);
     assert!(cr["whirl_low"] <= cr["whirl_medium"] && cr["whirl_medium"] > 0.2 && cr["whirl_high"] > 0.2);
+    // The lateral shock (RMS lateral acceleration of the whirl segment) rises normal → low → high too.
+    let shock = by_scenario(&s, "lateral_shock_rms_m_s2");
+    assert!(shock["normal"] < shock["whirl_low"] && shock["whirl_low"] < shock["whirl_medium"], "{shock:?}");
+    assert!(shock["whirl_medium"] < shock["whirl_high"], "{shock:?}");
     // Surface separability: per-label (measured) mean/std of motor current or axial acceleration differ
     // from normal by more than the spread between normal runs.
     let sl = strings(&s.surface, "label");

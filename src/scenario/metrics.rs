@@ -231,6 +231,30 @@ pub struct SeverityMetrics {
     pub whirl_index: f64,
 }
 
+/// Lateral shock (m/s²): RMS of the magnitude of the lateral acceleration of a segment whose
+/// lateral displacement (`x`, `y`, m) is sampled every `dt` s, from central second differences.
+///
+/// The downhole analogue of an MWD tool's lateral-shock RMS (there in g, here in m/s²). A steady
+/// circular orbit of radius e precessing at Ω scores its centripetal Ω²e; wall impacts add short,
+/// large accelerations, so the metric separates an orbit riding on the wall from one that bounces.
+/// The differences need the sampling to resolve the contact dynamics (the simulator's dense
+/// output, not the decimated downhole series). Fewer than three samples give an error.
+pub fn lateral_shock_rms(x: &[f64], y: &[f64], dt: f64) -> Result<f64> {
+    require_same_len("lateral_x", x.len(), "lateral_y", y.len())?;
+    require_len("lateral_x", x.len(), 3)?;
+    require_positive("dt", dt)?;
+    let inv = 1.0 / (dt * dt);
+    let (sum, n) = (1..x.len() - 1)
+        .map(|i| {
+            let ax = (x[i + 1] - 2.0 * x[i] + x[i - 1]) * inv;
+            let ay = (y[i + 1] - 2.0 * y[i] + y[i - 1]) * inv;
+            ax * ax + ay * ay
+        })
+        .filter(|v| v.is_finite())
+        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    Ok(if n == 0 { 0.0 } else { (sum / n as f64).sqrt() })
+}
+
 /// Contact fraction from which a backward precession counts as backward whirl in [`whirl_index`] (–).
 pub const BACKWARD_WHIRL_CONTACT: f64 = 0.2;
 
@@ -425,5 +449,23 @@ mod tests {
             SeverityMetrics::from_window(&short, &MetricSettings::default()),
             Err(ScenarioError::LengthMismatch { .. })
         ));
+    }
+
+    #[test]
+    fn lateral_shock_of_a_circular_orbit_is_its_centripetal_acceleration() {
+        // x = e cos Ωt, y = e sin Ωt: |a| = Ω² e exactly; central differences are within (Ω dt)²/12.
+        let (e, omega, dt) = (0.004, 11.0, 1e-3);
+        let t: Vec<f64> = (0..4000).map(|k| k as f64 * dt).collect();
+        let x: Vec<f64> = t.iter().map(|t| e * (omega * t).cos()).collect();
+        let y: Vec<f64> = t.iter().map(|t| e * (omega * t).sin()).collect();
+        let a = lateral_shock_rms(&x, &y, dt).unwrap();
+        assert!((a / (omega * omega * e) - 1.0).abs() < 1e-4, "{a}");
+        // At rest: no shock. A single impact-like kick raises the RMS.
+        assert_eq!(lateral_shock_rms(&[0.0; 10], &[0.0; 10], dt).unwrap(), 0.0);
+        let mut kicked = x.clone();
+        kicked[2000] += 1e-4;
+        assert!(lateral_shock_rms(&kicked, &y, dt).unwrap() > 1.5 * a);
+        assert!(lateral_shock_rms(&x[..2], &y[..2], dt).is_err());
+        assert!(lateral_shock_rms(&x, &y, 0.0).is_err());
     }
 }

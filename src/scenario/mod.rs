@@ -72,7 +72,7 @@ pub use hoist::{Hoist, HoistMode, HoistState, buoyed_weight, platform_wob, wob_f
 pub use label::{Bands, Label, LabelComparison, LabelThresholds, Phenomenon, Severity, compare_labels, measure_label};
 pub use metrics::{
     DownholeWindow, MetricSettings, Precession, SeverityMetrics, WhirlDirection, contact_fraction, contacts_per_second,
-    lift_off_fraction, precession, stick_slip_index, sticking_fraction, wob_cv, wob_fluctuation,
+    lateral_shock_rms, lift_off_fraction, precession, stick_slip_index, sticking_fraction, wob_cv, wob_fluctuation,
 };
 pub use sensors::{
     ChannelNoise, NoiseModel, SensorConfig, SurfaceChannels, SurfaceTruth, differentiate, encoder_speed, low_pass,

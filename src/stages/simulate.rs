@@ -20,8 +20,8 @@ use crate::physics::{IntegrationParams, InterfaceLoads, StringSpec};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{
     ChannelNoise, DownholeWindow, Label, LabelThresholds, MetricSettings, ScenarioSample, ScenarioSet, SensorConfig,
-    SeverityMetrics, SurfaceChannels, SurfaceTruth, Twin, TwinSettings, differentiate, measure_label, named_interface,
-    synthesize_surface,
+    SeverityMetrics, SurfaceChannels, SurfaceTruth, Twin, TwinSettings, differentiate, lateral_shock_rms,
+    measure_label, named_interface, synthesize_surface,
 };
 
 /// `[stages.simulate]` configuration.
@@ -216,6 +216,9 @@ pub(crate) struct RunData {
     pub(crate) downhole: Downhole,
     /// Loads per requested interface, at the output sample times.
     pub(crate) loads: Vec<Vec<InterfaceLoads>>,
+    /// RMS lateral acceleration of the whirl segment over the recorded part, from the dense
+    /// simulator output (m/s²).
+    pub(crate) lateral_shock_rms: f64,
 }
 
 /// Simulate one run of `sample` on `spec`; the error string is the failure reason.
@@ -289,7 +292,11 @@ pub(crate) fn simulate_run(
     };
     let metrics = SeverityMetrics::from_window(&window, &MetricSettings::default()).map_err(|e| e.to_string())?;
     let label = measure_label(&metrics, &LabelThresholds::default());
-    Ok(RunData { label, metrics, surface, downhole: d, loads })
+    // Over the same recorded samples, at the dense rate: impacts last a few ms.
+    let dense = &rec[..(n_out * OVERSAMPLE).min(rec.len())];
+    let (lx, ly): (Vec<f64>, Vec<f64>) = dense.iter().map(|r| (r.lateral[0], r.lateral[1])).unzip();
+    let lateral_shock_rms = lateral_shock_rms(&lx, &ly, 1.0 / (rate * OVERSAMPLE as f64)).map_err(|e| e.to_string())?;
+    Ok(RunData { label, metrics, surface, downhole: d, loads, lateral_shock_rms })
 }
 
 fn truncate_surface(s: &mut SurfaceChannels, n: usize) {
@@ -349,6 +356,11 @@ fn runs_schema() -> SchemaRef {
         n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
         n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
         n("whirl_index", None, "orbit ratio + contact rate (+1 for backward whirl): the whirl severity score"),
+        n(
+            "lateral_shock_rms_m_s2",
+            Some("m/s^2"),
+            "RMS lateral acceleration of the whirl segment (truth, MWD lateral-shock analogue)",
+        ),
         n("wob_mean_n", Some("N"), "mean downhole WOB over the recorded part (truth; wob_n is the setpoint)"),
         n("bit_speed_mean_rad_s", Some("rad/s"), "mean bit speed over the recorded part (truth)"),
     ]))
@@ -515,6 +527,9 @@ impl SimulateStage {
             m(|x| x.precession_rate),
             m(|x| x.orbit_ratio),
             m(|x| x.whirl_index),
+            Arc::new(Float64Array::from(
+                results.iter().map(|r| r.outcome.as_ref().ok().map(|d| d.lateral_shock_rms)).collect::<Vec<_>>(),
+            )),
             truth_mean(results, |d| &d.downhole.wob),
             truth_mean(results, |d| &d.downhole.bit_speed),
         ];
