@@ -30,6 +30,19 @@ fn lateral_damping(ratio: f64) -> FluidModel {
     }
 }
 
+/// The P6 cases' common setup: speed-driven top, the wall, heavy lateral damping, the hole's
+/// inclination, no structural damping.
+fn off_bottom(elements: DrillStringBuilder, top: EndBc, friction: StribeckFriction, inc: f64) -> DrillString {
+    elements
+        .top(top)
+        .well(well(friction))
+        .fluid(lateral_damping(1.0))
+        .inclination(inc)
+        .structural_damping(0.0)
+        .build()
+        .unwrap()
+}
+
 fn well(friction: StribeckFriction) -> Wellbore {
     Wellbore { radius: 0.108, contact: ContactParams { stiffness: 1e7, damping: 2e4, friction } }
 }
@@ -190,16 +203,7 @@ fn p6_lumped_bha_on_the_wall() {
         axial: AxialBc::Spring { stiffness: None, damping: None },
         torsion: TorsionBc::Speed { speed: omega_td, stiffness: None, damping: None },
     };
-    let s = DrillString::builder()
-        .repeat(10, pipe)
-        .repeat(5, bha.clone())
-        .top(top)
-        .well(well(friction))
-        .fluid(lateral_damping(1.0))
-        .inclination(inc)
-        .structural_damping(0.0)
-        .build()
-        .unwrap();
+    let s = off_bottom(DrillString::builder().repeat(10, pipe).repeat(5, bha.clone()), top, friction, inc);
     let n = s.n_segments();
     let rubbing: Vec<usize> = (10..n).collect();
     // oracle inputs, from the elements (not the resolved segments) and the friction law
@@ -288,15 +292,7 @@ fn p6_distributed_pipe_on_the_wall() {
         axial: AxialBc::Spring { stiffness: None, damping: None },
         torsion: TorsionBc::Speed { speed: omega_td, stiffness: None, damping: None },
     };
-    let s = DrillString::builder()
-        .repeat(n, pipe.clone())
-        .top(top)
-        .well(well(friction))
-        .fluid(lateral_damping(1.0))
-        .inclination(inc)
-        .structural_damping(0.0)
-        .build()
-        .unwrap();
+    let s = off_bottom(DrillString::builder().repeat(n, pipe.clone()), top, friction, inc);
     let w = n as f64 * pipe.mass * STANDARD_GRAVITY * inc.sin();
     let mu_peak = peak_coefficient(&friction);
     let r = pipe.contact_radius;
