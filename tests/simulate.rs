@@ -294,6 +294,9 @@ locations = ["bit_sub"]
     assert!(wf["bit_bounce_medium"] < wf["bit_bounce_high"] && wf["bit_bounce_high"] >= 1.0, "{wf:?}");
     assert!(wi["normal"] < 0.4 && wi["whirl_low"] < wi["whirl_medium"], "{wi:?}");
     assert!(wi["whirl_medium"] < wi["whirl_high"] && wi["whirl_high"] >= 2.2, "{wi:?}");
+    let shock = by_scenario(&s, "lateral_shock_rms_m_s2");
+    assert!(shock["normal"] < shock["whirl_low"] && shock["whirl_low"] < shock["whirl_medium"], "{shock:?}");
+    assert!(shock["whirl_medium"] < shock["whirl_high"], "{shock:?}");
 }
 
 /// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
