@@ -203,7 +203,10 @@ fn interrupted_run_then_rerun_equals_uninterrupted() {
     run(&load(&pipeline_text(4, 1, 1, 0)).unwrap(), &RunOptions::new(&out)).unwrap();
     let before = Manifest::read(&out.join("numbers")).unwrap();
 
-    let text = pipeline_text(8, 0, 1, 150);
+    // Partitions of more than one writer chunk (8192 rows), so that each reaches the disk before the
+    // stage sleeps: smaller ones are only written at commit, too briefly for the kill to land mid-write.
+    let big = |t: String| t.replace("rows = 50", "rows = 9000");
+    let text = big(pipeline_text(8, 0, 1, 150));
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args(["pipeline::child_run_pipeline", "--exact", "--ignored", "--nocapture"])
         .env(CHILD_OUT, &out)
@@ -222,7 +225,7 @@ fn interrupted_run_then_rerun_equals_uninterrupted() {
     assert_eq!(ds.read_table().unwrap().num_rows(), 200);
 
     // Rerun to completion and compare with an uninterrupted run elsewhere.
-    let fast = pipeline_text(8, 0, 1, 0);
+    let fast = big(pipeline_text(8, 0, 1, 0));
     let resumed = run(&load(&fast).unwrap(), &RunOptions::new(&out)).unwrap();
     assert!(resumed.stages.iter().all(|s| s.status == StageStatus::Ran));
     let clean = wd.join("clean");
