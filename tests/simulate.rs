@@ -235,6 +235,27 @@ fn scenario_signatures_and_surface_separability() {
     }
 }
 
+/// The field calibration's simulate settings (pipelines/field_calibration.toml) at 2 runs per scenario,
+/// on `string`, with `extra` lines in `[stages.simulate]`.
+fn field_pipeline(string: &str, extra: &str) -> String {
+    format!(
+        r#"[pipeline]
+name = "field"
+seed = 42
+[stages.simulate]
+string = "{string}"
+scenarios = "{}"
+runs_per_scenario = 2
+warmup_s = 5.0
+duration_s = 10.0
+sample_rate_hz = 200.0
+locations = ["bit_sub"]
+{extra}
+"#,
+        crate_path("datasets/scenarios/field_string.toml")
+    )
+}
+
 /// Issue #4, field string: the calibrated field scenarios show their signatures in downhole truth
 /// (docs/stages/simulate.md, "Label agreement on the field string"), the auto-driller sets the
 /// mean WOB to the setpoint, and every run measures its intended label, whirl_high as backward whirl.
@@ -242,22 +263,7 @@ fn scenario_signatures_and_surface_separability() {
 fn field_scenarios_show_their_signatures() {
     let w = Workdir::new();
     let out = w.join("o");
-    let text = format!(
-        r#"[pipeline]
-name = "field"
-seed = 42
-[stages.simulate]
-string = "{}"
-scenarios = "{}"
-runs_per_scenario = 2
-warmup_s = 5.0
-duration_s = 10.0
-sample_rate_hz = 200.0
-locations = ["bit_sub"]
-"#,
-        crate_path("datasets/strings/ch5_field_string.toml"),
-        crate_path("datasets/scenarios/field_string.toml")
-    );
+    let text = field_pipeline(&crate_path("datasets/strings/ch5_field_string.toml"), "");
     simulate_into(&text, &out, 2);
     let runs = table(&out, "runs");
     let s = Sweep { runs: runs.clone(), surface: table(&out, "surface") };
@@ -312,23 +318,7 @@ fn field_backward_whirl_without_mud_rolls_below_the_pure_rolling_rate() {
     assert_ne!(undamped, string, "the field string names its lateral damping model");
     let string_path = w.write("undamped.toml", &undamped);
     let out = w.join("o");
-    let text = format!(
-        r#"[pipeline]
-name = "field_undamped"
-seed = 42
-[stages.simulate]
-string = "{}"
-scenarios = "{}"
-runs_per_scenario = 2
-labels = ["whirl_high"]
-warmup_s = 5.0
-duration_s = 10.0
-sample_rate_hz = 200.0
-locations = ["bit_sub"]
-"#,
-        string_path.display(),
-        crate_path("datasets/scenarios/field_string.toml")
-    );
+    let text = field_pipeline(&string_path.display().to_string(), r#"labels = ["whirl_high"]"#);
     simulate_into(&text, &out, 2);
     let runs = table(&out, "runs");
     assert_eq!(runs.num_rows(), 2);

@@ -544,16 +544,17 @@ impl Stage for ClassifyStage {
             .collect();
         // One trip at a time: a recording's surface rows are in its trip's partition, so only one
         // trip's signals are in memory (a bulk batch of thousands of recordings would not fit).
+        bar.inc(outcomes.iter().filter(|o| o.is_some()).count() as u64);
+        let mut pending: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+        for (i, r) in recordings.iter().enumerate().filter(|(i, _)| outcomes[*i].is_none()) {
+            pending.entry(r.trip_id.as_str()).or_default().push(i);
+        }
         let mut trips: BTreeMap<&str, Vec<&DatasetFile>> = BTreeMap::new();
         for f in &surface_ds.files {
             trips.entry(partition_value(f, "trip_id")?).or_default().push(f);
         }
         for (trip, files) in trips {
-            let todo: Vec<usize> =
-                (0..recordings.len()).filter(|&i| outcomes[i].is_none() && recordings[i].trip_id == trip).collect();
-            if todo.is_empty() {
-                continue;
-            }
+            let Some(todo) = pending.remove(trip) else { continue };
             let surface = read_surface(&files, &needed)?;
             let scored: Vec<Outcome> = todo
                 .par_iter()
