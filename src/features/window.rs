@@ -39,7 +39,10 @@ pub enum DerivedChannel {
     RotarySpeedDerivative,
     /// [`AXIAL_ACCEL_RMS`]: RMS of [`AXIAL_ACCEL`] over the trailing
     /// `window_s` seconds (rounded to samples like window lengths, at least 1).
-    /// Bit bounce shows up as a raised RMS level.
+    /// Bit bounce shows up as a raised RMS level, and wall impacts of whirl as
+    /// bursts of a structural mode well above the resampled rate (≈ 210 Hz on
+    /// the laboratory rig), which is why it is computed at the source rate
+    /// before resampling (see [`DerivedChannel::before_resampling`]).
     AxialAccelRms {
         /// Rolling window, s.
         window_s: f64,
@@ -69,6 +72,13 @@ impl DerivedChannel {
             Self::AxialAccelRms { .. } => AXIAL_ACCEL,
             Self::HookLoadDetrended { .. } => HOOK_LOAD,
         }
+    }
+    /// Whether [`WindowValidParams::resample`] computes the channel at the source rate, before the
+    /// block mean. True for the RMS, which is not linear: computed after the block mean it would
+    /// miss the energy above the new Nyquist rate. The linear channels (derivative, detrended load)
+    /// are computed after it, where they see the sensor noise already averaged down.
+    pub fn before_resampling(&self) -> bool {
+        matches!(self, Self::AxialAccelRms { .. })
     }
     /// Validates the rolling window length.
     pub fn check(&self) -> Result<()> {
@@ -279,8 +289,9 @@ impl WindowValidParams {
     ///
     /// Window `i` covers samples `[i·hop, i·hop + length)`; only complete
     /// windows are kept. A signal shorter than one window yields zero windows
-    /// (not an error) and `dropped_samples = T`. Errors: a selected or source
-    /// channel is missing, or length/hop round to zero samples.
+    /// (not an error) and `dropped_samples = T`. A derived channel already in
+    /// `signals` (from [`WindowValidParams::resample`]) is used as is. Errors: a
+    /// selected or source channel is missing, or length/hop round to zero samples.
     pub fn cut(&self, signals: &Signals) -> Result<WindowSet> {
         let fs = signals.sample_rate_hz();
         let (length, hop) = self.samples(fs)?;
@@ -289,7 +300,10 @@ impl WindowValidParams {
             rows.push(signals.channel(name)?.to_vec());
         }
         for d in self.derived() {
-            rows.push(d.compute(signals.channel(d.source())?, fs));
+            rows.push(match signals.channel(d.name()) {
+                Ok(precomputed) => precomputed.to_vec(),
+                Err(_) => d.compute(signals.channel(d.source())?, fs),
+            });
         }
         let t = signals.len();
         let n = if t < length { 0 } else { (t - length) / hop + 1 };
@@ -311,6 +325,60 @@ impl WindowValidParams {
     }
 }
 
+impl WindowValidParams {
+    /// Block-average `signals` by `factor` (see [`Signals::block_mean`]), first computing at the
+    /// source rate every derived channel that must see it ([`DerivedChannel::before_resampling`])
+    /// and carrying it through the block mean as an extra channel; [`cut`](Self::cut) and
+    /// [`cut_gapped`](Self::cut_gapped) then use it as is. With `in_gap` (one flag per source
+    /// sample) those channels are computed over each gap-free stretch, as `cut_gapped` does.
+    /// `factor` 1 returns the signals unchanged.
+    pub fn resample(&self, signals: &Signals, factor: usize, in_gap: Option<&[bool]>) -> Result<Signals> {
+        if factor == 1 {
+            return Ok(signals.clone());
+        }
+        let t = signals.len();
+        if let Some(g) = in_gap {
+            if g.len() != t {
+                return Err(FeatureError::ShapeMismatch { what: "in_gap flags".into(), expected: t, found: g.len() });
+            }
+        }
+        let stretches = match in_gap {
+            Some(g) => gap_free_stretches(g),
+            None => vec![(0, t)],
+        };
+        let fs = signals.sample_rate_hz();
+        let mut source = signals.clone();
+        for d in self.derived().iter().filter(|d| d.before_resampling()) {
+            let src = signals.channel(d.source())?;
+            let mut row = vec![0.0; t];
+            for &(a, b) in &stretches {
+                row[a..b].copy_from_slice(&d.compute(&src[a..b], fs));
+            }
+            source.names.push(d.name().to_string());
+            source.data.push(row);
+        }
+        source.block_mean(factor)
+    }
+}
+
+/// Half-open `[a, b)` ranges of samples not flagged in `in_gap`, in order.
+fn gap_free_stretches(in_gap: &[bool]) -> Vec<(usize, usize)> {
+    let mut stretches = Vec::new();
+    let mut i = 0;
+    while i < in_gap.len() {
+        if in_gap[i] {
+            i += 1;
+            continue;
+        }
+        let a = i;
+        while i < in_gap.len() && !in_gap[i] {
+            i += 1;
+        }
+        stretches.push((a, i));
+    }
+    stretches
+}
+
 /// Windows of a signal with gaps (see [`WindowValidParams::cut_gapped`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GappedWindowSet {
@@ -330,7 +398,8 @@ impl WindowValidParams {
     /// their trailing history restarts after a gap as it does at the start of
     /// a run in training, and the values at gap samples (which must be finite
     /// fillers, since [`Signals`] holds no NaN) never reach a kept window.
-    /// Without gaps the result equals [`WindowValidParams::cut`].
+    /// Without gaps the result equals [`WindowValidParams::cut`]. A derived channel already in
+    /// `signals` (from [`WindowValidParams::resample`]) is used as is.
     pub fn cut_gapped(&self, signals: &Signals, in_gap: &[bool]) -> Result<GappedWindowSet> {
         let t = signals.len();
         if in_gap.len() != t {
@@ -342,20 +411,12 @@ impl WindowValidParams {
         for name in self.channels() {
             rows.push(signals.channel(name)?.to_vec());
         }
-        let mut segments = Vec::new();
-        let mut i = 0;
-        while i < t {
-            if in_gap[i] {
-                i += 1;
+        let segments = gap_free_stretches(in_gap);
+        for d in self.derived() {
+            if let Ok(precomputed) = signals.channel(d.name()) {
+                rows.push(precomputed.to_vec());
                 continue;
             }
-            let a = i;
-            while i < t && !in_gap[i] {
-                i += 1;
-            }
-            segments.push((a, i));
-        }
-        for d in self.derived() {
             let src = signals.channel(d.source())?;
             let mut row = vec![0.0; t];
             for &(a, b) in &segments {
@@ -493,6 +554,38 @@ mod tests {
     fn invalid_derived_window() {
         let e = WindowParams::new().derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.0 }]).check().unwrap_err();
         assert!(e.to_string().contains("derived.window_s"));
+    }
+
+    #[test]
+    fn resample_keeps_the_rms_of_content_above_the_new_nyquist_rate() {
+        // A 200 Hz burst (a wall-impact mode) at 1 kHz: a 10-sample block mean holds two whole periods
+        // and averages it to zero, so an RMS after resampling sees nothing; resample computes it first.
+        let fs = 1000.0;
+        let names: Vec<String> = STANDARD_CHANNELS.iter().map(|s| s.to_string()).collect();
+        let data: Vec<Vec<f64>> = names
+            .iter()
+            .map(|n| {
+                (0..4000)
+                    .map(|i| if n == AXIAL_ACCEL { 2.0 * (2.0 * std::f64::consts::PI * 200.0 * i as f64 / fs).sin() } else { 1.0 })
+                    .collect()
+            })
+            .collect();
+        let s = Signals::new(names, data, fs).unwrap();
+        let p = WindowParams::new().derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.2 }]).check().unwrap();
+        let after = p.cut(&s.block_mean(10).unwrap()).unwrap();
+        let before = p.cut(&p.resample(&s, 10, None).unwrap()).unwrap();
+        assert_eq!(before.channels, after.channels);
+        assert_eq!(before.sample_rate_hz, 100.0);
+        let rms = |w: &WindowSet| *w.windows[0].data.last().unwrap().last().unwrap();
+        assert!(rms(&after) < 1e-9, "{}", rms(&after));
+        assert_abs_diff_eq!(rms(&before), 2.0 / 2f64.sqrt(), epsilon = 1e-6);
+        // The raw channels are the plain block means either way.
+        assert_eq!(before.windows[0].data[..5], after.windows[0].data[..5]);
+        // Without gaps the gap-aware path gives the same signals; factor 1 changes nothing.
+        let gaps = vec![false; 4000];
+        assert_eq!(p.resample(&s, 10, Some(&gaps)).unwrap(), p.resample(&s, 10, None).unwrap());
+        assert_eq!(p.resample(&s, 1, None).unwrap(), s);
+        assert!(p.resample(&s, 10, Some(&gaps[..10])).is_err());
     }
 
     #[test]

@@ -360,6 +360,7 @@ mod tests {
             lateral_y: &zeros,
             contact: &contact,
             clearance: f64::INFINITY,
+            lateral_shock: None,
         };
         let m = crate::scenario::SeverityMetrics::from_window(&win, &Default::default()).unwrap();
         assert!(m.sticking_fraction > 0.2, "sticking fraction {}", m.sticking_fraction);

@@ -7,7 +7,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::error::{Result, ScenarioError, require_non_negative};
-use super::metrics::SeverityMetrics;
+use super::metrics::{SeverityMetrics, WhirlDirection};
 
 /// Severity level of a vibration phenomenon.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -209,14 +209,16 @@ impl Bands {
 ///   fraction reaches `lift_off_high` (1 %). An index of 1 means the WOB swings down to zero, i.e. the
 ///   bit leaves the bottom, which is what defines bounce as opposed to harmless WOB ripple; 0.2 is
 ///   above the ripple a steady PDC/roller-cone bit produces in a smooth formation (a few to ~15 %).
-/// - **Whirl**, score = whirl index W = orbit ratio + contact fraction (+ 1 for backward whirl), see
-///   [`whirl_index`](super::metrics::whirl_index): Low from 0.4 (a forward orbit reaching 40 % of the
-///   radial clearance), Medium from 1.1 (the orbit rides on the wall more than 10 % of the time),
-///   High from 2.2 (backward whirl: rolling on the wall with at least 20 % contact). Forward whirl can
-///   score at most 2.0, so High is backward whirl, the thesis's rubber-skin condition and the most
-///   damaging; wall contact alone is nearly bimodal (clear of the wall or riding on it), which is why
-///   the orbit size grades the whirl before contact. A normal run with a well-centred string stays
-///   below 0.1.
+/// - **Whirl**, score = whirl index W = lateral shock / (Ω²·clearance) while the whirl section
+///   touches the wall, 0 otherwise (see [`whirl_index`](super::metrics::whirl_index)): Low from 2,
+///   Medium from 6, High from 12, and High as well whenever the orbit precesses backwards with wall
+///   contact at least `backward_whirl_contact` (20 %) of the time. Severity is graded by wall
+///   interaction, as the thesis grades its laboratory whirl (§6.8): a smooth orbit on the wall scores
+///   ≈ 1 (its own centripetal acceleration), so Low starts where impacts at least double the shock;
+///   forward whirl bouncing off the wall scores 2–12 and backward whirl (rolling on the wall, the
+///   thesis's rubber-skin condition and the most damaging) 13–30 on both built-in rigs. An orbit clear
+///   of the wall, or riding on it without impacts, is no whirl: it has no surface signature on either
+///   rig (docs/stages/ml.md) and does not cycle the bending stress.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LabelThresholds {
@@ -226,8 +228,11 @@ pub struct LabelThresholds {
     pub bit_bounce: Bands,
     /// Lift-off fraction (0–1) at or above which bit bounce is High. Default 0.01.
     pub lift_off_high: f64,
-    /// Bands on the whirl index (dimensionless). Default 0.4 / 1.1 / 2.2.
+    /// Bands on the whirl index (dimensionless). Default 2 / 6 / 12.
     pub whirl: Bands,
+    /// Wall-contact fraction (0–1) at or above which a backward precession is backward whirl, High
+    /// whatever its index. Default 0.2.
+    pub backward_whirl_contact: f64,
 }
 
 impl Default for LabelThresholds {
@@ -236,13 +241,14 @@ impl Default for LabelThresholds {
             stick_slip: Bands { low: 0.3, medium: 0.6, high: 1.0 },
             bit_bounce: Bands { low: 0.2, medium: 0.5, high: 1.0 },
             lift_off_high: 0.01,
-            whirl: Bands { low: 0.4, medium: 1.1, high: 2.2 },
+            whirl: Bands { low: 2.0, medium: 6.0, high: 12.0 },
+            backward_whirl_contact: super::metrics::BACKWARD_WHIRL_CONTACT,
         }
     }
 }
 
 impl LabelThresholds {
-    /// Validate the bands (ordered, non-negative) and the lift-off fraction (0 < f <= 1).
+    /// Validate the bands (ordered, non-negative) and the two fractions (0 < f <= 1).
     pub fn check(&self) -> Result<()> {
         self.stick_slip.check("stick_slip")?;
         self.bit_bounce.check("bit_bounce")?;
@@ -254,6 +260,13 @@ impl LabelThresholds {
                 reason: "must be a fraction in (0, 1]".into(),
             });
         }
+        if !(self.backward_whirl_contact > 0.0 && self.backward_whirl_contact <= 1.0) {
+            return Err(ScenarioError::InvalidParameter {
+                name: "backward_whirl_contact".into(),
+                value: self.backward_whirl_contact,
+                reason: "must be a fraction in (0, 1]".into(),
+            });
+        }
         Ok(())
     }
 }
@@ -262,7 +275,7 @@ impl LabelThresholds {
 ///
 /// Each phenomenon is classified on its own score (see [`LabelThresholds`]). When several are present,
 /// the **dominant** one wins: the one with the largest normalised score `score / high_threshold`
-/// (bit bounce forced to High by lift-off counts as at least 1.0). Exact ties go
+/// (bit bounce forced to High by lift-off, and backward whirl, count as at least 1.0). Exact ties go
 /// to stick-slip, then bit bounce, then whirl, because torsional stick-slip also drives the other two
 /// (bit speed bursts excite axial and lateral modes), so it is the root cause more often than not.
 /// If no phenomenon reaches its Low band the label is [`Label::Normal`]. NaN scores count as absent;
@@ -288,7 +301,11 @@ pub fn measure_label(metrics: &SeverityMetrics, thresholds: &LabelThresholds) ->
         candidates.push((score, Label::BitBounce(sev)));
     }
 
-    if let Some(s) = t.whirl.classify(metrics.whirl_index) {
+    let backward = metrics.whirl_direction == WhirlDirection::Backward
+        && metrics.contact_fraction >= t.backward_whirl_contact;
+    if backward {
+        candidates.push((t.whirl.normalised(metrics.whirl_index).max(1.0), Label::Whirl(Severity::High)));
+    } else if let Some(s) = t.whirl.classify(metrics.whirl_index) {
         candidates.push((t.whirl.normalised(metrics.whirl_index), Label::Whirl(s)));
     }
 
@@ -340,19 +357,19 @@ pub fn compare_labels(intended: Label, measured: Label) -> LabelComparison {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::metrics::WhirlDirection;
 
-    /// Metrics with the given whirl index `w` (the contact fraction and orbit behind it do not matter).
+    /// Metrics with the given whirl index `w` and direction, in wall contact half of the time.
     fn metrics(ssi: f64, bb: f64, lift: f64, w: f64, dir: WhirlDirection) -> SeverityMetrics {
         SeverityMetrics {
-            orbit_ratio: 0.0,
+            orbit_ratio: 1.0,
+            lateral_shock_rms: 0.0,
             whirl_index: w,
             stick_slip_index: ssi,
             sticking_fraction: 0.0,
             wob_fluctuation: bb,
             wob_cv: 0.0,
             lift_off_fraction: lift,
-            contact_fraction: 0.0,
+            contact_fraction: 0.5,
             contacts_per_second: 0.0,
             precession_rate: 0.0,
             whirl_direction: dir,
@@ -419,19 +436,35 @@ mod tests {
     #[test]
     fn whirl_boundaries() {
         let t = LabelThresholds::default();
-        let l = |w| measure_label(&metrics(0.0, 0.0, 0.0, w, N), &t);
-        assert_eq!(l(0.399), Label::Normal);
-        assert_eq!(l(0.4), Label::Whirl(Severity::Low));
-        assert_eq!(l(1.099), Label::Whirl(Severity::Low));
-        assert_eq!(l(1.1), Label::Whirl(Severity::Medium));
-        // The most a forward whirl can score (orbit on the wall, contact all the time) is Medium.
-        assert_eq!(l(2.0), Label::Whirl(Severity::Medium));
-        assert_eq!(l(2.2), Label::Whirl(Severity::High));
-        // Through the metric: backward rolling with 20 % contact is High, forward is not.
-        use crate::scenario::metrics::whirl_index;
-        assert_eq!(l(whirl_index(1.0, 0.2, WhirlDirection::Backward)), Label::Whirl(Severity::High));
-        assert_eq!(l(whirl_index(1.0, 0.2, WhirlDirection::Forward)), Label::Whirl(Severity::Medium));
-        assert_eq!(l(whirl_index(0.5, 0.0, WhirlDirection::Forward)), Label::Whirl(Severity::Low));
+        let l = |w| measure_label(&metrics(0.0, 0.0, 0.0, w, WhirlDirection::Forward), &t);
+        assert_eq!(l(0.0), Label::Normal);
+        // A smooth orbit on the wall (its own centripetal shock, index 1) is no whirl.
+        assert_eq!(l(1.0), Label::Normal);
+        assert_eq!(l(1.999), Label::Normal);
+        assert_eq!(l(2.0), Label::Whirl(Severity::Low));
+        assert_eq!(l(5.999), Label::Whirl(Severity::Low));
+        assert_eq!(l(6.0), Label::Whirl(Severity::Medium));
+        assert_eq!(l(11.999), Label::Whirl(Severity::Medium));
+        assert_eq!(l(12.0), Label::Whirl(Severity::High));
+        assert_eq!(l(f64::NAN), Label::Normal);
+        assert_eq!(l(f64::INFINITY), Label::Whirl(Severity::High));
+    }
+
+    #[test]
+    fn backward_whirl_on_the_wall_is_high() {
+        let t = LabelThresholds::default();
+        let mut m = metrics(0.0, 0.0, 0.0, 3.0, WhirlDirection::Backward);
+        assert_eq!(measure_label(&m, &t), Label::Whirl(Severity::High));
+        // It also dominates a stick-slip just below High (normalised 1.0 against 0.99).
+        m.stick_slip_index = 0.99;
+        assert_eq!(measure_label(&m, &t), Label::Whirl(Severity::High));
+        // Backward precession without sustained contact is not backward whirl.
+        m.stick_slip_index = 0.0;
+        m.contact_fraction = 0.19;
+        assert_eq!(measure_label(&m, &t), Label::Whirl(Severity::Low));
+        // ... and without any wall interaction (index 0) there is no whirl at all.
+        m.whirl_index = 0.0;
+        assert_eq!(measure_label(&m, &t), Label::Normal);
     }
 
     #[test]
@@ -439,10 +472,10 @@ mod tests {
         let t = LabelThresholds::default();
         // SSI 0.7/1.0 = 0.7 vs bounce 0.9/1.0 = 0.9 → bounce.
         assert_eq!(measure_label(&metrics(0.7, 0.9, 0.0, 0.0, N), &t), Label::BitBounce(Severity::Medium));
-        // whirl 1.98/2.2 = 0.9 vs SSI 0.8 → whirl.
-        assert_eq!(measure_label(&metrics(0.8, 0.0, 0.0, 1.98, N), &t), Label::Whirl(Severity::Medium));
+        // whirl 10.8/12 = 0.9 vs SSI 0.8 → whirl.
+        assert_eq!(measure_label(&metrics(0.8, 0.0, 0.0, 10.8, N), &t), Label::Whirl(Severity::Medium));
         // Exact tie → stick-slip.
-        assert_eq!(measure_label(&metrics(0.5, 0.5, 0.0, 1.1, N), &t), Label::StickSlip(Severity::Low));
+        assert_eq!(measure_label(&metrics(0.5, 0.5, 0.0, 6.0, N), &t), Label::StickSlip(Severity::Low));
         // Lift-off forces at least 1.0, beating SSI 0.95.
         assert_eq!(measure_label(&metrics(0.95, 0.3, 0.2, 0.0, N), &t), Label::BitBounce(Severity::High));
     }
@@ -475,5 +508,7 @@ mod tests {
         assert!(t.check().unwrap_err().to_string().contains("whirl"));
         let t = LabelThresholds { lift_off_high: 0.0, ..LabelThresholds::default() };
         assert!(t.check().unwrap_err().to_string().contains("lift_off_high"));
+        let t = LabelThresholds { backward_whirl_contact: 1.5, ..LabelThresholds::default() };
+        assert!(t.check().unwrap_err().to_string().contains("backward_whirl_contact"));
     }
 }

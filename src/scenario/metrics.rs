@@ -182,6 +182,10 @@ pub struct DownholeWindow<'a> {
     pub contact: &'a [bool],
     /// Radial clearance of the monitored section to the wall (m); `f64::INFINITY` without a wellbore.
     pub clearance: f64,
+    /// Lateral shock of the monitored section (m/s², see [`lateral_shock_rms`]) measured at a rate that
+    /// resolves wall impacts, which last a few milliseconds. `None` computes it from `lateral_x` and
+    /// `lateral_y` at `dt`, which underestimates impacts when `dt` is coarser than about 1 ms.
+    pub lateral_shock: Option<f64>,
 }
 
 /// Settings of [`SeverityMetrics::from_window`].
@@ -225,9 +229,11 @@ pub struct SeverityMetrics {
     pub whirl_direction: WhirlDirection,
     /// Orbit ratio: 95th percentile of the radial displacement over the radial clearance, capped at 1 (–).
     pub orbit_ratio: f64,
-    /// Whirl index W = orbit ratio + contact fraction + 1 if the whirl is backward with a contact
-    /// fraction ≥ `backward_contact` (–): 0 centred, ≈ 0.5–1 a free forward orbit, 1–2 forward whirl
-    /// touching the wall, ≥ 2.2 backward whirl rolling on the wall. See [`whirl_index`].
+    /// Lateral shock: RMS lateral acceleration of the monitored section (m/s²).
+    pub lateral_shock_rms: f64,
+    /// Whirl index: lateral shock over Ω²·clearance while the section touches the wall, else 0 (–).
+    /// ≈ 1 for an orbit riding smoothly on the wall, 2–12 for forward whirl bouncing off it, above
+    /// 12 for backward whirl. See [`whirl_index`].
     pub whirl_index: f64,
 }
 
@@ -255,19 +261,35 @@ pub fn lateral_shock_rms(x: &[f64], y: &[f64], dt: f64) -> Result<f64> {
     Ok(if n == 0 { 0.0 } else { (sum / n as f64).sqrt() })
 }
 
-/// Contact fraction from which a backward precession counts as backward whirl in [`whirl_index`] (–).
+/// Contact fraction from which a backward precession counts as backward whirl (–); the default of
+/// [`LabelThresholds::backward_whirl_contact`](super::LabelThresholds::backward_whirl_contact).
 pub const BACKWARD_WHIRL_CONTACT: f64 = 0.2;
 
-/// Whirl index (–) from the orbit ratio (0–1), the contact fraction (0–1) and the direction.
+/// Whirl index (–): the lateral shock `lateral_shock_rms` (m/s²) over the centripetal acceleration
+/// Ω²·c of an orbit on the wall, at spin rate `spin_rate` (rad/s) and radial clearance `clearance`
+/// (m), and 0 when the section never touches the wall (`contact_fraction` = 0).
 ///
-/// Wall-contact fraction alone is nearly bimodal on a rotating string: a forward orbit driven by mass
-/// imbalance either stays clear of the wall (0) or rides on it (≈ 1), so it cannot grade whirl that
-/// has not yet reached the wall. Adding the orbit ratio makes the index rise continuously with the
-/// imbalance below contact, then with the contact fraction; backward whirl (rolling on the wall, the
-/// thesis's rubber-skin case and the most damaging) adds one more unit.
-pub fn whirl_index(orbit_ratio: f64, contact_fraction: f64, direction: WhirlDirection) -> f64 {
-    let backward = direction == WhirlDirection::Backward && contact_fraction >= BACKWARD_WHIRL_CONTACT;
-    orbit_ratio.clamp(0.0, 1.0) + contact_fraction + if backward { 1.0 } else { 0.0 }
+/// Whirl severity is graded by wall interaction, as the thesis grades its laboratory whirl ("the
+/// number of well-bore interactions", §6.8): an orbit clear of the wall, or one riding smoothly on it,
+/// leaves no trace at the surface and does little damage, while impacts send shocks up the string
+/// and cycle the bending stress. Dividing by Ω²·c makes the index independent of the rig's scale: a
+/// smooth forward orbit on the wall scores ≈ 1 on both the laboratory rig (6 mm clearance) and the
+/// field BHA (25 mm), bouncing forward whirl 2–12, backward whirl 13–30. A stalled string in contact
+/// scores +∞ for any shock; an infinite clearance (no wellbore) scores 0.
+pub fn whirl_index(lateral_shock_rms: f64, spin_rate: f64, clearance: f64, contact_fraction: f64) -> f64 {
+    // NaN-aware on purpose: a NaN clearance or contact fraction counts as "no wellbore interaction".
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(contact_fraction > 0.0) || !(clearance > 0.0) || clearance.is_infinite() {
+        return 0.0;
+    }
+    let reference = spin_rate * spin_rate * clearance;
+    if reference > 0.0 {
+        lateral_shock_rms / reference
+    } else if lateral_shock_rms > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
 }
 
 /// 95th percentile of the radial displacement √(x² + y²) over `clearance`, capped at 1 (–); 0 when the
@@ -313,9 +335,14 @@ impl SeverityMetrics {
             precession(w.lateral_x, w.lateral_y, w.dt, mean_spin, settings.min_radius, settings.min_precession_rate)?;
         let contact = contact_fraction(w.contact)?;
         let orbit = orbit_ratio(w.lateral_x, w.lateral_y, w.clearance)?;
+        let shock = match w.lateral_shock {
+            Some(a) => a,
+            None => lateral_shock_rms(w.lateral_x, w.lateral_y, w.dt)?,
+        };
         Ok(Self {
             orbit_ratio: orbit,
-            whirl_index: whirl_index(orbit, contact, p.direction),
+            lateral_shock_rms: shock,
+            whirl_index: whirl_index(shock, mean_spin.abs(), w.clearance, contact),
             stick_slip_index: ssi,
             sticking_fraction: sticking_fraction(w.bit_speed, stick_speed)?,
             wob_fluctuation: bb,
@@ -357,11 +384,21 @@ mod tests {
         assert_abs_diff_eq!(orbit_ratio(&x, &y, 0.006).unwrap(), 0.5, epsilon = 1e-9);
         assert_abs_diff_eq!(orbit_ratio(&x, &y, 0.001).unwrap(), 1.0);
         assert_eq!(orbit_ratio(&x, &y, f64::INFINITY).unwrap(), 0.0);
-        assert_abs_diff_eq!(whirl_index(0.5, 0.0, WhirlDirection::Forward), 0.5);
-        assert_abs_diff_eq!(whirl_index(1.0, 0.9, WhirlDirection::Forward), 1.9);
-        assert_abs_diff_eq!(whirl_index(1.0, 0.9, WhirlDirection::Backward), 2.9);
-        // Backward precession without sustained contact is not backward whirl.
-        assert_abs_diff_eq!(whirl_index(0.3, 0.1, WhirlDirection::Backward), 0.4);
+    }
+
+    #[test]
+    fn whirl_index_is_shock_over_the_wall_orbit_acceleration() {
+        // A synchronous orbit riding on the wall of a 6 mm clearance at 10 rad/s: Ω²c = 0.6 m/s², so
+        // its own centripetal shock scores exactly 1.
+        assert_abs_diff_eq!(whirl_index(0.6, 10.0, 0.006, 1.0), 1.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(whirl_index(6.0, -10.0, 0.006, 0.3), 10.0, epsilon = 1e-12);
+        // No wall interaction, no whirl, however large the orbit's acceleration.
+        assert_eq!(whirl_index(6.0, 10.0, 0.006, 0.0), 0.0);
+        assert_eq!(whirl_index(6.0, 10.0, f64::INFINITY, 1.0), 0.0);
+        assert_eq!(whirl_index(6.0, 10.0, f64::NAN, 1.0), 0.0);
+        // A stalled string in contact: any shock is the worst case.
+        assert_eq!(whirl_index(1.0, 0.0, 0.006, 1.0), f64::INFINITY);
+        assert_eq!(whirl_index(0.0, 0.0, 0.006, 1.0), 0.0);
     }
 
     #[test]
@@ -437,6 +474,7 @@ mod tests {
             lateral_y: &y,
             contact: &contact,
             clearance: 0.01,
+            lateral_shock: None,
         };
         let m = SeverityMetrics::from_window(&w, &MetricSettings::default()).unwrap();
         assert_abs_diff_eq!(m.stick_slip_index, 0.6, epsilon = 1e-9);
@@ -444,6 +482,11 @@ mod tests {
         assert_abs_diff_eq!(m.contact_fraction, 0.1);
         assert_abs_diff_eq!(m.contacts_per_second, 100.0, epsilon = 1e-9);
         assert_eq!(m.whirl_direction, WhirlDirection::Backward);
+        // The circle's 20² · 0.01 = 4 m/s² from the window itself, over Ω²c = 10² · 0.01.
+        assert_abs_diff_eq!(m.lateral_shock_rms, 4.0, epsilon = 1e-3);
+        assert_abs_diff_eq!(m.whirl_index, 4.0, epsilon = 1e-3);
+        let dense = SeverityMetrics::from_window(&DownholeWindow { lateral_shock: Some(9.0), ..w }, &MetricSettings::default());
+        assert_abs_diff_eq!(dense.unwrap().whirl_index, 9.0, epsilon = 1e-12);
         let short = DownholeWindow { wob: &wob[..10], ..w };
         assert!(matches!(
             SeverityMetrics::from_window(&short, &MetricSettings::default()),

@@ -28,7 +28,7 @@
 //! let wob = vec![500.0; n];
 //! let zeros = vec![0.0; n];
 //! let contact = vec![false; n];
-//! let window = DownholeWindow { dt, bit_speed: &speed, wob: &wob, lateral_x: &zeros, lateral_y: &zeros, contact: &contact, clearance: 0.01 };
+//! let window = DownholeWindow { dt, bit_speed: &speed, wob: &wob, lateral_x: &zeros, lateral_y: &zeros, contact: &contact, clearance: 0.01, lateral_shock: None };
 //! let metrics = SeverityMetrics::from_window(&window, &MetricSettings::default())?;
 //! let label = measure_label(&metrics, &LabelThresholds::default());
 //! assert_eq!(label, Label::StickSlip(Severity::High));

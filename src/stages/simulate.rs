@@ -216,9 +216,6 @@ pub(crate) struct RunData {
     pub(crate) downhole: Downhole,
     /// Loads per requested interface, at the output sample times.
     pub(crate) loads: Vec<Vec<InterfaceLoads>>,
-    /// RMS lateral acceleration of the whirl segment over the recorded part, from the dense
-    /// simulator output (m/s²).
-    pub(crate) lateral_shock_rms: f64,
 }
 
 /// Simulate one run of `sample` on `spec`; the error string is the failure reason.
@@ -281,6 +278,10 @@ pub(crate) fn simulate_run(
             loads[j].push(*l);
         }
     }
+    // Over the same recorded samples, at the dense rate: impacts last a few ms.
+    let dense = &rec[..(n_out * OVERSAMPLE).min(rec.len())];
+    let (lx, ly): (Vec<f64>, Vec<f64>) = dense.iter().map(|r| (r.lateral[0], r.lateral[1])).unzip();
+    let lateral_shock = lateral_shock_rms(&lx, &ly, 1.0 / (rate * OVERSAMPLE as f64)).map_err(|e| e.to_string())?;
     let window = DownholeWindow {
         dt: 1.0 / rate,
         bit_speed: &d.bit_speed,
@@ -289,14 +290,11 @@ pub(crate) fn simulate_run(
         lateral_y: &d.lat_y,
         contact: &d.contact,
         clearance: twin.sim.string().segments()[twin.whirl_segment].clearance,
+        lateral_shock: Some(lateral_shock),
     };
     let metrics = SeverityMetrics::from_window(&window, &MetricSettings::default()).map_err(|e| e.to_string())?;
     let label = measure_label(&metrics, &LabelThresholds::default());
-    // Over the same recorded samples, at the dense rate: impacts last a few ms.
-    let dense = &rec[..(n_out * OVERSAMPLE).min(rec.len())];
-    let (lx, ly): (Vec<f64>, Vec<f64>) = dense.iter().map(|r| (r.lateral[0], r.lateral[1])).unzip();
-    let lateral_shock_rms = lateral_shock_rms(&lx, &ly, 1.0 / (rate * OVERSAMPLE as f64)).map_err(|e| e.to_string())?;
-    Ok(RunData { label, metrics, surface, downhole: d, loads, lateral_shock_rms })
+    Ok(RunData { label, metrics, surface, downhole: d, loads })
 }
 
 fn truncate_surface(s: &mut SurfaceChannels, n: usize) {
@@ -355,7 +353,7 @@ fn runs_schema() -> SchemaRef {
         n("contact_events_per_second", Some("1/s"), "wall-contact events per second"),
         n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
         n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
-        n("whirl_index", None, "orbit ratio + contact rate (+1 for backward whirl): the whirl severity score"),
+        n("whirl_index", None, "lateral shock / (bit speed² · clearance) while in wall contact, else 0: the whirl severity score"),
         n(
             "lateral_shock_rms_m_s2",
             Some("m/s^2"),
@@ -527,9 +525,7 @@ impl SimulateStage {
             m(|x| x.precession_rate),
             m(|x| x.orbit_ratio),
             m(|x| x.whirl_index),
-            Arc::new(Float64Array::from(
-                results.iter().map(|r| r.outcome.as_ref().ok().map(|d| d.lateral_shock_rms)).collect::<Vec<_>>(),
-            )),
+            m(|x| x.lateral_shock_rms),
             truth_mean(results, |d| &d.downhole.wob),
             truth_mean(results, |d| &d.downhole.bit_speed),
         ];
