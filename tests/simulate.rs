@@ -195,11 +195,16 @@ fn scenario_signatures_and_surface_separability() {
     // Bit bounce: WOB fluctuation rises with the cam lift.
     assert!(wf["bit_bounce_low"] < wf["bit_bounce_medium"] && wf["bit_bounce_medium"] < wf["bit_bounce_high"]);
     assert!(wf["bit_bounce_low"] > wf["normal"]);
-    // Whirl: the orbit grows with the imbalance (low), then rides on the wall (medium), then rolls
-    // backwards on it (high): the whirl index and the wall contact rise low → high.
-    assert!(wi["whirl_low"] < wi["whirl_medium"] && wi["whirl_medium"] < wi["whirl_high"]);
-    assert!(wi["whirl_low"] > wi["normal"] + 0.2);
-    assert!(cr["whirl_low"] <= cr["whirl_medium"] && cr["whirl_medium"] > 0.2 && cr["whirl_high"] > 0.2);
+    // Whirl is graded by wall interaction: the holder bounces off the wall lightly (low), hard
+    // (medium), then rolls backwards on it (high); no other scenario touches the wall.
+    assert!(wi["whirl_low"] < wi["whirl_medium"] && wi["whirl_medium"] < wi["whirl_high"], "{wi:?}");
+    assert!(wi["whirl_low"] >= 2.0 && wi["whirl_high"] >= 12.0, "{wi:?}");
+    assert!(cr["whirl_low"] > 0.0 && cr["whirl_medium"] > 0.0 && cr["whirl_high"] > 0.2, "{cr:?}");
+    for (label, c) in &cr {
+        if !label.starts_with("whirl") {
+            assert!(*c == 0.0 && wi[label] == 0.0, "{label} touches the wall: contact {c}, whirl index {}", wi[label]);
+        }
+    }
     // The lateral shock (RMS lateral acceleration of the whirl segment) rises normal → low → high too.
     let shock = by_scenario(&s, "lateral_shock_rms_m_s2");
     assert!(shock["normal"] < shock["whirl_low"] && shock["whirl_low"] < shock["whirl_medium"], "{shock:?}");
@@ -233,6 +238,14 @@ fn scenario_signatures_and_surface_separability() {
         let separable = c_sd > 1.5 * n_cur_sd || a_sd > 1.5 * n_acc_sd || dm > 3.0 * n_cur_sd;
         assert!(separable, "{label} not separable from normal on the surface channels");
     }
+    // The wall impacts reach the rig floor: the surface axial acceleration grows with the whirl level.
+    let acc_sd = |l: &str| sd(&stats[l][1]);
+    assert!(
+        n_acc_sd < acc_sd("whirl_low") && acc_sd("whirl_low") < acc_sd("whirl_medium"),
+        "axial accel sd: normal {n_acc_sd}, whirl_low {}, whirl_medium {}",
+        acc_sd("whirl_low"),
+        acc_sd("whirl_medium")
+    );
 }
 
 /// The field calibration's simulate settings (pipelines/field_calibration.toml) at 2 runs per scenario,
@@ -258,7 +271,10 @@ locations = ["bit_sub"]
 
 /// Issue #4, field string: the calibrated field scenarios show their signatures in downhole truth
 /// (docs/stages/simulate.md, "Label agreement on the field string"), the auto-driller sets the
-/// mean WOB to the setpoint, and every run measures its intended label, whirl_high as backward whirl.
+/// mean WOB to the setpoint, and every run measures its intended label, whirl_high as backward whirl,
+/// except forward whirl: graded by wall interaction, its orbit clear of the wall (whirl_low) or riding
+/// on it (whirl_medium) is no whirl, and the field twin has no forward whirl that bounces off the
+/// wall without dragging the bit into stick-slip (docs/stages/simulate.md).
 #[test]
 fn field_scenarios_show_their_signatures() {
     let w = Workdir::new();
@@ -273,7 +289,8 @@ fn field_scenarios_show_their_signatures() {
     for i in 0..runs.num_rows() {
         assert_eq!(agrees.value(i), labels[i] == intended[i], "label_agrees is the comparison");
         let int = intended[i].as_deref().unwrap();
-        assert_eq!(labels[i], intended[i], "run {i}: field scenario {int} measured {:?}", labels[i]);
+        let expected = if matches!(int, "whirl_low" | "whirl_medium") { "normal" } else { int };
+        assert_eq!(labels[i].as_deref(), Some(expected), "run {i}: field scenario {int} measured {:?}", labels[i]);
     }
     // whirl_high is backward whirl (negative precession); low and medium whirl forward.
     let precession = floats(&runs, "precession_rate_rad_s");
@@ -298,8 +315,9 @@ fn field_scenarios_show_their_signatures() {
     assert!(ssi["stick_slip_low"] < ssi["stick_slip_medium"] && ssi["stick_slip_medium"] < ssi["stick_slip_high"]);
     assert!(wf["normal"] < 0.2 && wf["bit_bounce_low"] < wf["bit_bounce_medium"], "{wf:?}");
     assert!(wf["bit_bounce_medium"] < wf["bit_bounce_high"] && wf["bit_bounce_high"] >= 1.0, "{wf:?}");
-    assert!(wi["normal"] < 0.4 && wi["whirl_low"] < wi["whirl_medium"], "{wi:?}");
-    assert!(wi["whirl_medium"] < wi["whirl_high"] && wi["whirl_high"] >= 2.2, "{wi:?}");
+    // Clear of the wall (0), riding on it (its own centripetal shock, ≈ 1), rolling backwards (> 12).
+    assert!(wi["normal"] == 0.0 && wi["whirl_low"] == 0.0, "{wi:?}");
+    assert!(wi["whirl_medium"] > 0.8 && wi["whirl_medium"] < 2.0 && wi["whirl_high"] >= 12.0, "{wi:?}");
     let shock = by_scenario(&s, "lateral_shock_rms_m_s2");
     assert!(shock["normal"] < shock["whirl_low"] && shock["whirl_low"] < shock["whirl_medium"], "{shock:?}");
     assert!(shock["whirl_medium"] < shock["whirl_high"], "{shock:?}");
