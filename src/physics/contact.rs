@@ -11,7 +11,7 @@ use serde::Deserialize;
 /// Regularisation: the law is smooth and odd, with finite slope at v = 0
 /// (`dF/dv(0) = √(2e)(F_brk−F_C)/v_St + F_C/v_Coul + f`), so there is no stick state; the `tanh`
 /// term with `v_Coul = v_brk/10` is the regularisation. That slope is stiff (μN/v_Coul); the simulator applies the
-/// friction as a linearly implicit damper ([`ContactParams::evaluate_implicit`]) so the explicit step stays stable.
+/// friction capped at the one-step stopping force ([`ContactParams::evaluate_implicit`]) so the explicit step stays stable.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StribeckFriction {
@@ -113,11 +113,16 @@ impl ContactParams {
         self.evaluate_implicit(x, y, vx, vy, vz, spin, r_c, clearance, 0.0)
     }
 
-    /// As [`ContactParams::evaluate`], with the friction treated as a linearly implicit damper for a step h:
-    /// the friction is `−g·slip` with `g = F(|slip|)/|slip|`; it is applied as `g/(1 + g·h/m_eff)` where
-    /// `h_over_m = h·(1/m + r_c²/J_p)` is the step times the contact point's inverse effective mass. For a pure damper
-    /// this equals a backward-Euler step (unconditionally stable near zero slip, where the regularised Stribeck slope
-    /// is stiffest); when `g·h/m_eff ≪ 1` (sliding) it is the explicit law. `h_over_m = 0` gives the plain law.
+    /// As [`ContactParams::evaluate`], with the friction limited to what stops the slip in one step h:
+    /// the friction is `−g·slip` with `g = F(|slip|)/|slip|`, applied as `min(g, m_eff/h)` where
+    /// `h_over_m = h·(1/m + r_c²/J_p)` is the step times the contact point's inverse effective mass.
+    /// Near zero slip the regularised Stribeck slope is far too stiff for an explicit step; capped at
+    /// `m_eff/h`, the friction at most brings the contact point to rest within the step (deadbeat)
+    /// instead of reversing its slip, so it is stable at any step, and wherever the law is below the
+    /// cap (sliding, and the breakaway peak at the automatic step) it is the law itself. The earlier
+    /// damper form `g/(1 + g·h/m_eff)` was stable too but scaled the friction down everywhere, by
+    /// 1 + μ_s·N·h/(v_brk·m_eff) at the breakaway peak, so a string stuck on the wall broke away
+    /// early and slid (docs/physics.md). `h_over_m = 0` gives the plain law.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn evaluate_implicit(
@@ -146,7 +151,7 @@ impl ContactParams {
         let vt = vx * etx + vy * ety + spin * r_c;
         let s = (vt * vt + vz * vz).sqrt();
         let g0 = self.friction.force_over_speed(n, s);
-        let g = g0 / (1.0 + g0 * h_over_m);
+        let g = if h_over_m > 0.0 { g0.min(1.0 / h_over_m) } else { g0 };
         let ft = -g * vt;
         let fz = -g * vz;
         ContactForce {

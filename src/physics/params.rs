@@ -22,8 +22,9 @@ pub struct IntegrationParams {
     pub fixed_step: Option<f64>,
     /// Include the spin-coupled gyroscopic moments `J_p·φ̇·(θ̇_y, −θ̇_x)` on the tilt equations. Default true.
     pub gyroscopic: bool,
-    /// Apply wall friction as a linearly implicit damper (g/(1 + g·h/m_eff), see
-    /// [`crate::physics::ContactParams::evaluate_implicit`]) instead of the plain explicit law. Default true.
+    /// Cap wall friction at the force that stops the contact point's slip within one step
+    /// (g = min(F/v, m_eff/h), see [`crate::physics::ContactParams::evaluate_implicit`]) instead of the
+    /// plain explicit law, which is unstable on the near-zero-slip slope at the automatic step. Default true.
     pub implicit_friction: bool,
     /// Health: largest translational speed (m/s) before the run is declared diverged. Default 1e3 m/s.
     pub max_speed: f64,

@@ -579,7 +579,7 @@ impl DrillString {
         self.accumulate_forces_step(t, q, v, gyroscopic, 0.0, f)
     }
 
-    /// As [`DrillString::accumulate_forces`], with wall friction linearly implicit for step `h` (s)
+    /// As [`DrillString::accumulate_forces`], with wall friction capped for step `h` (s)
     /// (see [`ContactParams::evaluate_implicit`]); `h = 0` gives the plain friction law. Used by the simulator.
     pub fn accumulate_forces_step(&self, t: f64, q: &[f64], v: &[f64], gyroscopic: bool, h: f64, f: &mut [f64]) {
         for it in &self.interfaces {

@@ -112,9 +112,16 @@ struct Cycle {
 }
 
 /// Run `s` (top speed-driven) from its axial equilibrium lying on the low side, at rest, for `t_end` s, and measure
-/// after `t_skip` s. Slip onsets: spin rate of `watch` crossing ω_TD/2 upward. Friction is applied with the plain
-/// (explicit) law at a fixed step of 5 µs, see `p6_lumped_bha_on_the_wall`.
-fn run(s: DrillString, rubbing: &[usize], watch: usize, omega_td: f64, t_end: f64, t_skip: f64) -> Cycle {
+/// after `t_skip` s. Slip onsets: spin rate of `watch` crossing ω_TD/2 upward after it has nearly stopped. `params` as in [`plain_law`] or the
+/// simulator's defaults.
+fn run(
+    s: DrillString,
+    rubbing: &[usize],
+    watch: usize,
+    omega_td: f64,
+    (t_end, t_skip): (f64, f64),
+    params: IntegrationParams,
+) -> Cycle {
     let n = s.n_segments();
     let mut st = modal::static_equilibrium(&s).unwrap();
     let k_c = s.well().unwrap().contact.stiffness;
@@ -125,12 +132,6 @@ fn run(s: DrillString, rubbing: &[usize], watch: usize, omega_td: f64, t_end: f6
         *st.pos_mut(i, DOF_X) =
             if i < rubbing[0] { x_first * (i as f64 + 0.5) / rubbing[0] as f64 } else { on_wall(i) };
     }
-    let params = IntegrationParams {
-        output_rate: 200.0,
-        fixed_step: Some(5e-6),
-        implicit_friction: false,
-        ..Default::default()
-    };
     let mut sim = Simulator::new(s, params).unwrap();
     sim.set_state(st).unwrap();
     let (mut t, mut tq, mut wb, mut nsum) = (vec![], vec![], vec![], vec![]);
@@ -142,8 +143,17 @@ fn run(s: DrillString, rubbing: &[usize], watch: usize, omega_td: f64, t_end: f6
         nsum.push(rubbing.iter().map(|&i| s.string().contact_force(s.state(), i).normal).sum::<f64>());
     })
     .unwrap();
-    let on: Vec<usize> =
-        (1..t.len()).filter(|&i| t[i] > t_skip && wb[i - 1] < 0.5 * omega_td && wb[i] >= 0.5 * omega_td).collect();
+    // An onset re-arms only once the watched segment has nearly stopped (below ω_TD/10), so the torsional
+    // ripple of a decelerating slip that dips under ω_TD/2 and back is not a second onset.
+    let mut on: Vec<usize> = Vec::new();
+    let mut armed = false;
+    for i in 1..t.len() {
+        armed |= wb[i] < 0.1 * omega_td;
+        if armed && t[i] > t_skip && wb[i - 1] < 0.5 * omega_td && wb[i] >= 0.5 * omega_td {
+            on.push(i);
+            armed = false;
+        }
+    }
     let (a, b) = if on.len() >= 2 {
         (on[0], on[on.len() - 1])
     } else {
@@ -159,6 +169,18 @@ fn run(s: DrillString, rubbing: &[usize], watch: usize, omega_td: f64, t_end: f6
         mean_torque: tq[a..b].iter().sum::<f64>() / (b - a) as f64,
         torque: t.iter().copied().zip(tq.iter().copied()).collect(),
     }
+}
+
+/// The reference numerics: the plain friction law at a fixed step of 5 µs, stable for the friction slope and
+/// free of any step-dependent treatment of it.
+fn plain_law() -> IntegrationParams {
+    IntegrationParams { output_rate: 200.0, fixed_step: Some(5e-6), implicit_friction: false, ..Default::default() }
+}
+
+/// The simulator's defaults: the automatic step (0.11 ms here) with the capped friction of
+/// [`crate::physics::ContactParams::evaluate_implicit`].
+fn automatic() -> IntegrationParams {
+    IntegrationParams { output_rate: 200.0, ..Default::default() }
 }
 
 /// The friction law's true static peak max_v F(1, v): with v_St = √2·v_brk (eq. 6.2) the Stribeck term peaks at
@@ -183,10 +205,10 @@ fn p6_friction() -> StribeckFriction {
 /// of the BHA (module doc). Expected: [`crate::scenario::single_dof_stick_slip`] and the P6 low-speed forms
 /// Δτ = 2T_s(1 − f_rat), min = T_s(1 − 2(1 − f_rat)), period = Δτ/(k ω_TD) + π/ω_n.
 ///
-/// Numerics, both measured when this test was written: the default linearly implicit friction divides the
-/// friction by 1 + g·h/m_eff (g = F/v): at the automatic step (0.11 ms) the BHA broke away at 0.21·W·r_c instead of
-/// 0.29 and then slid steadily without stick-slip, so this test uses the plain law at 5 µs, which is stable for this
-/// slope and leaves the peak alone. The
+/// Numerics: the reference run uses the plain law at 5 µs ([`plain_law`]); the simulator's defaults
+/// ([`automatic`]) must give the same swing and peak within 3 % and the period within 6 %. The earlier damper form of the implicit friction,
+/// g/(1 + g·h/m_eff), failed that: at the automatic step the BHA broke away at 0.21·W·r_c instead of 0.29 and
+/// then slid steadily without stick-slip. The
 /// regularised law creeps while "stuck" and breaks away on its rising branch: at v_brk 0.5 mm/s the breakaway
 /// came early (swing −9 % against the climb-corrected oracle), at 2 mm/s the creep lengthened the period (+4 %);
 /// the test runs at 1 mm/s (v_brk ≪ ω_TD·r_c = 31 mm/s) and holds all three figures within 3 %.
@@ -204,6 +226,7 @@ fn p6_lumped_bha_on_the_wall() {
         torsion: TorsionBc::Speed { speed: omega_td, stiffness: None, damping: None },
     };
     let s = off_bottom(DrillString::builder().repeat(10, pipe).repeat(5, bha.clone()), top, friction, inc);
+    let s_auto = s.clone();
     let n = s.n_segments();
     let rubbing: Vec<usize> = (10..n).collect();
     // oracle inputs, from the elements (not the resolved segments) and the friction law
@@ -223,7 +246,7 @@ fn p6_lumped_bha_on_the_wall() {
     let p6_period = p6_swing / k / omega_td + PI / wn;
     let nominal_swing = 2.0 * (ts_nominal - tc_nominal);
 
-    let m = run(s, &rubbing, n - 1, omega_td, 22.0, 7.0);
+    let m = run(s, &rubbing, n - 1, omega_td, (22.0, 7.0), plain_law());
     let swing = m.max_torque - m.min_torque;
     eprintln!(
         "P6 case A: k {k:.1} N·m/rad, J {j:.2} kg·m², W {w:.0} N, T_s {ts:.1}, T_c {tc:.1} N·m (uncorrected {ts_nominal:.1}, \
@@ -258,6 +281,21 @@ fn p6_lumped_bha_on_the_wall() {
     assert!(rel(m.normal_range.0, n_break) < 0.01, "min ΣN {} vs W cos ψ_s {n_break}", m.normal_range.0);
     assert!(m.normal_range.1 < 1.0 * w, "ΣN never above W");
     assert!(swing < nominal_swing, "uncorrected P6 overestimates the swing");
+    // The simulator's own numerics keep the stick: the same cycle at the automatic step.
+    let a = run(s_auto, &rubbing, n - 1, omega_td, (22.0, 7.0), automatic());
+    eprintln!(
+        "automatic step: swing {:.1}, min {:.1}, max {:.1} N·m, period {:.4} s",
+        a.max_torque - a.min_torque,
+        a.min_torque,
+        a.max_torque,
+        a.period
+    );
+    assert!(a.period.is_finite(), "no stick-slip cycles at the automatic step");
+    assert!(rel(a.max_torque - a.min_torque, exact.max_torque - exact.min_torque) < 0.03, "automatic step: swing");
+    assert!(rel(a.max_torque, exact.max_torque) < 0.03, "automatic step: max torque");
+    // It creeps a little more while stuck (the cap m_eff/h, not the law's slope, holds the stick): period −5 %
+    // when this test was written.
+    assert!(rel(a.period, exact.period) < 0.06, "automatic step: period");
 }
 
 /// P6, case B (distributed, as P6 states it): 1000 m of 5-in pipe (20 × 50 m, contact radius 0.105 m, 3 mm
@@ -302,7 +340,7 @@ fn p6_distributed_pipe_on_the_wall() {
     let p6_swing = 2.0 * tau_m * (1.0 - f_rat);
     let p6_min = tau_m * (1.0 - 2.0 * (1.0 - f_rat));
     let rubbing: Vec<usize> = (0..n).collect();
-    let m = run(s, &rubbing, n - 1, omega_td, 30.0, 10.0);
+    let m = run(s, &rubbing, n - 1, omega_td, (30.0, 10.0), plain_law());
     let swing = m.max_torque - m.min_torque;
     eprintln!(
         "P6 case B: τ_m {tau_m:.1}, τ_k {tau_k:.1} N·m (uncorrected {:.1}, {:.1}); P6 swing {p6_swing:.1}, min \

@@ -90,7 +90,7 @@ fn low_friction_forward_whirl_high_friction_backward_whirl() {
 /// A stabilizer (Table 5.1 element, 8.375-in blades) pressed against an 8.5-in wall with 10 kN.
 /// At 60 rpm (sliding) the friction torque equals μ_k·N·r_c within 2 %. Turning at 0.02 rad/s (slip ≈ v_Coul, the
 /// stiff part of the regularised Stribeck law) the run is stable and smooth, the torque stays within the breakaway
-/// bound μ_s·N·r_c, and the linearly implicit friction agrees with the plain explicit law within 1 % (it does not
+/// bound μ_s·N·r_c, and the capped (default) friction agrees with the plain explicit law within 1 % (it does not
 /// bias the resolved physics).
 fn stabilizer_contact(w: f64, implicit_friction: bool) -> Result<(f64, f64, f64)> {
     let steel = Material::steel();
