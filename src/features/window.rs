@@ -22,6 +22,8 @@ pub const STANDARD_CHANNELS: [&str; 5] = [MOTOR_CURRENT, AXIAL_ACCEL, ROTARY_SPE
 pub const ROTARY_SPEED_DERIVATIVE: &str = "rotary_speed_deriv_rad_s2";
 /// Derived channel: trailing rolling RMS of axial acceleration, m/s².
 pub const AXIAL_ACCEL_RMS: &str = "axial_accel_rms_m_s2";
+/// Derived channel: trailing rolling RMS of the resampled axial acceleration, m/s².
+pub const AXIAL_ACCEL_LOW_BAND_RMS: &str = "axial_accel_low_band_rms_m_s2";
 /// Derived channel: hook load minus its trailing moving mean, N.
 pub const HOOK_LOAD_DETRENDED: &str = "hook_load_detrended_n";
 
@@ -47,6 +49,15 @@ pub enum DerivedChannel {
         /// Rolling window, s.
         window_s: f64,
     },
+    /// [`AXIAL_ACCEL_LOW_BAND_RMS`]: as [`DerivedChannel::AxialAccelRms`], but of the
+    /// resampled [`AXIAL_ACCEL`], i.e. of the band below the resampled Nyquist rate
+    /// (without resampling it equals the full-band RMS). Beside the full-band RMS it
+    /// separates a low-frequency axial oscillation (the rolling of backward whirl,
+    /// ≈ 8 Hz on the laboratory rig) from the high-frequency ringing of wall impacts.
+    AxialAccelLowBandRms {
+        /// Rolling window, s.
+        window_s: f64,
+    },
     /// [`HOOK_LOAD_DETRENDED`]: [`HOOK_LOAD`] minus its trailing moving mean
     /// over `window_s` seconds. Removes the slow drift as weight is transferred
     /// to the bit and keeps the axial oscillation.
@@ -62,6 +73,7 @@ impl DerivedChannel {
         match self {
             Self::RotarySpeedDerivative => ROTARY_SPEED_DERIVATIVE,
             Self::AxialAccelRms { .. } => AXIAL_ACCEL_RMS,
+            Self::AxialAccelLowBandRms { .. } => AXIAL_ACCEL_LOW_BAND_RMS,
             Self::HookLoadDetrended { .. } => HOOK_LOAD_DETRENDED,
         }
     }
@@ -69,14 +81,15 @@ impl DerivedChannel {
     pub fn source(&self) -> &'static str {
         match self {
             Self::RotarySpeedDerivative => ROTARY_SPEED,
-            Self::AxialAccelRms { .. } => AXIAL_ACCEL,
+            Self::AxialAccelRms { .. } | Self::AxialAccelLowBandRms { .. } => AXIAL_ACCEL,
             Self::HookLoadDetrended { .. } => HOOK_LOAD,
         }
     }
     /// Whether [`WindowValidParams::resample`] computes the channel at the source rate, before the
-    /// block mean. True for the RMS, which is not linear: computed after the block mean it would
-    /// miss the energy above the new Nyquist rate. The linear channels (derivative, detrended load)
-    /// are computed after it, where they see the sensor noise already averaged down.
+    /// block mean. True for the full-band RMS, which is not linear: computed after the block mean it
+    /// would miss the energy above the new Nyquist rate. The linear channels (derivative, detrended
+    /// load) are computed after it, where they see the sensor noise already averaged down, and so is
+    /// the low-band RMS, whose point is to leave the high band out.
     pub fn before_resampling(&self) -> bool {
         matches!(self, Self::AxialAccelRms { .. })
     }
@@ -84,7 +97,9 @@ impl DerivedChannel {
     pub fn check(&self) -> Result<()> {
         match self {
             Self::RotarySpeedDerivative => Ok(()),
-            Self::AxialAccelRms { window_s } | Self::HookLoadDetrended { window_s } => {
+            Self::AxialAccelRms { window_s }
+            | Self::AxialAccelLowBandRms { window_s }
+            | Self::HookLoadDetrended { window_s } => {
                 if window_s.is_finite() && *window_s > 0.0 {
                     Ok(())
                 } else {
@@ -109,7 +124,7 @@ impl DerivedChannel {
                 }
                 d
             }
-            Self::AxialAccelRms { window_s } => {
+            Self::AxialAccelRms { window_s } | Self::AxialAccelLowBandRms { window_s } => {
                 let n = seconds_to_samples(*window_s, sample_rate_hz).max(1);
                 trailing_mean(&x.iter().map(|v| v * v).collect::<Vec<_>>(), n)
                     .into_iter()
@@ -571,14 +586,22 @@ mod tests {
             })
             .collect();
         let s = Signals::new(names, data, fs).unwrap();
-        let p = WindowParams::new().derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.2 }]).check().unwrap();
+        let p = WindowParams::new()
+            .derived(vec![
+                DerivedChannel::AxialAccelRms { window_s: 0.2 },
+                DerivedChannel::AxialAccelLowBandRms { window_s: 0.2 },
+            ])
+            .check()
+            .unwrap();
         let after = p.cut(&s.block_mean(10).unwrap()).unwrap();
         let before = p.cut(&p.resample(&s, 10, None).unwrap()).unwrap();
         assert_eq!(before.channels, after.channels);
         assert_eq!(before.sample_rate_hz, 100.0);
-        let rms = |w: &WindowSet| *w.windows[0].data.last().unwrap().last().unwrap();
-        assert!(rms(&after) < 1e-9, "{}", rms(&after));
-        assert_abs_diff_eq!(rms(&before), 2.0 / 2f64.sqrt(), epsilon = 1e-6);
+        let last = |w: &WindowSet, c: usize| *w.windows[0].data[5 + c].last().unwrap();
+        assert!(last(&after, 0) < 1e-9, "{}", last(&after, 0));
+        assert_abs_diff_eq!(last(&before, 0), 2.0 / 2f64.sqrt(), epsilon = 1e-6);
+        // The low band holds none of the 200 Hz burst, resampled or not.
+        assert!(last(&before, 1) < 1e-9 && last(&after, 1) < 1e-9);
         // The raw channels are the plain block means either way.
         assert_eq!(before.windows[0].data[..5], after.windows[0].data[..5]);
         // Without gaps the gap-aware path gives the same signals; factor 1 changes nothing.
