@@ -21,6 +21,7 @@ pub use noise::{NoiseSpec, ValidNoiseSpec, noise_rng, noise_stream};
 pub use params::{FoldParams, FoldValidParams, WindowParams, WindowValidParams, seconds_to_samples};
 pub use scaler::{ScalerRow, StandardScaler};
 pub use window::{
-    AXIAL_ACCEL, AXIAL_ACCEL_LOW_BAND_RMS, AXIAL_ACCEL_RMS, DerivedChannel, GappedWindowSet, HOOK_LOAD, HOOK_LOAD_DETRENDED, MOTOR_CURRENT,
-    ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE, Signals, Window, WindowSet,
+    AXIAL_ACCEL, AXIAL_ACCEL_LOW_BAND_RMS, AXIAL_ACCEL_RMS, DerivedChannel, GappedWindowSet, HOOK_LOAD,
+    HOOK_LOAD_DETRENDED, MOTOR_CURRENT, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE,
+    Signals, Window, WindowSet,
 };

@@ -352,10 +352,10 @@ impl WindowValidParams {
             return Ok(signals.clone());
         }
         let t = signals.len();
-        if let Some(g) = in_gap {
-            if g.len() != t {
-                return Err(FeatureError::ShapeMismatch { what: "in_gap flags".into(), expected: t, found: g.len() });
-            }
+        if let Some(g) = in_gap
+            && g.len() != t
+        {
+            return Err(FeatureError::ShapeMismatch { what: "in_gap flags".into(), expected: t, found: g.len() });
         }
         let stretches = match in_gap {
             Some(g) => gap_free_stretches(g),
@@ -581,7 +581,13 @@ mod tests {
             .iter()
             .map(|n| {
                 (0..4000)
-                    .map(|i| if n == AXIAL_ACCEL { 2.0 * (2.0 * std::f64::consts::PI * 200.0 * i as f64 / fs).sin() } else { 1.0 })
+                    .map(|i| {
+                        if n == AXIAL_ACCEL {
+                            2.0 * (2.0 * std::f64::consts::PI * 200.0 * i as f64 / fs).sin()
+                        } else {
+                            1.0
+                        }
+                    })
                     .collect()
             })
             .collect();

@@ -301,8 +301,8 @@ pub fn measure_label(metrics: &SeverityMetrics, thresholds: &LabelThresholds) ->
         candidates.push((score, Label::BitBounce(sev)));
     }
 
-    let backward = metrics.whirl_direction == WhirlDirection::Backward
-        && metrics.contact_fraction >= t.backward_whirl_contact;
+    let backward =
+        metrics.whirl_direction == WhirlDirection::Backward && metrics.contact_fraction >= t.backward_whirl_contact;
     if backward {
         candidates.push((t.whirl.normalised(metrics.whirl_index).max(1.0), Label::Whirl(Severity::High)));
     } else if let Some(s) = t.whirl.classify(metrics.whirl_index) {

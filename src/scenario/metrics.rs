@@ -485,7 +485,8 @@ mod tests {
         // The circle's 20² · 0.01 = 4 m/s² from the window itself, over Ω²c = 10² · 0.01.
         assert_abs_diff_eq!(m.lateral_shock_rms, 4.0, epsilon = 1e-3);
         assert_abs_diff_eq!(m.whirl_index, 4.0, epsilon = 1e-3);
-        let dense = SeverityMetrics::from_window(&DownholeWindow { lateral_shock: Some(9.0), ..w }, &MetricSettings::default());
+        let dense =
+            SeverityMetrics::from_window(&DownholeWindow { lateral_shock: Some(9.0), ..w }, &MetricSettings::default());
         assert_abs_diff_eq!(dense.unwrap().whirl_index, 9.0, epsilon = 1e-12);
         let short = DownholeWindow { wob: &wob[..10], ..w };
         assert!(matches!(

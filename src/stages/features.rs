@@ -304,7 +304,8 @@ impl FeaturesStage {
             None => 1,
         };
         if factor > 1 {
-            signals = self.window.resample(&signals, factor, None).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+            signals =
+                self.window.resample(&signals, factor, None).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
         }
         let set = self.window.cut(&signals).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
         Ok(set

@@ -353,7 +353,11 @@ fn runs_schema() -> SchemaRef {
         n("contact_events_per_second", Some("1/s"), "wall-contact events per second"),
         n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
         n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
-        n("whirl_index", None, "lateral shock / (bit speed² · clearance) while in wall contact, else 0: the whirl severity score"),
+        n(
+            "whirl_index",
+            None,
+            "lateral shock / (bit speed² · clearance) while in wall contact, else 0: the whirl severity score",
+        ),
         n(
             "lateral_shock_rms_m_s2",
             Some("m/s^2"),
