@@ -346,10 +346,11 @@ impl WindowValidParams {
     /// and carrying it through the block mean as an extra channel; [`cut`](Self::cut) and
     /// [`cut_gapped`](Self::cut_gapped) then use it as is. With `in_gap` (one flag per source
     /// sample) those channels are computed over each gap-free stretch, as `cut_gapped` does.
-    /// `factor` 1 returns the signals unchanged.
-    pub fn resample(&self, signals: &Signals, factor: usize, in_gap: Option<&[bool]>) -> Result<Signals> {
+    /// `factor` 1 returns the signals unchanged. Takes them by value: the run's source-rate samples
+    /// are not needed afterwards, and the derived rows are appended to them in place.
+    pub fn resample(&self, mut signals: Signals, factor: usize, in_gap: Option<&[bool]>) -> Result<Signals> {
         if factor == 1 {
-            return Ok(signals.clone());
+            return Ok(signals);
         }
         let t = signals.len();
         if let Some(g) = in_gap
@@ -362,17 +363,16 @@ impl WindowValidParams {
             None => vec![(0, t)],
         };
         let fs = signals.sample_rate_hz();
-        let mut source = signals.clone();
         for d in self.derived().iter().filter(|d| d.before_resampling()) {
             let src = signals.channel(d.source())?;
             let mut row = vec![0.0; t];
             for &(a, b) in &stretches {
                 row[a..b].copy_from_slice(&d.compute(&src[a..b], fs));
             }
-            source.names.push(d.name().to_string());
-            source.data.push(row);
+            signals.names.push(d.name().to_string());
+            signals.data.push(row);
         }
-        source.block_mean(factor)
+        signals.block_mean(factor)
     }
 }
 
@@ -600,7 +600,7 @@ mod tests {
             .check()
             .unwrap();
         let after = p.cut(&s.block_mean(10).unwrap()).unwrap();
-        let before = p.cut(&p.resample(&s, 10, None).unwrap()).unwrap();
+        let before = p.cut(&p.resample(s.clone(), 10, None).unwrap()).unwrap();
         assert_eq!(before.channels, after.channels);
         assert_eq!(before.sample_rate_hz, 100.0);
         let last = |w: &WindowSet, c: usize| *w.windows[0].data[5 + c].last().unwrap();
@@ -612,9 +612,9 @@ mod tests {
         assert_eq!(before.windows[0].data[..5], after.windows[0].data[..5]);
         // Without gaps the gap-aware path gives the same signals; factor 1 changes nothing.
         let gaps = vec![false; 4000];
-        assert_eq!(p.resample(&s, 10, Some(&gaps)).unwrap(), p.resample(&s, 10, None).unwrap());
-        assert_eq!(p.resample(&s, 1, None).unwrap(), s);
-        assert!(p.resample(&s, 10, Some(&gaps[..10])).is_err());
+        assert_eq!(p.resample(s.clone(), 10, Some(&gaps)).unwrap(), p.resample(s.clone(), 10, None).unwrap());
+        assert_eq!(p.resample(s.clone(), 1, None).unwrap(), s);
+        assert!(p.resample(s, 10, Some(&gaps[..10])).is_err());
     }
 
     #[test]

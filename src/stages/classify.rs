@@ -387,7 +387,7 @@ fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained
         Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
     };
     if factor > 1 {
-        signals = match trained.window.resample(&signals, factor, Some(&in_gap)) {
+        signals = match trained.window.resample(signals, factor, Some(&in_gap)) {
             Ok(s) => s,
             Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
         };

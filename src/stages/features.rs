@@ -305,7 +305,7 @@ impl FeaturesStage {
         };
         if factor > 1 {
             signals =
-                self.window.resample(&signals, factor, None).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+                self.window.resample(signals, factor, None).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
         }
         let set = self.window.cut(&signals).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
         Ok(set
