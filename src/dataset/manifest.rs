@@ -55,6 +55,15 @@ pub struct Manifest {
     pub content_hash: String,
     /// Creation time, RFC 3339 UTC. The only non-deterministic field.
     pub created_at: String,
+    /// Items (e.g. recordings) the producing stage recorded as failed while it succeeded as a
+    /// whole. Kept with the outputs so that a cached rerun reports (and exits with) the same
+    /// failures as the run that wrote them. Omitted when zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub failed_items: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// An input of a stage: a dataset, or a plain file such as a string definition.

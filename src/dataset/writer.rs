@@ -239,6 +239,8 @@ pub struct DatasetWriter {
     /// ordered so that closing and listing are deterministic.
     open: BTreeMap<String, PartitionBuffer>,
     committed: bool,
+    /// Recorded in the manifest ([`Manifest::failed_items`]).
+    failed_items: u64,
 }
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -296,6 +298,7 @@ impl DatasetWriter {
             props,
             open: BTreeMap::new(),
             committed: false,
+            failed_items: 0,
         })
     }
 
@@ -390,6 +393,11 @@ impl DatasetWriter {
         Encoder { name: &self.name, tmp: &self.tmp, schema: &self.schema, props: &self.props }
     }
 
+    /// Records, in the manifest, how many items the producing stage recorded as failed.
+    pub fn set_failed_items(&mut self, n: u64) {
+        self.failed_items = n;
+    }
+
     /// Finishes every file, writes the manifest and moves the dataset into
     /// place atomically, replacing any previous version.
     pub fn commit(mut self) -> Result<Manifest, DatasetError> {
@@ -433,6 +441,7 @@ impl DatasetWriter {
                 .collect(),
             content_hash: sha256_hex(identity.as_bytes()),
             created_at: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+            failed_items: self.failed_items,
         };
         let manifest_path = self.tmp.join(MANIFEST_FILE);
         write_synced(&manifest_path, manifest.to_json().as_bytes())?;

@@ -262,7 +262,9 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
         let (status, manifests, failed_items, notes) = match cached {
             Some(manifests) => {
                 tracing::info!(stage = %name, "cached");
-                (StageStatus::Cached, manifests, 0, Vec::new())
+                // The outputs' own record: a cached rerun over failed items fails like the first run.
+                let failed_items = manifests.iter().map(|m| m.failed_items).max().unwrap_or(0);
+                (StageStatus::Cached, manifests, failed_items, Vec::new())
             }
             None => {
                 tracing::info!(stage = %name, "running");
@@ -270,6 +272,16 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
                 stage.run(&mut ctx).map_err(|source| PipelineError::Stage { stage: name.clone(), source })?;
                 let notes = ctx.take_notes();
                 let (manifests, failed_items) = ctx.finish();
+                if let Some(m) = manifests.iter().find(|m| m.failed_items != failed_items) {
+                    return Err(PipelineError::Stage {
+                        stage: name,
+                        source: format!(
+                            "internal: {failed_items} failed items recorded after `{}` was committed with {}",
+                            m.dataset, m.failed_items
+                        )
+                        .into(),
+                    });
+                }
                 for o in &outputs {
                     if !manifests.iter().any(|m| &m.dataset == o) {
                         return Err(PipelineError::MissingOutput { stage: name, dataset: o.clone() });

@@ -141,8 +141,11 @@ impl StageContext {
         Ok(DatasetWriter::create(&self.out, dataset, schema, partition_keys, self.provenance.clone())?)
     }
 
-    /// Commits a writer and records its manifest for the run summary.
-    pub fn commit(&mut self, writer: DatasetWriter) -> Result<&Manifest, StageError> {
+    /// Commits a writer and records its manifest for the run summary. The manifest carries
+    /// the item failures recorded so far ([`record_item_failures`](Self::record_item_failures)
+    /// must come first), so a cached rerun reports them too.
+    pub fn commit(&mut self, mut writer: DatasetWriter) -> Result<&Manifest, StageError> {
+        writer.set_failed_items(self.failed_items);
         let manifest = writer.commit()?;
         self.committed.push(manifest);
         Ok(self.committed.last().expect("just pushed"))
@@ -150,6 +153,7 @@ impl StageContext {
 
     /// Records `n` items (e.g. recordings) that failed while the stage as a
     /// whole succeeded; the run summary reports them and the CLI exits with 1.
+    /// Call it before committing the outputs that hold those items.
     pub fn record_item_failures(&mut self, n: u64) {
         self.failed_items += n;
     }

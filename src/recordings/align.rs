@@ -137,27 +137,36 @@ pub fn align(series: &[ChannelSeries], params: &AlignParams) -> Result<AlignedFr
     Ok(AlignedFrame { t_s, channels: series.iter().map(|s| s.channel).collect(), columns, gaps })
 }
 
+/// Two times closer than this are the same instant, s. Every time here comes from an integer
+/// nanosecond clock (MCAP log times, header stamps) and the grid `start + k / rate` is computed
+/// in f64, so a grid time that coincides with a sample in nanoseconds can land a few ulps
+/// (≤ 1e-11 s over a day) on either side of it. Half the clock's resolution separates the two
+/// cases without ever merging distinct nanoseconds.
+pub const COINCIDENT_S: f64 = 0.5e-9;
+
 /// Resamples one sorted series at sorted `grid` times; NaN where the bracketing
-/// interval exceeds `gap_limit_s` (or outside the series).
+/// interval exceeds `gap_limit_s` (or outside the series). A grid time within
+/// [`COINCIDENT_S`] of a sample takes that sample's value, with either method.
 pub fn resample(t: &[f64], v: &[f64], grid: &[f64], gap_limit_s: f64, method: AlignMethod) -> Vec<f64> {
     let mut out = Vec::with_capacity(grid.len());
-    let mut i = 0usize; // invariant: t[i] <= tk (once tk >= t[0])
+    let mut i = 0usize; // invariant: t[i] <= tk + COINCIDENT_S (once tk >= t[0] - COINCIDENT_S)
     for &tk in grid {
-        while i + 1 < t.len() && t[i + 1] <= tk {
+        while i + 1 < t.len() && t[i + 1] <= tk + COINCIDENT_S {
             i += 1;
         }
-        if t.is_empty() || tk < t[0] {
+        if t.is_empty() || tk < t[0] - COINCIDENT_S {
             out.push(f64::NAN);
             continue;
         }
+        let at_sample = (tk - t[i]).abs() <= COINCIDENT_S;
         if i + 1 >= t.len() {
             // At or past the last sample: exact hit only (no extrapolation).
-            let hit = tk == t[i] || (method == AlignMethod::AsOf && tk - t[i] <= gap_limit_s);
+            let hit = at_sample || (method == AlignMethod::AsOf && tk - t[i] <= gap_limit_s);
             out.push(if hit { v[i] } else { f64::NAN });
             continue;
         }
         let (t0, t1) = (t[i], t[i + 1]);
-        if tk == t0 {
+        if at_sample {
             out.push(v[i]);
             continue;
         }

@@ -36,6 +36,15 @@ pub enum RecordingError {
         /// What was expected and what was found.
         reason: String,
     },
+    /// The file was cut short before anything could be recovered (inside its Header record,
+    /// or before any complete message).
+    #[error("{}: truncated MCAP file: {reason}", path.display())]
+    Truncated {
+        /// File being read.
+        path: PathBuf,
+        /// Where the file ends and what was expected there.
+        reason: String,
+    },
     /// The file is MCAP but its structure is inconsistent (an index pointing
     /// outside the file, sizes that disagree, a record too short for its header).
     #[error("{}: corrupt MCAP file: {reason}", path.display())]
@@ -147,7 +156,7 @@ impl RecordingError {
             Self::Io { .. } => "io",
             Self::TooLarge { .. } => "too_large",
             Self::Empty { .. } => "empty",
-            Self::NotMcap { reason, .. } if reason.contains("truncated") => "truncated",
+            Self::Truncated { .. } => "truncated",
             Self::NotMcap { .. } => "not_mcap",
             Self::Corrupt { .. } => "corrupt",
             Self::Mcap { source, .. } => match source {

@@ -18,6 +18,7 @@ use std::sync::Arc;
 use sha2::{Digest, Sha256};
 
 use super::error::{RecordingError, Result};
+use super::sections::{ChannelTable, RawMessage, SummarySection, WalkEnd, WalkError, Walker};
 
 /// How message counts in a [`RecordingSummary`] were obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,6 +64,13 @@ pub struct TopicSummary {
     pub rate_hz: Option<f64>,
 }
 
+impl TopicSummary {
+    /// A channel as declared, before any of its messages is counted.
+    pub fn declared(c: &mcap::Channel<'_>) -> Self {
+        topic_summary(c, 0, None, None, 0)
+    }
+}
+
 /// What a recording contains, without decoding any payload.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordingSummary {
@@ -87,6 +95,13 @@ pub struct RecordingSummary {
     pub has_summary: bool,
     /// Per channel, sorted by channel id (channels with zero messages included).
     pub topics: Vec<TopicSummary>,
+    /// Message count of the file's Statistics record, if it has one (compared, never trusted).
+    pub statistics_message_count: Option<u64>,
+    /// Set when the file's end was damaged or its data section cut short: how it was read.
+    pub recovery: Option<Recovery>,
+    /// Deviations from the MCAP spec that were tolerated (e.g. a Statistics record that
+    /// disagrees with the messages read, a channel whose schema is nowhere in the file).
+    pub warnings: Vec<String>,
 }
 
 impl RecordingSummary {
@@ -140,14 +155,69 @@ pub struct MessageRef<'a> {
 }
 
 /// An MCAP file loaded into memory.
-#[derive(Debug)]
 pub struct McapFile {
     path: PathBuf,
     bytes: Vec<u8>,
-    summary: Option<mcap::Summary>,
+    summary: Option<SummarySection>,
+    /// Why the end of the file (trailing magic, footer, summary) cannot be used; the data
+    /// section is then read by a linear scan and the recording is `recovered`.
+    damaged_end: Option<String>,
 }
 
 const MAGIC: &[u8] = mcap::MAGIC;
+
+impl std::fmt::Debug for McapFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Not the bytes: a recording is megabytes.
+        f.debug_struct("McapFile")
+            .field("path", &self.path)
+            .field("bytes", &self.bytes.len())
+            .field("summary", &self.summary.is_some())
+            .field("damaged_end", &self.damaged_end)
+            .finish()
+    }
+}
+
+/// What one walk over a file's messages found besides the messages themselves.
+#[derive(Debug)]
+pub(crate) struct WalkReport {
+    pub(crate) channels: ChannelTable,
+    pub(crate) end: WalkEnd,
+    pub(crate) messages: u64,
+}
+
+/// Counts per channel while messages stream past: the source of every count in a
+/// [`RecordingSummary`] that is not [`CountSource::SummaryStatistics`].
+#[derive(Debug, Default)]
+pub(crate) struct Tally {
+    /// Dense by channel id: (count, first log time, last log time).
+    by_channel: Vec<(u64, u64, u64)>,
+    total: u64,
+    start: u64,
+    end: u64,
+}
+
+impl Tally {
+    /// Counts one message.
+    #[inline]
+    pub(crate) fn add(&mut self, channel_id: u16, log_time_ns: u64) {
+        if self.total == 0 {
+            self.start = log_time_ns;
+            self.end = log_time_ns;
+        }
+        self.total += 1;
+        self.start = self.start.min(log_time_ns);
+        self.end = self.end.max(log_time_ns);
+        let i = channel_id as usize;
+        if self.by_channel.len() <= i {
+            self.by_channel.resize(i + 1, (0, u64::MAX, 0));
+        }
+        let e = &mut self.by_channel[i];
+        e.0 += 1;
+        e.1 = e.1.min(log_time_ns);
+        e.2 = e.2.max(log_time_ns);
+    }
+}
 
 impl McapFile {
     /// Reads `path` and validates its framing (magic bytes, summary section).
@@ -169,15 +239,33 @@ impl McapFile {
     }
 
     /// Wraps in-memory bytes; `path` is used only to label errors and summaries.
+    ///
+    /// Only the leading magic and a complete Header record are required. A file whose end is
+    /// missing or unreadable (no trailing magic, a broken footer or summary section) opens in
+    /// recovery mode: its data section is read by a linear scan and every streamed summary
+    /// says so ([`RecordingSummary::recovery`]).
     pub fn from_bytes(path: impl Into<PathBuf>, bytes: Vec<u8>) -> Result<Self> {
         let path = path.into();
-        check_framing(&path, &bytes)?;
-        let summary = mcap::Summary::read(&bytes).map_err(|source| RecordingError::Mcap {
-            path: path.clone(),
-            context: "reading the summary section (footer, statistics, chunk indexes)".into(),
-            source,
-        })?;
-        Ok(Self { path, bytes, summary })
+        check_leading_magic(&path, &bytes)?;
+        let (summary, damaged_end) = if !has_trailing_magic(&bytes) {
+            (
+                None,
+                Some(format!(
+                    "the {}-byte file does not end with the MCAP magic (no footer or summary): the recorder \
+                     probably stopped before closing it, or the copy is incomplete",
+                    bytes.len()
+                )),
+            )
+        } else {
+            match SummarySection::read(&bytes) {
+                Ok(s) => (s, None),
+                Err(reason) => (None, Some(format!("the end of the file is unreadable ({reason})"))),
+            }
+        };
+        let file = Self { path, bytes, summary, damaged_end };
+        // The first record must be a Header; a file cut inside it has nothing to recover.
+        file.header()?;
+        Ok(file)
     }
 
     /// File path (or label) of this recording.
@@ -190,9 +278,14 @@ impl McapFile {
         &self.bytes
     }
 
-    /// The parsed summary section, if the file has one.
-    pub fn mcap_summary(&self) -> Option<&mcap::Summary> {
+    /// The parsed summary section, if the file has a usable one.
+    pub fn mcap_summary(&self) -> Option<&SummarySection> {
         self.summary.as_ref()
+    }
+
+    /// Why the file's end cannot be used (it is read by a linear scan instead), if so.
+    pub fn damaged_end(&self) -> Option<&str> {
+        self.damaged_end.as_deref()
     }
 
     /// Lowercase hex SHA-256 of the file content.
@@ -205,56 +298,78 @@ impl McapFile {
         s
     }
 
-    /// Which path [`for_each_message`](Self::for_each_message) takes.
-    ///
-    /// Indexed only when the summary has chunk indexes: an unchunked file with a
-    /// summary has nothing to seek to, so it is streamed.
+    /// Which path [`for_each_message`](Self::for_each_message) takes: always the linear walk
+    /// of the data section, which meets every Schema and Channel record wherever the writer
+    /// put it (inside chunks, outside them, or only in the summary) and knows the byte offset
+    /// of every record. The indexed path is kept to cross-check it
+    /// ([`for_each_message_via`](Self::for_each_message_via)).
     pub fn read_path(&self) -> ReadPath {
-        match &self.summary {
-            Some(s) if !s.chunk_indexes.is_empty() => ReadPath::Indexed,
-            _ => ReadPath::Streaming,
-        }
+        ReadPath::Streaming
     }
 
     fn mcap_err(&self, context: &str, source: mcap::McapError) -> RecordingError {
         RecordingError::Mcap { path: self.path.clone(), context: context.to_string(), source }
     }
 
-    /// Header profile and library (first record of the file).
-    fn header(&self) -> Result<(String, String)> {
-        let mut found = None;
-        self.scan_raw(|opcode, data| {
-            if opcode == mcap::records::op::HEADER {
-                found = Some(match mcap::parse_record(opcode, data) {
-                    Ok(mcap::records::Record::Header(h)) => Ok((h.profile, h.library)),
-                    Ok(_) => Ok((String::new(), String::new())),
-                    Err(e) => Err(e),
-                });
+    fn walk_err(&self, e: WalkError) -> RecordingError {
+        match e {
+            WalkError::Mcap { context, source } => self.mcap_err(&context, source),
+            WalkError::Corrupt(reason) => RecordingError::Corrupt { path: self.path.clone(), reason },
+            WalkError::TooLarge { what, value } => {
+                RecordingError::TooLarge { path: self.path.clone(), what, value, limit: MAX_CHUNK_BYTES }
             }
-            false
-        })?;
-        match found {
-            Some(Ok(h)) => Ok(h),
-            Some(Err(e)) => Err(self.mcap_err("reading the header record", e)),
-            None => Err(RecordingError::NotMcap {
-                path: self.path.clone(),
-                reason: "expected a Header record right after the leading magic".into(),
-            }),
+            WalkError::Stopped => {
+                RecordingError::Corrupt { path: self.path.clone(), reason: "the walk was stopped".into() }
+            }
         }
     }
 
-    /// Raw records in file order (chunks flattened), bounded like [`Self::stream`], until
+    /// Header profile and library (first record of the file).
+    fn header(&self) -> Result<(String, String)> {
+        let at = MAGIC.len();
+        let cut = |what: String| {
+            let reason = format!("{what}; expected a Header record right after the leading magic");
+            if self.damaged_end.is_some() {
+                RecordingError::Truncated { path: self.path.clone(), reason }
+            } else {
+                RecordingError::NotMcap { path: self.path.clone(), reason }
+            }
+        };
+        let prefix = self.bytes.get(at..at + 9).ok_or_else(|| cut("the file ends inside the first record".into()))?;
+        if prefix[0] != mcap::records::op::HEADER {
+            return Err(cut(format!("found opcode {:#04x}", prefix[0])));
+        }
+        let len = u64::from_le_bytes(prefix[1..9].try_into().expect("8 bytes"));
+        let body = usize::try_from(len)
+            .ok()
+            .and_then(|n| self.bytes.get(at + 9..(at + 9).checked_add(n)?))
+            .ok_or_else(|| cut(format!("the Header record claims {len} bytes, the file ends first")))?;
+        match mcap::parse_record(mcap::records::op::HEADER, body) {
+            Ok(mcap::records::Record::Header(h)) => Ok((h.profile, h.library)),
+            Ok(_) => Ok((String::new(), String::new())),
+            Err(e) => Err(self.mcap_err("reading the header record", e)),
+        }
+    }
+
+    /// Raw records in file order (chunks flattened), bounded like the linear walk, until
     /// `f` returns false. Only the records a caller asks for are parsed: `mcap::parse_record`
     /// (0.26) panics on some malformed records (an Attachment shorter than its header, found
     /// by the fuzz target), so parsing everything in passing is not safe.
     fn scan_raw(&self, mut f: impl FnMut(u8, &[u8]) -> bool) -> Result<()> {
         let mut reader = mcap::sans_io::LinearReader::new_with_options(
             mcap::sans_io::LinearReaderOptions::default()
+                .with_skip_end_magic(self.damaged_end.is_some())
                 .with_record_length_limit(stream_record_limit(self.bytes.len())),
         );
         let mut rest = self.bytes.as_slice();
         while let Some(event) = reader.next_event() {
-            match event.map_err(|e| self.mcap_err("scanning records", e))? {
+            let event = match event {
+                Ok(e) => e,
+                // The damaged end is reported by the walk; what precedes it is what there is.
+                Err(_) if self.damaged_end.is_some() => break,
+                Err(e) => return Err(self.mcap_err("scanning records", e)),
+            };
+            match event {
                 mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
                     let n = need.min(rest.len());
                     reader.insert(n).copy_from_slice(&rest[..n]);
@@ -332,82 +447,110 @@ impl McapFile {
         Ok(out)
     }
 
-    /// Summary using the Statistics record when present, else streaming counts.
+    /// A quick summary: from the Statistics record when the summary section has one and
+    /// declares (with their schemas) every channel it counts, else by streaming
+    /// ([`streamed_summary`](Self::streamed_summary)).
+    ///
+    /// For a look at a file (`--dry-run`, `inspect`). Ingest does not use it: it counts the
+    /// messages it reads and reports a Statistics record that disagrees.
     pub fn summary(&self) -> Result<RecordingSummary> {
-        let stats = self.summary.as_ref().and_then(|s| s.stats.as_ref());
-        match (self.summary.as_ref(), stats) {
-            (Some(summary), Some(stats)) => {
-                let (profile, library) = self.header()?;
-                let span = stats.message_end_time.saturating_sub(stats.message_start_time);
-                let mut topics: Vec<TopicSummary> = summary
-                    .channels
-                    .values()
-                    .map(|c| {
-                        let n = stats.channel_message_counts.get(&c.id).copied().unwrap_or(0);
-                        topic_summary(c, n, None, None, span)
-                    })
-                    .collect();
-                topics.sort_by_key(|t| t.channel_id);
-                Ok(RecordingSummary {
-                    path: self.path.clone(),
-                    recording_id: self.recording_id(),
-                    profile,
-                    library,
-                    start_log_time_ns: stats.message_start_time,
-                    end_log_time_ns: stats.message_end_time,
-                    message_count: stats.message_count,
-                    count_source: CountSource::SummaryStatistics,
-                    has_summary: true,
-                    topics,
-                })
-            }
-            _ => self.streamed_summary(),
+        let Some((summary, stats)) = self.summary.as_ref().and_then(|s| Some((s, s.stats.as_ref()?))) else {
+            return self.streamed_summary();
+        };
+        let table = ChannelTable::from_summary(Some(summary));
+        let complete = !summary.channels.is_empty()
+            && summary.channels.keys().all(|&id| table.get(id).is_some())
+            && stats.channel_message_counts.keys().all(|&id| table.get(id).is_some());
+        if !complete {
+            return self.streamed_summary();
         }
+        let (profile, library) = self.header()?;
+        let span = stats.message_end_time.saturating_sub(stats.message_start_time);
+        let topics: Vec<TopicSummary> = table
+            .channels()
+            .map(|c| {
+                let n = stats.channel_message_counts.get(&c.id).copied().unwrap_or(0);
+                topic_summary(c, n, None, None, span)
+            })
+            .collect();
+        Ok(RecordingSummary {
+            path: self.path.clone(),
+            recording_id: self.recording_id(),
+            profile,
+            library,
+            start_log_time_ns: stats.message_start_time,
+            end_log_time_ns: stats.message_end_time,
+            message_count: stats.message_count,
+            count_source: CountSource::SummaryStatistics,
+            has_summary: true,
+            topics,
+            statistics_message_count: Some(stats.message_count),
+            recovery: None,
+            warnings: Vec::new(),
+        })
     }
 
-    /// Summary computed by reading every message (ignores summary statistics).
+    /// Summary computed by reading every message (the Statistics record, if any, is only
+    /// compared with what was read).
     ///
-    /// Channels declared in the summary but never used in the data section are
-    /// still listed (with zero messages), so both summaries list the same topics.
+    /// Channels declared but never used in the data section are still listed (with zero
+    /// messages), so both summaries list the same topics.
     pub fn streamed_summary(&self) -> Result<RecordingSummary> {
-        let (profile, library) = self.header()?;
-        // channel id -> (count, first, last)
-        let mut seen: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
-        let mut declared: BTreeMap<u16, Arc<mcap::Channel<'static>>> = BTreeMap::new();
-        let mut total = 0u64;
-        let (mut start, mut end) = (u64::MAX, 0u64);
-        self.stream(
-            |c| {
-                declared.entry(c.id).or_insert_with(|| c.clone());
-            },
+        let mut tally = Tally::default();
+        let report = self.walk(
+            |_| {},
             |msg| {
-                total += 1;
-                start = start.min(msg.log_time_ns);
-                end = end.max(msg.log_time_ns);
-                let entry = seen.entry(msg.channel.id).or_insert((0, u64::MAX, 0));
-                entry.0 += 1;
-                entry.1 = entry.1.min(msg.log_time_ns);
-                entry.2 = entry.2.max(msg.log_time_ns);
+                tally.add(msg.channel.id, msg.log_time_ns);
                 Ok(())
             },
         )?;
-        if total == 0 {
-            start = 0;
-        }
+        self.tallied_summary(tally, report)
+    }
+
+    /// The summary of what a walk read: counts from `tally`, channels from the walk's table,
+    /// the Statistics record compared, the damaged end and every tolerated deviation reported.
+    pub(crate) fn tallied_summary(&self, tally: Tally, report: WalkReport) -> Result<RecordingSummary> {
+        let (profile, library) = self.header()?;
+        let (start, end) = if tally.total == 0 { (0, 0) } else { (tally.start, tally.end) };
         let span = end.saturating_sub(start);
-        if let Some(summary) = &self.summary {
-            for c in summary.channels.values() {
-                declared.entry(c.id).or_insert_with(|| c.clone());
-            }
-        }
-        let mut topics: Vec<TopicSummary> = declared
-            .values()
-            .map(|c| match seen.get(&c.id) {
+        let topics: Vec<TopicSummary> = report
+            .channels
+            .channels()
+            .map(|c| match tally.by_channel.get(c.id as usize).filter(|e| e.0 > 0) {
                 Some(&(n, first, last)) => topic_summary(c, n, Some(first), Some(last), span),
                 None => topic_summary(c, 0, None, None, span),
             })
             .collect();
-        topics.sort_by_key(|t| t.channel_id);
+        let mut warnings = report.channels.warnings;
+        let stats = self.summary.as_ref().and_then(|s| s.stats.as_ref());
+        if let Some(st) = stats
+            && report.end == WalkEnd::Complete
+        {
+            if st.message_count != tally.total {
+                warnings.push(format!(
+                    "the Statistics record claims {} messages, {} were read; counts are the messages read",
+                    st.message_count, tally.total
+                ));
+            } else if tally.total > 0 && (st.message_start_time, st.message_end_time) != (start, end) {
+                warnings.push(format!(
+                    "the Statistics record gives log times {}..{} ns, the messages read span {start}..{end} ns",
+                    st.message_start_time, st.message_end_time
+                ));
+            }
+        }
+        let recovery = match (&self.damaged_end, report.end) {
+            (None, WalkEnd::Complete) => None,
+            (Some(why), WalkEnd::Complete) => {
+                Some(Recovery { reason: format!("{why}; the data section was read to its end"), offset: None })
+            }
+            (why, WalkEnd::Cut { offset, reason }) => {
+                let reason = match why {
+                    Some(why) => format!("{why}; read by a linear scan up to byte {offset}: {reason}"),
+                    None => format!("read up to byte {offset}: {reason}"),
+                };
+                Some(Recovery { reason, offset: Some(offset) })
+            }
+        };
         Ok(RecordingSummary {
             path: self.path.clone(),
             recording_id: self.recording_id(),
@@ -415,101 +558,64 @@ impl McapFile {
             library,
             start_log_time_ns: start,
             end_log_time_ns: end,
-            message_count: total,
+            message_count: tally.total,
             count_source: CountSource::Streamed,
             has_summary: self.summary.is_some(),
             topics,
+            statistics_message_count: stats.map(|s| s.message_count),
+            recovery,
+            warnings,
         })
     }
 
-    /// Linear scan of the data section (chunks flattened) up to the DataEnd record:
-    /// `on_channel` for every new Channel record, `on_message` for every message.
-    ///
-    /// Our own loop over the sans-io reader rather than `mcap::MessageStream`: that one
-    /// (mcap 0.26, via `ChunkFlattener`) sets no record length limit, so a corrupt length
-    /// inside a compressed chunk makes it reserve whatever the length says (an abort on a
-    /// 2^61-byte allocation, found by the damaged-file test). Here every record is
-    /// bounded by [`stream_record_limit`] and chunk CRCs are checked.
-    fn stream<C, F>(&self, mut on_channel: C, mut on_message: F) -> Result<u64>
+    /// Linear walk of the data section (see [`sections`](super::sections)): `on_channel`
+    /// once for every channel as it becomes known (the summary's first), `on_message` for
+    /// every message. Returning `Err` from `on_message` stops the walk and is passed through.
+    pub(crate) fn walk<C, F>(&self, mut on_channel: C, mut on_message: F) -> Result<WalkReport>
     where
         C: FnMut(&Arc<mcap::Channel<'static>>),
         F: FnMut(MessageRef<'_>) -> Result<()>,
     {
-        let ctx = |index: u64| format!("streaming the data section (after {index} messages)");
-        let mut reader = mcap::sans_io::LinearReader::new_with_options(
-            mcap::sans_io::LinearReaderOptions::default()
-                .with_validate_chunk_crcs(true)
-                .with_record_length_limit(stream_record_limit(self.bytes.len())),
-        );
-        let mut channels = mcap::read::ChannelAccumulator::default();
-        // Dense cache by channel id so a message costs no hash lookup or refcount.
-        let mut by_id: Vec<Option<Arc<mcap::Channel<'static>>>> = Vec::new();
-        let mut rest = self.bytes.as_slice();
-        let mut index = 0u64;
-        while let Some(event) = reader.next_event() {
-            match event.map_err(|e| self.mcap_err(&ctx(index), e))? {
-                mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
-                    let n = need.min(rest.len());
-                    reader.insert(n).copy_from_slice(&rest[..n]);
-                    reader.notify_read(n);
-                    rest = &rest[n..];
-                }
-                mcap::sans_io::LinearReadEvent::Record { data, opcode } => match opcode {
-                    mcap::records::op::SCHEMA | mcap::records::op::CHANNEL => {
-                        let rec = mcap::parse_record(opcode, data).map_err(|e| self.mcap_err(&ctx(index), e))?;
-                        let added = match rec {
-                            mcap::records::Record::Schema { header, data } => {
-                                channels.add_schema_from_slice(header, &data)
-                            }
-                            mcap::records::Record::Channel(c) => {
-                                let id = c.id;
-                                let known = by_id.get(id as usize).is_some_and(Option::is_some);
-                                channels.add_channel(c).map(|()| {
-                                    if let (false, Some(ch)) = (known, channels.get(id)) {
-                                        let i = id as usize;
-                                        if by_id.len() <= i {
-                                            by_id.resize(i + 1, None);
-                                        }
-                                        on_channel(&ch);
-                                        by_id[i] = Some(ch);
-                                    }
-                                })
-                            }
-                            _ => Ok(()),
-                        };
-                        added.map_err(|e| self.mcap_err(&ctx(index), e))?;
-                    }
-                    mcap::records::op::MESSAGE => {
-                        let (h, payload) = parse_message_header(data).ok_or_else(|| RecordingError::Corrupt {
-                            path: self.path.clone(),
-                            reason: format!("{}: message record shorter than its 22-byte header", ctx(index)),
-                        })?;
-                        let channel = by_id.get(h.channel_id as usize).and_then(Option::as_ref).ok_or_else(|| {
-                            self.mcap_err(&ctx(index), mcap::McapError::UnknownChannel(h.sequence, h.channel_id))
-                        })?;
-                        on_message(MessageRef {
-                            channel,
-                            sequence: h.sequence,
-                            log_time_ns: h.log_time,
-                            publish_time_ns: h.publish_time,
-                            index,
-                            data: payload,
-                        })?;
-                        index += 1;
-                    }
-                    mcap::records::op::DATA_END => break,
-                    _ => {}
-                },
-            }
+        let mut table = ChannelTable::from_summary(self.summary.as_ref());
+        for c in table.channels() {
+            on_channel(c);
         }
-        Ok(index)
+        let mut index = 0u64;
+        let mut stopped: Option<RecordingError> = None;
+        let mut walker = Walker::new(
+            &mut table,
+            stream_record_limit(self.bytes.len()),
+            &mut on_channel,
+            |channel: &Arc<mcap::Channel<'static>>, m: RawMessage<'_>| {
+                let r = on_message(MessageRef {
+                    channel,
+                    sequence: m.sequence,
+                    log_time_ns: m.log_time_ns,
+                    publish_time_ns: m.publish_time_ns,
+                    index,
+                    data: m.data,
+                });
+                index += 1;
+                r.map_err(|e| stopped = Some(e)).is_ok()
+            },
+        );
+        let end = walker.data_section(&self.bytes);
+        if end.is_ok() {
+            walker.finish();
+        } else {
+            drop(walker);
+        }
+        let end = match (end, stopped) {
+            (_, Some(e)) => return Err(e),
+            (Err(e), None) => return Err(self.walk_err(e)),
+            (Ok(end), None) => end,
+        };
+        Ok(WalkReport { channels: table, end, messages: index })
     }
 
-    /// Calls `f` for every message, via the indexed path when possible.
-    ///
-    /// Messages come in file order (chunk by chunk), not necessarily sorted by
-    /// log time; the alignment stage sorts. Returning `Err` from `f` stops the
-    /// iteration and is passed through.
+    /// Calls `f` for every message, in file order (chunk by chunk), not necessarily sorted by
+    /// log time; the alignment stage sorts. Returning `Err` from `f` stops the iteration and
+    /// is passed through.
     pub fn for_each_message<F>(&self, f: F) -> Result<u64>
     where
         F: FnMut(MessageRef<'_>) -> Result<()>,
@@ -517,110 +623,76 @@ impl McapFile {
         self.for_each_message_via(self.read_path(), f)
     }
 
-    /// Like [`for_each_message`](Self::for_each_message) but with the path
-    /// chosen by the caller (used to check that both paths agree).
-    /// [`ReadPath::Indexed`] falls back to streaming when the file has no chunk indexes.
+    /// Like [`for_each_message`](Self::for_each_message) but with the path chosen by the
+    /// caller (used to check that both paths agree). [`ReadPath::Indexed`] follows the
+    /// summary's chunk indexes (falling back to the walk when there are none) and sees only
+    /// what is inside the indexed chunks plus the summary's channels.
     pub fn for_each_message_via<F>(&self, read_path: ReadPath, mut f: F) -> Result<u64>
     where
         F: FnMut(MessageRef<'_>) -> Result<()>,
     {
+        let summary = match (read_path, &self.summary) {
+            (ReadPath::Indexed, Some(s)) if !s.chunk_indexes.is_empty() => s,
+            _ => return Ok(self.walk(|_| {}, f)?.messages),
+        };
+        let mut table = ChannelTable::from_summary(Some(summary));
         let mut index = 0u64;
-        match (read_path, &self.summary) {
-            (ReadPath::Indexed, Some(summary)) if !summary.chunk_indexes.is_empty() => {
-                let mut chunks: Vec<&mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
-                chunks.sort_by_key(|c| c.chunk_start_offset);
-                for (ci, chunk) in chunks.iter().enumerate() {
-                    let ctx = || {
-                        format!(
-                            "reading chunk {ci} at byte offset {} (length {})",
-                            chunk.chunk_start_offset, chunk.chunk_length
-                        )
-                    };
-                    check_chunk(&self.bytes, chunk).map_err(|e| match e {
-                        ChunkProblem::Corrupt(reason) => {
-                            RecordingError::Corrupt { path: self.path.clone(), reason: format!("{}: {reason}", ctx()) }
-                        }
-                        ChunkProblem::TooLarge(value) => RecordingError::TooLarge {
-                            path: self.path.clone(),
-                            what: format!("{}: uncompressed chunk size", ctx()),
-                            value,
-                            limit: MAX_CHUNK_BYTES,
-                        },
-                    })?;
-                    let start = chunk.chunk_start_offset as usize;
-                    let end = start.saturating_add(chunk.chunk_length as usize).min(self.bytes.len());
-                    // Our own loop over the sans-io reader instead of
-                    // `Summary::stream_chunk`: it bounds every record by the
-                    // chunk's (validated) uncompressed size, so a corrupt record
-                    // length cannot trigger a huge allocation, and payloads are
-                    // borrowed from the decompressed chunk instead of copied.
-                    // Both sizes are bounded: the uncompressed size by
-                    // `check_chunk` (≤ MAX_CHUNK_BYTES), the record length by
-                    // the file's real size, so a declared length cannot make
-                    // the reader reserve more than that.
-                    let limit = usize::try_from(chunk.uncompressed_size)
-                        .unwrap_or(usize::MAX)
-                        .max(usize::try_from(chunk.chunk_length).unwrap_or(usize::MAX).min(self.bytes.len()));
-                    let mut reader = mcap::sans_io::LinearReader::new_with_options(
-                        mcap::sans_io::LinearReaderOptions::default()
-                            .with_skip_start_magic(true)
-                            .with_skip_end_magic(true)
-                            .with_validate_chunk_crcs(true)
-                            .with_record_length_limit(limit),
-                    );
-                    let mut rest = &self.bytes[start..end];
-                    while let Some(event) = reader.next_event() {
-                        match event.map_err(|e| self.mcap_err(&ctx(), e))? {
-                            mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
-                                let n = need.min(rest.len());
-                                reader.insert(n).copy_from_slice(&rest[..n]);
-                                reader.notify_read(n);
-                                rest = &rest[n..];
-                            }
-                            mcap::sans_io::LinearReadEvent::Record { data, opcode } => {
-                                if opcode != mcap::records::op::MESSAGE {
-                                    continue;
-                                }
-                                let (h, payload) =
-                                    parse_message_header(data).ok_or_else(|| RecordingError::Corrupt {
-                                        path: self.path.clone(),
-                                        reason: format!("{}: message record shorter than its 22-byte header", ctx()),
-                                    })?;
-                                let channel = summary.channels.get(&h.channel_id).ok_or_else(|| {
-                                    self.mcap_err(&ctx(), mcap::McapError::UnknownChannel(h.sequence, h.channel_id))
-                                })?;
-                                f(MessageRef {
-                                    channel,
-                                    sequence: h.sequence,
-                                    log_time_ns: h.log_time,
-                                    publish_time_ns: h.publish_time,
-                                    index,
-                                    data: payload,
-                                })?;
-                                index += 1;
-                            }
-                        }
-                    }
+        let mut stopped: Option<RecordingError> = None;
+        let mut walker = Walker::new(
+            &mut table,
+            stream_record_limit(self.bytes.len()),
+            |_: &Arc<mcap::Channel<'static>>| {},
+            |channel: &Arc<mcap::Channel<'static>>, m: RawMessage<'_>| {
+                let r = f(MessageRef {
+                    channel,
+                    sequence: m.sequence,
+                    log_time_ns: m.log_time_ns,
+                    publish_time_ns: m.publish_time_ns,
+                    index,
+                    data: m.data,
+                });
+                index += 1;
+                r.map_err(|e| stopped = Some(e)).is_ok()
+            },
+        );
+        for (ci, chunk) in summary.chunk_indexes.iter().enumerate() {
+            let ctx = || {
+                format!(
+                    "reading chunk {ci} at byte offset {} (length {})",
+                    chunk.chunk_start_offset, chunk.chunk_length
+                )
+            };
+            check_chunk(&self.bytes, chunk).map_err(|e| match e {
+                ChunkProblem::Corrupt(reason) => {
+                    RecordingError::Corrupt { path: self.path.clone(), reason: format!("{}: {reason}", ctx()) }
                 }
-            }
-            _ => {
-                index = self.stream(|_| {}, f)?;
+                ChunkProblem::TooLarge(value) => RecordingError::TooLarge {
+                    path: self.path.clone(),
+                    what: format!("{}: uncompressed chunk size", ctx()),
+                    value,
+                    limit: MAX_CHUNK_BYTES,
+                },
+            })?;
+            let start = chunk.chunk_start_offset as usize;
+            let end = start.saturating_add(chunk.chunk_length as usize).min(self.bytes.len());
+            if let Err(e) = walker.chunk(&self.bytes[start..end], start) {
+                drop(walker);
+                return Err(stopped.unwrap_or_else(|| self.walk_err(e)));
             }
         }
+        walker.finish();
         Ok(index)
     }
 }
 
-/// Message record body: channel id u16, sequence u32, log time u64, publish time u64, payload.
-fn parse_message_header(data: &[u8]) -> Option<(mcap::records::MessageHeader, &[u8])> {
-    let h = data.get(..22)?;
-    let header = mcap::records::MessageHeader {
-        channel_id: u16::from_le_bytes(h[0..2].try_into().ok()?),
-        sequence: u32::from_le_bytes(h[2..6].try_into().ok()?),
-        log_time: u64::from_le_bytes(h[6..14].try_into().ok()?),
-        publish_time: u64::from_le_bytes(h[14..22].try_into().ok()?),
-    };
-    Some((header, &data[22..]))
+/// How a recording was read when its end was damaged or its data section cut short.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Recovery {
+    /// What was wrong and how the data was read.
+    pub reason: String,
+    /// Byte offset where reading stopped (the end of the last complete record), when the data
+    /// section itself was cut; `None` when it was read to its DataEnd.
+    pub offset: Option<u64>,
 }
 
 fn topic_summary(
@@ -649,9 +721,9 @@ fn topic_summary(
     }
 }
 
-/// Checks the magic bytes ourselves so the common failures (not an MCAP at
-/// all, truncated download) get a message saying what was expected.
-fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
+/// Checks the leading magic ourselves so the common failures (not an MCAP at all, an empty
+/// file) get a message saying what was expected.
+fn check_leading_magic(path: &Path, bytes: &[u8]) -> Result<()> {
     let not = |reason: String| RecordingError::NotMcap { path: path.to_path_buf(), reason };
     if bytes.is_empty() {
         return Err(RecordingError::Empty { path: path.to_path_buf() });
@@ -666,15 +738,12 @@ fn check_framing(path: &Path, bytes: &[u8]) -> Result<()> {
             &bytes[..MAGIC.len()]
         )));
     }
-    if bytes.len() < 2 * MAGIC.len() || &bytes[bytes.len() - MAGIC.len()..] != MAGIC {
-        return Err(not(format!(
-            "expected trailing magic {:02x?} at the end of the {}-byte file; the file is probably \
-             truncated (incomplete copy or recorder killed before closing)",
-            MAGIC,
-            bytes.len()
-        )));
-    }
     Ok(())
+}
+
+/// Whether the file ends with the magic (after at least the leading one).
+fn has_trailing_magic(bytes: &[u8]) -> bool {
+    bytes.len() >= 2 * MAGIC.len() && &bytes[bytes.len() - MAGIC.len()..] == MAGIC
 }
 
 /// Largest uncompressed chunk accepted (writers use 1-8 MiB chunks).

@@ -9,7 +9,10 @@
 //!
 //! # Layers (data flow)
 //! 1. [`McapFile`] (`mcap_file`): open, validate framing, [`RecordingSummary`]
-//!    (id = SHA-256 of the content, counts from statistics or by streaming).
+//!    (id = SHA-256 of the content, counts of the messages read). The records themselves
+//!    are located by `sections`: the summary section parsed record by record, the data
+//!    section walked with Schema and Channel records resolved wherever the spec lets them
+//!    appear, and a file cut short read up to its last complete record.
 //! 2. [`MappingSpec`] → [`MappingSpec::check`] → [`ValidMapping`] (`mapping`):
 //!    topic + field → [`SurfaceChannel`], unit → SI.
 //! 3. [`ReadPlan`] (`plan`): which [`Decoder`] handles which channel; printable dry run.
@@ -34,6 +37,7 @@ pub mod mapping;
 pub mod mcap_file;
 pub mod plan;
 pub mod reader;
+pub mod sections;
 
 pub use align::{AlignedFrame, GapRecord, align};
 pub use decode::{DecodeError, Decoder, Sample};
@@ -42,10 +46,13 @@ pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
 pub use mapping::{
     AlignMethod, AlignParams, ChannelSpec, MappingSpec, SurfaceChannel, TimeSource, UnitConversion, ValidMapping,
 };
-pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, TopicSummary};
+pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, Recovery, TopicSummary};
 pub use plan::{ChannelAssignment, ReadPlan};
 pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, TimeBackwards, read_mcap, read_recording};
+pub use sections::SummarySection;
 
+#[cfg(test)]
+mod conformance_tests;
 #[doc(hidden)]
 pub mod testing;
 #[cfg(test)]

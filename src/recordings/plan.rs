@@ -3,12 +3,12 @@
 //! [`ValidMapping`] before any payload is decoded, so `--dry-run` can print it.
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::decode::{Decoder, SelectError};
 use super::error::{RecordingError, Result};
-use super::mapping::{SurfaceChannel, TimeSource, UnitConversion, ValidMapping};
-use super::mcap_file::{ReadPath, RecordingSummary};
+use super::mapping::{SurfaceChannel, TimeSource, UnitConversion, ValidChannel, ValidMapping};
+use super::mcap_file::{ReadPath, RecordingSummary, TopicSummary};
 
 /// One MCAP channel routed to one surface channel.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,6 +33,48 @@ pub struct ChannelAssignment {
     pub nominal_rate_hz: Option<f64>,
     /// Messages on the channel according to the summary.
     pub message_count: u64,
+}
+
+impl ChannelAssignment {
+    /// Routes the MCAP channel `t` (whose topic is `m`'s) to `m`'s surface channel: picks the
+    /// decoder for its encoding and schema and checks the field and time source fit it.
+    pub fn new(path: &Path, m: &ValidChannel, t: &TopicSummary) -> Result<Self> {
+        let decoder = Decoder::select(&t.message_encoding, &t.schema_name, &m.field).map_err(|e| match e {
+            SelectError::Unsupported => RecordingError::UnsupportedChannel {
+                path: path.to_path_buf(),
+                topic: t.topic.clone(),
+                channel_id: t.channel_id,
+                schema_name: t.schema_name.clone(),
+                message_encoding: t.message_encoding.clone(),
+            },
+            SelectError::BadField(reason) => RecordingError::BadField {
+                path: path.to_path_buf(),
+                topic: t.topic.clone(),
+                channel_id: t.channel_id,
+                reason,
+            },
+        })?;
+        if m.time == TimeSource::HeaderStamp && !decoder.has_header() {
+            return Err(RecordingError::BadField {
+                path: path.to_path_buf(),
+                topic: t.topic.clone(),
+                channel_id: t.channel_id,
+                reason: format!("time = \"header_stamp\" but {} has no header; use \"log_time\"", t.schema_name),
+            });
+        }
+        Ok(ChannelAssignment {
+            channel: m.channel,
+            topic: t.topic.clone(),
+            channel_id: t.channel_id,
+            schema_name: t.schema_name.clone(),
+            message_encoding: t.message_encoding.clone(),
+            decoder,
+            conversion: m.conversion,
+            time: m.time,
+            nominal_rate_hz: m.nominal_rate_hz,
+            message_count: t.message_count,
+        })
+    }
 }
 
 /// A printable dry run of a read.
@@ -60,44 +102,7 @@ impl ReadPlan {
             let mut found = false;
             for t in summary.topics.iter().filter(|t| t.topic == m.topic) {
                 found = true;
-                let decoder = Decoder::select(&t.message_encoding, &t.schema_name, &m.field).map_err(|e| match e {
-                    SelectError::Unsupported => RecordingError::UnsupportedChannel {
-                        path: summary.path.clone(),
-                        topic: t.topic.clone(),
-                        channel_id: t.channel_id,
-                        schema_name: t.schema_name.clone(),
-                        message_encoding: t.message_encoding.clone(),
-                    },
-                    SelectError::BadField(reason) => RecordingError::BadField {
-                        path: summary.path.clone(),
-                        topic: t.topic.clone(),
-                        channel_id: t.channel_id,
-                        reason,
-                    },
-                })?;
-                if m.time == TimeSource::HeaderStamp && !decoder.has_header() {
-                    return Err(RecordingError::BadField {
-                        path: summary.path.clone(),
-                        topic: t.topic.clone(),
-                        channel_id: t.channel_id,
-                        reason: format!(
-                            "time = \"header_stamp\" but {} has no header; use \"log_time\"",
-                            t.schema_name
-                        ),
-                    });
-                }
-                assignments.push(ChannelAssignment {
-                    channel: m.channel,
-                    topic: t.topic.clone(),
-                    channel_id: t.channel_id,
-                    schema_name: t.schema_name.clone(),
-                    message_encoding: t.message_encoding.clone(),
-                    decoder,
-                    conversion: m.conversion,
-                    time: m.time,
-                    nominal_rate_hz: m.nominal_rate_hz,
-                    message_count: t.message_count,
-                });
+                assignments.push(ChannelAssignment::new(&summary.path, m, t)?);
             }
             if !found {
                 missing.push((m.channel, m.topic.clone()));

@@ -12,8 +12,8 @@ use std::path::Path;
 
 use super::error::{RecordingError, Result};
 use super::mapping::{SurfaceChannel, TimeSource, ValidMapping};
-use super::mcap_file::{McapFile, RecordingSummary};
-use super::plan::ReadPlan;
+use super::mcap_file::{McapFile, RecordingSummary, Tally, TopicSummary};
+use super::plan::{ChannelAssignment, ReadPlan};
 
 /// Summary statistics of one channel series (SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -134,118 +134,135 @@ impl Recording {
 /// does not bound the decoded size.
 pub const MAX_DECODED_SAMPLES: usize = 100_000_000;
 
-/// A series being collected: channel, topic, nominal rate, (t, value) pairs.
-type Pending = (SurfaceChannel, String, Option<f64>, Vec<(f64, f64)>);
+/// A series being collected: channel, topic, nominal rate, (time in ns on the sample's clock,
+/// value) pairs. Times stay integers until the file's earliest log time is known.
+type Pending = (SurfaceChannel, String, Option<f64>, Vec<(i64, f64)>);
+
+/// Where a series first stepped back in time: steps, read index, from and to (ns).
+type Backwards = (usize, u64, i64, i64);
 
 /// Opens `path` and reads it through `mapping`.
 pub fn read_recording(path: &Path, mapping: &ValidMapping) -> Result<Recording> {
     read_mcap(&McapFile::open(path)?, mapping)
 }
 
-/// Reads an opened (possibly in-memory) file through `mapping`.
+/// Reads an opened (possibly in-memory) file through `mapping`, in one walk of its data section.
+///
+/// Channels are routed to decoders as they become known (the summary's first, then each
+/// Channel record as the walk meets it), so a channel declared only inside a chunk is read
+/// like any other. Every count in [`Recording::summary`] is of the messages read.
 ///
 /// Bad messages are collected in [`Recording::failures`]; the read fails only
 /// when mapped messages exist and none decodes.
 pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
-    let summary = file.summary()?;
-    let plan = ReadPlan::build(&summary, mapping, file.read_path())?;
-    let t0_ns = summary.start_log_time_ns;
-
-    // Per surface channel, raw (t, v) pairs; index by channel id for the hot loop.
+    // Per surface channel, raw (t, v) pairs.
     let mut series: Vec<Pending> = Vec::new();
+    // Assignments in the order their channels became known; the plan built after the walk
+    // has the mapping's order.
+    let mut assignments: Vec<ChannelAssignment> = Vec::new();
     // A message record takes at least 31 bytes (opcode, length, 22-byte header) before compression.
     let capacity_cap = file.bytes().len() / 31;
-    // Dense routing table indexed by channel id: one bounds-checked load per
-    // message instead of a hash lookup.
-    let max_id = plan.assignments.iter().map(|a| a.channel_id as usize).max().unwrap_or(0);
-    // A topic may feed several channels (JointState velocity and effort), so each
+    // Dense routing table indexed by channel id: one bounds-checked load per message instead of
+    // a hash lookup. A topic may feed several channels (JointState velocity and effort), so each
     // channel id routes to a list of (assignment, series) pairs.
-    let mut route: Vec<Vec<(usize, usize)>> = vec![Vec::new(); max_id + 1];
-    for (ai, a) in plan.assignments.iter().enumerate() {
-        let si = match series.iter().position(|s| s.0 == a.channel) {
-            Some(si) => si,
-            None => {
-                // The count comes from the file's Statistics record, which a
-                // corrupt or crafted file can inflate: the capacity is only a
-                // hint, capped by what the file could hold.
-                let cap = usize::try_from(a.message_count).unwrap_or(usize::MAX).min(capacity_cap);
-                series.push((a.channel, a.topic.clone(), a.nominal_rate_hz, Vec::with_capacity(cap)));
-                series.len() - 1
-            }
-        };
-        route[a.channel_id as usize].push((ai, si));
-    }
-    let mut backwards: Vec<TimeBackwards> = series
-        .iter()
-        .map(|s| TimeBackwards {
-            channel: s.0,
-            topic: s.1.clone(),
-            steps: 0,
-            first_message_index: 0,
-            first_from_s: 0.0,
-            first_to_s: 0.0,
-        })
-        .collect();
+    let mut route: Vec<Option<Vec<(usize, usize)>>> = Vec::new();
+    let mut backwards: Vec<Backwards> = Vec::new();
     let mut failures = Vec::new();
     let mut decoded = 0usize;
-    file.for_each_message(|m| {
-        let Some(targets) = route.get(m.channel.id as usize) else { return Ok(()) };
-        for &(ai, si) in targets {
-            let a = &plan.assignments[ai];
-            let fail = |reason: String| DecodeFailure {
-                message_index: m.index,
-                topic: a.topic.clone(),
-                channel_id: a.channel_id,
-                sequence: m.sequence,
-                log_time_ns: m.log_time_ns,
-                reason,
-            };
-            match a.decoder.decode(m.data) {
-                Ok(s) => {
-                    let t_ns: i64 = match a.time {
-                        TimeSource::LogTime => m.log_time_ns as i64,
-                        TimeSource::HeaderStamp => match s.header_stamp_ns {
-                            Some(t) => t,
-                            None => {
-                                failures.push(fail("message has no header stamp".into()));
-                                continue;
-                            }
-                        },
-                    };
-                    // i128: both clocks come from the file and may be anywhere in their ranges.
-                    let t = (t_ns as i128 - t0_ns as i128) as f64 * 1e-9;
-                    let v = a.conversion.apply(s.value);
-                    if decoded >= MAX_DECODED_SAMPLES {
-                        return Err(RecordingError::TooLarge {
-                            path: file.path().to_path_buf(),
-                            what: "decoded samples".into(),
-                            value: decoded as u64 + 1,
-                            limit: MAX_DECODED_SAMPLES as u64,
-                        });
-                    }
-                    if v.is_finite() {
-                        if let Some(&(prev, _)) = series[si].3.last()
-                            && t < prev
-                        {
-                            let b = &mut backwards[si];
-                            if b.steps == 0 {
-                                b.first_message_index = m.index;
-                                b.first_from_s = prev;
-                                b.first_to_s = t;
-                            }
-                            b.steps += 1;
-                        }
-                        series[si].3.push((t, v));
-                        decoded += 1;
-                    } else {
-                        failures.push(fail(format!("non-finite value {}", s.value)));
-                    }
-                }
-                Err(e) => failures.push(fail(e.to_string())),
+    let mut tally = Tally::default();
+    let report = file.walk(
+        |_| {},
+        |m| {
+            tally.add(m.channel.id, m.log_time_ns);
+            let id = m.channel.id as usize;
+            if route.len() <= id {
+                route.resize(id + 1, None);
             }
+            // First message of this channel: route it to its decoders.
+            if route[id].is_none() {
+                route[id] = Some(route_channel(
+                    file.path(),
+                    mapping,
+                    m.channel,
+                    &mut assignments,
+                    &mut series,
+                    &mut backwards,
+                )?);
+            }
+            let targets = route[id].as_ref().expect("routed above");
+            for &(ai, si) in targets {
+                let a = &assignments[ai];
+                let fail = |reason: String| DecodeFailure {
+                    message_index: m.index,
+                    topic: a.topic.clone(),
+                    channel_id: a.channel_id,
+                    sequence: m.sequence,
+                    log_time_ns: m.log_time_ns,
+                    reason,
+                };
+                match a.decoder.decode(m.data) {
+                    Ok(s) => {
+                        let t_ns: i64 = match a.time {
+                            TimeSource::LogTime => m.log_time_ns as i64,
+                            TimeSource::HeaderStamp => match s.header_stamp_ns {
+                                Some(t) => t,
+                                None => {
+                                    failures.push(fail("message has no header stamp".into()));
+                                    continue;
+                                }
+                            },
+                        };
+                        let v = a.conversion.apply(s.value);
+                        if decoded >= MAX_DECODED_SAMPLES {
+                            return Err(RecordingError::TooLarge {
+                                path: file.path().to_path_buf(),
+                                what: "decoded samples".into(),
+                                value: decoded as u64 + 1,
+                                limit: MAX_DECODED_SAMPLES as u64,
+                            });
+                        }
+                        if v.is_finite() {
+                            let pts = &mut series[si].3;
+                            if let Some(&(prev, _)) = pts.last()
+                                && t_ns < prev
+                            {
+                                let b = &mut backwards[si];
+                                if b.0 == 0 {
+                                    *b = (0, m.index, prev, t_ns);
+                                }
+                                b.0 += 1;
+                            }
+                            if pts.capacity() == 0 {
+                                // The summary's count is only a hint (a corrupt or crafted file can
+                                // inflate it), capped by what the file could hold.
+                                let hint = file
+                                    .mcap_summary()
+                                    .and_then(|s| s.stats.as_ref())
+                                    .and_then(|st| st.channel_message_counts.get(&a.channel_id).copied())
+                                    .unwrap_or(0);
+                                pts.reserve(usize::try_from(hint).unwrap_or(usize::MAX).min(capacity_cap));
+                            }
+                            pts.push((t_ns, v));
+                            decoded += 1;
+                        } else {
+                            failures.push(fail(format!("non-finite value {}", s.value)));
+                        }
+                    }
+                    Err(e) => failures.push(fail(e.to_string())),
+                }
+            }
+            Ok(())
+        },
+    )?;
+    let summary = file.tallied_summary(tally, report)?;
+    let plan = ReadPlan::build(&summary, mapping, file.read_path())?;
+    // Mapped channels declared without a single message still get their (empty) series.
+    for a in &plan.assignments {
+        if !series.iter().any(|s| s.0 == a.channel) {
+            series.push((a.channel, a.topic.clone(), a.nominal_rate_hz, Vec::new()));
+            backwards.push((0, 0, 0, 0));
         }
-        Ok(())
-    })?;
+    }
     if decoded == 0
         && let Some(first) = failures.first()
     {
@@ -259,18 +276,67 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
             reason: first.reason.clone(),
         });
     }
-    let series = series
-        .into_iter()
-        .map(|(channel, topic, nominal_rate_hz, mut pts)| {
-            // Chunks need not be time ordered; a stable sort keeps file order for ties.
-            if pts.windows(2).any(|w| w[1].0 < w[0].0) {
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Every `t_s` is relative to the earliest log time of the file. i128: both clocks come from
+    // the file and may be anywhere in their ranges.
+    let t0_ns = summary.start_log_time_ns;
+    let rel = |t_ns: i64| (t_ns as i128 - t0_ns as i128) as f64 * 1e-9;
+    // Series in the plan's (mapping) order.
+    let rank = |c: SurfaceChannel| plan.assignments.iter().position(|a| a.channel == c).unwrap_or(usize::MAX);
+    let mut order: Vec<usize> = (0..series.len()).collect();
+    order.sort_by_key(|&i| rank(series[i].0));
+    let mut slots: Vec<Option<Pending>> = series.into_iter().map(Some).collect();
+    let mut series_out = Vec::with_capacity(order.len());
+    let mut backwards_out = Vec::new();
+    for i in order {
+        let (channel, topic, nominal_rate_hz, mut pts) = slots[i].take().expect("each series once");
+        // Chunks need not be time ordered; a stable sort keeps file order for ties.
+        if pts.windows(2).any(|w| w[1].0 < w[0].0) {
+            pts.sort_by_key(|p| p.0);
+        }
+        let t_s: Vec<f64> = pts.iter().map(|p| rel(p.0)).collect();
+        let value: Vec<f64> = pts.into_iter().map(|p| p.1).collect();
+        let stats = ChannelStats::compute(&t_s, &value);
+        let (steps, first_message_index, from, to) = backwards[i];
+        if steps > 0 {
+            backwards_out.push(TimeBackwards {
+                channel,
+                topic: topic.clone(),
+                steps,
+                first_message_index,
+                first_from_s: rel(from),
+                first_to_s: rel(to),
+            });
+        }
+        series_out.push(ChannelSeries { channel, topic, t_s, value, nominal_rate_hz, stats });
+    }
+    Ok(Recording { summary, plan, t0_ns, series: series_out, failures, backwards: backwards_out })
+}
+
+/// Routes an MCAP channel to the mapping entries of its topic: one assignment each (decoder
+/// chosen, field and clock checked), feeding the series of its surface channel (created on
+/// first use). Returns the (assignment, series) pairs of the channel; empty when unmapped.
+fn route_channel(
+    path: &Path,
+    mapping: &ValidMapping,
+    channel: &mcap::Channel<'_>,
+    assignments: &mut Vec<ChannelAssignment>,
+    series: &mut Vec<Pending>,
+    backwards: &mut Vec<Backwards>,
+) -> Result<Vec<(usize, usize)>> {
+    let topic = TopicSummary::declared(channel);
+    let mut targets = Vec::new();
+    for m in mapping.channels.iter().filter(|m| m.topic == channel.topic) {
+        let a = ChannelAssignment::new(path, m, &topic)?;
+        let si = match series.iter().position(|s| s.0 == a.channel) {
+            Some(si) => si,
+            None => {
+                series.push((a.channel, a.topic.clone(), a.nominal_rate_hz, Vec::new()));
+                backwards.push((0, 0, 0, 0));
+                series.len() - 1
             }
-            let (t_s, value): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
-            let stats = ChannelStats::compute(&t_s, &value);
-            ChannelSeries { channel, topic, t_s, value, nominal_rate_hz, stats }
-        })
-        .collect();
-    backwards.retain(|b| b.steps > 0);
-    Ok(Recording { summary, plan, t0_ns, series, failures, backwards })
+        };
+        targets.push((assignments.len(), si));
+        assignments.push(a);
+    }
+    Ok(targets)
 }

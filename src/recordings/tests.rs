@@ -234,8 +234,7 @@ fn synthetic_round_trip_every_layout() {
         for frame_id in ["", "a", "abc", "base_link_odd"] {
             let bytes = write_mcap(&synthetic_channels(frame_id), layout);
             let f = McapFile::from_bytes(format!("synthetic-{layout:?}.mcap"), bytes).unwrap();
-            let want_path = if layout.summary && layout.chunks { ReadPath::Indexed } else { ReadPath::Streaming };
-            assert_eq!(f.read_path(), want_path, "{layout:?}");
+            assert_eq!(f.read_path(), ReadPath::Streaming, "{layout:?}");
             let s = f.summary().unwrap();
             assert_eq!(
                 s.count_source,
@@ -483,6 +482,29 @@ fn gaps_detected_at_the_right_places() {
 }
 
 #[test]
+fn as_of_takes_the_sample_at_a_grid_time_that_coincides_with_it() {
+    // Samples at 10 Hz on a nanosecond clock starting at 0.123456789 s, value = sample number.
+    // Grid at 10 Hz from the first sample: grid point k is the same nanosecond as sample k, so
+    // as-of (and linear) must return exactly k. In f64 the grid `start + k * 0.1` falls below
+    // the sample time for 892 of these 3000 points (checked in Python), which used to return k-1.
+    let n = 3000u64;
+    let t: Vec<f64> = (0..n).map(|k| (123_456_789 + k * 100_000_000) as f64 * 1e-9).collect();
+    let v: Vec<f64> = (0..n).map(|k| k as f64).collect();
+    let s = series(SurfaceChannel::HookLoad, t, v);
+    for method in [AlignMethod::AsOf, AlignMethod::Linear] {
+        let fr = align(std::slice::from_ref(&s), &AlignParams { rate_hz: 10.0, gap_factor: 3.0, method }).unwrap();
+        assert_eq!(fr.t_s.len(), n as usize);
+        for (k, &x) in fr.columns[0].iter().enumerate() {
+            assert_eq!(x, k as f64, "{method:?} at grid point {k}");
+        }
+    }
+    // Between samples, as-of still takes the earlier one: a 20 Hz grid puts every other point
+    // half-way, 50 ms after sample k.
+    let fr = align(&[s], &AlignParams { rate_hz: 20.0, gap_factor: 3.0, method: AlignMethod::AsOf }).unwrap();
+    assert_eq!(&fr.columns[0][..6], &[0.0, 0.0, 1.0, 1.0, 2.0, 2.0]);
+}
+
+#[test]
 fn align_errors() {
     let params = AlignParams { rate_hz: 10.0, gap_factor: 3.0, method: AlignMethod::Linear };
     let a = series(SurfaceChannel::HookLoad, vec![0.0, 1.0], vec![0.0, 1.0]);
@@ -499,8 +521,7 @@ fn corrupt_files_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let good = std::fs::read(samples_dir().join("talker.mcap")).unwrap();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-        ("truncated.mcap", good[..good.len() / 2].to_vec(), "truncated"),
-        ("truncated_tail.mcap", good[..good.len() - 3].to_vec(), "trailing magic"),
+        ("header_cut.mcap", good[..14].to_vec(), "truncated"),
         ("random.mcap", (0..4096u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect(), "leading magic"),
         (
             "wrong_magic.mcap",

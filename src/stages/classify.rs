@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::features::{FeaturesConfig, decimation_factor};
-use super::ingest::surface_column;
+use super::ingest::{IngestStatus, surface_column};
 use super::ml_data::{
     FOLD_ALL, ModelRecord, classification_columns, classification_fields, col_bool, col_f64, col_list, col_str, floats,
     ints, partition_value, read_models, read_scalers, strings,
@@ -528,7 +528,7 @@ impl Stage for ClassifyStage {
                     skipped: 0,
                     windows: Vec::new(),
                 }),
-                (Some(_), "ok" | "partial") => None,
+                (Some(_), status) if status.parse::<IngestStatus>().is_ok_and(IngestStatus::has_surface) => None,
                 _ => Some(Outcome {
                     status: "not_ingested",
                     error: Some(format!(
@@ -591,6 +591,7 @@ impl Stage for ClassifyStage {
                 w.write(&[&r.trip_id], &windows_batch(id, o, &labels)?)?;
             }
         }
+        ctx.record_item_failures(failed);
         ctx.commit(w)?;
 
         let rows: Vec<(&RecordingRow, &Outcome)> = recordings.iter().zip(&outcomes).collect();
@@ -623,7 +624,6 @@ impl Stage for ClassifyStage {
         let mut w = ctx.writer("recording_classification", recording_classification_schema(), &[])?;
         w.write(&[], &b)?;
         ctx.commit(w)?;
-        ctx.record_item_failures(failed);
         Ok(())
     }
 }

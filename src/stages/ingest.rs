@@ -53,7 +53,13 @@ pub enum RecordingsSource {
 
 /// One file to ingest.
 struct Source {
+    /// Where to read it.
     path: PathBuf,
+    /// How it is named in the outputs (the `path` column, error messages): relative to the
+    /// batch root (the recordings directory, or the output root for a dataset source), or as
+    /// listed for an explicit file list. Never the working directory or the output root, so a
+    /// batch gives the same bytes wherever it is run.
+    name: String,
     trip_id: String,
     /// SHA-256 the listing dataset recorded for the file, if any.
     expected_sha256: Option<String>,
@@ -134,8 +140,8 @@ impl IngestStage {
     /// The recordings to ingest, sorted by path, each with its trip id; `out` (the
     /// output root) is needed for a dataset source only.
     fn files(&self, out: Option<&Path>) -> Result<Vec<Source>, String> {
-        let plain = |v: Vec<(PathBuf, String)>| {
-            v.into_iter().map(|(path, trip_id)| Source { path, trip_id, expected_sha256: None }).collect()
+        let plain = |v: Vec<(PathBuf, String, String)>| {
+            v.into_iter().map(|(path, name, trip_id)| Source { path, name, trip_id, expected_sha256: None }).collect()
         };
         match &self.config.recordings {
             RecordingsSource::Dir(root) => {
@@ -153,7 +159,8 @@ impl IngestStage {
                         .into_iter()
                         .map(|p| {
                             let t = self.trip(Some(root), &p);
-                            (p, t)
+                            let name = relative_name(root, &p);
+                            (p, name, t)
                         })
                         .collect(),
                 ))
@@ -167,7 +174,8 @@ impl IngestStage {
                         .into_iter()
                         .map(|p| {
                             let t = self.trip(None, &p);
-                            (p, t)
+                            let name = p.display().to_string();
+                            (p, name, t)
                         })
                         .collect(),
                 ))
@@ -224,7 +232,7 @@ fn in_shard(files: Vec<Source>, shard: Option<crate::dataset::Shard>) -> Vec<Sou
         .par_iter()
         .map(|f| {
             let key = f.expected_sha256.clone().or_else(|| file_sha256(&f.path).ok());
-            shard.contains(&key.unwrap_or_else(|| f.path.display().to_string()))
+            shard.contains(&key.unwrap_or_else(|| f.name.clone()))
         })
         .collect();
     files.into_iter().zip(keep).filter_map(|(f, k)| k.then_some(f)).collect()
@@ -250,6 +258,7 @@ fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, String> {
                 }
                 files.push(Source {
                     path: out.join(paths.value(i)),
+                    name: paths.value(i).to_string(),
                     trip_id: String::new(),
                     expected_sha256: sha.filter(|c| c.is_valid(i)).map(|c| c.value(i).to_string()),
                 });
@@ -257,6 +266,12 @@ fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, String> {
         }
     }
     Ok(files)
+}
+
+/// `path` (found under `root` by [`scan`]) relative to `root`, with `/` separators.
+fn relative_name(root: &Path, path: &Path) -> String {
+    let rel = path.strip_prefix(root).unwrap_or(path);
+    rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
 }
 
 /// Recursive `*.mcap` listing; hidden entries (`.name`) are skipped.
@@ -292,9 +307,14 @@ pub fn surface_column(c: SurfaceChannel) -> &'static str {
 pub fn recordings_schema() -> SchemaRef {
     let mut f = vec![
         field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file content (null if unreadable)"),
-        plain_field("path", DataType::Utf8, "file path as scanned"),
+        plain_field(
+            "path",
+            DataType::Utf8,
+            "file path relative to the batch root (the manifest's config.recordings; the output root for a dataset \
+             source)",
+        ),
         plain_field("trip_id", DataType::Utf8, "trip the recording belongs to"),
-        plain_field("status", DataType::Utf8, "ok | partial | failed | duplicate"),
+        plain_field("status", DataType::Utf8, "ok | partial | recovered | failed | duplicate"),
         field("error_kind", DataType::Utf8, true, None, "failure category (docs/stages/ingest.md); null when ok"),
         field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
         field("duplicate_of", DataType::Utf8, true, None, "status duplicate: the path whose row holds this content"),
@@ -320,6 +340,27 @@ pub fn recordings_schema() -> SchemaRef {
         plain_field("samples", DataType::Int64, "rows written to recording_surface"),
         plain_field("gaps", DataType::Int64, "gap records over all channels"),
         si_field("gap_s", DataType::Float64, "total gap duration over all channels"),
+        field(
+            "warnings",
+            DataType::List(Arc::new(Field::new("item", DataType::Utf8, true))),
+            false,
+            None,
+            "MCAP spec deviations that were tolerated (docs/stages/ingest.md)",
+        ),
+        field(
+            "statistics_messages",
+            DataType::Int64,
+            true,
+            None,
+            "message count the file's Statistics record claims (null without one); `messages` is what was read",
+        ),
+        field(
+            "recovered_to_byte",
+            DataType::Int64,
+            true,
+            None,
+            "status recovered: byte offset where reading stopped (end of the last complete record)",
+        ),
     ]);
     Arc::new(Schema::new(f))
 }
@@ -354,12 +395,58 @@ pub fn gaps_schema() -> SchemaRef {
     ]))
 }
 
+/// The `recordings.status` of a file: the one contract `classify` and the notebooks read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IngestStatus {
+    /// Every mapped channel read, nothing wrong.
+    Ok,
+    /// Read, but something is missing or was repaired (a channel, some messages, time order).
+    Partial,
+    /// The file's end was damaged or cut short; what precedes it was read by a linear scan.
+    Recovered,
+    /// Nothing usable; `error_kind` and `error` say why.
+    Failed,
+    /// The same content as an earlier path (sorted), which holds the rows.
+    Duplicate,
+}
+
+impl IngestStatus {
+    /// Every status, in the order of the column's documentation.
+    pub const ALL: [IngestStatus; 5] = [Self::Ok, Self::Partial, Self::Recovered, Self::Failed, Self::Duplicate];
+
+    /// The value of the `status` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::Partial => "partial",
+            Self::Recovered => "recovered",
+            Self::Failed => "failed",
+            Self::Duplicate => "duplicate",
+        }
+    }
+
+    /// Whether the recording has surface rows to classify.
+    pub fn has_surface(self) -> bool {
+        matches!(self, Self::Ok | Self::Partial | Self::Recovered)
+    }
+}
+
+impl std::str::FromStr for IngestStatus {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL.into_iter().find(|v| v.as_str() == s).ok_or_else(|| {
+            let known: Vec<&str> = Self::ALL.iter().map(|v| v.as_str()).collect();
+            format!("unknown ingest status `{s}`; expected one of {known:?}")
+        })
+    }
+}
+
 /// What ingesting one file produced.
 struct Outcome {
     path: String,
     trip_id: String,
     recording_id: Option<String>,
-    status: &'static str,
+    status: IngestStatus,
     error_kind: Option<&'static str>,
     error: Option<String>,
     /// Status `duplicate`: the first path (sorted) with the same content.
@@ -375,15 +462,18 @@ struct Outcome {
     samples: i64,
     gaps: Vec<(SurfaceChannel, f64, f64, f64)>,
     surface: Option<RecordBatch>,
+    warnings: Vec<String>,
+    statistics_messages: Option<i64>,
+    recovered_to_byte: Option<i64>,
 }
 
 impl Outcome {
-    fn failed(path: &Path, trip_id: &str, recording_id: Option<String>, kind: &'static str, error: String) -> Self {
+    fn failed(src: &Source, recording_id: Option<String>, kind: &'static str, error: String) -> Self {
         Outcome {
-            path: path.display().to_string(),
-            trip_id: trip_id.to_string(),
+            path: src.name.clone(),
+            trip_id: src.trip_id.clone(),
             recording_id,
-            status: "failed",
+            status: IngestStatus::Failed,
             error_kind: Some(kind),
             error: Some(error),
             duplicate_of: None,
@@ -398,16 +488,19 @@ impl Outcome {
             samples: 0,
             gaps: Vec::new(),
             surface: None,
+            warnings: Vec::new(),
+            statistics_messages: None,
+            recovered_to_byte: None,
         }
     }
 
     /// A second path with content already ingested under `first`: no data of its own.
-    fn duplicate(src: &Source, id: &str, first: &Path) -> Self {
-        let mut o = Outcome::failed(&src.path, &src.trip_id, Some(id.to_string()), "", String::new());
-        o.status = "duplicate";
+    fn duplicate(src: &Source, id: &str, first: &Source) -> Self {
+        let mut o = Outcome::failed(src, Some(id.to_string()), "", String::new());
+        o.status = IngestStatus::Duplicate;
         o.error_kind = None;
         o.error = None;
-        o.duplicate_of = Some(first.display().to_string());
+        o.duplicate_of = Some(first.name.clone());
         o
     }
 }
@@ -418,10 +511,9 @@ fn ns(v: u64) -> i64 {
 
 /// Ingests one file; never panics on its content, every problem becomes a `failed` outcome.
 fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outcome {
-    let (path, trip_id) = (src.path.as_path(), src.trip_id.as_str());
-    let file = match McapFile::open(path) {
+    let file = match open_named(src) {
         Ok(f) => f,
-        Err(e) => return Outcome::failed(path, trip_id, file_sha256(path).ok(), e.kind(), e.to_string()),
+        Err(e) => return Outcome::failed(src, file_sha256(&src.path).ok(), e.kind(), e.to_string()),
     };
     let id = file.recording_id();
     if let Some(expected) = &src.expected_sha256
@@ -430,25 +522,33 @@ fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outco
         let e = format!(
             "{}: content (sha256 {id}) differs from the sha256 {expected} its listing dataset recorded; the file \
              changed after it was written (rerun the stage that wrote it, e.g. with --force)",
-            path.display()
+            src.name
         );
-        return Outcome::failed(path, trip_id, Some(id), "changed_since_listed", e);
+        return Outcome::failed(src, Some(id), "changed_since_listed", e);
     }
     let rec = match read_mcap(&file, mapping) {
         Ok(r) => r,
-        Err(e) => return Outcome::failed(path, trip_id, Some(id), e.kind(), e.to_string()),
+        Err(e) => return Outcome::failed(src, Some(id), e.kind(), e.to_string()),
     };
     drop(file);
-    let mut out = Outcome::failed(path, trip_id, Some(id.clone()), "", String::new());
+    let mut out = Outcome::failed(src, Some(id.clone()), "", String::new());
     out.start_ns = Some(ns(rec.summary.start_log_time_ns));
     out.end_ns = Some(ns(rec.summary.end_log_time_ns));
     out.messages = Some(ns(rec.summary.message_count));
+    out.statistics_messages = rec.summary.statistics_message_count.map(ns);
+    out.warnings = rec.summary.warnings.clone();
+    out.recovered_to_byte = rec.summary.recovery.as_ref().and_then(|r| r.offset).map(ns);
     out.decode_failures = rec.failures.len() as i64;
     match surface(&rec, mapping, &id, schema, &mut out) {
         Ok(()) => out,
         Err((kind, e)) => {
+            // A recording cut short with nothing usable before the cut failed because of the cut.
+            let (kind, e) = match &rec.summary.recovery {
+                Some(r) => ("truncated", format!("{}; {e}", r.reason)),
+                None => (kind, e),
+            };
             out.error_kind = Some(kind);
-            out.error = Some(format!("{}: {e}", path.display()));
+            out.error = Some(format!("{}: {e}", src.name));
             out.surface = None;
             out.samples = 0;
             out.decoded = 0;
@@ -459,6 +559,25 @@ fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outco
             out
         }
     }
+}
+
+/// Opens the file of `src`, labelled with its batch-relative name so that messages (which
+/// land in the `error` column) do not depend on where the batch is.
+fn open_named(src: &Source) -> Result<McapFile, crate::recordings::RecordingError> {
+    use crate::recordings::{RecordingError, mcap_file::MAX_FILE_BYTES};
+    let name = PathBuf::from(&src.name);
+    let io = |source| RecordingError::Io { path: name.clone(), source };
+    let len = std::fs::metadata(&src.path).map_err(io)?.len();
+    if len > MAX_FILE_BYTES {
+        return Err(RecordingError::TooLarge {
+            path: name,
+            what: "file size".into(),
+            value: len,
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    let bytes = std::fs::read(&src.path).map_err(io)?;
+    McapFile::from_bytes(name, bytes)
 }
 
 /// Aligns a decoded recording and fills the outcome's surface rows and stats.
@@ -564,12 +683,17 @@ fn surface(
             ),
         ));
     }
+    if let Some(r) = &rec.summary.recovery {
+        // First: the reason the recording is not whole outranks what is missing from it.
+        let kind = if r.offset.is_some() { "truncated" } else { "damaged_end" };
+        problems.insert(0, (kind, r.reason.clone()));
+    }
     if problems.is_empty() {
-        out.status = "ok";
+        out.status = IngestStatus::Ok;
         out.error_kind = None;
         out.error = None;
     } else {
-        out.status = "partial";
+        out.status = if rec.summary.recovery.is_some() { IngestStatus::Recovered } else { IngestStatus::Partial };
         out.error_kind = Some(problems[0].0);
         out.error = Some(problems.into_iter().map(|p| p.1).collect::<Vec<_>>().join("; "));
     }
@@ -594,7 +718,7 @@ fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
         s(|r| r.recording_id.as_deref()),
         s(|r| Some(&r.path)),
         s(|r| Some(&r.trip_id)),
-        s(|r| Some(r.status)),
+        s(|r| Some(r.status.as_str())),
         s(|r| r.error_kind),
         s(|r| r.error.as_deref()),
         s(|r| r.duplicate_of.as_deref()),
@@ -620,6 +744,14 @@ fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
             rows.iter().map(|r| r.gaps.iter().fold(0.0, |a, g| a + (g.2 - g.1))).collect::<Vec<_>>(),
         )) as ArrayRef,
     ]);
+    let mut warnings = ListBuilder::new(StringBuilder::new());
+    for r in rows {
+        for w in &r.warnings {
+            warnings.values().append_value(w);
+        }
+        warnings.append(true);
+    }
+    cols.extend([Arc::new(warnings.finish()) as ArrayRef, i(|r| r.statistics_messages), i(|r| r.recovered_to_byte)]);
     Ok(RecordBatch::try_new(recordings_schema(), cols)?)
 }
 
@@ -684,8 +816,7 @@ fn plan(files: &[Source], previous: Option<&PreviousIngest>) -> Vec<Planned> {
             (Some(id), _) => {
                 first = Some((i, ids[i].as_deref().expect("some")));
                 let listed_ok = src.expected_sha256.as_deref().is_none_or(|e| e == id);
-                let path = src.path.display().to_string();
-                match previous.and_then(|p| p.reusable(&path, id, &src.trip_id)).filter(|_| listed_ok) {
+                match previous.and_then(|p| p.reusable(&src.name, id, &src.trip_id)).filter(|_| listed_ok) {
                     Some(row) => Action::Reuse(row.clone()),
                     None => Action::Process,
                 }
@@ -702,7 +833,7 @@ struct Rows {
     recording_id: Option<String>,
     path: String,
     trip_id: String,
-    status: String,
+    status: IngestStatus,
     error: Option<String>,
     record: RecordBatch,
     gaps: RecordBatch,
@@ -718,7 +849,7 @@ impl Rows {
             recording_id: o.recording_id,
             path: o.path,
             trip_id: o.trip_id,
-            status: o.status.to_string(),
+            status: o.status,
             error: o.error,
             surface,
         })
@@ -727,19 +858,19 @@ impl Rows {
     fn reused(
         src: &Source,
         recording_id: Option<String>,
-        status: String,
+        status: IngestStatus,
         record: RecordBatch,
         gaps: RecordBatch,
         surface: Option<RecordBatch>,
     ) -> Result<Self, StageError> {
-        let error = (status == "failed").then(|| {
+        let error = (status == IngestStatus::Failed).then(|| {
             use arrow::array::Array;
             let e = record.column_by_name("error").and_then(|c| c.as_any().downcast_ref::<StringArray>().cloned());
             e.filter(|e| e.is_valid(0)).map(|e| e.value(0).to_string()).unwrap_or_default()
         });
         Ok(Rows {
             recording_id,
-            path: src.path.display().to_string(),
+            path: src.name.clone(),
             trip_id: src.trip_id.clone(),
             status,
             error,
@@ -776,14 +907,13 @@ impl IngestStage {
         let o = ingest_one(src, &self.mapping, schema);
         match (&p.recording_id, &o.recording_id) {
             (Some(planned), Some(read)) if planned != read => Outcome::failed(
-                &src.path,
-                &src.trip_id,
+                src,
                 Some(read.clone()),
                 "changed_during_run",
                 format!(
                     "{}: content changed while ingest ran (sha256 {planned} when listed, {read} when read); \
                      rerun the stage",
-                    src.path.display()
+                    src.name
                 ),
             ),
             _ => o,
@@ -849,7 +979,7 @@ impl Stage for IngestStage {
                     (Action::Duplicate(first), _) => {
                         duplicates += 1;
                         let id = p.recording_id.as_deref().unwrap_or_default();
-                        Rows::from_outcome(Outcome::duplicate(src, id, &files[*first].path))?
+                        Rows::from_outcome(Outcome::duplicate(src, id, &files[*first]))?
                     }
                     (Action::Reuse(row), _) => {
                         let id = p.recording_id.as_deref().unwrap_or_default();
@@ -857,7 +987,7 @@ impl Stage for IngestStage {
                         match prev.take(row, id) {
                             Ok(Some((record, gaps, surface))) => {
                                 reused += 1;
-                                Rows::reused(src, p.recording_id.clone(), row.status.clone(), record, gaps, surface)?
+                                Rows::reused(src, p.recording_id.clone(), row.status, record, gaps, surface)?
                             }
                             other => {
                                 if let Err(e) = other {
@@ -874,7 +1004,7 @@ impl Stage for IngestStage {
                     (Action::Process, None) => unreachable!("processed above"),
                 };
                 bar.inc(1);
-                if done.status == "failed" {
+                if done.status == IngestStatus::Failed {
                     n_failed += 1;
                     tracing::warn!("{}: failed: {}", done.path, done.error.as_deref().unwrap_or(""));
                     if self.config.fail_on_error {
@@ -893,6 +1023,7 @@ impl Stage for IngestStage {
             }
         }
         bar.finish_and_clear();
+        ctx.record_item_failures(n_failed);
         // Already in this order unless a file changed while the run read it.
         rows.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
         ctx.commit(surface_w)?;
@@ -905,7 +1036,6 @@ impl Stage for IngestStage {
         let mut w = ctx.writer("recording_gaps", gaps_schema(), &[])?;
         w.write(&[], &concat(gaps_schema(), rows.iter().map(|r| &r.gaps).collect())?)?;
         ctx.commit(w)?;
-        ctx.record_item_failures(n_failed);
         let note = format!(
             "{} files: {processed} processed, {reused} reused from the previous run, {duplicates} duplicates",
             plan.len()

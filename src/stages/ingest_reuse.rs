@@ -21,6 +21,7 @@ use arrow::datatypes::SchemaRef;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
 use crate::dataset::{Dataset, InputRef, Manifest, Provenance};
+use crate::stages::ingest::IngestStatus;
 
 /// Previous outputs usable for per-item reuse: every one of `outputs` exists, was produced by
 /// `stage` with this `config` (same config hash), all record the same inputs (one run wrote
@@ -58,7 +59,7 @@ pub(crate) struct PreviousRow {
     /// Row index in [`PreviousIngest::recordings`].
     pub index: usize,
     pub trip_id: String,
-    pub status: String,
+    pub status: IngestStatus,
     pub error_kind: Option<String>,
     pub samples: i64,
 }
@@ -108,10 +109,12 @@ impl PreviousIngest {
             if id.is_null(i) || path.is_null(i) || trip.is_null(i) || status.is_null(i) {
                 continue;
             }
+            // A status this version does not know: the row is redone, not reused.
+            let Ok(status) = status.value(i).parse::<IngestStatus>() else { continue };
             let row = PreviousRow {
                 index: i,
                 trip_id: trip.value(i).to_string(),
-                status: status.value(i).to_string(),
+                status,
                 error_kind: kind.is_valid(i).then(|| kind.value(i).to_string()),
                 samples: samples.value(i),
             };
@@ -139,7 +142,7 @@ impl PreviousIngest {
     pub fn reusable(&self, path: &str, id: &str, trip_id: &str) -> Option<&PreviousRow> {
         let row = self.rows.get(&(path.to_string(), id.to_string()))?;
         let kind_ok = row.error_kind.as_deref().is_none_or(|k| !NOT_REUSED.contains(&k));
-        (row.trip_id == trip_id && row.status != "duplicate" && kind_ok).then_some(row)
+        (row.trip_id == trip_id && row.status != IngestStatus::Duplicate && kind_ok).then_some(row)
     }
 
     /// The previous `recordings` row, `recording_gaps` rows and `recording_surface` rows of a
