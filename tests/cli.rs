@@ -99,3 +99,39 @@ fn inspect_of_a_non_dataset_exits_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("nothing_here"), "{}", stderr(&o));
 }
+
+/// Copies `from` into `to` recursively.
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// Identity from content: run ids, seeds and every stored path come from what the inputs
+/// contain, never from where they are. One run has its inputs in the working directory
+/// (relative `datasets/...` paths), the other runs from an empty directory (the built-in
+/// quickstart then reads the source checkout's files by absolute path), each into its own
+/// output root; every data file (Parquet, exported MCAP, figures, metrics) is byte-identical.
+#[test]
+fn the_quickstart_gives_the_same_bytes_from_any_directory_and_output_root() {
+    let here = Workdir::new();
+    copy_dir(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets"), &here.join("datasets"));
+    let o = here.drilltwin(&["--quiet", "--out", "runs/first", "run", "--no-report"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let elsewhere = Workdir::new();
+    let o = elsewhere.drilltwin(&["--quiet", "--out", "other_root", "run", "--no-report"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = crate::util::tree_bytes(&here.join("runs/first"));
+    let b = crate::util::tree_bytes(&elsewhere.join("other_root"));
+    let names = |t: &[(String, Vec<u8>)]| t.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b), "the same files");
+    assert!(a.iter().filter(|(n, _)| n.ends_with(".parquet")).count() > 50, "a real run");
+    let differ: Vec<&String> = a.iter().zip(&b).filter(|(x, y)| x.1 != y.1).map(|(x, _)| &x.0).collect();
+    assert!(differ.is_empty(), "{} files differ: {differ:?}", differ.len());
+}

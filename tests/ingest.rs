@@ -143,9 +143,9 @@ fn batch_with_bad_files_finishes_and_records_each_failure() {
     let wd = Workdir::new();
     batch(&wd);
     let summary = run_lib(&wd, &pipeline_text(&wd));
-    // corrupt, garbage, unmapped and the three rosbag2 samples.
-    assert_eq!(summary.failed_items(), 6, "{summary}");
-    assert!(summary.to_string().contains("6 items failed"), "{summary}");
+    // garbage, unmapped and the three rosbag2 samples; the cut file is recovered.
+    assert_eq!(summary.failed_items(), 5, "{summary}");
+    assert!(summary.to_string().contains("5 items failed"), "{summary}");
 
     let r = table(&wd, "recordings");
     assert_eq!(r.num_rows(), 9);
@@ -182,8 +182,12 @@ fn batch_with_bad_files_finishes_and_records_each_failure() {
     assert_eq!(status.value(p), "partial");
     assert!(error.value(p).contains("hook_load") && error.value(p).contains("/hl"), "{}", error.value(p));
 
+    // Half a file: what its complete chunks hold is read, the cut is named with its offset.
+    let c = row(&r, "T2/corrupt.mcap");
+    assert_eq!((status.value(c), strs(&r, "error_kind").value(c)), ("recovered", "truncated"), "{}", error.value(c));
+    assert!(error.value(c).contains("does not end with the MCAP magic"), "{}", error.value(c));
+    assert!(i64s(&r, "recovered_to_byte").value(c) > 0);
     for (name, needle) in [
-        ("T2/corrupt.mcap", "corrupt.mcap"),
         ("T2/garbage.mcap", "not a valid MCAP"),
         ("T2/unmapped.mcap", "no mapped topics"),
         ("ros/talker.mcap", "no mapped topics"),
@@ -205,14 +209,22 @@ fn batch_with_bad_files_finishes_and_records_each_failure() {
         "134c570d7713025b41cfc448519b376373e0c78bd57debadcb30186eaa3b111d"
     );
 
-    // recording_surface: only ok/partial recordings, sorted by id then time.
+    // recording_surface: only ok/partial/recovered recordings, sorted by id then time.
     let s = table(&wd, "recording_surface");
     let sid = strs(&s, "recording_id");
-    let good_ids: Vec<&str> = [a, b, p].iter().map(|&i| ids.value(i)).collect();
+    let good_ids: Vec<&str> = [a, b, p, c].iter().map(|&i| ids.value(i)).collect();
     assert!((0..s.num_rows()).all(|k| good_ids.contains(&sid.value(k))));
+    // Within each trip partition (read here one after the other): by id, then by time.
     let t = f64s(&s, "t_s");
+    let trip_of = |id: &str| {
+        let i = (0..r.num_rows()).find(|&i| ids.value(i) == id && status.value(i) != "duplicate").unwrap();
+        strs(&r, "trip_id").value(i).to_string()
+    };
     for k in 1..s.num_rows() {
-        assert!(sid.value(k - 1) < sid.value(k) || (sid.value(k - 1) == sid.value(k) && t.value(k - 1) < t.value(k)));
+        let (x, y) = (sid.value(k - 1), sid.value(k));
+        if trip_of(x) == trip_of(y) {
+            assert!(x < y || (x == y && t.value(k - 1) < t.value(k)), "row {k}");
+        }
     }
     let rs = f64s(&s, "rotary_speed_rad_s");
     let hl = f64s(&s, "hook_load_n");
@@ -319,10 +331,23 @@ fn binary_exit_codes_and_thread_count_independence() {
     batch(&wd);
     let o = wd.drilltwin(&["--out", "o1", "--threads", "1", "ingest", "rec", "--mapping", "map.toml"]);
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("6 items failed"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("5 items failed"));
     let o = wd.drilltwin(&["--out", "o2", "--threads", "2", "ingest", "rec", "--mapping", "map.toml"]);
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(tree_bytes(&wd.join("o1")), tree_bytes(&wd.join("o2")));
+    // A cached rerun over the same failed items exits like the first run, with the same count;
+    // so does --force.
+    for extra in [&[][..], &["--force"][..]] {
+        let mut args = vec!["--out", "o1"];
+        args.extend_from_slice(extra);
+        args.extend(["ingest", "rec", "--mapping", "map.toml"]);
+        let o = wd.drilltwin(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.contains("5 items failed"), "{args:?}: {out}");
+        let cached = out.lines().any(|l| l.starts_with("ingest") && l.contains(" cached "));
+        assert_eq!(cached, extra.is_empty(), "{args:?}: {out}");
+    }
 
     // Only good files: exit 0.
     put(&wd, "good/T9/a.mcap", &good(0..0, true, ZSTD));
@@ -354,7 +379,9 @@ fn trip_id_rules_and_explicit_file_lists() {
         let mut v: Vec<(String, String)> = (0..r.num_rows())
             .map(|i| {
                 let p = strs(&r, "path").value(i);
-                (p[p.find("rec").unwrap()..].to_string(), strs(&r, "trip_id").value(i).to_string())
+                // A directory's files are named relative to it; an explicit list keeps its paths.
+                let p = p.find("rec/").map_or(p.to_string(), |at| p[at + 4..].to_string());
+                (p, strs(&r, "trip_id").value(i).to_string())
             })
             .collect();
         v.sort();
@@ -362,17 +389,11 @@ fn trip_id_rules_and_explicit_file_lists() {
     };
     let dir = format!("{:?}", wd.join("rec").display().to_string());
     let s = |a: &str, b: &str| (a.to_string(), b.to_string());
-    assert_eq!(trips("", dir.clone()), [s("rec/T1/day2/x.mcap", "T1/day2"), s("rec/top.mcap", "rec")]);
-    assert_eq!(
-        trips("trip_id = \"file_stem\"\n", dir.clone()),
-        [s("rec/T1/day2/x.mcap", "x"), s("rec/top.mcap", "top")]
-    );
-    assert_eq!(
-        trips("trip_id = { constant = \"K7\" }\n", dir),
-        [s("rec/T1/day2/x.mcap", "K7"), s("rec/top.mcap", "K7")]
-    );
+    assert_eq!(trips("", dir.clone()), [s("T1/day2/x.mcap", "T1/day2"), s("top.mcap", "rec")]);
+    assert_eq!(trips("trip_id = \"file_stem\"\n", dir.clone()), [s("T1/day2/x.mcap", "x"), s("top.mcap", "top")]);
+    assert_eq!(trips("trip_id = { constant = \"K7\" }\n", dir), [s("T1/day2/x.mcap", "K7"), s("top.mcap", "K7")]);
     let list = format!("[{:?}]", wd.join("rec/T1/day2/x.mcap").display().to_string());
-    assert_eq!(trips("", list), [s("rec/T1/day2/x.mcap", "day2")]);
+    assert_eq!(trips("", list), [s("T1/day2/x.mcap", "day2")]);
     // The surface dataset is partitioned by the (escaped) trip id.
     assert!(wd.join("out/recording_surface/trip_id=day2").is_dir());
 }
@@ -608,7 +629,15 @@ fn damaged_corpus_gets_one_row_per_file_with_a_specific_reason_and_good_files_st
             i = row(&r, &first);
         }
         if let Some(want) = want {
-            assert_eq!(status.value(i), "failed", "{name}: {:?}", error.is_valid(i).then(|| error.value(i)));
+            // A cut file is read up to its last complete record (`recovered`) or, when nothing
+            // usable precedes the cut, fails; either way the kind names the cut.
+            let ok_status = if *want == "truncated" { &["failed", "recovered"][..] } else { &["failed"][..] };
+            assert!(
+                ok_status.contains(&status.value(i)),
+                "{name}: {} {:?}",
+                status.value(i),
+                error.is_valid(i).then(|| error.value(i))
+            );
             assert_eq!(kind.value(i), *want, "{name}: {}", error.value(i));
         }
     }
@@ -666,7 +695,7 @@ fn rerun_reuses_unchanged_files_and_equals_a_fresh_run() {
     put(&wd, "rec/T2/c.mcap", &good(5..6, true, ZSTD));
     put(&wd, "rec/T2/d.mcap", &good(70..90, true, ZSTD)); // has a gap
     let g = good(0..0, true, ZSTD);
-    put(&wd, "rec/T2/corrupt.mcap", &g[..g.len() / 2]);
+    put(&wd, "rec/T2/corrupt.mcap", &g[..12]); // cut inside its Header: nothing to recover
     wd.write("map.toml", MAPPING);
     let text = pipeline_text(&wd);
     let s = run_into(&wd, &text, "out");
@@ -749,7 +778,7 @@ fn duplicate_content_is_ingested_once_under_the_first_path() {
     assert_eq!(counts(&s), (2, 0, 2));
     assert_eq!(s.failed_items(), 0, "a duplicate is not a failure");
     let r = table(&wd, "recordings");
-    let first = wd.join("rec/T1/a.mcap").display().to_string();
+    let first = "T1/a.mcap".to_string();
     let ia = row(&r, "T1/a.mcap");
     assert_eq!(strs(&r, "status").value(ia), "ok");
     assert!(strs(&r, "duplicate_of").is_null(ia));
@@ -777,10 +806,7 @@ fn duplicate_content_is_ingested_once_under_the_first_path() {
     let r = table(&wd, "recordings");
     let i = row(&r, "T1/z_copy.mcap");
     assert_eq!(strs(&r, "status").value(i), "ok");
-    assert_eq!(
-        strs(&r, "duplicate_of").value(row(&r, "T2/copy.mcap")),
-        wd.join("rec/T1/z_copy.mcap").display().to_string()
-    );
+    assert_eq!(strs(&r, "duplicate_of").value(row(&r, "T2/copy.mcap")), "T1/z_copy.mcap");
     assert_same_as_fresh(&wd, &text, "fresh");
 }
 
@@ -816,4 +842,35 @@ fn reused_recordings_longer_than_one_read_batch_equal_a_fresh_run() {
     let r = table(&wd, "recordings");
     assert_eq!(i64s(&r, "samples").value(row(&r, "long1.mcap")), 70_001);
     assert_same_as_fresh(&wd, &text, "fresh");
+}
+
+/// The official MCAP conformance suite as one batch, with a mapping of topic `example` (the
+/// suite's topic) to one channel. The suite's payloads are a few made-up bytes in a made-up
+/// encoding (`a`), so the honest outcome of a file with messages is that its channel is found
+/// and routed, and then refused by the decoder (`unsupported_encoding`); a file without
+/// messages is `empty`. No spec-valid file may come out `corrupt` or lose its channel
+/// (`no_mapped_topics`), as 108 of them did before the reader resolved records from anywhere.
+#[test]
+fn the_mcap_conformance_suite_reaches_the_decoder_or_is_empty() {
+    let wd = Workdir::new();
+    wd.write("map.toml", "[[channels]]\nchannel = \"motor_current\"\ntopic = \"example\"\nfield = \"value\"\n");
+    let suite = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap/conformance");
+    let text = format!(
+        "[pipeline]\nname = \"t\"\n\n[stages.ingest]\nrecordings = {:?}\nmapping = {:?}\n",
+        suite.display().to_string(),
+        wd.join("map.toml").display().to_string()
+    );
+    run_lib(&wd, &text);
+    let r = table(&wd, "recordings");
+    assert_eq!(r.num_rows(), 416);
+    let (path, status, kind) = (strs(&r, "path"), strs(&r, "status"), strs(&r, "error_kind"));
+    for i in 0..r.num_rows() {
+        let p = path.value(i);
+        // Batch-relative names: `<group>/<file>`.
+        assert!(!p.starts_with('/') && p.matches('/').count() == 1, "{p}");
+        let json = std::fs::read_to_string(suite.join(p).with_extension("json")).unwrap();
+        let has_messages = json.contains("\"Message\"");
+        let want = if has_messages { "unsupported_encoding" } else { "empty" };
+        assert_eq!((status.value(i), kind.value(i)), ("failed", want), "{p}: {}", strs(&r, "error").value(i));
+    }
 }

@@ -125,3 +125,44 @@ fn python_writer_fixtures_decode_with_the_expected_counts_and_values() {
         }
     }
 }
+
+/// Files the official Python writer makes with options the old reader mishandled, and the same
+/// writer's file cut where a recorder that died would leave it (tests/py/write_mcap_fixtures.py).
+#[test]
+fn python_writer_files_without_repeated_records_or_without_an_end_are_read() {
+    let Some(dir) = fixtures() else { return };
+    let mapping = toml::from_str::<MappingSpec>(MAPPING).unwrap().check().unwrap();
+    let check_values = |name: &str, rec: &drilltwin::recordings::Recording, n: usize| {
+        let s = rec.series(SurfaceChannel::MotorCurrent).unwrap_or_else(|| panic!("{name}: no motor current"));
+        assert_eq!(s.value.len(), n, "{name}");
+        for k in 0..n {
+            assert!((s.t_s[k] - k as f64 * STEP_S).abs() < 1e-9, "{name} sample {k}");
+            assert!(close(s.value[k], mc(k)), "{name} sample {k}: {} vs {}", s.value[k], mc(k));
+        }
+    };
+    // repeat_schemas = repeat_channels = False: statistics and chunk indexes, no Schema or Channel
+    // in the summary. Every message is read, nothing is reported as wrong.
+    let f = McapFile::open(&dir.join("json_no_repeat.mcap")).unwrap();
+    let rec = read_mcap(&f, &mapping).unwrap_or_else(|e| panic!("{e}"));
+    assert!(rec.summary.warnings.is_empty() && rec.summary.recovery.is_none(), "{:?}", rec.summary.warnings);
+    assert_eq!(rec.summary.message_count, 2 * N as u64);
+    check_values("json_no_repeat", &rec, N);
+    // The data section alone (DataEnd included): every message, recovered.
+    let f = McapFile::open(&dir.join("json_died.mcap")).unwrap();
+    let rec = read_mcap(&f, &mapping).unwrap_or_else(|e| panic!("{e}"));
+    let r = rec.summary.recovery.as_ref().expect("no footer: recovered");
+    assert_eq!(r.offset, None, "the data section is whole: {}", r.reason);
+    check_values("json_died", &rec, N);
+    // Cut inside the last chunk: the messages of the complete chunks, as the Python reader counts them.
+    let expect: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("json_died_mid_chunk.json")).unwrap()).unwrap();
+    let per_topic = |t: &str| expect["messages_per_topic"][t].as_u64().unwrap() as usize;
+    let f = McapFile::open(&dir.join("json_died_mid_chunk.mcap")).unwrap();
+    let rec = read_mcap(&f, &mapping).unwrap_or_else(|e| panic!("{e}"));
+    let r = rec.summary.recovery.as_ref().expect("cut: recovered");
+    assert!(r.offset.unwrap() < expect["cut"].as_u64().unwrap(), "{}", r.reason);
+    assert!(r.reason.contains("incomplete chunk"), "{}", r.reason);
+    check_values("json_died_mid_chunk", &rec, per_topic("/py/motor_current"));
+    let hl = rec.series(SurfaceChannel::HookLoad).unwrap();
+    assert_eq!(hl.value.len(), per_topic("/py/hook_load"));
+}

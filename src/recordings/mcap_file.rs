@@ -162,6 +162,9 @@ pub struct McapFile {
     /// Why the end of the file (trailing magic, footer, summary) cannot be used; the data
     /// section is then read by a linear scan and the recording is `recovered`.
     damaged_end: Option<String>,
+    /// Where the data section must end: the summary's start (or the footer's) in a file whose
+    /// end is intact, the file's length otherwise.
+    data_limit: usize,
 }
 
 const MAGIC: &[u8] = mcap::MAGIC;
@@ -262,7 +265,12 @@ impl McapFile {
                 Err(reason) => (None, Some(format!("the end of the file is unreadable ({reason})"))),
             }
         };
-        let file = Self { path, bytes, summary, damaged_end };
+        let data_limit = match (&damaged_end, &summary) {
+            (Some(_), _) => bytes.len(),
+            (None, Some(s)) => s.start as usize,
+            (None, None) => bytes.len() - MAGIC.len() - super::sections::FOOTER_RECORD_LEN,
+        };
+        let file = Self { path, bytes, summary, damaged_end, data_limit };
         // The first record must be a Header; a file cut inside it has nothing to recover.
         file.header()?;
         Ok(file)
@@ -538,17 +546,18 @@ impl McapFile {
                 ));
             }
         }
+        let cause = if has_trailing_magic(&self.bytes) { RecoveryCause::DamagedEnd } else { RecoveryCause::Truncated };
         let recovery = match (&self.damaged_end, report.end) {
             (None, WalkEnd::Complete) => None,
             (Some(why), WalkEnd::Complete) => {
-                Some(Recovery { reason: format!("{why}; the data section was read to its end"), offset: None })
+                Some(Recovery { cause, reason: format!("{why}; the data section was read to its end"), offset: None })
             }
             (why, WalkEnd::Cut { offset, reason }) => {
                 let reason = match why {
                     Some(why) => format!("{why}; read by a linear scan up to byte {offset}: {reason}"),
                     None => format!("read up to byte {offset}: {reason}"),
                 };
-                Some(Recovery { reason, offset: Some(offset) })
+                Some(Recovery { cause: RecoveryCause::Truncated, reason, offset: Some(offset) })
             }
         };
         Ok(RecordingSummary {
@@ -599,7 +608,7 @@ impl McapFile {
                 r.map_err(|e| stopped = Some(e)).is_ok()
             },
         );
-        let end = walker.data_section(&self.bytes);
+        let end = walker.data_section(&self.bytes[..self.data_limit]);
         if end.is_ok() {
             walker.finish();
         } else {
@@ -608,6 +617,18 @@ impl McapFile {
         let end = match (end, stopped) {
             (_, Some(e)) => return Err(e),
             (Err(e), None) => return Err(self.walk_err(e)),
+            // The end of the file is intact, so the data section cannot have been cut short: a
+            // record running past it has a corrupt length (and nothing after it can be found).
+            (Ok(WalkEnd::Cut { offset, reason }), None) if self.damaged_end.is_none() => {
+                return Err(RecordingError::Corrupt {
+                    path: self.path.clone(),
+                    reason: format!(
+                        "the data section (bytes {}..{}) ends inside a record: {reason} (at byte {offset})",
+                        MAGIC.len(),
+                        self.data_limit
+                    ),
+                });
+            }
             (Ok(end), None) => end,
         };
         Ok(WalkReport { channels: table, end, messages: index })
@@ -685,9 +706,31 @@ impl McapFile {
     }
 }
 
+/// Why a recording had to be recovered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RecoveryCause {
+    /// The file was cut short: no trailing magic, or its data section ends inside a record.
+    Truncated,
+    /// The file ends with the magic but its footer or summary section is unusable (bad CRC,
+    /// offsets outside the file); the data section is whole.
+    DamagedEnd,
+}
+
+impl RecoveryCause {
+    /// The `recordings.error_kind` of a recovered file.
+    pub fn error_kind(self) -> &'static str {
+        match self {
+            Self::Truncated => "truncated",
+            Self::DamagedEnd => "damaged_end",
+        }
+    }
+}
+
 /// How a recording was read when its end was damaged or its data section cut short.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Recovery {
+    /// Why.
+    pub cause: RecoveryCause,
     /// What was wrong and how the data was read.
     pub reason: String,
     /// Byte offset where reading stopped (the end of the last complete record), when the data

@@ -46,7 +46,7 @@ pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
 pub use mapping::{
     AlignMethod, AlignParams, ChannelSpec, MappingSpec, SurfaceChannel, TimeSource, UnitConversion, ValidMapping,
 };
-pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, Recovery, TopicSummary};
+pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, Recovery, RecoveryCause, TopicSummary};
 pub use plan::{ChannelAssignment, ReadPlan};
 pub use reader::{ChannelSeries, ChannelStats, DecodeFailure, Recording, TimeBackwards, read_mcap, read_recording};
 pub use sections::SummarySection;

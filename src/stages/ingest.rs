@@ -543,8 +543,11 @@ fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outco
         Ok(()) => out,
         Err((kind, e)) => {
             // A recording cut short with nothing usable before the cut failed because of the cut.
+            // A cut with nothing usable before it failed because of the cut; a damaged end
+            // over a whole data section did not cause the failure but is still reported.
             let (kind, e) = match &rec.summary.recovery {
-                Some(r) => ("truncated", format!("{}; {e}", r.reason)),
+                Some(r) if r.offset.is_some() => (r.cause.error_kind(), format!("{}; {e}", r.reason)),
+                Some(r) => (kind, format!("{e}; also: {}", r.reason)),
                 None => (kind, e),
             };
             out.error_kind = Some(kind);
@@ -685,8 +688,7 @@ fn surface(
     }
     if let Some(r) = &rec.summary.recovery {
         // First: the reason the recording is not whole outranks what is missing from it.
-        let kind = if r.offset.is_some() { "truncated" } else { "damaged_end" };
-        problems.insert(0, (kind, r.reason.clone()));
+        problems.insert(0, (r.cause.error_kind(), r.reason.clone()));
     }
     if problems.is_empty() {
         out.status = IngestStatus::Ok;

@@ -309,7 +309,7 @@ pub fn component_life_schema() -> SchemaRef {
         plain_field("location", DataType::Utf8, "monitored location whose damage it takes"),
         field("position", DataType::Utf8, true, None, "position in the string (inventory)"),
         field("serial", DataType::Utf8, true, None, "serial number (inventory)"),
-        plain_field("inventory", DataType::Utf8, "inventory file"),
+        plain_field("inventory", DataType::Utf8, "inventory name (`[inventory] name` of the inventory file)"),
         plain_field("prior_damage", DataType::Float64, "damage before this batch (inventory)"),
         si_field("classified_s", DataType::Float64, "classified time of the batch"),
     ];
@@ -824,7 +824,7 @@ impl Stage for LifeStage {
             strings(comps.iter().map(|c| c.location.as_str())),
             opt(comps.iter().map(|c| c.position.as_deref()).collect()),
             opt(comps.iter().map(|c| c.serial.as_deref()).collect()),
-            strings(comps.iter().map(|_| inv.display().to_string())),
+            strings(comps.iter().map(|_| self.inventory.inventory.name.clone())),
             floats(comps.iter().map(|c| c.prior_damage).collect()),
             floats(out.iter().map(|o| o.1.classified_s).collect()),
             floats(out.iter().map(|o| o.1.damage).collect()),

@@ -87,6 +87,8 @@ pub struct SimulateStage {
     locations: Vec<(String, usize)>,
     /// `string` and `scenarios` as read (see [`resolve`]).
     files: [PathBuf; 2],
+    /// SHA-256 of the content of `files`: what a run's identity depends on, not their paths.
+    file_hashes: [String; 2],
 }
 
 /// A relative input path that is missing from the working directory falls back to the source checkout
@@ -163,7 +165,11 @@ impl SimulateStage {
             locations.push((name.clone(), i));
         }
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
-        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, files }))
+        let hash = |key: &str, f: &PathBuf| {
+            crate::dataset::hash::file_sha256(f).map_err(|e| spec.problem(&[key], e.to_string()))
+        };
+        let file_hashes = [hash("string", &files[0])?, hash("scenarios", &files[1])?];
+        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, files, file_hashes }))
     }
 
     fn samples(&self) -> Result<Vec<ScenarioSample>, StageError> {
@@ -181,9 +187,16 @@ impl SimulateStage {
         Ok(out)
     }
 
+    /// Content-derived run id: the configuration with the `string` and `scenarios` paths replaced
+    /// by the SHA-256 of those files, the seed, the scenario and the run index. The same inputs
+    /// give the same id (and so the same noise seeds and row order downstream) from any
+    /// directory, checkout or machine.
     fn run_id(&self, sample: &ScenarioSample) -> String {
+        let mut config = self.config();
+        config["string"] = serde_json::json!({ "sha256": self.file_hashes[0] });
+        config["scenarios"] = serde_json::json!({ "sha256": self.file_hashes[1] });
         let v = serde_json::json!({
-            "config": self.config(), "seed": self.seed, "scenario": sample.scenario, "run_index": sample.run_index,
+            "config": config, "seed": self.seed, "scenario": sample.scenario, "run_index": sample.run_index,
         });
         json_sha256(&v)[..16].to_string()
     }
@@ -318,7 +331,11 @@ fn runs_schema() -> SchemaRef {
     let f = DataType::Float64;
     let n = |name: &str, unit: Option<&str>, d: &str| field(name, DataType::Float64, true, unit, d);
     Arc::new(Schema::new(vec![
-        plain_field("run_id", DataType::Utf8, "content-derived run id (SHA-256 of config, seed, scenario, run index)"),
+        plain_field(
+            "run_id",
+            DataType::Utf8,
+            "content-derived run id (SHA-256 of config with input files by content, seed, scenario, run index)",
+        ),
         plain_field("string", DataType::Utf8, "string definition name"),
         plain_field("scenario", DataType::Utf8, "scenario name"),
         field("label", DataType::Utf8, true, None, "label measured from downhole truth (null if the run failed)"),

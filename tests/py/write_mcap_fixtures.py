@@ -17,6 +17,14 @@ Files (N = 500 samples per topic, 100 Hz, log time T0 + k * 10 ms):
                    header.stamp = log time - 2 ms) and std_msgs/msg/Float64
                    /py/rpm (data = rpm(k)); zstd chunks
   ros2_lz4.mcap    same content, lz4 chunks
+  json_no_repeat.mcap  json_zstd's content written with repeat_schemas=False and
+                   repeat_channels=False: the summary holds statistics and chunk
+                   indexes but no Schema or Channel record
+  json_died.mcap   json_zstd's data section only (DataEnd included), without
+                   summary, footer or trailing magic: a recorder that died
+  json_died_mid_chunk.mcap  json_zstd cut in the middle of its last chunk;
+                   json_died_mid_chunk.json gives the messages per topic in the
+                   complete chunks before the cut, counted with the Python reader
 """
 
 import json
@@ -92,9 +100,9 @@ float64 z
 )
 
 
-def write_json(path, compression):
+def write_json(path, compression, **options):
     with open(path, "wb") as f:
-        w = Writer(f, compression=compression, chunk_size=16 * 1024)
+        w = Writer(f, compression=compression, chunk_size=16 * 1024, **options)
         w.start(profile="", library="write_mcap_fixtures.py")
         sid = w.register_schema("py.Scalar", "jsonschema", SCALAR_SCHEMA)
         c_mc = w.register_channel("/py/motor_current", "json", sid)
@@ -138,7 +146,52 @@ def main():
     write_json(out / "json_none.mcap", CompressionType.NONE)
     write_ros2(out / "ros2_imu.mcap", CompressionType.ZSTD)
     write_ros2(out / "ros2_lz4.mcap", CompressionType.LZ4)
-    print(f"wrote 4 fixtures to {out}")
+    write_json(out / "json_no_repeat.mcap", CompressionType.ZSTD, repeat_schemas=False, repeat_channels=False)
+    write_died(out)
+    print(f"wrote 7 fixtures to {out}")
+
+
+def write_died(out):
+    """Cuts json_zstd.mcap where a recorder that died would have left it."""
+    import io
+
+    from mcap.reader import make_reader
+
+    full = (out / "json_zstd.mcap").read_bytes()
+    summary = make_reader(io.BytesIO(full)).get_summary()
+    # The footer (before the trailing 8-byte magic) starts with the summary section's offset.
+    footer = full[-8 - 29 : -8]
+    summary_start = int.from_bytes(footer[9:17], "little")
+    (out / "json_died.mcap").write_bytes(full[:summary_start])
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    last = chunks[-1]
+    cut = last.chunk_start_offset + last.chunk_length // 2
+    (out / "json_died_mid_chunk.mcap").write_bytes(full[:cut])
+    complete = {}
+    for c in chunks[:-1]:
+        for channel_id, n in _chunk_counts(full, c).items():
+            topic = summary.channels[channel_id].topic
+            complete[topic] = complete.get(topic, 0) + n
+    (out / "json_died_mid_chunk.json").write_text(json.dumps({"messages_per_topic": complete, "cut": cut}))
+
+
+def _chunk_counts(full, chunk_index):
+    """Messages per channel in one chunk, read by the Python package's stream reader."""
+    import io
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    start = chunk_index.chunk_start_offset
+    stream = StreamReader(io.BytesIO(full[start : start + chunk_index.chunk_length]), skip_magic=True)
+    counts = {}
+    try:
+        for record in stream.records:
+            if isinstance(record, Message):
+                counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+    except EndOfFile:  # the slice holds the one chunk record and nothing after it
+        pass
+    return counts
 
 
 if __name__ == "__main__":
