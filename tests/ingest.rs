@@ -233,7 +233,8 @@ fn batch_with_bad_files_finishes_and_records_each_failure() {
     let gap = s.column_by_name("in_gap").unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
     let trip = strs(&s, "trip_id");
     for k in 0..s.num_rows() {
-        assert_eq!(trip.value(k), "T1");
+        // The recovered half file holds the first samples of the same signals, in its own trip.
+        assert_eq!(trip.value(k), if sid.value(k) == ids.value(c) { "T2" } else { "T1" });
         // 60 rpm = 2π rad/s exactly by definition.
         assert!((rs.value(k) - std::f64::consts::TAU).abs() < 1e-9, "row {k}: {}", rs.value(k));
         // Surface torque is not mapped: null, never zero-filled.

@@ -243,3 +243,26 @@ fn a_damaged_summary_section_is_bypassed_by_a_linear_scan() {
     let r = s.recovery.expect("reported");
     assert_eq!(r.offset, None, "the data section itself is whole");
 }
+
+#[test]
+fn every_prefix_and_every_byte_flip_of_the_suite_reads_or_errors_without_panicking() {
+    // Untrusted input: whatever a cut or a flipped bit leaves, the reader answers with messages
+    // or an error naming the file, never a panic or an abort.
+    let mut recovered = 0;
+    for path in suite_files().iter().filter(|p| p.to_string_lossy().contains("TenMessages")) {
+        let full = std::fs::read(path).unwrap();
+        let mut variants: Vec<Vec<u8>> = (0..full.len()).map(|n| full[..n].to_vec()).collect();
+        variants.extend((8..full.len().saturating_sub(8)).map(|i| {
+            let mut b = full.clone();
+            b[i] ^= 0x55;
+            b
+        }));
+        for bytes in variants {
+            match McapFile::from_bytes("variant.mcap", bytes).and_then(|f| f.streamed_summary()) {
+                Ok(s) => recovered += usize::from(s.recovery.is_some()),
+                Err(e) => assert!(e.to_string().contains("variant.mcap"), "{e}"),
+            }
+        }
+    }
+    assert!(recovered > 1000, "cut files are recovered, not rejected ({recovered})");
+}
