@@ -36,7 +36,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("four_point_stats_sink", |b| {
-        let p = RainflowParams { gate: 0.0, mode: CountingMode::FourPoint };
+        let p = RainflowParams::new(0.0, CountingMode::FourPoint);
         b.iter(|| {
             let mut s = CycleStats::default();
             count_with(black_box(&x), p, &mut s).unwrap();

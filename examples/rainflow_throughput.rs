@@ -66,7 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n = x.len();
     let mut parts = Vec::new();
     for (name, mode) in [("astm", CountingMode::Astm), ("four_point", CountingMode::FourPoint)] {
-        let params = RainflowParams { gate: 0.0, mode };
+        let params = RainflowParams::new(0.0, mode);
         let (best, cpu, stats) = time_best(repeats, || {
             let mut s = CycleStats::default();
             count_with(&x, params, &mut s).map(|_| s)

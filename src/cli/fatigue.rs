@@ -115,7 +115,7 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
             let duration_s = drilltwin::stages::fatigue::duration_from_times(&t)
                 .with_context(|| format!("{what}: needs at least 2 samples with increasing time"))?;
             let assessment = loc.assess_equivalent(eq.clone())?;
-            RunResult { run_id, location: loc.name.clone(), t, sigma: eq, tau: vec![0.0; rows], assessment, duration_s }
+            RunResult { run_id, location: loc.name.clone(), t, sigma: eq, tau: vec![0.0; rows], assessment, duration_s, equivalent_method: "column" }
         }
         None => {
             let mut loads: [Vec<f64>; 6] = Default::default();

@@ -120,6 +120,8 @@ struct PartitionBuffer {
     /// Number of the next `part-NNNNN` file.
     next_part: usize,
     finished: Vec<FileEntry>,
+    /// Write a zero-row file at the end if the partition has none ([`DatasetWriter::ensure_file`]).
+    ensure_file: bool,
 }
 
 impl PartitionBuffer {
@@ -207,6 +209,9 @@ impl PartitionBuffer {
         if self.pending_rows > 0 {
             let chunk = self.take_pending(enc)?;
             self.write_chunk(enc, dir, &chunk)?;
+        }
+        if self.ensure_file && self.part.is_none() && self.finished.is_empty() {
+            self.part = Some(self.open_part(enc, dir)?);
         }
         if let Some(part) = self.part.take() {
             self.close_part(enc, part)?;
@@ -317,6 +322,15 @@ impl DatasetWriter {
         let result = buf.feed(&self.encoder(), &dir, batch);
         self.open.insert(dir, buf);
         result
+    }
+
+    /// Makes sure the partition gets a file even if no row is ever written to it: a zero-row
+    /// Parquet file that carries the schema, so that readers of an empty result still see its
+    /// columns and units. A no-op for a partition that has rows.
+    pub fn ensure_file(&mut self, partition: &[&str]) -> Result<(), DatasetError> {
+        let dir = self.check_partition(partition)?;
+        self.open.entry(dir).or_default().ensure_file = true;
+        Ok(())
     }
 
     /// Appends batches to several partitions at once, encoding the partitions in parallel: each

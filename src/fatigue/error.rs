@@ -46,6 +46,21 @@ pub enum FatigueError {
         /// What is wrong and how to fix it.
         reason: String,
     },
+    /// A sample lies outside the class grid of a class-based count.
+    #[error(
+        "sample {index} = {value:e} is outside the class grid [{lower:e}, {upper:e}]; lower the lower limit or \
+         add classes so that the grid covers the history"
+    )]
+    OutsideClasses {
+        /// Index of the sample in the history.
+        index: usize,
+        /// Its value, in the unit of the history.
+        value: f64,
+        /// Lower limit of the grid.
+        lower: f64,
+        /// Upper limit of the grid.
+        upper: f64,
+    },
     /// The mean stress of a cycle reaches the static strength used by the mean-stress correction.
     #[error(
         "mean stress {mean_pa:.6e} Pa reaches the {limit_name} {limit_pa:.6e} Pa: the {method} correction \

@@ -6,7 +6,12 @@
 //!
 //! Which item for which job:
 //! - a stress history → cycles: [`count_cycles`] (ASTM), [`count_closed`] (repeating block),
-//!   [`RainflowCounter`] (chunks), [`CycleSink`] / [`CycleStats`] / [`RangeMeanMatrix`] (no `Vec`).
+//!   [`RainflowCounter`] (chunks), [`CycleSink`] / [`CycleStats`] / [`RangeMeanMatrix`] (no `Vec`);
+//!   the residue rule is [`Residue`] (half cycles, ignored, or repeated into full cycles).
+//! - class-based counting on a fixed grid with a hysteresis filter, and its from–to matrix:
+//!   [`ClassGrid`], [`count_classed`], [`RainflowMatrix`].
+//! - S–N curves from any of the everyday forms (Basquin S = a·N^b, N = 1/(ε·S^β), N·S^m = K,
+//!   DNV, tables) with the unit of their constants explicit: [`SnCurve`], [`SnCurveSpec`], [`StressUnit`].
 //! - cycles → damage: [`SnCurve`] + [`MeanStress`] in a [`DamageModel`], then [`DamageSummary`].
 //! - six section loads → stresses: [`NominalStressRoute`] or [`InfluenceMatrix`], then
 //!   [`signed_von_mises`], [`shigley_combined`] or [`findley`].
@@ -37,6 +42,7 @@
 //! # }
 //! ```
 
+mod classes;
 mod damage;
 mod equivalent;
 mod error;
@@ -46,7 +52,11 @@ mod rainflow;
 mod sn_curve;
 mod stress;
 pub mod thesis_appendix_a;
+mod unit;
 
+pub use classes::{
+    ClassGrid, ClassGridSpec, MAX_CLASSES, MatrixCell, RainflowMatrix, count_classed, count_classed_with,
+};
 pub use damage::{DamageAccumulator, DamageModel, DamageSummary, miner_damage};
 pub use equivalent::{
     FindleyParams, FindleyResult, PlaneShearAmplitude, ShigleyCombined, ShigleyLoads, findley, shigley_combined,
@@ -56,13 +66,14 @@ pub use error::{FatigueError, Result};
 pub use matrix::{Bins, FromToMatrix, RangeMeanMatrix};
 pub use mean_stress::{CompressiveMean, MeanStress, MeanStressMethod};
 pub use rainflow::{
-    CountingMode, Cycle, CycleSink, CycleStats, LoopsAndResidue, RainflowCounter, RainflowParams, Reversal,
+    CountingMode, Cycle, CycleSink, CycleStats, LoopsAndResidue, RainflowCounter, RainflowParams, Residue, Reversal,
     count_closed, count_cycles, count_cycles_with, count_with, four_point, reversals,
 };
 pub use sn_curve::{
     DnvCurve, MarinFactors, SizeFactor, SnCurve, SnCurveSpec, SnPoint, StressMeasure, SurfaceFinish, TailRule,
     code_aster_from_shigley, shigley_endurance_limit,
 };
+pub use unit::{StressUnit, scientific, significant};
 pub use stress::{
     ComponentStresses, FibreLocation, InfluenceMatrix, LOAD_NAMES, LoadHistory, NominalComponents, NominalStressRoute,
     StressConcentration, TransverseShear, TubeSection,

@@ -115,6 +115,39 @@ pub enum CountingMode {
     Closed,
 }
 
+/// What happens to the residue: the turning points that a one-pass count leaves unclosed.
+///
+/// With [`CountingMode::Astm`] the residue is every range that contains the start point (the
+/// half cycles of the three-point rule) plus what is left on the stack at the end; with
+/// [`CountingMode::FourPoint`] it is the stack left at the end. [`CountingMode::Closed`] always
+/// repeats the residue (it is `FourPoint` with [`Residue::Repeat`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Residue {
+    /// Each range of the residue is a half cycle (count 0.5): ASTM E1049-85 §5.4.4, MATLAB
+    /// `rainflow`, the Python `rainflow` package. The default.
+    #[default]
+    Half,
+    /// The residue is not counted: only closed loops (full cycles) enter the damage. This
+    /// underestimates the damage of the largest ranges, which usually sit in the residue.
+    Ignore,
+    /// The history is taken as repeating: the residue is laid twice end to end and counted again,
+    /// so it closes into full cycles (ASTM E1049-85 for repeating histories, FKM practice,
+    /// Code_Aster). The cycles are those of one period of the repeated history.
+    Repeat,
+}
+
+impl Residue {
+    /// The snake_case name used in location files and outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Residue::Half => "half",
+            Residue::Ignore => "ignore",
+            Residue::Repeat => "repeat",
+        }
+    }
+}
+
 /// Parameters of a rainflow count.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -125,15 +158,43 @@ pub struct RainflowParams {
     pub gate: f64,
     /// Counting rule. Default [`CountingMode::Astm`].
     pub mode: CountingMode,
+    /// Residue handling. Default [`Residue::Half`]. Ignored by [`CountingMode::Closed`], which
+    /// always repeats the residue.
+    pub residue: Residue,
 }
 
 impl Default for RainflowParams {
     fn default() -> Self {
-        RainflowParams { gate: 0.0, mode: CountingMode::Astm }
+        RainflowParams { gate: 0.0, mode: CountingMode::Astm, residue: Residue::Half }
     }
 }
 
 impl RainflowParams {
+    /// Parameters with the given gate and mode, residue as half cycles.
+    pub fn new(gate: f64, mode: CountingMode) -> Self {
+        RainflowParams { gate, mode, residue: Residue::Half }
+    }
+
+    /// Same parameters with another residue rule.
+    pub fn with_residue(self, residue: Residue) -> Self {
+        RainflowParams { residue, ..self }
+    }
+
+    /// The residue rule in effect: [`Residue::Repeat`] for [`CountingMode::Closed`], else
+    /// [`residue`](Self::residue).
+    pub fn effective_residue(&self) -> Residue {
+        match self.mode {
+            CountingMode::Closed => Residue::Repeat,
+            _ => self.residue,
+        }
+    }
+
+    /// True when the pass uses the ASTM three-point rule (with the start-point rule); false for
+    /// the four-point pass, which also serves every repeated-residue count.
+    fn astm_pass(&self) -> bool {
+        self.mode == CountingMode::Astm && self.residue != Residue::Repeat
+    }
+
     /// Checks the gate is finite and non-negative.
     pub fn check(&self) -> Result<()> {
         if self.gate.is_finite() && self.gate >= 0.0 {
@@ -179,7 +240,7 @@ impl Detector {
 /// [`FatigueError::NonFiniteSample`] naming the first NaN/inf sample, or
 /// [`FatigueError::InvalidParameter`] for a negative or non-finite gate.
 pub fn reversals(samples: &[f64], gate: f64) -> Result<Vec<Reversal>> {
-    RainflowParams { gate, mode: CountingMode::Astm }.check()?;
+    RainflowParams::new(gate, CountingMode::Astm).check()?;
     check_finite("history", samples)?;
     let mut out = Vec::new();
     let mut det = Detector::new(gate);
@@ -336,6 +397,19 @@ fn push_four<S: CycleSink>(stack: &mut Vec<Reversal>, d: Reversal, sink: &mut S)
     }
 }
 
+/// Passes on full cycles only: the ASTM pass with [`Residue::Ignore`] drops the half cycles of
+/// ranges that contain the start point (they belong to the residue).
+struct FullCyclesOnly<'a, S>(&'a mut S);
+
+impl<S: CycleSink> CycleSink for FullCyclesOnly<'_, S> {
+    #[inline(always)]
+    fn accept(&mut self, cycle: Cycle) {
+        if cycle.count == 1.0 {
+            self.0.accept(cycle)
+        }
+    }
+}
+
 fn residue_half_cycles<S: CycleSink>(residue: &[Reversal], sink: &mut S) {
     for w in residue.windows(2) {
         sink.accept(Cycle::new(0.5, w[0], w[1]));
@@ -457,11 +531,13 @@ impl RainflowCounter {
         let offset = self.samples;
         self.samples += xs.len();
         let stack = &mut self.stack;
-        match self.params.mode {
-            CountingMode::Astm => detect_chunk(&mut self.det, xs, offset, |r| push_astm(stack, r, sink)),
-            CountingMode::FourPoint | CountingMode::Closed => {
-                detect_chunk(&mut self.det, xs, offset, |r| push_four(stack, r, sink))
-            }
+        if !self.params.astm_pass() {
+            detect_chunk(&mut self.det, xs, offset, |r| push_four(stack, r, sink))
+        } else if self.params.residue == Residue::Ignore {
+            let mut full = FullCyclesOnly(sink);
+            detect_chunk(&mut self.det, xs, offset, |r| push_astm(stack, r, &mut full))
+        } else {
+            detect_chunk(&mut self.det, xs, offset, |r| push_astm(stack, r, sink))
         }
     }
 
@@ -472,20 +548,27 @@ impl RainflowCounter {
         Ok(out)
     }
 
-    /// Ends the history: the pending last point joins the stack and the residue is counted —
-    /// as half cycles ([`CountingMode::Astm`], [`CountingMode::FourPoint`]) or, for
-    /// [`CountingMode::Closed`], repeated once so that it yields full cycles only.
+    /// Ends the history: the pending last point joins the stack and the residue is handled by
+    /// [`RainflowParams::effective_residue`]: counted as half cycles ([`Residue::Half`], the
+    /// default of [`CountingMode::Astm`] and [`CountingMode::FourPoint`]), dropped
+    /// ([`Residue::Ignore`]) or repeated once so that it yields full cycles only
+    /// ([`Residue::Repeat`], always for [`CountingMode::Closed`]).
     /// Returns the final residue (turning points never closed in the one-pass count).
     pub fn finish<S: CycleSink>(mut self, sink: &mut S) -> Vec<Reversal> {
+        let residue = self.params.effective_residue();
         if let Some(r) = detector_finish(&self.det) {
-            match self.params.mode {
-                CountingMode::Astm => push_astm(&mut self.stack, r, sink),
-                _ => push_four(&mut self.stack, r, sink),
+            if !self.params.astm_pass() {
+                push_four(&mut self.stack, r, sink)
+            } else if residue == Residue::Ignore {
+                push_astm(&mut self.stack, r, &mut FullCyclesOnly(sink))
+            } else {
+                push_astm(&mut self.stack, r, sink)
             }
         }
-        match self.params.mode {
-            CountingMode::Astm | CountingMode::FourPoint => residue_half_cycles(&self.stack, sink),
-            CountingMode::Closed => residue_closed(&self.stack, sink),
+        match residue {
+            Residue::Half => residue_half_cycles(&self.stack, sink),
+            Residue::Ignore => {}
+            Residue::Repeat => residue_closed(&self.stack, sink),
         }
         self.stack
     }
@@ -530,7 +613,7 @@ pub fn count_cycles_with(samples: &[f64], params: RainflowParams) -> Result<Vec<
 
 /// Closed (repeating-history) count: full cycles only, as Code_Aster does.
 pub fn count_closed(samples: &[f64]) -> Result<Vec<Cycle>> {
-    count_cycles_with(samples, RainflowParams { gate: 0.0, mode: CountingMode::Closed })
+    count_cycles_with(samples, RainflowParams::new(0.0, CountingMode::Closed))
 }
 
 /// Closed loops and residue of a four-point count.
@@ -544,7 +627,7 @@ pub struct LoopsAndResidue {
 
 /// Four-point count that returns closed loops and the residue without counting the residue.
 pub fn four_point(samples: &[f64], gate: f64) -> Result<LoopsAndResidue> {
-    let params = RainflowParams { gate, mode: CountingMode::FourPoint };
+    let params = RainflowParams::new(gate, CountingMode::FourPoint);
     let mut counter = RainflowCounter::new(params)?;
     let mut loops = Vec::new();
     counter.push(samples, &mut |c| loops.push(c))?;
@@ -603,6 +686,49 @@ mod tests {
         let mut r: Vec<f64> = c.iter().map(|c| c.range).collect();
         r.sort_by(|a, b| b.total_cmp(a));
         assert_eq!(r, vec![9.0, 7.0, 4.0, 3.0]);
+    }
+
+    fn astm_with(residue: Residue, mode: CountingMode) -> Vec<(f64, f64)> {
+        by_range(&count_cycles_with(&ASTM, RainflowParams::new(0.0, mode).with_residue(residue)).unwrap())
+    }
+
+    #[test]
+    fn astm_e1049_residue_variants_by_hand() {
+        // Half (ASTM E1049-85 Table/Fig. 6 counts): ranges 3 (0.5), 4 (1.5), 6 (0.5), 8 (1.0), 9 (0.5).
+        assert_eq!(astm_with(Residue::Half, CountingMode::Astm), vec![(3.0, 0.5), (4.0, 1.5), (6.0, 0.5), (8.0, 1.0), (9.0, 0.5)]);
+        // Ignore: the only closed loop of the pass is −1 → 3 (range 4, samples 4–5); every other
+        // range contains the start point or stays on the stack, so it is residue.
+        assert_eq!(astm_with(Residue::Ignore, CountingMode::Astm), vec![(4.0, 1.0)]);
+        assert_eq!(astm_with(Residue::Ignore, CountingMode::FourPoint), vec![(4.0, 1.0)]);
+        // Repeat, by hand: the pass closes −1 → 3; residue −2, 1, −3, 5, −4, 4, −2. Laid twice
+        // (−2, 1, −3, 5, −4, 4, −2, 1, −3, 5, −4, 4, −2) the four-point rule closes 1/−2 (range 3,
+        // enclosed by 6 and 4), then 4/−3 (7, enclosed by 8 and 8), then −4/5 (9, enclosed by 9
+        // and 9): full cycles 3, 4, 7, 9, the E1049 repeating-history count.
+        let want = vec![(3.0, 1.0), (4.0, 1.0), (7.0, 1.0), (9.0, 1.0)];
+        assert_eq!(astm_with(Residue::Repeat, CountingMode::Astm), want);
+        assert_eq!(astm_with(Residue::Repeat, CountingMode::FourPoint), want);
+        assert_eq!(astm_with(Residue::Ignore, CountingMode::Closed), want, "closed always repeats");
+    }
+
+    #[test]
+    fn short_series_residue_by_hand() {
+        // 0, 4, 1, 3, 0. ASTM: 1 → 3 closes (range 2, full); 0 → 4 contains the start point
+        // (half); 4 → 0 is left at the end (half). Ignore keeps the loop only. Repeat: residue
+        // 0, 4, 0 laid twice is 0, 4, 0, 4, 0, which closes 4 → 0 once: one full cycle of 4.
+        let h = [0.0, 4.0, 1.0, 3.0, 0.0];
+        let count = |r| by_range(&count_cycles_with(&h, RainflowParams::default().with_residue(r)).unwrap());
+        assert_eq!(count(Residue::Half), vec![(2.0, 1.0), (4.0, 1.0)]);
+        assert_eq!(count(Residue::Ignore), vec![(2.0, 1.0)]);
+        assert_eq!(count(Residue::Repeat), vec![(2.0, 1.0), (4.0, 1.0)]);
+        let half: Vec<f64> =
+            count_cycles_with(&h, RainflowParams::default()).unwrap().iter().map(|c| c.count).collect();
+        assert_eq!(half, vec![1.0, 0.5, 0.5]);
+        let rep: Vec<f64> = count_cycles_with(&h, RainflowParams::default().with_residue(Residue::Repeat))
+            .unwrap()
+            .iter()
+            .map(|c| c.count)
+            .collect();
+        assert_eq!(rep, vec![1.0, 1.0]);
     }
 
     #[test]
@@ -828,9 +954,10 @@ mod tests {
         }
 
         #[test]
-        fn chunked_streaming_equals_one_pass(h in history(), cuts in prop::collection::vec(0usize..60, 0..6), gate in 0.0f64..3.0, mode in 0u8..3) {
+        fn chunked_streaming_equals_one_pass(h in history(), cuts in prop::collection::vec(0usize..60, 0..6), gate in 0.0f64..3.0, mode in 0u8..3, residue in 0u8..3) {
             let mode = [CountingMode::Astm, CountingMode::FourPoint, CountingMode::Closed][mode as usize];
-            let params = RainflowParams { gate, mode };
+            let residue = [Residue::Half, Residue::Ignore, Residue::Repeat][residue as usize];
+            let params = RainflowParams { gate, mode, residue };
             let one = count_cycles_with(&h, params).unwrap();
             let mut cuts: Vec<usize> = cuts.into_iter().map(|c| c.min(h.len())).collect();
             cuts.sort();
@@ -846,8 +973,26 @@ mod tests {
         }
 
         #[test]
+        fn ignore_keeps_exactly_the_full_cycles_of_half(h in history(), gate in 0.0f64..3.0, mode in 0u8..2) {
+            let mode = [CountingMode::Astm, CountingMode::FourPoint][mode as usize];
+            let half = count_cycles_with(&h, RainflowParams::new(gate, mode)).unwrap();
+            let ignore = count_cycles_with(&h, RainflowParams::new(gate, mode).with_residue(Residue::Ignore)).unwrap();
+            let full: Vec<Cycle> = half.into_iter().filter(|c| c.count == 1.0).collect();
+            prop_assert_eq!(ignore, full);
+        }
+
+        #[test]
+        fn repeat_is_the_closed_count(h in history(), gate in 0.0f64..3.0) {
+            let closed = count_cycles_with(&h, RainflowParams::new(gate, CountingMode::Closed)).unwrap();
+            for mode in [CountingMode::Astm, CountingMode::FourPoint] {
+                let rep = count_cycles_with(&h, RainflowParams::new(gate, mode).with_residue(Residue::Repeat)).unwrap();
+                prop_assert_eq!(&rep, &closed);
+            }
+        }
+
+        #[test]
         fn indices_point_at_the_cycle_values(h in history(), gate in 0.0f64..3.0) {
-            for c in count_cycles_with(&h, RainflowParams { gate, mode: CountingMode::Astm }).unwrap() {
+            for c in count_cycles_with(&h, RainflowParams::new(gate, CountingMode::Astm)).unwrap() {
                 prop_assert_eq!(h[c.start], c.from);
                 prop_assert_eq!(h[c.end], c.to);
             }

@@ -13,6 +13,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::{FatigueError, Result, check_positive};
+use super::unit::StressUnit;
 
 /// What the stress axis of a curve means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -114,6 +115,44 @@ impl SnCurve {
         }
         let m = -1.0 / b;
         Ok(Self::single(measure, m * a.log10(), m))
+    }
+
+    /// Inverse power law `N = 1/(ε·S^β)` with S in `unit` (amplitude or range as `measure`), no
+    /// knee. With S in MPa and amplitude this is Code_Aster's `D = A·S_alt^β` (A = ε).
+    ///
+    /// In Pa: N = 1/(ε·(S_Pa/u)^β) ⇒ log10 N = −log10 ε + β·log10 u − β·log10 S_Pa, u = Pa per unit.
+    ///
+    /// # Errors
+    /// ε or β not finite and positive.
+    pub fn inverse_power(epsilon: f64, beta: f64, measure: StressMeasure, unit: StressUnit) -> Result<Self> {
+        check_positive("epsilon", epsilon, "ε of N = 1/(ε·S^β) is positive (damage per cycle at S = 1 unit)")?;
+        check_positive("beta", beta, "β of N = 1/(ε·S^β) is a positive exponent (e.g. 3 to 12)")?;
+        let log_a = -epsilon.log10() + beta * unit.pa().log10();
+        Self::finite_log_a(log_a, "epsilon", epsilon)?;
+        Ok(Self::single(measure, log_a, beta))
+    }
+
+    /// `N·S^m = K` with S in `unit` (amplitude or range as `measure`), no knee. DNV-RP-C203 and
+    /// IIW write their curves this way (S the range in MPa, log10 K = log a).
+    ///
+    /// In Pa: N = K·(u/S_Pa)^m ⇒ log10 N = log10 K + m·log10 u − m·log10 S_Pa, u = Pa per unit.
+    ///
+    /// # Errors
+    /// m or K not finite and positive.
+    pub fn nsmk(m: f64, k: f64, measure: StressMeasure, unit: StressUnit) -> Result<Self> {
+        check_positive("m", m, "m of N·S^m = K is a positive inverse slope (e.g. 3 for welds, 5 to 12 for base metal)")?;
+        check_positive("K", k, "K of N·S^m = K is positive (e.g. 1.46e12 for DNV D, S range in MPa)")?;
+        let log_a = k.log10() + m * unit.pa().log10();
+        Self::finite_log_a(log_a, "K", k)?;
+        Ok(Self::single(measure, log_a, m))
+    }
+
+    fn finite_log_a(log_a: f64, name: &'static str, value: f64) -> Result<()> {
+        if log_a.is_finite() {
+            Ok(())
+        } else {
+            Err(invalid(name, value, "the curve constant overflows; check its unit"))
+        }
     }
 
     /// Code_Aster's Basquin law: the damage of one cycle is `D = A·S_alt^β` with S_alt the
@@ -228,6 +267,12 @@ impl SnCurve {
     /// Rule below the knee.
     pub fn tail(&self) -> TailRule {
         self.tail
+    }
+
+    /// True when the curve has an endurance limit: a knee with [`TailRule::Cutoff`] below it, so
+    /// cycles below [`knee_stress`](Self::knee_stress) do no damage.
+    pub fn has_endurance_limit(&self) -> bool {
+        self.tail == TailRule::Cutoff && self.knee_stress() > 0.0
     }
 
     /// Lowest slope change or endurance knee \[Pa\] in the curve's measure (for DNV the 10⁷-cycle
@@ -458,12 +503,49 @@ pub fn shigley_endurance_limit(ultimate_strength: f64, marin: &MarinFactors) -> 
 pub enum SnCurveSpec {
     /// Shigley-form Basquin `S = a·N^b`.
     Basquin {
-        /// Coefficient a \[Pa\].
+        /// Coefficient a, in `unit` (default Pa).
         a: f64,
         /// Exponent b (< 0).
         b: f64,
         /// Amplitude or range.
         measure: StressMeasure,
+        /// Unit of `a`. Default Pa.
+        #[serde(default)]
+        unit: StressUnit,
+        /// Knee life in cycles; none = no knee.
+        #[serde(default)]
+        knee_cycles: Option<f64>,
+        /// Rule below the knee (used only with `knee_cycles`).
+        #[serde(default)]
+        tail: TailRule,
+    },
+    /// Inverse power law `N = 1/(ε·S^β)`.
+    InversePower {
+        /// ε, in 1/unit^β.
+        epsilon: f64,
+        /// β (> 0).
+        beta: f64,
+        /// Amplitude or range.
+        measure: StressMeasure,
+        /// Unit of S in the formula (required: ε depends on it).
+        unit: StressUnit,
+        /// Knee life in cycles; none = no knee.
+        #[serde(default)]
+        knee_cycles: Option<f64>,
+        /// Rule below the knee (used only with `knee_cycles`).
+        #[serde(default)]
+        tail: TailRule,
+    },
+    /// `N·S^m = K`.
+    Nsmk {
+        /// Inverse slope m (> 0).
+        m: f64,
+        /// K, in unit^m.
+        k: f64,
+        /// Amplitude or range.
+        measure: StressMeasure,
+        /// Unit of S in the formula (required: K depends on it).
+        unit: StressUnit,
         /// Knee life in cycles; none = no knee.
         #[serde(default)]
         knee_cycles: Option<f64>,
@@ -508,12 +590,14 @@ impl SnCurveSpec {
     /// Checks the spec and builds the canonical curve.
     pub fn build(&self) -> Result<SnCurve> {
         match self {
-            SnCurveSpec::Basquin { a, b, measure, knee_cycles, tail } => {
-                let c = SnCurve::basquin(*a, *b, *measure)?;
-                match knee_cycles {
-                    Some(n) => c.with_knee_cycles(*n, *tail),
-                    None => Ok(c),
-                }
+            SnCurveSpec::Basquin { a, b, measure, unit, knee_cycles, tail } => {
+                with_knee(SnCurve::basquin(unit.to_pa(*a), *b, *measure)?, *knee_cycles, *tail)
+            }
+            SnCurveSpec::InversePower { epsilon, beta, measure, unit, knee_cycles, tail } => {
+                with_knee(SnCurve::inverse_power(*epsilon, *beta, *measure, *unit)?, *knee_cycles, *tail)
+            }
+            SnCurveSpec::Nsmk { m, k, measure, unit, knee_cycles, tail } => {
+                with_knee(SnCurve::nsmk(*m, *k, *measure, *unit)?, *knee_cycles, *tail)
             }
             SnCurveSpec::CodeAster { a_basquin, beta_basquin } => {
                 SnCurve::code_aster_basquin(*a_basquin, *beta_basquin)
@@ -525,6 +609,13 @@ impl SnCurveSpec {
             SnCurveSpec::Dnv { curve } => Ok(SnCurve::dnv(*curve)),
             SnCurveSpec::Table { measure, points, tail } => SnCurve::table(*measure, points, *tail),
         }
+    }
+}
+
+fn with_knee(c: SnCurve, knee_cycles: Option<f64>, tail: TailRule) -> Result<SnCurve> {
+    match knee_cycles {
+        Some(n) => c.with_knee_cycles(n, tail),
+        None => Ok(c),
     }
 }
 
@@ -563,6 +654,64 @@ mod tests {
         let shig = SnCurve::basquin(1.457e9, -0.085, StressMeasure::Amplitude).unwrap();
         let ca = SnCurve::code_aster_basquin(a * 10f64.powf(6.0 * beta), beta).unwrap();
         assert_relative_eq!(shig.cycles_to_failure(300e6), ca.cycles_to_failure(300e6), max_relative = 1e-9);
+    }
+
+    #[test]
+    fn three_forms_of_one_curve_give_the_same_life() {
+        // One curve, S = a·N^b with a = 910.2 MPa, b = −0.1141, amplitude. By hand:
+        //   N = (S/a)^(1/b) = a^(−1/b)·S^(1/b); with m = −1/b = 8.76424...: N·S^m = a^m = K,
+        //   and N = 1/(ε·S^β) with β = m, ε = 1/K = a^(−m).
+        // In MPa: K = 910.2^m; in Pa: K_Pa = (910.2e6)^m = K·10^(6m).
+        // As a range curve (S_r = 2·S_a): N·(S_r/2)^m = K ⇒ N·S_r^m = 2^m·K.
+        let (a_mpa, b) = (910.2f64, -0.1141f64);
+        let m = -1.0 / b;
+        let k_mpa = a_mpa.powf(m);
+        let basquin = SnCurve::basquin(a_mpa * 1e6, b, StressMeasure::Amplitude).unwrap();
+        let nsmk = SnCurve::nsmk(m, k_mpa, StressMeasure::Amplitude, StressUnit::MPa).unwrap();
+        let nsmk_pa = SnCurve::nsmk(m, k_mpa * 10f64.powf(6.0 * m), StressMeasure::Amplitude, StressUnit::Pa).unwrap();
+        let inv = SnCurve::inverse_power(1.0 / k_mpa, m, StressMeasure::Amplitude, StressUnit::MPa).unwrap();
+        let range = SnCurve::nsmk(m, 2f64.powf(m) * k_mpa, StressMeasure::Range, StressUnit::MPa).unwrap();
+        for sa in [150e6, 300e6, 600e6] {
+            // Direct formula in MPa, independent of the library's log form.
+            let n = (sa / 1e6 / a_mpa).powf(1.0 / b);
+            for c in [&basquin, &nsmk, &nsmk_pa, &inv, &range] {
+                assert_relative_eq!(c.cycles_to_failure(sa), n, max_relative = 1e-10);
+            }
+        }
+        // Code_Aster's form is the inverse power law in MPa on amplitudes.
+        let ca = SnCurve::code_aster_basquin(1.001730939e-14, 4.065).unwrap();
+        let ip = SnCurve::inverse_power(1.001730939e-14, 4.065, StressMeasure::Amplitude, StressUnit::MPa).unwrap();
+        assert_relative_eq!(ca.cycles_to_failure(500e6), ip.cycles_to_failure(500e6), max_relative = 1e-12);
+    }
+
+    #[test]
+    fn dnv_d_as_nsmk_range_in_mpa() {
+        // DNV-RP-C203 D above the knee: log N = 12.164 − 3 log Δσ[MPa], i.e. N·Δσ^3 = 10^12.164.
+        let c = SnCurve::nsmk(3.0, 10f64.powf(12.164), StressMeasure::Range, StressUnit::MPa).unwrap();
+        assert_relative_eq!(c.cycles_at(100e6), 10f64.powf(12.164) / 1e6, max_relative = 1e-12);
+        assert_relative_eq!(c.cycles_at(100e6), SnCurve::dnv(DnvCurve::D).cycles_at(100e6), max_relative = 1e-12);
+        // A knee at 1e7 with cut-off: no damage below Δσ = (10^12.164/1e7)^(1/3) = 52.64 MPa.
+        let k = c.with_knee_cycles(1e7, TailRule::Cutoff).unwrap();
+        assert!(k.has_endurance_limit());
+        assert_relative_eq!(k.knee_stress() / 1e6, (10f64.powf(12.164) / 1e7).powf(1.0 / 3.0), max_relative = 1e-12);
+        assert_eq!(k.cycles_at(50e6), f64::INFINITY);
+    }
+
+    #[test]
+    fn invalid_forms() {
+        assert!(matches!(
+            SnCurve::nsmk(0.0, 1e12, StressMeasure::Range, StressUnit::MPa),
+            Err(FatigueError::InvalidParameter { name: "m", .. })
+        ));
+        assert!(matches!(
+            SnCurve::nsmk(3.0, -1.0, StressMeasure::Range, StressUnit::MPa),
+            Err(FatigueError::InvalidParameter { name: "K", .. })
+        ));
+        assert!(matches!(
+            SnCurve::inverse_power(1e-12, f64::NAN, StressMeasure::Range, StressUnit::MPa),
+            Err(FatigueError::InvalidParameter { name: "beta", .. })
+        ));
+        assert!(!SnCurve::basquin(1e9, -0.1, StressMeasure::Amplitude).unwrap().has_endurance_limit());
     }
 
     #[test]

@@ -30,11 +30,13 @@ use std::sync::Arc;
 
 use crate::dataset::Dataset;
 use crate::dataset::units::{plain_field, si_field};
+use crate::dataset::units::field;
 use crate::fatigue::{
-    CompressiveMean, CountingMode, DamageModel, FatigueError, FibreLocation, FindleyParams, InfluenceMatrix,
-    LoadHistory, MeanStress, MeanStressMethod, NominalStressRoute, PlaneShearAmplitude, RainflowParams, ShigleyLoads,
-    SnCurve, SnCurveSpec, StressConcentration, TailRule, TransverseShear, TubeSection, count_cycles_with, findley,
-    shigley_combined, signed_von_mises,
+    ClassGrid, CompressiveMean, CountingMode, Cycle, DamageModel, FatigueError, FibreLocation, FindleyParams,
+    InfluenceMatrix, LoadHistory, MeanStress, MeanStressMethod, NominalStressRoute, PlaneShearAmplitude,
+    RainflowMatrix, RainflowParams, Residue, ShigleyLoads, SnCurve, SnCurveSpec, StressConcentration, StressMeasure,
+    StressUnit, TailRule, TransverseShear, TubeSection, count_classed, count_cycles_with, findley, shigley_combined,
+    signed_von_mises, significant,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec, TomlSource};
 
@@ -184,6 +186,57 @@ impl Default for FindleyConfig {
     }
 }
 
+/// Class grid of a location (`[locations.<name>.classes]`): class-based counting and the
+/// `rainflow_matrix` dataset. Stresses in Pa; the hysteresis filter is the location's `gate_pa`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClassesConfig {
+    /// Number of classes (1 to 10 000; 32 or 64 are common).
+    pub count: usize,
+    /// Class width \[Pa\].
+    pub width_pa: f64,
+    /// Lower limit of the first class \[Pa\]; the grid covers `[lower_pa, lower_pa + count·width_pa]`.
+    pub lower_pa: f64,
+}
+
+/// How long a sampled history lasts (the denominator of damage per hour).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DurationConvention {
+    /// n samples × the mean spacing, (t_last − t_first)·n/(n − 1): each sample stands for one
+    /// interval, so 9000 samples at 1 kHz last 9 s. The default.
+    #[default]
+    Samples,
+    /// t_last − t_first, the time span between the first and the last sample (what most other
+    /// tools use): 9000 samples at 1 kHz last 8.999 s.
+    Span,
+}
+
+impl DurationConvention {
+    /// The snake_case name written in the settings datasets.
+    pub fn name(self) -> &'static str {
+        match self {
+            DurationConvention::Samples => "samples",
+            DurationConvention::Span => "span",
+        }
+    }
+
+    /// Duration \[s\] of a history sampled at times `t` (increasing); `None` with fewer than two
+    /// samples or a zero span.
+    pub fn duration(self, t: &[f64]) -> Option<f64> {
+        match self {
+            DurationConvention::Samples => duration_from_times(t),
+            DurationConvention::Span => {
+                if t.len() < 2 {
+                    return None;
+                }
+                let span = t[t.len() - 1] - t[0];
+                (span > 0.0).then_some(span)
+            }
+        }
+    }
+}
+
 /// One `[locations.<name>]` table of a location file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -197,8 +250,10 @@ pub struct LocationConfig {
     /// FE route.
     #[serde(default)]
     pub influence: Option<InfluenceConfig>,
-    /// Ultimate tensile strength S_ut \[Pa\] (Goodman, Gerber).
-    pub ultimate_strength_pa: f64,
+    /// Ultimate tensile strength S_ut \[Pa\]; required by Goodman and Gerber, otherwise optional
+    /// (checked against a Shigley curve's own S_ut when both are given).
+    #[serde(default)]
+    pub ultimate_strength_pa: Option<f64>,
     /// Yield strength S_y \[Pa\] (Soderberg).
     #[serde(default)]
     pub yield_strength_pa: Option<f64>,
@@ -221,9 +276,19 @@ pub struct LocationConfig {
     /// Rainflow rule: `astm` (default, half cycles from the residue), `four_point`, `closed`.
     #[serde(default)]
     pub counting: CountingMode,
-    /// Hysteresis gate \[Pa\]. Default 0.
+    /// Residue rule: `half` (default), `ignore`, `repeat`. `closed` counting always repeats.
+    #[serde(default)]
+    pub residue: Option<Residue>,
+    /// Hysteresis gate \[Pa\]: excursions of at most this much are ignored. Default 0. With
+    /// `classes`, the hysteresis filter of the class-based count (often one class width).
     #[serde(default)]
     pub gate_pa: f64,
+    /// Class grid for class-based counting and the rainflow matrix; none = exact values.
+    #[serde(default)]
+    pub classes: Option<ClassesConfig>,
+    /// Duration convention: `samples` (default, n × mean spacing) or `span` (t_last − t_first).
+    #[serde(default)]
+    pub duration: DurationConvention,
 }
 
 #[derive(Debug, Clone)]
@@ -239,7 +304,10 @@ pub struct Location {
     pub name: String,
     /// The configuration it was built from.
     pub config: LocationConfig,
-    route: Route,
+    /// `None` for a location checked for a stress history given directly ([`Location::for_history`]).
+    route: Option<Route>,
+    /// Class grid \[Pa\], when counting is class-based.
+    pub classes: Option<ClassGrid>,
     /// S–N curve and mean-stress correction.
     pub model: DamageModel,
     /// Rainflow parameters.
@@ -336,8 +404,20 @@ fn refine(source: &TomlSource, name: &str, p: crate::pipeline::ConfigProblem) ->
 type KeyError = (Vec<&'static str>, String);
 
 impl Location {
-    /// Checks a location's configuration; an error names the key (relative to the location's table).
+    /// Checks a location's configuration for the stage (a stress route is required); an error
+    /// names the key (relative to the location's table).
     pub fn new(name: &str, config: LocationConfig) -> Result<Location, KeyError> {
+        Self::build(name, config, true)
+    }
+
+    /// Checks a location's configuration for a stress history given directly (`drilltwin
+    /// fatigue --column`): no stress route is needed (one that is given is checked but not used)
+    /// and S_ut only when the mean-stress correction uses it.
+    pub fn for_history(name: &str, config: LocationConfig) -> Result<Location, KeyError> {
+        Self::build(name, config, false)
+    }
+
+    fn build(name: &str, config: LocationConfig, needs_route: bool) -> Result<Location, KeyError> {
         let err = |k: &[&'static str], m: String| (k.to_vec(), m);
         let route = match (&config.nominal, &config.influence) {
             (Some(n), None) => {
@@ -366,7 +446,7 @@ impl Location {
                     };
                     return Err(err(&["nominal", key], msg));
                 }
-                Route::Nominal(route)
+                Some(Route::Nominal(route))
             }
             (None, Some(i)) => {
                 let m = InfluenceMatrix {
@@ -374,29 +454,32 @@ impl Location {
                     coefficients: vec![i.sigma_pa_per_unit_load, i.tau_pa_per_unit_load],
                 };
                 m.check().map_err(|e| err(&["influence"], e.to_string()))?;
-                Route::Influence(m)
+                Some(Route::Influence(m))
             }
             (Some(_), Some(_)) => {
                 return Err(err(&[], "give either `nominal` or `influence`, not both".into()));
             }
-            (None, None) => {
+            (None, None) if needs_route => {
                 return Err(err(
                     &[],
                     "no stress route: add a `nominal` table (OD/ID in m, K_f) or an `influence` table (Pa per unit load)"
                         .into(),
                 ));
             }
+            (None, None) => None,
         };
         let s_ut = config.ultimate_strength_pa;
-        if !(s_ut.is_finite() && s_ut > 0.0) {
+        if let Some(s_ut) = s_ut
+            && !(s_ut.is_finite() && s_ut > 0.0)
+        {
             return Err(err(&["ultimate_strength_pa"], format!("must be a positive stress in Pa, got {s_ut}")));
         }
         if let Some(sy) = config.yield_strength_pa
-            && !(sy.is_finite() && sy > 0.0 && sy <= s_ut)
+            && !(sy.is_finite() && sy > 0.0 && s_ut.is_none_or(|su| sy <= su))
         {
             return Err(err(&["yield_strength_pa"], format!("must be in Pa with 0 < S_y ≤ S_ut, got {sy}")));
         }
-        if let SnCurveSpec::Shigley { ultimate_strength, .. } = &config.sn_curve
+        if let (SnCurveSpec::Shigley { ultimate_strength, .. }, Some(s_ut)) = (&config.sn_curve, s_ut)
             && (ultimate_strength - s_ut).abs() > 1e-9 * s_ut
         {
             return Err(err(
@@ -404,14 +487,24 @@ impl Location {
                 format!("{ultimate_strength} Pa differs from the location's ultimate_strength_pa = {s_ut} Pa"),
             ));
         }
+        let needs_s_ut = |method: &str| {
+            err(
+                &["ultimate_strength_pa"],
+                format!("mean_stress = \"{method}\" needs ultimate_strength_pa (S_ut in Pa, e.g. 460e6 for 460 MPa)"),
+            )
+        };
         let mut curve = config.sn_curve.build().map_err(|e| err(&["sn_curve"], e.to_string()))?;
         if let Some(tail) = config.tail {
             curve = curve.with_tail(tail);
         }
         let method = match config.mean_stress {
             MeanStressName::None => MeanStressMethod::None,
-            MeanStressName::Goodman => MeanStressMethod::Goodman { ultimate_strength: s_ut },
-            MeanStressName::Gerber => MeanStressMethod::Gerber { ultimate_strength: s_ut },
+            MeanStressName::Goodman => {
+                MeanStressMethod::Goodman { ultimate_strength: s_ut.ok_or_else(|| needs_s_ut("goodman"))? }
+            }
+            MeanStressName::Gerber => {
+                MeanStressMethod::Gerber { ultimate_strength: s_ut.ok_or_else(|| needs_s_ut("gerber"))? }
+            }
             MeanStressName::Soderberg => match config.yield_strength_pa {
                 Some(sy) => MeanStressMethod::Soderberg { yield_strength: sy },
                 None => {
@@ -422,18 +515,152 @@ impl Location {
         };
         let model = DamageModel::new(curve, MeanStress::new(method).with_compressive_mean(config.compressive_mean))
             .map_err(|e| err(&["mean_stress"], e.to_string()))?;
-        let rainflow = RainflowParams { gate: config.gate_pa, mode: config.counting };
+        if config.counting == CountingMode::Closed
+            && let Some(r) = config.residue
+            && r != Residue::Repeat
+        {
+            return Err(err(
+                &["residue"],
+                format!(
+                    "counting = \"closed\" always repeats the residue; for residue = \"{}\" use counting = \"astm\" or \"four_point\"",
+                    r.name()
+                ),
+            ));
+        }
+        let rainflow =
+            RainflowParams::new(config.gate_pa, config.counting).with_residue(config.residue.unwrap_or_default());
         rainflow.check().map_err(|e| err(&["gate_pa"], e.to_string()))?;
         findley_params(&config.findley).check().map_err(|e| err(&["findley"], e.to_string()))?;
+        let classes = match config.classes {
+            None => None,
+            Some(c) => Some(ClassGrid::new(c.count, c.width_pa, c.lower_pa).map_err(|e| {
+                let key = match &e {
+                    FatigueError::InvalidParameter { name: "classes", .. } => "count",
+                    FatigueError::InvalidParameter { name: "class_width", .. } => "width_pa",
+                    _ => "lower_pa",
+                };
+                err(&["classes", key], e.to_string())
+            })?),
+        };
+        match config.equivalent {
+            EquivalentMethod::Findley if rainflow.effective_residue() != Residue::Half || classes.is_some() => {
+                return Err(err(
+                    &["equivalent"],
+                    "findley scans every plane with its own ASTM count (residue as half cycles, exact values): \
+                     remove `residue` and `classes`, or use signed_von_mises"
+                        .into(),
+                ));
+            }
+            EquivalentMethod::Shigley if classes.is_some() => {
+                return Err(err(
+                    &["classes"],
+                    "class-based counting applies to a counted equivalent history (signed_von_mises or a column); \
+                     shigley combines each σ cycle with τ afterwards, so its cycles are not on the grid"
+                        .into(),
+                ));
+            }
+            _ => {}
+        }
         let sn_label = sn_label(&config.sn_curve, &model.curve);
-        Ok(Location { name: name.to_string(), config, route, model, rainflow, sn_label })
+        Ok(Location { name: name.to_string(), config, route, classes, model, rainflow, sn_label })
+    }
+
+    /// The residue rule in effect (`closed` counting repeats it).
+    pub fn residue(&self) -> Residue {
+        self.rainflow.effective_residue()
+    }
+
+    /// Rainflow cycles of a counted history \[Pa\]: class-based on the location's grid when it has
+    /// one, else on exact values.
+    pub fn count(&self, history: &[f64]) -> Result<Vec<Cycle>, FatigueError> {
+        match &self.classes {
+            Some(grid) => count_classed(history, grid, self.rainflow),
+            None => count_cycles_with(history, self.rainflow),
+        }
+    }
+
+    /// The from–to rainflow matrix of `cycles` on the location's grid (`None` without classes).
+    pub fn matrix(&self, cycles: &[CycleRow]) -> Option<RainflowMatrix> {
+        let grid = self.classes?;
+        let mut m = RainflowMatrix::new(grid);
+        for c in cycles {
+            m.add(&Cycle {
+                count: c.count,
+                range: c.range,
+                mean: c.mean,
+                start: c.start,
+                end: c.end,
+                from: c.from,
+                to: c.to,
+            });
+        }
+        Some(m)
+    }
+
+    /// Warnings when a strength or the S–N curve looks like it is in another unit than the
+    /// history \[Pa\] (a factor of 10⁶ between Pa and MPa is the usual slip). Stresses in the
+    /// messages are printed in `unit` with Pa beside. Empty when everything is plausible.
+    ///
+    /// Rules: S_ut below the history's largest |stress|, or more than 10⁴ times it; the curve
+    /// giving fewer than one cycle to failure for the largest counted amplitude; the curve's
+    /// stress at 10³ cycles more than 10⁴ times the largest amplitude.
+    pub fn plausibility(&self, history: &[f64], max_range: f64, unit: StressUnit) -> Vec<String> {
+        let mut out = Vec::new();
+        let peak = history.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let f = |pa: f64| unit.format(pa, 4);
+        if let Some(su) = self.config.ultimate_strength_pa
+            && peak > 0.0
+        {
+            if su < peak {
+                out.push(format!(
+                    "ultimate_strength_pa = {su} Pa is below the largest stress of the history, {}: S_ut is in Pa — was it given in MPa?",
+                    f(peak)
+                ));
+            } else if su > 1e4 * peak {
+                out.push(format!(
+                    "the largest stress of the history, {}, is less than 1/10000 of S_ut = {}: is the history's unit right?",
+                    f(peak),
+                    f(su)
+                ));
+            }
+        }
+        let amp = 0.5 * max_range;
+        if amp > 0.0 {
+            let n = self.model.curve.cycles_to_failure(amp);
+            if n < 1.0 {
+                out.push(format!(
+                    "the S–N curve gives N = {} cycles (< 1) for the largest amplitude, {}: are the curve's constants in the unit of the history?",
+                    significant(n, 3),
+                    f(amp)
+                ));
+            }
+            let s3 = self.model.curve.amplitude_at(1e3);
+            if s3.is_finite() && s3 > 1e4 * amp {
+                out.push(format!(
+                    "the largest amplitude, {}, is less than 1/10000 of the curve's amplitude at 10³ cycles, {}: is the history's unit right?",
+                    f(amp),
+                    f(s3)
+                ));
+            }
+        }
+        out
     }
 
     /// Surface plane stress (σ normal along the axis, τ shear) \[Pa\] from the six loads.
+    ///
+    /// # Errors
+    /// A location checked with [`for_history`](Self::for_history) and no route gives
+    /// [`FatigueError::InvalidTable`].
     pub fn stresses(&self, loads: &LoadHistory<'_>) -> Result<(Vec<f64>, Vec<f64>), FatigueError> {
         let ps = match &self.route {
-            Route::Nominal(r) => r.stresses(loads)?,
-            Route::Influence(m) => m.plane_stress(loads, "sigma", "tau")?,
+            Some(Route::Nominal(r)) => r.stresses(loads)?,
+            Some(Route::Influence(m)) => m.plane_stress(loads, "sigma", "tau")?,
+            None => {
+                return Err(FatigueError::InvalidTable {
+                    what: "location",
+                    reason: format!("`{}` has no stress route (`nominal` or `influence`) for six loads", self.name),
+                });
+            }
         };
         Ok((ps.sigma, ps.tau))
     }
@@ -473,6 +700,8 @@ impl Location {
                         count: c.count,
                         start: c.start,
                         end: c.end,
+                        from: c.from,
+                        to: c.to,
                     });
                 }
                 Ok(Assessment { sigma_eq: sigma.to_vec(), cycles, damage, critical_plane_rad: None })
@@ -491,7 +720,7 @@ impl Location {
     /// Cycles and damage of an equivalent-stress history \[Pa\] given directly (the user-history
     /// command's `--column`): the location's S–N curve, mean-stress method and counting apply.
     pub fn assess_equivalent(&self, eq: Vec<f64>) -> Result<Assessment, FatigueError> {
-        let raw = count_cycles_with(&eq, self.rainflow)?;
+        let raw = self.count(&eq)?;
         let damage = self.model.damage(&raw)?;
         Ok(Assessment {
             cycles: raw.iter().map(CycleRow::from).collect(),
@@ -514,9 +743,13 @@ fn sn_label(spec: &SnCurveSpec, curve: &SnCurve) -> String {
         TailRule::Extrapolate => "extrapolate",
     };
     let knee = curve.knee_stress();
-    let knee = if knee > 0.0 { format!(", knee {:.1} MPa", knee / 1e6) } else { String::new() };
+    let knee = if knee > 0.0 { format!(", knee {}", label_stress(knee)) } else { String::new() };
     let form = match spec {
-        SnCurveSpec::Basquin { a, b, .. } => format!("basquin(a={:.1} MPa, b={b})", a / 1e6),
+        SnCurveSpec::Basquin { a, b, unit, .. } => format!("basquin(a={}, b={b})", label_stress(unit.to_pa(*a))),
+        SnCurveSpec::InversePower { epsilon, beta, unit, .. } => {
+            format!("inverse_power(epsilon={epsilon:e}, beta={beta}, S in {unit})")
+        }
+        SnCurveSpec::Nsmk { m, k, unit, .. } => format!("nsmk(m={m}, K={k:e}, S in {unit})"),
         SnCurveSpec::CodeAster { a_basquin, beta_basquin } => {
             format!("code_aster(A={a_basquin:e}, beta={beta_basquin})")
         }
@@ -533,6 +766,12 @@ fn sn_label(spec: &SnCurveSpec, curve: &SnCurve) -> String {
     format!("{form} {measure}{knee}, tail {tail}")
 }
 
+/// A stress in an S–N label: MPa with one decimal from 1 MPa up (the format of every existing
+/// label), else four significant digits in Pa, so small curves do not print as `0.0 MPa`.
+fn label_stress(pa: f64) -> String {
+    if pa.abs() >= 1e6 { format!("{:.1} MPa", pa / 1e6) } else { format!("{} Pa", significant(pa, 4)) }
+}
+
 /// One counted cycle as written to `cycles`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleRow {
@@ -546,11 +785,16 @@ pub struct CycleRow {
     pub start: usize,
     /// Sample index of the second turning point.
     pub end: usize,
+    /// Counted value at `start` \[Pa\] (a class midpoint for class-based counts; for `shigley` the
+    /// normal stress σ).
+    pub from: f64,
+    /// Counted value at `end` \[Pa\].
+    pub to: f64,
 }
 
 impl From<&crate::fatigue::Cycle> for CycleRow {
     fn from(c: &crate::fatigue::Cycle) -> Self {
-        CycleRow { range: c.range, mean: c.mean, count: c.count, start: c.start, end: c.end }
+        CycleRow { range: c.range, mean: c.mean, count: c.count, start: c.start, end: c.end, from: c.from, to: c.to }
     }
 }
 
@@ -568,9 +812,9 @@ pub struct Assessment {
 }
 
 impl Assessment {
-    /// Σ count.
+    /// Σ count; `0.0` (not `-0.0`, the empty float sum) without cycles.
     pub fn cycle_count(&self) -> f64 {
-        self.cycles.iter().map(|c| c.count).sum()
+        self.cycles.iter().fold(0.0, |a, c| a + c.count)
     }
     /// Largest range \[Pa\] (0 with no cycles).
     pub fn max_range(&self) -> f64 {
@@ -678,8 +922,11 @@ pub struct RunResult {
     pub tau: Vec<f64>,
     /// Equivalent history, cycles, damage.
     pub assessment: Assessment,
-    /// Duration \[s\].
+    /// Duration \[s\] by the location's [`DurationConvention`].
     pub duration_s: f64,
+    /// What was counted, as written in `equivalent_method`: the location's method, or `column`
+    /// for a stress history given directly.
+    pub equivalent_method: &'static str,
 }
 
 impl RunResult {
@@ -735,13 +982,13 @@ pub fn cycles_batch(r: &RunResult) -> Result<RecordBatch, arrow::error::ArrowErr
     )
 }
 
-fn methods(loc: &Location) -> [String; 3] {
-    [loc.sn_label.clone(), loc.config.mean_stress.name().to_string(), loc.config.equivalent.name().to_string()]
+fn methods(loc: &Location, r: &RunResult) -> [String; 3] {
+    [loc.sn_label.clone(), loc.config.mean_stress.name().to_string(), r.equivalent_method.to_string()]
 }
 
 /// `run_damage` rows of several results (all at known locations).
 pub fn run_damage_batch(results: &[&RunResult], set: &LocationSet) -> Result<RecordBatch, arrow::error::ArrowError> {
-    let m: Vec<[String; 3]> = results.iter().map(|r| methods(&set.locations[&r.location])).collect();
+    let m: Vec<[String; 3]> = results.iter().map(|r| methods(&set.locations[&r.location], r)).collect();
     RecordBatch::try_new(
         run_damage_schema(),
         vec![
@@ -770,7 +1017,7 @@ pub fn damage_rates_batch(results: &[&RunResult], set: &LocationSet) -> Result<R
     let mut nums: [Vec<f64>; 8] = Default::default();
     for (loc, rs) in &by_loc {
         cols.0.push(loc.to_string());
-        cols.1.push(methods(&set.locations[*loc]));
+        cols.1.push(methods(&set.locations[*loc], rs[0]));
         cols.2.push(rs.len() as i64);
         let mut rates: Vec<f64> = rs.iter().map(|r| r.damage_per_h()).collect();
         rates.sort_by(f64::total_cmp);
@@ -867,7 +1114,7 @@ pub fn run_series(
         )
         .into());
     }
-    let duration_s = duration_from_times(&t).ok_or_else(|| {
+    let duration_s = loc.config.duration.duration(&t).ok_or_else(|| {
         format!("{what}: run `{run_id}`, location `{}`: needs at least 2 samples, got {}", loc.name, t.len())
     })?;
     let history = LoadHistory {
@@ -880,7 +1127,16 @@ pub fn run_series(
     };
     let (sigma, tau) = loc.stresses(&history).map_err(ctx)?;
     let assessment = loc.assess(&sigma, &tau).map_err(ctx)?;
-    Ok(RunResult { run_id: run_id.to_string(), location: loc.name.clone(), t, sigma, tau, assessment, duration_s })
+    Ok(RunResult {
+        run_id: run_id.to_string(),
+        location: loc.name.clone(),
+        t,
+        sigma,
+        tau,
+        assessment,
+        duration_s,
+        equivalent_method: loc.config.equivalent.name(),
+    })
 }
 
 /// The `fatigue` stage.
@@ -910,7 +1166,8 @@ impl FatigueStage {
     }
 }
 
-const OUTPUTS: [&str; 4] = ["stress_history", "cycles", "damage_rates", "run_damage"];
+const OUTPUTS: [&str; 6] =
+    ["stress_history", "cycles", "damage_rates", "run_damage", "rainflow_matrix", "fatigue_settings"];
 
 impl Stage for FatigueStage {
     fn name(&self) -> &str {
@@ -944,7 +1201,10 @@ impl Stage for FatigueStage {
             ctx.writer("cycles", cycles_schema(), &["label"])?,
             ctx.writer("damage_rates", damage_rates_schema(), &["label"])?,
             ctx.writer("run_damage", run_damage_schema(), &["label"])?,
+            ctx.writer("rainflow_matrix", rainflow_matrix_schema(), &["label"])?,
         ];
+        // Per location: the largest |stress| and range over every run, for the unit check.
+        let mut extremes: BTreeMap<String, (f64, f64)> = BTreeMap::new();
         let mut seen_locations = BTreeSet::new();
         let mut used = 0usize;
         let bar = crate::progress::bar(labels.len() as u64, "fatigue");
@@ -966,11 +1226,18 @@ impl Stage for FatigueStage {
             for r in &results {
                 writers[0].write(&[label], &stress_history_batch(r)?)?;
                 writers[1].write(&[label], &cycles_batch(r)?)?;
+                writers[4].write(&[label], &rainflow_matrix_batch(r, &self.set.locations[&r.location])?)?;
+                let peak = r.assessment.sigma_eq.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                let e = extremes.entry(r.location.clone()).or_insert((0.0, 0.0));
+                *e = (e.0.max(peak), e.1.max(r.assessment.max_range()));
             }
             let refs: Vec<&RunResult> = results.iter().collect();
             if !refs.is_empty() {
                 writers[2].write(&[label], &damage_rates_batch(&refs, &self.set)?)?;
                 writers[3].write(&[label], &run_damage_batch(&refs, &self.set)?)?;
+                // A label whose runs count no cycle still gets a (zero-row) file with the schema.
+                writers[1].ensure_file(&[label])?;
+                writers[4].ensure_file(&[label])?;
             }
             bar.inc(1);
         }
@@ -992,8 +1259,20 @@ impl Stage for FatigueStage {
                 configured
             );
         }
-        let [a, b, c, d] = writers;
-        for w in [a, b, c, d] {
+        let mut settings = Vec::new();
+        for (name, (peak, max_range)) in &extremes {
+            let loc = &self.set.locations[name];
+            for w in loc.plausibility(&[*peak], *max_range, StressUnit::MPa) {
+                tracing::warn!("{}: location `{name}`: {w}", self.set.file.display());
+            }
+            settings.push((loc, StressUnit::Pa, loc.config.equivalent.name()));
+        }
+        let mut w = ctx.writer("fatigue_settings", settings_schema(), &[])?;
+        w.write(&[], &settings_batch(&settings)?)?;
+        w.ensure_file(&[])?;
+        ctx.commit(w)?;
+        let [a, b, c, d, e] = writers;
+        for w in [a, b, c, d, e] {
             ctx.commit(w)?;
         }
         Ok(())
@@ -1023,4 +1302,141 @@ fn read_label(
         }
     }
     Ok(out)
+}
+
+/// Schema of `rainflow_matrix` (and `user_rainflow_matrix`): the from–to rainflow matrix of each
+/// (run, location) with a class grid, in long form, one row per non-empty cell. Pivot on
+/// (`from_pa`, `to_pa`) for the from–to matrix; sum `count` over equal (`range_pa`, `mean_pa`)
+/// for the range–mean matrix.
+pub fn rainflow_matrix_schema() -> SchemaRef {
+    Arc::new(Schema::new(vec![
+        plain_field("run_id", DataType::Utf8, "simulation run (or input file for user histories)"),
+        plain_field("location", DataType::Utf8, "monitored location name"),
+        plain_field("from_class", DataType::Int64, "class of the first turning point, 0-based from the lower limit"),
+        plain_field("to_class", DataType::Int64, "class of the second turning point"),
+        si_field("from_pa", DataType::Float64, "midpoint of the from class"),
+        si_field("to_pa", DataType::Float64, "midpoint of the to class"),
+        si_field("range_pa", DataType::Float64, "range of the cell: |to_class - from_class| x class width"),
+        si_field("mean_pa", DataType::Float64, "mean of the cell: (from_pa + to_pa)/2"),
+        plain_field("count", DataType::Float64, "sum of cycle counts in the cell (full 1.0, half 0.5)"),
+        plain_field("damage", DataType::Float64, "Miner damage of the cell's cycles (at the class midpoints)"),
+    ]))
+}
+
+/// `rainflow_matrix` rows of one result (zero rows when the location has no class grid).
+pub fn rainflow_matrix_batch(r: &RunResult, loc: &Location) -> Result<RecordBatch, StageError> {
+    let cells: Vec<_> = match loc.matrix(&r.assessment.cycles) {
+        Some(m) => {
+            let g = *m.grid();
+            m.cells().map(|c| (c, g)).collect()
+        }
+        None => Vec::new(),
+    };
+    let n = cells.len();
+    let mut damage = Vec::with_capacity(n);
+    for (c, g) in &cells {
+        let d = loc.model.damage_of(c.count, 0.5 * c.range(g), c.mean(g)).map_err(|e| {
+            format!("run `{}`, location `{}`: rainflow matrix cell {}→{}: {e}", r.run_id, loc.name, c.from_class, c.to_class)
+        })?;
+        damage.push(d);
+    }
+    Ok(RecordBatch::try_new(
+        rainflow_matrix_schema(),
+        vec![
+            strings(std::iter::repeat_n(r.run_id.clone(), n)),
+            strings(std::iter::repeat_n(r.location.clone(), n)),
+            Arc::new(Int64Array::from(cells.iter().map(|(c, _)| c.from_class as i64).collect::<Vec<_>>())),
+            Arc::new(Int64Array::from(cells.iter().map(|(c, _)| c.to_class as i64).collect::<Vec<_>>())),
+            floats(cells.iter().map(|(c, g)| c.from_value(g))),
+            floats(cells.iter().map(|(c, g)| c.to_value(g))),
+            floats(cells.iter().map(|(c, g)| c.range(g))),
+            floats(cells.iter().map(|(c, g)| c.mean(g))),
+            floats(cells.iter().map(|(c, _)| c.count)),
+            floats(damage),
+        ],
+    )?)
+}
+
+/// Schema of `fatigue_settings` (and `user_settings`): one row per assessed location, the
+/// settings that produced its cycles and damage.
+pub fn settings_schema() -> SchemaRef {
+    let opt = |name: &str, t: DataType, unit: Option<&str>, d: &str| field(name, t, true, unit, d);
+    Arc::new(Schema::new(vec![
+        plain_field("location", DataType::Utf8, "monitored location name"),
+        plain_field("equivalent_method", DataType::Utf8, "what was counted: signed_von_mises, shigley, findley or column"),
+        plain_field("history_unit", DataType::Utf8, "unit the counted history was given in (stage: Pa from loads)"),
+        plain_field("sn_curve", DataType::Utf8, "S-N curve used (as in run_damage.sn_curve)"),
+        plain_field("sn_measure", DataType::Utf8, "amplitude or range: what the curve's stress axis means"),
+        opt("sn_knee_pa", DataType::Float64, Some("Pa"), "knee stress of the curve in its measure; null without knee"),
+        plain_field("tail", DataType::Utf8, "rule below the knee: cutoff, haibach or extrapolate"),
+        plain_field("mean_stress_method", DataType::Utf8, "mean-stress correction"),
+        plain_field("compressive_mean", DataType::Utf8, "no_credit or formula"),
+        opt("ultimate_strength_pa", DataType::Float64, Some("Pa"), "S_ut; null when not given"),
+        opt("yield_strength_pa", DataType::Float64, Some("Pa"), "S_y; null when not given"),
+        plain_field("counting", DataType::Utf8, "rainflow rule: astm, four_point or closed"),
+        plain_field("residue", DataType::Utf8, "residue rule in effect: half, ignore or repeat"),
+        si_field("gate_pa", DataType::Float64, "hysteresis gate: excursions of at most this are ignored"),
+        opt("class_count", DataType::Int64, None, "number of classes; null when counting on exact values"),
+        opt("class_width_pa", DataType::Float64, Some("Pa"), "class width; null without classes"),
+        opt("class_lower_pa", DataType::Float64, Some("Pa"), "lower limit of the first class; null without classes"),
+        plain_field("duration_convention", DataType::Utf8, "samples (n x mean spacing) or span (t_last - t_first)"),
+    ]))
+}
+
+/// `fatigue_settings` rows, one per location, with the unit the history was given in and the
+/// equivalent method actually used.
+pub fn settings_batch(rows: &[(&Location, StressUnit, &str)]) -> Result<RecordBatch, arrow::error::ArrowError> {
+    let st = |f: &dyn Fn(&Location, StressUnit, &str) -> String| -> ArrayRef {
+        strings(rows.iter().map(|(l, u, e)| f(l, *u, e)))
+    };
+    let opt = |v: Vec<Option<f64>>| -> ArrayRef { Arc::new(Float64Array::from(v)) };
+    let tail = |t: TailRule| match t {
+        TailRule::Cutoff => "cutoff",
+        TailRule::Haibach => "haibach",
+        TailRule::Extrapolate => "extrapolate",
+    };
+    RecordBatch::try_new(
+        settings_schema(),
+        vec![
+            st(&|l, _, _| l.name.clone()),
+            st(&|_, _, e| e.to_string()),
+            st(&|_, u, _| u.symbol().to_string()),
+            st(&|l, _, _| l.sn_label.clone()),
+            st(&|l, _, _| {
+                match l.model.curve.measure() {
+                    StressMeasure::Amplitude => "amplitude",
+                    StressMeasure::Range => "range",
+                }
+                .to_string()
+            }),
+            opt(rows.iter().map(|(l, _, _)| Some(l.model.curve.knee_stress()).filter(|k| *k > 0.0)).collect()),
+            st(&|l, _, _| tail(l.model.curve.tail()).to_string()),
+            st(&|l, _, _| l.config.mean_stress.name().to_string()),
+            st(&|l, _, _| {
+                match l.config.compressive_mean {
+                    CompressiveMean::NoCredit => "no_credit",
+                    CompressiveMean::Formula => "formula",
+                }
+                .to_string()
+            }),
+            opt(rows.iter().map(|(l, _, _)| l.config.ultimate_strength_pa).collect()),
+            opt(rows.iter().map(|(l, _, _)| l.config.yield_strength_pa).collect()),
+            st(&|l, _, _| {
+                match l.config.counting {
+                    CountingMode::Astm => "astm",
+                    CountingMode::FourPoint => "four_point",
+                    CountingMode::Closed => "closed",
+                }
+                .to_string()
+            }),
+            st(&|l, _, _| l.residue().name().to_string()),
+            floats(rows.iter().map(|(l, _, _)| l.rainflow.gate)),
+            Arc::new(Int64Array::from(
+                rows.iter().map(|(l, _, _)| l.classes.map(|g| g.count() as i64)).collect::<Vec<_>>(),
+            )),
+            opt(rows.iter().map(|(l, _, _)| l.classes.map(|g| g.width())).collect()),
+            opt(rows.iter().map(|(l, _, _)| l.classes.map(|g| g.lower())).collect()),
+            st(&|l, _, _| l.config.duration.name().to_string()),
+        ],
+    )
 }
