@@ -1,35 +1,99 @@
 //! `drilltwin fatigue`: without `--input`, runs the pipeline's fatigue stage; with `--input`,
-//! assesses one user history (a stress column, or six load columns with a location) and writes
-//! `user_cycles` and `user_damage` under `--out`.
+//! assesses one user history (a stress column, or six load columns with a stress route) and
+//! writes `user_cycles`, `user_damage`, `user_rainflow_matrix` and `user_settings` under `--out`.
+//!
+//! Everything a location file sets can be given by flags instead (or on top: a flag overrides
+//! the location's key), so a stress history can be assessed from flags alone. Flags only build a
+//! [`LocationConfig`]; the checks are the location file's (one validation path).
+
+mod load_file;
 
 use anyhow::{Context, bail};
-use arrow::array::RecordBatch;
-use arrow::datatypes::{DataType, Field, Schema};
-use std::io::{BufRead, BufReader};
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
 
 use drilltwin::dataset::hash::file_sha256;
-use drilltwin::dataset::{Dataset, DatasetWriter, InputRef, Provenance};
-use drilltwin::pipeline::OutputLock;
+use drilltwin::dataset::{DatasetWriter, InputRef, Provenance};
+use drilltwin::fatigue::{
+    FatigueError, LoadHistory, SnCurveSpec, StressMeasure, StressUnit, TailRule, scientific,
+    significant,
+};
+use drilltwin::pipeline::{OutputLock, TomlSource};
 use drilltwin::stages::fatigue::{
-    LOAD_COLUMNS, LocationSet, RunResult, cycles_batch, cycles_schema, f64_column, run_damage_batch, run_damage_schema,
-    run_series,
+    Assessment, ClassesConfig, EquivalentMethod, FindleyConfig, LOAD_COLUMNS, Location, LocationConfig, LocationSet, RunResult,
+    cycles_batch, cycles_schema, location_error, parse_location_configs, rainflow_matrix_batch,
+    rainflow_matrix_schema, run_damage_batch, run_damage_schema, settings_batch, settings_schema,
 };
 
 use super::Global;
 use super::stage::{PipelineArg, run_stage};
+use load_file::{LoadTable, ReadOptions};
 
 /// Unit of a `--column` stress history.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-pub enum StressUnit {
+pub enum UnitArg {
     /// Pascal.
     #[value(name = "Pa", alias = "pa")]
     Pa,
-    /// Megapascal.
+    /// Kilopascal.
+    #[value(name = "kPa", alias = "kpa")]
+    KPa,
+    /// Megapascal (N/mm²).
     #[value(name = "MPa", alias = "mpa")]
     MPa,
+    /// Gigapascal.
+    #[value(name = "GPa", alias = "gpa")]
+    GPa,
+}
+
+impl UnitArg {
+    fn unit(self) -> StressUnit {
+        match self {
+            UnitArg::Pa => StressUnit::Pa,
+            UnitArg::KPa => StressUnit::KPa,
+            UnitArg::MPa => StressUnit::MPa,
+            UnitArg::GPa => StressUnit::GPa,
+        }
+    }
+}
+
+/// A stress typed on the command line: a number with an optional unit (`460MPa`, `460e6Pa`,
+/// `460 MPa`); a bare number is in the unit of the history (`--unit`, Pa for loads).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StressValue {
+    value: f64,
+    unit: Option<StressUnit>,
+}
+
+impl StressValue {
+    fn pa(self, history: StressUnit) -> f64 {
+        self.unit.unwrap_or(history).to_pa(self.value)
+    }
+}
+
+fn parse_stress(s: &str) -> Result<StressValue, String> {
+    let t = s.trim();
+    let split = t.find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E').unwrap_or(t.len());
+    // `e` may start a unit only if it is not an exponent: units here start with P, k, M or G.
+    let (num, unit) = t.split_at(split);
+    let value: f64 = num.trim().parse().map_err(|_| {
+        format!("`{s}` is not a stress: give a number with an optional unit, e.g. 460MPa, 460e6Pa or 460")
+    })?;
+    if !value.is_finite() {
+        return Err(format!("`{s}` is not finite"));
+    }
+    let unit = match unit.trim() {
+        "" => None,
+        u => Some(StressUnit::from_symbol(u).ok_or_else(|| format!("unknown stress unit `{u}` in `{s}`; use Pa, kPa, MPa or GPa"))?),
+    };
+    Ok(StressValue { value, unit })
+}
+
+/// A serde (snake_case) name checked by clap's possible values, as the domain enum.
+fn named<T: DeserializeOwned>(s: &str) -> T {
+    serde_json::from_value(serde_json::Value::String(s.to_string())).expect("value checked by clap")
 }
 
 /// Arguments of `fatigue`.
@@ -37,147 +101,606 @@ pub enum StressUnit {
 pub struct Args {
     #[command(flatten)]
     pipeline: PipelineArg,
-    /// A user history to assess (.csv with a header row, or .parquet) instead of running the stage.
+    /// A user history to assess instead of running the stage: Parquet (recognised by content),
+    /// a Parquet dataset directory, CSV, or whitespace-separated text (`t x` columns).
     #[arg(long)]
     input: Option<PathBuf>,
     /// Column holding an equivalent stress history; without it the six load columns are read.
+    /// For a file without header row the columns are named 1, 2, … .
     #[arg(long, requires = "input")]
     column: Option<String>,
-    /// Unit of `--column`.
+    /// Unit of `--column` (and of bare numbers given to stress flags).
     #[arg(long, value_enum, default_value = "Pa", requires = "column")]
-    unit: StressUnit,
+    unit: UnitArg,
     /// The six load columns (bending_x, bending_y, shear_x, shear_y, axial, torque; N·m and N).
     #[arg(long, value_delimiter = ',', num_args = 6, requires = "input", conflicts_with = "column",
           default_values_t = LOAD_COLUMNS.map(String::from))]
     load_columns: Vec<String>,
-    /// Location file with the S–N curve, mean-stress method and (for loads) the stress route.
+    /// Location file with the S–N curve, mean-stress method, counting and (for loads) the
+    /// stress route. Optional with --column: flags can give everything.
     #[arg(long, requires = "input")]
     location: Option<PathBuf>,
-    /// Location of that file to use.
+    /// Location of that file to use (may be omitted when the file has one); without --location,
+    /// the name written in the outputs (default `user`).
     #[arg(long, requires = "input")]
     location_name: Option<String>,
-    /// Sample rate of the history [Hz] (duration = samples / rate).
+    /// Sample rate of the history [Hz] (sample k at t = k / rate).
     #[arg(long, requires = "input", conflicts_with = "time_column")]
     sample_rate_hz: Option<f64>,
-    /// Time column [s] (duration = samples × mean spacing).
+    /// Time column [s]; it must increase from row to row.
     #[arg(long, requires = "input")]
     time_column: Option<String>,
+    /// The text file has no header row: its first line is data (default: detected).
+    #[arg(long, requires = "input")]
+    no_header: bool,
+    /// Skip blank lines inside the data (default: a blank line is an error naming it).
+    #[arg(long, requires = "input")]
+    skip_blank_lines: bool,
+    /// Drop a row whose time equals the previous row's (the first of each repeated time is kept;
+    /// the count is printed). Default: a repeated time is an error naming the row.
+    #[arg(long, requires = "time_column")]
+    drop_duplicate_times: bool,
+    /// Duration convention for damage per hour: samples (n × mean spacing, the default) or
+    /// span (t_last − t_first).
+    #[arg(long, requires = "input", value_parser = ["samples", "span"])]
+    duration: Option<String>,
+    /// Rainflow rule (overrides the location's `counting`).
+    #[arg(long, requires = "input", value_parser = ["astm", "four_point", "closed"])]
+    counting: Option<String>,
+    /// Residue: half (half cycles, the default), ignore, or repeat (the history repeated once,
+    /// so the residue closes into full cycles).
+    #[arg(long, requires = "input", value_parser = ["half", "ignore", "repeat"])]
+    residue: Option<String>,
+    /// Hysteresis filter: excursions of at most this are ignored (a stress: 10MPa, or a bare
+    /// number in the history's unit). With classes, often one class width.
+    #[arg(long, requires = "input", value_parser = parse_stress, allow_hyphen_values = true)]
+    hysteresis: Option<StressValue>,
+    /// Class-based counting: number of classes (with --class-width and --class-lower).
+    #[arg(long, requires = "input", requires = "class_width", requires = "class_lower")]
+    classes: Option<usize>,
+    /// Class width (a stress).
+    #[arg(long, requires = "classes", value_parser = parse_stress)]
+    class_width: Option<StressValue>,
+    /// Lower limit of the first class (a stress); the grid covers lower … lower + classes × width.
+    #[arg(long, requires = "classes", value_parser = parse_stress, allow_hyphen_values = true)]
+    class_lower: Option<StressValue>,
+    /// S–N form: basquin (S = a·N^b), inverse_power (N = 1/(ε·S^β)), nsmk (N·S^m = K), dnv.
+    #[arg(long, requires = "input", value_parser = ["basquin", "inverse_power", "nsmk", "dnv"])]
+    sn_curve: Option<String>,
+    /// Basquin a: the stress at N = 1 in --sn-unit.
+    #[arg(long, requires = "sn_curve")]
+    sn_a: Option<f64>,
+    /// Basquin b (< 0).
+    #[arg(long, requires = "sn_curve", allow_hyphen_values = true)]
+    sn_b: Option<f64>,
+    /// ε of N = 1/(ε·S^β), in 1/unit^β.
+    #[arg(long, requires = "sn_curve")]
+    sn_epsilon: Option<f64>,
+    /// β of N = 1/(ε·S^β).
+    #[arg(long, requires = "sn_curve")]
+    sn_beta: Option<f64>,
+    /// m of N·S^m = K.
+    #[arg(long, requires = "sn_curve")]
+    sn_m: Option<f64>,
+    /// K of N·S^m = K, in unit^m.
+    #[arg(long, requires = "sn_curve")]
+    sn_k: Option<f64>,
+    /// What S means in the formula: amplitude or range (required with basquin, inverse_power, nsmk).
+    #[arg(long, requires = "sn_curve", value_parser = ["amplitude", "range"])]
+    sn_measure: Option<String>,
+    /// Unit of S in the formula (required with basquin, inverse_power, nsmk: the constants depend on it).
+    #[arg(long, requires = "sn_curve", value_enum)]
+    sn_unit: Option<UnitArg>,
+    /// DNV-RP-C203 curve in air (with --sn-curve dnv).
+    #[arg(long, requires = "sn_curve", value_parser = ["B1", "D", "F1", "W3"])]
+    dnv_curve: Option<String>,
+    /// Knee of the curve at this many cycles (with --sn-curve); none = one power law.
+    #[arg(long, requires = "sn_curve")]
+    knee_cycles: Option<f64>,
+    /// Rule below the knee: cutoff, haibach, extrapolate (overrides the location's `tail`).
+    #[arg(long, requires = "input", value_parser = ["cutoff", "haibach", "extrapolate"])]
+    tail: Option<String>,
+    /// Mean-stress correction (overrides the location's; required without --location).
+    #[arg(long, requires = "input", value_parser = ["none", "goodman", "gerber", "soderberg", "swt"])]
+    mean_stress: Option<String>,
+    /// S_ut (a stress: 460MPa) for Goodman and Gerber.
+    #[arg(long, requires = "input", value_parser = parse_stress)]
+    ultimate_strength: Option<StressValue>,
+    /// S_y (a stress) for Soderberg.
+    #[arg(long, requires = "input", value_parser = parse_stress)]
+    yield_strength: Option<StressValue>,
+    /// Compressive means: no_credit (treated as 0, default) or formula.
+    #[arg(long, requires = "input", value_parser = ["no_credit", "formula"])]
+    compressive_mean: Option<String>,
     /// Dataset name for the cycles under --out.
     #[arg(long, default_value = "user_cycles", requires = "input")]
     cycles_dataset: String,
     /// Dataset name for the damage summary under --out.
     #[arg(long, default_value = "user_damage", requires = "input")]
     damage_dataset: String,
+    /// Dataset name for the rainflow matrix under --out (zero rows without classes).
+    #[arg(long, default_value = "user_rainflow_matrix", requires = "input")]
+    matrix_dataset: String,
+    /// Dataset name for the settings used under --out.
+    #[arg(long, default_value = "user_settings", requires = "input")]
+    settings_dataset: String,
 }
+
+/// Location keys and the flags that set them, for error messages.
+const KEY_FLAGS: [(&str, &str); 12] = [
+    ("sn_curve", "--sn-curve …"),
+    ("tail", "--tail"),
+    ("mean_stress", "--mean-stress"),
+    ("ultimate_strength_pa", "--ultimate-strength"),
+    ("yield_strength_pa", "--yield-strength"),
+    ("compressive_mean", "--compressive-mean"),
+    ("counting", "--counting"),
+    ("residue", "--residue"),
+    ("gate_pa", "--hysteresis"),
+    ("classes", "--classes, --class-width, --class-lower"),
+    ("duration", "--duration"),
+    ("equivalent", "--column"),
+];
 
 /// Runs the stage, or assesses a user history.
 pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     let Some(input) = args.input.clone() else {
         return run_stage(global, args.pipeline.source()?, "fatigue");
     };
-    let (Some(loc_file), Some(loc_name)) = (&args.location, &args.location_name) else {
-        bail!("--input needs --location FILE and --location-name NAME (they give the S–N curve and methods)");
-    };
-    let set = LocationSet::from_path(loc_file)?;
-    let loc = set.locations.get(loc_name).with_context(|| {
-        format!("{}: no location `{loc_name}`; it defines {:?}", loc_file.display(), set.locations.keys())
-    })?;
-    let table = read_table(&input)?;
+    let history_unit = if args.column.is_some() { args.unit.unit() } else { StressUnit::Pa };
+    let display_unit = if args.column.is_some() { history_unit } else { StressUnit::MPa };
+    let names = [&args.cycles_dataset, &args.damage_dataset, &args.matrix_dataset, &args.settings_dataset];
+    for (i, a) in names.iter().enumerate() {
+        if names[..i].contains(a) {
+            bail!("the output dataset names must differ; `{a}` is given twice");
+        }
+    }
+    let (loc, source_file) = location(&args, history_unit)?;
+    let table = LoadTable::read(&input, ReadOptions { no_header: args.no_header, skip_blank_lines: args.skip_blank_lines })?;
     let what = input.display().to_string();
-    let rows = table.num_rows();
-    let t: Vec<f64> = match (&args.time_column, args.sample_rate_hz) {
-        (Some(tc), _) => f64_column(&table, tc, &what).map_err(anyhow::Error::from_boxed)?,
+    let mut notes = table.notes.clone();
+
+    // Time base: the rows kept and their times.
+    let (t, rows): (Vec<f64>, Vec<usize>) = match (&args.time_column, args.sample_rate_hz) {
+        (Some(tc), _) => {
+            let t = table.column(tc)?;
+            let (keep, dropped) = check_times(&table, &what, tc, &t, args.drop_duplicate_times)?;
+            if let Some(first) = dropped.first() {
+                notes.push(format!(
+                    "dropped {} row{} with a repeated time (first at {})",
+                    dropped.len(),
+                    if dropped.len() == 1 { "" } else { "s" },
+                    table.place(*first)
+                ));
+            }
+            (keep.iter().map(|&k| t[k]).collect(), keep)
+        }
         (None, Some(fs)) => {
             if !(fs.is_finite() && fs > 0.0) {
                 bail!("--sample-rate-hz must be a positive rate in Hz, got {fs}");
             }
-            (0..rows).map(|k| k as f64 / fs).collect()
+            ((0..table.rows()).map(|k| k as f64 / fs).collect(), (0..table.rows()).collect())
         }
         (None, None) => bail!("give --sample-rate-hz F or --time-column NAME so damage per hour can be computed"),
     };
+    let pick = |v: Vec<f64>| -> Vec<f64> { rows.iter().map(|&k| v[k]).collect() };
+    let duration_s = loc.config.duration.duration(&t).with_context(|| {
+        format!("{what}: needs at least 2 samples with increasing time to have a duration, got {}", t.len())
+    })?;
     let run_id = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    // Errors of the counting name the row of the file (after dropped rows).
+    let at_row = |e: FatigueError| -> anyhow::Error {
+        match e {
+            FatigueError::OutsideClasses { index, value, lower, upper } => anyhow::anyhow!(
+                "{what} {}: the counted stress {} is outside the class grid {} … {}; lower --class-lower or add classes",
+                table.place(rows[index]),
+                display_unit.format(value, 6),
+                display_unit.format(lower, 6),
+                display_unit.format(upper, 6)
+            ),
+            FatigueError::NonFiniteSample { index, .. } => {
+                anyhow::anyhow!("{what} {}: {e}", table.place(rows.get(index).copied().unwrap_or(index)))
+            }
+            e => anyhow::anyhow!("{what}: location `{}`: {e}", loc.name),
+        }
+    };
     let result: RunResult = match &args.column {
         Some(col) => {
-            let scale = match args.unit {
-                StressUnit::Pa => 1.0,
-                StressUnit::MPa => 1e6,
-            };
-            let stress = f64_column(&table, col, &what).map_err(anyhow::Error::from_boxed)?;
-            if let Some(k) = stress.iter().position(|x| !x.is_finite()) {
-                bail!(
-                    "{what}: column `{col}` row {k} (data row {}, line {} of a CSV) is {}; remove or interpolate it",
-                    k,
-                    k + 2,
-                    stress[k]
-                );
+            let eq: Vec<f64> = pick(table.column(col)?).iter().map(|x| history_unit.to_pa(*x)).collect();
+            let assessment = loc.assess_equivalent(eq.clone()).map_err(at_row)?;
+            let n = eq.len();
+            RunResult {
+                run_id,
+                location: loc.name.clone(),
+                t,
+                sigma: eq,
+                tau: vec![0.0; n],
+                assessment,
+                duration_s,
+                equivalent_method: "column",
             }
-            let eq: Vec<f64> = stress.iter().map(|x| x * scale).collect();
-            let duration_s = drilltwin::stages::fatigue::duration_from_times(&t)
-                .with_context(|| format!("{what}: needs at least 2 samples with increasing time"))?;
-            let assessment = loc.assess_equivalent(eq.clone())?;
-            RunResult { run_id, location: loc.name.clone(), t, sigma: eq, tau: vec![0.0; rows], assessment, duration_s, equivalent_method: "column" }
         }
         None => {
             let mut loads: [Vec<f64>; 6] = Default::default();
             for (slot, col) in loads.iter_mut().zip(&args.load_columns) {
-                *slot = f64_column(&table, col, &what).map_err(anyhow::Error::from_boxed)?;
-                if let Some(k) = slot.iter().position(|x| !x.is_finite()) {
-                    bail!(
-                        "{what}: column `{col}` row {k} (line {} of a CSV) is {}; remove or interpolate it",
-                        k + 2,
-                        slot[k]
-                    );
-                }
+                *slot = pick(table.column(col)?);
             }
-            run_series(loc, &run_id, t, &loads, &what).map_err(anyhow::Error::from_boxed)?
+            let history = LoadHistory {
+                bending_x: &loads[0],
+                bending_y: &loads[1],
+                shear_x: &loads[2],
+                shear_y: &loads[3],
+                axial: &loads[4],
+                torque: &loads[5],
+            };
+            let (sigma, tau) = loc.stresses(&history).map_err(at_row)?;
+            let assessment: Assessment = loc.assess(&sigma, &tau).map_err(at_row)?;
+            RunResult {
+                run_id,
+                location: loc.name.clone(),
+                t,
+                sigma,
+                tau,
+                assessment,
+                duration_s,
+                equivalent_method: loc.config.equivalent.name(),
+            }
         }
     };
-    write_outputs(global, &args, &input, loc_file, &set, &result)?;
+    let warnings = loc.plausibility(&result.assessment.sigma_eq, result.assessment.max_range(), display_unit);
+    let set = LocationSet {
+        file: source_file.clone().unwrap_or_else(|| PathBuf::from("<flags>")),
+        locations: BTreeMap::from([(loc.name.clone(), loc.clone())]),
+    };
+    // Every output is built before anything is written: a failure leaves no partial dataset.
+    let batches = [
+        cycles_batch(&result)?,
+        run_damage_batch(&[&result], &set)?,
+        rainflow_matrix_batch(&result, &loc).map_err(anyhow::Error::from_boxed)?,
+        settings_batch(&[(&loc, history_unit, result.equivalent_method)])?,
+    ];
+    write_outputs(global, &args, &input, source_file.as_deref(), &loc, batches)?;
     if !global.quiet {
-        print_summary(&args, &input, &result, loc, &global.out);
+        for n in &notes {
+            eprintln!("note: {what}: {n}");
+        }
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+        print_summary(&args, &input, &table, &result, &loc, source_file.as_deref(), display_unit, &global.out);
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_summary(args: &Args, input: &Path, r: &RunResult, loc: &drilltwin::stages::fatigue::Location, out: &Path) {
+/// Rows to keep, and the rows dropped as repeated times. A decreasing time, or a repeated one
+/// without `drop_duplicates`, is an error naming both rows.
+fn check_times(
+    table: &LoadTable,
+    what: &str,
+    tc: &str,
+    t: &[f64],
+    drop_duplicates: bool,
+) -> anyhow::Result<(Vec<usize>, Vec<usize>)> {
+    let mut keep: Vec<usize> = Vec::with_capacity(t.len());
+    let mut dropped = Vec::new();
+    for k in 0..t.len() {
+        let Some(&prev) = keep.last() else {
+            keep.push(k);
+            continue;
+        };
+        if t[k] > t[prev] {
+            keep.push(k);
+        } else if t[k] == t[prev] && drop_duplicates {
+            dropped.push(k);
+        } else if t[k] == t[prev] {
+            bail!(
+                "{what} {}: `{tc}` = {} repeats the time of {}; time must increase (pass --drop-duplicate-times to keep the first row of each repeated time)",
+                table.place(k),
+                t[k],
+                table.place(prev)
+            );
+        } else {
+            bail!(
+                "{what} {}: `{tc}` = {} is earlier than {} at {}; rows must be in increasing time order",
+                table.place(k),
+                t[k],
+                t[prev],
+                table.place(prev)
+            );
+        }
+    }
+    Ok((keep, dropped))
+}
+
+/// The checked location: from the location file (if any), with the flags applied on top.
+fn location(args: &Args, history_unit: StressUnit) -> anyhow::Result<(Location, Option<PathBuf>)> {
+    let (mut config, name, source) = match &args.location {
+        Some(file) => {
+            let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+            let source = TomlSource { file: file.display().to_string(), text };
+            let mut configs = parse_location_configs(&source)?;
+            let names: Vec<String> = configs.iter().map(|(n, _)| n.clone()).collect();
+            let idx = match &args.location_name {
+                Some(n) => names.iter().position(|x| x == n).with_context(|| {
+                    format!("{}: no location `{n}`; it defines {names:?}", file.display())
+                })?,
+                None if names.len() == 1 => 0,
+                None => bail!("{}: defines {names:?}; choose one with --location-name", file.display()),
+            };
+            let (name, config) = configs.swap_remove(idx);
+            (config, name, Some(source))
+        }
+        None => {
+            let (Some(form), Some(ms)) = (&args.sn_curve, &args.mean_stress) else {
+                bail!(
+                    "without --location, give the S–N curve (--sn-curve FORM with its constants) and --mean-stress; \
+                     or give --location FILE --location-name NAME"
+                );
+            };
+            let config = LocationConfig {
+                description: "from command-line flags".into(),
+                nominal: None,
+                influence: None,
+                ultimate_strength_pa: None,
+                yield_strength_pa: None,
+                sn_curve: sn_curve_from_flags(args, form)?,
+                tail: None,
+                mean_stress: named(ms),
+                compressive_mean: Default::default(),
+                equivalent: EquivalentMethod::default(),
+                findley: FindleyConfig::default(),
+                counting: Default::default(),
+                residue: None,
+                gate_pa: 0.0,
+                classes: None,
+                duration: Default::default(),
+            };
+            (config, args.location_name.clone().unwrap_or_else(|| "user".into()), None)
+        }
+    };
+    if args.column.is_none() && config.nominal.is_none() && config.influence.is_none() {
+        let whence = match &source {
+            Some(s) => format!("location `{name}` of {} has no stress route", s.file),
+            None => "flags give no stress route".into(),
+        };
+        bail!(
+            "six load columns need a stress route: {whence}; add a `nominal` or `influence` table to the location, or give --column for a stress history"
+        );
+    }
+    if let Some(form) = &args.sn_curve {
+        config.sn_curve = sn_curve_from_flags(args, form)?;
+    } else if args.knee_cycles.is_some() {
+        bail!("--knee-cycles needs --sn-curve (it places the knee of the curve given by flags)");
+    }
+    if let Some(t) = &args.tail {
+        config.tail = Some(named(t));
+    }
+    if let Some(m) = &args.mean_stress {
+        config.mean_stress = named(m);
+    }
+    if let Some(v) = args.ultimate_strength {
+        config.ultimate_strength_pa = Some(v.pa(history_unit));
+    }
+    if let Some(v) = args.yield_strength {
+        config.yield_strength_pa = Some(v.pa(history_unit));
+    }
+    if let Some(c) = &args.compressive_mean {
+        config.compressive_mean = named(c);
+    }
+    if let Some(c) = &args.counting {
+        config.counting = named(c);
+    }
+    if let Some(r) = &args.residue {
+        config.residue = Some(named(r));
+    }
+    if let Some(h) = args.hysteresis {
+        config.gate_pa = h.pa(history_unit);
+    }
+    if let (Some(count), Some(w), Some(l)) = (args.classes, args.class_width, args.class_lower) {
+        config.classes = Some(ClassesConfig { count, width_pa: w.pa(history_unit), lower_pa: l.pa(history_unit) });
+    }
+    if let Some(d) = &args.duration {
+        config.duration = named(d);
+    }
+    let checked = if args.column.is_some() {
+        // The column is the counted history: the location's equivalent method does not apply.
+        config.equivalent = EquivalentMethod::SignedVonMises;
+        Location::for_history(&name, config)
+    } else {
+        Location::new(&name, config)
+    };
+    let loc = checked.map_err(|(keys, message)| {
+        let flag = KEY_FLAGS.iter().find(|(k, _)| keys.first() == Some(k)).map(|(_, f)| format!(" (flag: {f})"));
+        let flag = flag.unwrap_or_default();
+        match &source {
+            Some(s) => anyhow::Error::from(location_error(s, &name, &keys, format!("{message}{flag}"))),
+            None => anyhow::anyhow!("{}{flag}: {message}", keys.join(".")),
+        }
+    })?;
+    Ok((loc, args.location.clone()))
+}
+
+/// The S–N curve given by `--sn-curve FORM` and its constants; a constant of another form is an
+/// error, so a typo cannot be ignored.
+fn sn_curve_from_flags(args: &Args, form: &str) -> anyhow::Result<SnCurveSpec> {
+    let given: [(&str, bool); 8] = [
+        ("--sn-a", args.sn_a.is_some()),
+        ("--sn-b", args.sn_b.is_some()),
+        ("--sn-epsilon", args.sn_epsilon.is_some()),
+        ("--sn-beta", args.sn_beta.is_some()),
+        ("--sn-m", args.sn_m.is_some()),
+        ("--sn-k", args.sn_k.is_some()),
+        ("--sn-measure", args.sn_measure.is_some()),
+        ("--dnv-curve", args.dnv_curve.is_some()),
+    ];
+    let (wanted, unit_needed): (&[&str], bool) = match form {
+        "basquin" => (&["--sn-a", "--sn-b", "--sn-measure"], true),
+        "inverse_power" => (&["--sn-epsilon", "--sn-beta", "--sn-measure"], true),
+        "nsmk" => (&["--sn-m", "--sn-k", "--sn-measure"], true),
+        _ => (&["--dnv-curve"], false),
+    };
+    for (flag, set) in given {
+        if set && !wanted.contains(&flag) {
+            bail!("{flag} does not belong to --sn-curve {form}, which takes {}", wanted.join(", "));
+        }
+        if !set && wanted.contains(&flag) {
+            bail!("--sn-curve {form} needs {}", wanted.join(", ") + if unit_needed { ", --sn-unit" } else { "" });
+        }
+    }
+    let unit = match (args.sn_unit, unit_needed) {
+        (Some(u), true) => u.unit(),
+        (None, true) => bail!(
+            "--sn-curve {form} needs --sn-unit (Pa, kPa, MPa or GPa): the unit of S in the formula; its constants depend on it"
+        ),
+        (Some(_), false) => bail!("--sn-unit does not apply to --sn-curve {form} (its unit is fixed)"),
+        (None, false) => StressUnit::Pa,
+    };
+    let measure: StressMeasure = args.sn_measure.as_deref().map(named).unwrap_or(StressMeasure::Range);
+    let tail: TailRule = args.tail.as_deref().map(named).unwrap_or_default();
+    let knee_cycles = args.knee_cycles;
+    let v = |x: Option<f64>| x.expect("checked above");
+    Ok(match form {
+        "basquin" => SnCurveSpec::Basquin { a: v(args.sn_a), b: v(args.sn_b), measure, unit, knee_cycles, tail },
+        "inverse_power" => {
+            SnCurveSpec::InversePower { epsilon: v(args.sn_epsilon), beta: v(args.sn_beta), measure, unit, knee_cycles, tail }
+        }
+        "nsmk" => SnCurveSpec::Nsmk { m: v(args.sn_m), k: v(args.sn_k), measure, unit, knee_cycles, tail },
+        _ => {
+            if knee_cycles.is_some() {
+                bail!("--knee-cycles does not apply to --sn-curve dnv (its knee is at 10⁷ cycles)");
+            }
+            SnCurveSpec::Dnv { curve: named(args.dnv_curve.as_deref().expect("checked above")) }
+        }
+    })
+}
+
+/// The curve as a sentence, with stresses in `unit` and Pa beside.
+fn describe_curve(loc: &Location, unit: StressUnit) -> String {
+    let f = |pa: f64| unit.format(pa, 4);
+    let c = &loc.model.curve;
+    let form = match &loc.config.sn_curve {
+        SnCurveSpec::Basquin { a, b, unit: u, .. } => format!("basquin S = a·N^b, a = {}, b = {b}", f(u.to_pa(*a))),
+        SnCurveSpec::InversePower { epsilon, beta, unit: u, .. } => {
+            format!("inverse power N = 1/(ε·S^β), ε = {epsilon:e}, β = {beta}, S in {u}")
+        }
+        SnCurveSpec::Nsmk { m, k, unit: u, .. } => format!("N·S^m = K, m = {m}, K = {k:e}, S in {u}"),
+        SnCurveSpec::CodeAster { a_basquin, beta_basquin } => {
+            format!("Code_Aster D = A·S^β per cycle (S in MPa), A = {a_basquin:e}, β = {beta_basquin}")
+        }
+        SnCurveSpec::Shigley { ultimate_strength, f: frac, .. } => {
+            format!("Shigley from S_ut = {}, f = {frac}", f(*ultimate_strength))
+        }
+        SnCurveSpec::Dnv { curve } => format!("DNV-RP-C203 {curve:?} in air"),
+        SnCurveSpec::Table { points, .. } => format!("table of {} points", points.len()),
+    };
+    let measure = match c.measure() {
+        StressMeasure::Amplitude => "S is the amplitude",
+        StressMeasure::Range => "S is the range",
+    };
+    let knee = c.knee_stress();
+    let tail = match c.tail() {
+        TailRule::Cutoff => "cut-off below it (endurance limit)",
+        TailRule::Haibach => "Haibach slope 2m − 1 below it",
+        TailRule::Extrapolate => "the last slope continued below it",
+    };
+    if knee > 0.0 {
+        format!("{form}; {measure}; knee {} at {} cycles, {tail}", f(knee), significant(c.cycles_at(knee), 4))
+    } else {
+        format!("{form}; {measure}; no knee (one power law at every stress)")
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn print_summary(
+    args: &Args,
+    input: &Path,
+    table: &LoadTable,
+    r: &RunResult,
+    loc: &Location,
+    source_file: Option<&Path>,
+    unit: StressUnit,
+    out: &Path,
+) {
     let a = &r.assessment;
+    let f = |pa: f64| unit.format(pa, 5);
     let what = match &args.column {
-        Some(c) => format!("column `{c}` ({:?})", args.unit),
-        None => format!("loads {:?} via the location's stress route", args.load_columns),
+        Some(c) => format!("column `{c}` in {unit}"),
+        None => format!("loads {:?} via the location's stress route, stresses shown in {unit}", args.load_columns),
     };
     let rate = r.damage_per_h();
-    println!("input       {} — {what}", input.display());
-    println!("samples     {} over {:.6} s", r.t.len(), r.duration_s);
+    println!("input       {} — {what} ({})", input.display(), table.describe());
+    let convention = match loc.config.duration {
+        drilltwin::stages::fatigue::DurationConvention::Samples => "samples × mean spacing",
+        drilltwin::stages::fatigue::DurationConvention::Span => "t_last − t_first",
+    };
+    println!("samples     {} over {:.6} s (duration = {convention})", r.t.len(), r.duration_s);
+    let from = match source_file {
+        Some(p) => format!(" from {}", p.display()),
+        None => " (from flags)".into(),
+    };
+    println!("location    {}{from}; equivalent {}", loc.name, r.equivalent_method);
+    println!("S–N         {}", describe_curve(loc, unit));
+    let su = loc.config.ultimate_strength_pa.map(|s| format!(", S_ut = {}", f(s))).unwrap_or_default();
+    let sy = loc.config.yield_strength_pa.map(|s| format!(", S_y = {}", f(s))).unwrap_or_default();
+    println!("mean stress {}{su}{sy}", loc.config.mean_stress.name());
+    let counting = match loc.config.counting {
+        drilltwin::fatigue::CountingMode::Astm => "astm",
+        drilltwin::fatigue::CountingMode::FourPoint => "four_point",
+        drilltwin::fatigue::CountingMode::Closed => "closed",
+    };
+    let residue = match loc.residue() {
+        drilltwin::fatigue::Residue::Half => "half (each unclosed range is a half cycle)",
+        drilltwin::fatigue::Residue::Ignore => "ignore (only closed loops count)",
+        drilltwin::fatigue::Residue::Repeat => "repeat (history repeated once: the residue closes into full cycles)",
+    };
+    let gate = if loc.rainflow.gate > 0.0 { f(loc.rainflow.gate) } else { "none".into() };
+    println!("counting    {counting}, residue {residue}, hysteresis {gate}");
+    if let Some(g) = &loc.classes {
+        println!(
+            "classes     {} of {} from {} to {}",
+            g.count(),
+            f(g.width()),
+            f(g.lower()),
+            f(g.upper())
+        );
+    }
     println!(
-        "location    {} (S–N {}; mean stress {}; equivalent {})",
-        loc.name,
-        loc.sn_label,
-        loc.config.mean_stress.name(),
-        if args.column.is_some() { "column as given" } else { loc.config.equivalent.name() }
-    );
-    println!(
-        "cycles      {} counted ({} records), max range {:.4} MPa",
+        "cycles      {} counted ({} records), max range {}",
         a.cycle_count(),
         a.cycles.len(),
-        a.max_range() / 1e6
+        f(a.max_range())
     );
     println!("damage      {:.6e}", a.damage);
-    println!("damage/h    {rate:.6e} 1/h");
+    println!("damage/h    {} 1/h", scientific(rate, 7));
     if rate == 0.0 {
-        println!("life        infinite (no cycle above the endurance limit)");
+        let why = if a.cycles.is_empty() {
+            "no cycle counted: the history has no reversal".to_string()
+        } else if loc.model.curve.has_endurance_limit() {
+            format!("every cycle is below the endurance limit, {}", f(loc.model.curve.knee_stress()))
+        } else {
+            "the counted cycles do no damage with this curve and mean-stress correction".to_string()
+        };
+        println!("life        infinite ({why})");
     } else {
         println!("life        {:.6} h", 1.0 / rate);
     }
-    println!("wrote       {} and {} under {}", args.cycles_dataset, args.damage_dataset, out.display());
+    println!(
+        "wrote       {}, {}, {} and {} under {}",
+        args.cycles_dataset,
+        args.damage_dataset,
+        args.matrix_dataset,
+        args.settings_dataset,
+        out.display()
+    );
 }
 
 fn write_outputs(
     global: &Global,
     args: &Args,
     input: &Path,
-    loc_file: &Path,
-    set: &LocationSet,
-    r: &RunResult,
+    loc_file: Option<&Path>,
+    loc: &Location,
+    batches: [arrow::array::RecordBatch; 4],
 ) -> anyhow::Result<()> {
     let _lock = OutputLock::acquire(&global.out)?;
     let config = serde_json::json!({
@@ -185,69 +708,37 @@ fn write_outputs(
         "column": args.column,
         "unit": args.unit,
         "load_columns": if args.column.is_some() { None } else { Some(&args.load_columns) },
-        "location": loc_file.display().to_string(),
-        "location_name": args.location_name,
+        "location": loc_file.map(|p| p.display().to_string()),
+        "location_name": loc.name,
         "sample_rate_hz": args.sample_rate_hz,
         "time_column": args.time_column,
+        "no_header": args.no_header,
+        "skip_blank_lines": args.skip_blank_lines,
+        "drop_duplicate_times": args.drop_duplicate_times,
+        "settings": loc.config,
     });
-    let inputs = vec![
-        InputRef { name: format!("file:{}", input.display()), content_hash: file_sha256(input)? },
-        InputRef { name: format!("file:{}", loc_file.display()), content_hash: file_sha256(loc_file)? },
-    ];
+    let mut inputs = vec![InputRef { name: format!("file:{}", input.display()), content_hash: input_hash(input)? }];
+    if let Some(f) = loc_file {
+        inputs.push(InputRef { name: format!("file:{}", f.display()), content_hash: file_sha256(f)? });
+    }
     let prov = Provenance::new("fatigue", config, inputs);
-    let mut w = DatasetWriter::create(&global.out, &args.cycles_dataset, cycles_schema(), &[], prov.clone())?;
-    w.write(&[], &cycles_batch(r)?)?;
-    w.commit()?;
-    let mut w = DatasetWriter::create(&global.out, &args.damage_dataset, run_damage_schema(), &[], prov)?;
-    w.write(&[], &run_damage_batch(&[r], set)?)?;
-    w.commit()?;
+    let schemas = [cycles_schema(), run_damage_schema(), rainflow_matrix_schema(), settings_schema()];
+    let names = [&args.cycles_dataset, &args.damage_dataset, &args.matrix_dataset, &args.settings_dataset];
+    for ((name, schema), batch) in names.iter().zip(schemas).zip(batches) {
+        let mut w = DatasetWriter::create(&global.out, name, schema, &[], prov.clone())?;
+        w.write(&[], &batch)?;
+        // A history without cycles still writes its (zero-row) file with the schema.
+        w.ensure_file(&[])?;
+        w.commit()?;
+    }
     Ok(())
 }
 
-/// Reads a CSV (header row; every column read as text and parsed later, so `NaN` and empty
-/// cells are found and reported by row) or a Parquet file / dataset.
-fn read_table(path: &Path) -> anyhow::Result<RecordBatch> {
-    let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-    if !is_csv {
-        let ds = Dataset::open(path).with_context(|| format!("reading {}", path.display()))?;
-        return Ok(ds.read_table()?);
+/// Content hash of the input: the file's, or for a dataset directory its manifest's.
+fn input_hash(input: &Path) -> anyhow::Result<String> {
+    if input.is_dir() {
+        let m = input.join("_manifest.json");
+        return Ok(if m.is_file() { file_sha256(&m)? } else { String::new() });
     }
-    let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut header = String::new();
-    BufReader::new(&file).read_line(&mut header).with_context(|| format!("reading {}", path.display()))?;
-    let names: Vec<String> = header.trim_end().split(',').map(|s| s.trim().trim_matches('"').to_string()).collect();
-    if names.iter().all(|n| n.is_empty()) {
-        bail!("{}: empty CSV (expected a header row with column names)", path.display());
-    }
-    let schema = Arc::new(Schema::new(names.iter().map(|n| Field::new(n, DataType::Utf8, true)).collect::<Vec<_>>()));
-    let file = std::fs::File::open(path)?;
-    let reader = arrow::csv::ReaderBuilder::new(schema.clone())
-        .with_header(true)
-        .build(file)
-        .with_context(|| format!("reading {}", path.display()))?;
-    let batches: Vec<RecordBatch> =
-        reader.collect::<Result<_, _>>().with_context(|| format!("parsing {}", path.display()))?;
-    let text = arrow::compute::concat_batches(&schema, &batches)?;
-    // Parse to f64 where a column is numeric; keep it as text otherwise (f64_column reports it).
-    let mut fields = Vec::new();
-    let mut cols: Vec<arrow::array::ArrayRef> = Vec::new();
-    for (f, c) in schema.fields().iter().zip(text.columns()) {
-        let s = c.as_any().downcast_ref::<arrow::array::StringArray>().expect("utf8 schema");
-        let parsed: Option<Vec<f64>> = (0..s.len())
-            .map(|i| if s.is_null(i) { Some(f64::NAN) } else { s.value(i).trim().parse::<f64>().ok() })
-            .collect();
-        match parsed {
-            Some(v) => {
-                fields.push(Field::new(f.name(), DataType::Float64, false));
-                cols.push(Arc::new(arrow::array::Float64Array::from(v)));
-            }
-            None => {
-                fields.push(f.as_ref().clone());
-                cols.push(c.clone());
-            }
-        }
-    }
-    Ok(RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?)
+    Ok(file_sha256(input)?)
 }
-
-use arrow::array::Array;

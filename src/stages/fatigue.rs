@@ -344,6 +344,27 @@ impl LocationSet {
 
     /// Checks a location file from its text.
     pub fn from_source(source: &TomlSource, path: &Path) -> Result<LocationSet, PipelineError> {
+        let mut locations = BTreeMap::new();
+        for (name, config) in parse_location_configs(source)? {
+            let loc =
+                Location::new(&name, config).map_err(|(k, m)| location_error(source, &name, &k, m))?;
+            locations.insert(name, loc);
+        }
+        Ok(LocationSet { file: path.to_path_buf(), locations })
+    }
+}
+
+/// An error at `keys` (relative to the location's table) of location `name` in a location file,
+/// with the file, the dotted key and its line.
+pub fn location_error(source: &TomlSource, name: &str, keys: &[&str], message: String) -> PipelineError {
+    let mut full = vec!["locations", name];
+    full.extend(keys.iter().copied());
+    located(source, &full, message)
+}
+
+/// The `[locations.<name>]` tables of a location file, parsed (serde errors name the key and
+/// line) but not checked; [`Location::new`] or [`Location::for_history`] checks them.
+pub fn parse_location_configs(source: &TomlSource) -> Result<Vec<(String, LocationConfig)>, PipelineError> {
         let problem = |p: crate::pipeline::ConfigProblem| PipelineError::Config {
             file: source.file.clone(),
             line: p.line,
@@ -364,7 +385,7 @@ impl LocationSet {
         if names.is_empty() {
             return Err(located(source, &["locations"], "no `[locations.<name>]` table; define at least one location"));
         }
-        let mut locations = BTreeMap::new();
+        let mut out = Vec::new();
         for (name, _) in names {
             let key = ["locations", name.as_str()];
             let config: LocationConfig = match source.table(&key) {
@@ -372,15 +393,9 @@ impl LocationSet {
                 Ok(None) => return Err(located(source, &key, "expected a table")),
                 Err(p) => return Err(refine(source, &name, p)),
             };
-            let loc = Location::new(&name, config).map_err(|(k, m)| {
-                let mut full = key.to_vec();
-                full.extend(k.iter().copied());
-                located(source, &full, m)
-            })?;
-            locations.insert(name, loc);
+            out.push((name, config));
         }
-        Ok(LocationSet { file: path.to_path_buf(), locations })
-    }
+        Ok(out)
 }
 
 /// A serde error on a whole location table points at the table; re-read its sub-tables alone so
@@ -394,6 +409,7 @@ fn refine(source: &TomlSource, name: &str, p: crate::pipeline::ConfigProblem) ->
         source.table::<T>(&["locations", name, sub]).err()
     }
     let found = try_sub::<SnCurveSpec>(source, name, "sn_curve")
+        .or_else(|| try_sub::<ClassesConfig>(source, name, "classes"))
         .or_else(|| try_sub::<NominalConfig>(source, name, "nominal"))
         .or_else(|| try_sub::<InfluenceConfig>(source, name, "influence"))
         .or_else(|| try_sub::<FindleyConfig>(source, name, "findley"));
