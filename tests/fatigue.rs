@@ -474,3 +474,126 @@ fn thesis_appendix_a_as_written_and_corrected() {
     assert!(ratio.log10().abs() < 1.0, "as-written life {} h", w.summary.life_hours);
     assert!((w.summary.life_hours - 9.56).abs() < 0.5, "as-written life {} h", w.summary.life_hours);
 }
+
+#[test]
+fn stage_takes_residue_classes_and_duration_from_the_location_file_and_keeps_empty_schemas() {
+    // Hand: the fibre stress is σ_m ± σ_a with every extremum on a sample. Classes of width σ_a
+    // from σ_m − 1.5·σ_a put σ_min and σ_max on the midpoints of classes 0 and 2, so the binned
+    // cycles are the exact ones. With residue = "repeat" the M periods give M full cycles
+    // 0 → 2 (the pass closes M − 1 loops, the doubled residue max, min, max one more), so the
+    // damage is the hand M/N(σ_ar) and the matrix has one cell (0, 2) holding M. Duration "span"
+    // is (samples − 1)·dt.
+    let (c_over_i, inv_a) = section();
+    let m1 = 6.0e3;
+    let sa = KF_B * m1 * c_over_i;
+    let sm = KF_A * AXIAL_N * inv_a;
+    let extra =
+        format!("[locations.pipe_mid.classes]\ncount = 3\nwidth_pa = {sa:.17e}\nlower_pa = {:.17e}\n", sm - 1.5 * sa);
+    let text = location_file(&extra)
+        .replace("mean_stress = \"gerber\"\n", "mean_stress = \"gerber\"\nresidue = \"repeat\"\nduration = \"span\"\n");
+    let wd = Workdir::new();
+    let locs = wd.write("locations.toml", &text);
+    let out = wd.join("out");
+    write_loads(&out, &[("normal", vec![("r1", "pipe_mid", m1)]), ("idle", vec![("i1", "pipe_mid", 0.0)])], None);
+    run(&pipeline(&locs), &RunOptions::new(&out)).unwrap();
+
+    let rd = Dataset::open(&out.join("run_damage")).unwrap().read_table().unwrap();
+    assert_eq!(strs(&rd, "run_id"), vec!["i1", "r1"]);
+    let (d, t_samples) = hand_damage(m1);
+    let dt = 1.0 / (FREQ * SPP as f64);
+    let span = t_samples - dt;
+    assert_eq!(f64s(&rd, "damage")[0], 0.0, "constant loads do no damage");
+    assert!(rel(f64s(&rd, "damage")[1], d) < 1e-9, "{} vs {d}", f64s(&rd, "damage")[1]);
+    assert!(rel(f64s(&rd, "duration_s")[1], span) < 1e-12);
+    assert_eq!(f64s(&rd, "cycles"), vec![0.0, PERIODS as f64]);
+    assert_eq!(f64s(&rd, "cycles")[0].to_bits(), 0f64.to_bits(), "no negative zero");
+
+    let cy = Dataset::open(&out.join("cycles")).unwrap().read_table().unwrap();
+    assert!(f64s(&cy, "count").iter().all(|c| *c == 1.0), "repeat: full cycles only");
+    // The idle label has no cycle: its partition still has a zero-row file with the schema.
+    let m = Manifest::read(&out.join("cycles")).unwrap();
+    let parts: Vec<(&str, u64)> = m.partitions.iter().map(|p| (p.path.as_str(), p.rows)).collect();
+    assert_eq!(parts, vec![("label=idle", 0), ("label=normal", PERIODS as u64)]);
+    assert!(out.join("cycles/label=idle/part-00000.parquet").is_file());
+
+    let mx = Dataset::open(&out.join("rainflow_matrix")).unwrap().read_table().unwrap();
+    assert_eq!(strs(&mx, "label"), vec!["normal"]);
+    let ints = |n: &str| mx.column_by_name(n).unwrap().as_any().downcast_ref::<Int64Array>().unwrap().values().to_vec();
+    assert_eq!((ints("from_class"), ints("to_class")), (vec![0], vec![2]));
+    assert_eq!(f64s(&mx, "count"), vec![PERIODS as f64]);
+    assert!(rel(f64s(&mx, "range_pa")[0], 2.0 * sa) < 1e-12);
+    assert!(rel(f64s(&mx, "mean_pa")[0], sm) < 1e-9);
+    assert!(rel(f64s(&mx, "damage")[0], d) < 1e-9);
+
+    let st = Dataset::open(&out.join("fatigue_settings")).unwrap().read_table().unwrap();
+    assert_eq!(strs(&st, "location"), vec!["pipe_mid"]);
+    assert_eq!(strs(&st, "residue"), vec!["repeat"]);
+    assert_eq!(strs(&st, "duration_convention"), vec!["span"]);
+    assert_eq!(strs(&st, "history_unit"), vec!["Pa"]);
+    let cc = st.column_by_name("class_count").unwrap().as_any().downcast_ref::<Int64Array>().unwrap();
+    assert_eq!(cc.value(0), 3);
+}
+
+#[test]
+fn stage_defaults_record_their_settings_and_an_empty_matrix() {
+    let wd = Workdir::new();
+    let locs = wd.write("locations.toml", &location_file(""));
+    let out = wd.join("out");
+    write_loads(&out, &[("normal", vec![("r1", "pipe_mid", 6e3)])], None);
+    run(&pipeline(&locs), &RunOptions::new(&out)).unwrap();
+    let st = Dataset::open(&out.join("fatigue_settings")).unwrap().read_table().unwrap();
+    assert_eq!(strs(&st, "residue"), vec!["half"]);
+    assert_eq!(strs(&st, "counting"), vec!["astm"]);
+    assert_eq!(strs(&st, "duration_convention"), vec!["samples"]);
+    assert_eq!(strs(&st, "equivalent_method"), vec!["signed_von_mises"]);
+    assert!(st.column_by_name("class_count").unwrap().is_null(0));
+    let mx = Dataset::open(&out.join("rainflow_matrix")).unwrap().read_table().unwrap();
+    assert_eq!(mx.num_rows(), 0);
+    assert!(mx.schema().field_with_name("from_class").is_ok(), "zero rows, schema kept");
+}
+
+#[test]
+fn location_file_rejects_settings_that_do_not_combine() {
+    let wd = Workdir::new();
+    let check = |text: String, key: &str, what: &str| {
+        let p = wd.write("bad.toml", &text);
+        let text = format!("[pipeline]\nname = \"t\"\n[stages.fatigue]\nlocations = {:?}\n", p.display().to_string());
+        let e = ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text }, &StageRegistry::builtin())
+            .err()
+            .expect("must fail")
+            .to_string();
+        assert!(e.contains("bad.toml") && e.contains(key) && e.contains(what), "{e}");
+    };
+    let with = |keys: &str| {
+        location_file("").replace("mean_stress = \"gerber\"\n", &format!("mean_stress = \"gerber\"\n{keys}"))
+    };
+    check(with("counting = \"closed\"\nresidue = \"half\"\n"), "locations.pipe_mid.residue", "always repeats");
+    check(with("residue = \"sometimes\"\n"), "residue", "sometimes");
+    check(
+        with("equivalent = \"findley\"\nresidue = \"ignore\"\n").replace("equivalent = \"signed_von_mises\"\n", ""),
+        "locations.pipe_mid.equivalent",
+        "findley",
+    );
+    check(
+        location_file("[locations.pipe_mid.classes]\ncount = 0\nwidth_pa = 1e6\nlower_pa = 0.0\n"),
+        "locations.pipe_mid.classes.count",
+        "number of classes",
+    );
+    check(
+        location_file("[locations.pipe_mid.classes]\ncount = 8\nwidth_pa = -1.0\nlower_pa = 0.0\n"),
+        "locations.pipe_mid.classes.width_pa",
+        "class width",
+    );
+    check(
+        location_file("").replace(&format!("ultimate_strength_pa = {S_UT:e}\n"), ""),
+        "locations.pipe_mid.ultimate_strength_pa",
+        "gerber",
+    );
+    check(
+        location_file("")
+            .replace("kind = \"basquin\"\n", "kind = \"nsmk\"\n")
+            .replace(&format!("a = {A:e}\nb = {B}\n"), "m = 3.0\nk = 1e12\n"),
+        "sn_curve",
+        "unit",
+    );
+}

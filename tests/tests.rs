@@ -6,6 +6,7 @@ mod cli;
 mod dataset;
 mod export_mcap;
 mod fatigue;
+mod fatigue_flags;
 mod ingest;
 mod ml;
 mod pipeline;

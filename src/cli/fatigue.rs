@@ -17,13 +17,12 @@ use std::process::ExitCode;
 use drilltwin::dataset::hash::file_sha256;
 use drilltwin::dataset::{DatasetWriter, InputRef, Provenance};
 use drilltwin::fatigue::{
-    FatigueError, LoadHistory, SnCurveSpec, StressMeasure, StressUnit, TailRule, scientific,
-    significant,
+    FatigueError, LoadHistory, SnCurveSpec, StressMeasure, StressUnit, TailRule, scientific, significant,
 };
 use drilltwin::pipeline::{OutputLock, TomlSource};
 use drilltwin::stages::fatigue::{
-    Assessment, ClassesConfig, EquivalentMethod, FindleyConfig, LOAD_COLUMNS, Location, LocationConfig, LocationSet, RunResult,
-    cycles_batch, cycles_schema, location_error, parse_location_configs, rainflow_matrix_batch,
+    Assessment, ClassesConfig, EquivalentMethod, FindleyConfig, LOAD_COLUMNS, Location, LocationConfig, LocationSet,
+    RunResult, cycles_batch, cycles_schema, location_error, parse_location_configs, rainflow_matrix_batch,
     rainflow_matrix_schema, run_damage_batch, run_damage_schema, settings_batch, settings_schema,
 };
 
@@ -86,7 +85,10 @@ fn parse_stress(s: &str) -> Result<StressValue, String> {
     }
     let unit = match unit.trim() {
         "" => None,
-        u => Some(StressUnit::from_symbol(u).ok_or_else(|| format!("unknown stress unit `{u}` in `{s}`; use Pa, kPa, MPa or GPa"))?),
+        u => Some(
+            StressUnit::from_symbol(u)
+                .ok_or_else(|| format!("unknown stress unit `{u}` in `{s}`; use Pa, kPa, MPa or GPa"))?,
+        ),
     };
     Ok(StressValue { value, unit })
 }
@@ -256,7 +258,8 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     let (loc, source_file) = location(&args, history_unit)?;
-    let table = LoadTable::read(&input, ReadOptions { no_header: args.no_header, skip_blank_lines: args.skip_blank_lines })?;
+    let table =
+        LoadTable::read(&input, ReadOptions { no_header: args.no_header, skip_blank_lines: args.skip_blank_lines })?;
     let what = input.display().to_string();
     let mut notes = table.notes.clone();
 
@@ -421,9 +424,10 @@ fn location(args: &Args, history_unit: StressUnit) -> anyhow::Result<(Location, 
             let mut configs = parse_location_configs(&source)?;
             let names: Vec<String> = configs.iter().map(|(n, _)| n.clone()).collect();
             let idx = match &args.location_name {
-                Some(n) => names.iter().position(|x| x == n).with_context(|| {
-                    format!("{}: no location `{n}`; it defines {names:?}", file.display())
-                })?,
+                Some(n) => names
+                    .iter()
+                    .position(|x| x == n)
+                    .with_context(|| format!("{}: no location `{n}`; it defines {names:?}", file.display()))?,
                 None if names.len() == 1 => 0,
                 None => bail!("{}: defines {names:?}; choose one with --location-name", file.display()),
             };
@@ -561,9 +565,14 @@ fn sn_curve_from_flags(args: &Args, form: &str) -> anyhow::Result<SnCurveSpec> {
     let v = |x: Option<f64>| x.expect("checked above");
     Ok(match form {
         "basquin" => SnCurveSpec::Basquin { a: v(args.sn_a), b: v(args.sn_b), measure, unit, knee_cycles, tail },
-        "inverse_power" => {
-            SnCurveSpec::InversePower { epsilon: v(args.sn_epsilon), beta: v(args.sn_beta), measure, unit, knee_cycles, tail }
-        }
+        "inverse_power" => SnCurveSpec::InversePower {
+            epsilon: v(args.sn_epsilon),
+            beta: v(args.sn_beta),
+            measure,
+            unit,
+            knee_cycles,
+            tail,
+        },
         "nsmk" => SnCurveSpec::Nsmk { m: v(args.sn_m), k: v(args.sn_k), measure, unit, knee_cycles, tail },
         _ => {
             if knee_cycles.is_some() {
@@ -656,20 +665,9 @@ fn print_summary(
     let gate = if loc.rainflow.gate > 0.0 { f(loc.rainflow.gate) } else { "none".into() };
     println!("counting    {counting}, residue {residue}, hysteresis {gate}");
     if let Some(g) = &loc.classes {
-        println!(
-            "classes     {} of {} from {} to {}",
-            g.count(),
-            f(g.width()),
-            f(g.lower()),
-            f(g.upper())
-        );
+        println!("classes     {} of {} from {} to {}", g.count(), f(g.width()), f(g.lower()), f(g.upper()));
     }
-    println!(
-        "cycles      {} counted ({} records), max range {}",
-        a.cycle_count(),
-        a.cycles.len(),
-        f(a.max_range())
-    );
+    println!("cycles      {} counted ({} records), max range {}", a.cycle_count(), a.cycles.len(), f(a.max_range()));
     println!("damage      {:.6e}", a.damage);
     println!("damage/h    {} 1/h", scientific(rate, 7));
     if rate == 0.0 {

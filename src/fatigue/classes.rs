@@ -135,9 +135,7 @@ impl ClassGrid {
             .enumerate()
             .map(|(index, &value)| match self.class_of(value) {
                 Some(k) => Ok(k as f64),
-                None => {
-                    Err(FatigueError::OutsideClasses { index, value, lower: self.lower, upper: self.upper() })
-                }
+                None => Err(FatigueError::OutsideClasses { index, value, lower: self.lower, upper: self.upper() }),
             })
             .collect()
     }
@@ -319,7 +317,10 @@ mod tests {
         assert_eq!(by_range(&c), vec![(3.0, 0.5), (4.0, 1.5), (6.0, 0.5), (8.0, 1.0), (9.0, 0.5)]);
         let exact = count_cycles(&h).unwrap();
         for (a, b) in c.iter().zip(&exact) {
-            assert_eq!((a.from, a.to, a.mean, a.count, a.start, a.end), (b.from, b.to, b.mean, b.count, b.start, b.end));
+            assert_eq!(
+                (a.from, a.to, a.mean, a.count, a.start, a.end),
+                (b.from, b.to, b.mean, b.count, b.start, b.end)
+            );
         }
     }
 

@@ -73,8 +73,8 @@ pub use sn_curve::{
     DnvCurve, MarinFactors, SizeFactor, SnCurve, SnCurveSpec, SnPoint, StressMeasure, SurfaceFinish, TailRule,
     code_aster_from_shigley, shigley_endurance_limit,
 };
-pub use unit::{StressUnit, scientific, significant};
 pub use stress::{
     ComponentStresses, FibreLocation, InfluenceMatrix, LOAD_NAMES, LoadHistory, NominalComponents, NominalStressRoute,
     StressConcentration, TransverseShear, TubeSection,
 };
+pub use unit::{StressUnit, scientific, significant};

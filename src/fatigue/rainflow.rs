@@ -695,7 +695,10 @@ mod tests {
     #[test]
     fn astm_e1049_residue_variants_by_hand() {
         // Half (ASTM E1049-85 Table/Fig. 6 counts): ranges 3 (0.5), 4 (1.5), 6 (0.5), 8 (1.0), 9 (0.5).
-        assert_eq!(astm_with(Residue::Half, CountingMode::Astm), vec![(3.0, 0.5), (4.0, 1.5), (6.0, 0.5), (8.0, 1.0), (9.0, 0.5)]);
+        assert_eq!(
+            astm_with(Residue::Half, CountingMode::Astm),
+            vec![(3.0, 0.5), (4.0, 1.5), (6.0, 0.5), (8.0, 1.0), (9.0, 0.5)]
+        );
         // Ignore: the only closed loop of the pass is −1 → 3 (range 4, samples 4–5); every other
         // range contains the start point or stays on the stack, so it is residue.
         assert_eq!(astm_with(Residue::Ignore, CountingMode::Astm), vec![(4.0, 1.0)]);

@@ -140,7 +140,11 @@ impl SnCurve {
     /// # Errors
     /// m or K not finite and positive.
     pub fn nsmk(m: f64, k: f64, measure: StressMeasure, unit: StressUnit) -> Result<Self> {
-        check_positive("m", m, "m of N·S^m = K is a positive inverse slope (e.g. 3 for welds, 5 to 12 for base metal)")?;
+        check_positive(
+            "m",
+            m,
+            "m of N·S^m = K is a positive inverse slope (e.g. 3 for welds, 5 to 12 for base metal)",
+        )?;
         check_positive("K", k, "K of N·S^m = K is positive (e.g. 1.46e12 for DNV D, S range in MPa)")?;
         let log_a = k.log10() + m * unit.pa().log10();
         Self::finite_log_a(log_a, "K", k)?;

@@ -29,8 +29,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::dataset::Dataset;
-use crate::dataset::units::{plain_field, si_field};
 use crate::dataset::units::field;
+use crate::dataset::units::{plain_field, si_field};
 use crate::fatigue::{
     ClassGrid, CompressiveMean, CountingMode, Cycle, DamageModel, FatigueError, FibreLocation, FindleyParams,
     InfluenceMatrix, LoadHistory, MeanStress, MeanStressMethod, NominalStressRoute, PlaneShearAmplitude,
@@ -346,8 +346,7 @@ impl LocationSet {
     pub fn from_source(source: &TomlSource, path: &Path) -> Result<LocationSet, PipelineError> {
         let mut locations = BTreeMap::new();
         for (name, config) in parse_location_configs(source)? {
-            let loc =
-                Location::new(&name, config).map_err(|(k, m)| location_error(source, &name, &k, m))?;
+            let loc = Location::new(&name, config).map_err(|(k, m)| location_error(source, &name, &k, m))?;
             locations.insert(name, loc);
         }
         Ok(LocationSet { file: path.to_path_buf(), locations })
@@ -365,41 +364,41 @@ pub fn location_error(source: &TomlSource, name: &str, keys: &[&str], message: S
 /// The `[locations.<name>]` tables of a location file, parsed (serde errors name the key and
 /// line) but not checked; [`Location::new`] or [`Location::for_history`] checks them.
 pub fn parse_location_configs(source: &TomlSource) -> Result<Vec<(String, LocationConfig)>, PipelineError> {
-        let problem = |p: crate::pipeline::ConfigProblem| PipelineError::Config {
-            file: source.file.clone(),
-            line: p.line,
-            key: p.key,
-            message: p.message,
+    let problem = |p: crate::pipeline::ConfigProblem| PipelineError::Config {
+        file: source.file.clone(),
+        line: p.line,
+        key: p.key,
+        message: p.message,
+    };
+    for (key, line) in source.keys(&[]).map_err(problem)? {
+        if key != "locations" {
+            return Err(PipelineError::Config {
+                file: source.file.clone(),
+                line: Some(line),
+                key,
+                message: "unknown top-level key; a location file has only `[locations.<name>]` tables".into(),
+            });
+        }
+    }
+    let names = source.keys(&["locations"]).map_err(problem)?;
+    if names.is_empty() {
+        return Err(located(source, &["locations"], "no `[locations.<name>]` table; define at least one location"));
+    }
+    let mut out = Vec::new();
+    for (name, _) in names {
+        let key = ["locations", name.as_str()];
+        let config: LocationConfig = match source.table(&key) {
+            Ok(Some(c)) => c,
+            Ok(None) => return Err(located(source, &key, "expected a table")),
+            Err(p) => return Err(refine(source, &name, p)),
         };
-        for (key, line) in source.keys(&[]).map_err(problem)? {
-            if key != "locations" {
-                return Err(PipelineError::Config {
-                    file: source.file.clone(),
-                    line: Some(line),
-                    key,
-                    message: "unknown top-level key; a location file has only `[locations.<name>]` tables".into(),
-                });
-            }
-        }
-        let names = source.keys(&["locations"]).map_err(problem)?;
-        if names.is_empty() {
-            return Err(located(source, &["locations"], "no `[locations.<name>]` table; define at least one location"));
-        }
-        let mut out = Vec::new();
-        for (name, _) in names {
-            let key = ["locations", name.as_str()];
-            let config: LocationConfig = match source.table(&key) {
-                Ok(Some(c)) => c,
-                Ok(None) => return Err(located(source, &key, "expected a table")),
-                Err(p) => return Err(refine(source, &name, p)),
-            };
-            out.push((name, config));
-        }
-        Ok(out)
+        out.push((name, config));
+    }
+    Ok(out)
 }
 
-/// A serde error on a whole location table points at the table; re-read its sub-tables alone so
-/// the error names the sub-table (`sn_curve`, `nominal`, ...) that is wrong.
+/// A serde error on a whole location table points at the table; re-read its named keys and
+/// sub-tables alone so the error names the key (`residue`, `sn_curve`, `nominal`, ...) that is wrong.
 fn refine(source: &TomlSource, name: &str, p: crate::pipeline::ConfigProblem) -> PipelineError {
     fn try_sub<T: serde::de::DeserializeOwned>(
         source: &TomlSource,
@@ -408,7 +407,14 @@ fn refine(source: &TomlSource, name: &str, p: crate::pipeline::ConfigProblem) ->
     ) -> Option<crate::pipeline::ConfigProblem> {
         source.table::<T>(&["locations", name, sub]).err()
     }
-    let found = try_sub::<SnCurveSpec>(source, name, "sn_curve")
+    let found = try_sub::<MeanStressName>(source, name, "mean_stress")
+        .or_else(|| try_sub::<CompressiveMean>(source, name, "compressive_mean"))
+        .or_else(|| try_sub::<EquivalentMethod>(source, name, "equivalent"))
+        .or_else(|| try_sub::<CountingMode>(source, name, "counting"))
+        .or_else(|| try_sub::<Residue>(source, name, "residue"))
+        .or_else(|| try_sub::<TailRule>(source, name, "tail"))
+        .or_else(|| try_sub::<DurationConvention>(source, name, "duration"))
+        .or_else(|| try_sub::<SnCurveSpec>(source, name, "sn_curve"))
         .or_else(|| try_sub::<ClassesConfig>(source, name, "classes"))
         .or_else(|| try_sub::<NominalConfig>(source, name, "nominal"))
         .or_else(|| try_sub::<InfluenceConfig>(source, name, "influence"))
@@ -1352,7 +1358,10 @@ pub fn rainflow_matrix_batch(r: &RunResult, loc: &Location) -> Result<RecordBatc
     let mut damage = Vec::with_capacity(n);
     for (c, g) in &cells {
         let d = loc.model.damage_of(c.count, 0.5 * c.range(g), c.mean(g)).map_err(|e| {
-            format!("run `{}`, location `{}`: rainflow matrix cell {}→{}: {e}", r.run_id, loc.name, c.from_class, c.to_class)
+            format!(
+                "run `{}`, location `{}`: rainflow matrix cell {}→{}: {e}",
+                r.run_id, loc.name, c.from_class, c.to_class
+            )
         })?;
         damage.push(d);
     }
@@ -1379,7 +1388,11 @@ pub fn settings_schema() -> SchemaRef {
     let opt = |name: &str, t: DataType, unit: Option<&str>, d: &str| field(name, t, true, unit, d);
     Arc::new(Schema::new(vec![
         plain_field("location", DataType::Utf8, "monitored location name"),
-        plain_field("equivalent_method", DataType::Utf8, "what was counted: signed_von_mises, shigley, findley or column"),
+        plain_field(
+            "equivalent_method",
+            DataType::Utf8,
+            "what was counted: signed_von_mises, shigley, findley or column",
+        ),
         plain_field("history_unit", DataType::Utf8, "unit the counted history was given in (stage: Pa from loads)"),
         plain_field("sn_curve", DataType::Utf8, "S-N curve used (as in run_damage.sn_curve)"),
         plain_field("sn_measure", DataType::Utf8, "amplitude or range: what the curve's stress axis means"),

@@ -65,7 +65,8 @@ impl LoadTable {
     pub fn read(path: &Path, opts: ReadOptions) -> anyhow::Result<LoadTable> {
         let shown = path.display();
         if path.is_dir() {
-            let ds = Dataset::open(path).with_context(|| format!("reading {shown} (a directory: a Parquet dataset)"))?;
+            let ds =
+                Dataset::open(path).with_context(|| format!("reading {shown} (a directory: a Parquet dataset)"))?;
             return Ok(Self::from_batch(path, ds.read_table()?));
         }
         let mut bytes = Vec::new();
@@ -193,17 +194,7 @@ impl LoadTable {
                 );
             }
         }
-        Ok(LoadTable {
-            path: path.to_path_buf(),
-            kind,
-            names,
-            header,
-            text,
-            rows,
-            batch: None,
-            comment_lines,
-            notes,
-        })
+        Ok(LoadTable { path: path.to_path_buf(), kind, names, header, text, rows, batch: None, comment_lines, notes })
     }
 
     /// Number of data rows.
@@ -238,7 +229,8 @@ impl LoadTable {
             (_, true) => ", header row".into(),
             (_, false) => format!(", no header row (columns 1–{})", self.names.len()),
         };
-        let comments = if self.comment_lines > 0 { format!(", {} comment lines", self.comment_lines) } else { String::new() };
+        let comments =
+            if self.comment_lines > 0 { format!(", {} comment lines", self.comment_lines) } else { String::new() };
         format!("{kind}{header}{comments}, {} rows", self.rows())
     }
 
