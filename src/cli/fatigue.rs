@@ -108,7 +108,7 @@ pub struct Args {
     #[arg(long)]
     input: Option<PathBuf>,
     /// Column holding an equivalent stress history; without it the six load columns are read.
-    /// For a file without header row the columns are named 1, 2, … .
+    /// In a file without a header row the columns are named by position: 1, 2, 3.
     #[arg(long, requires = "input")]
     column: Option<String>,
     /// Unit of `--column` (and of bare numbers given to stress flags).
@@ -286,6 +286,11 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         }
         (None, None) => bail!("give --sample-rate-hz F or --time-column NAME so damage per hour can be computed"),
     };
+    if !global.quiet {
+        for n in &notes {
+            eprintln!("note: {what}: {n}");
+        }
+    }
     let pick = |v: Vec<f64>| -> Vec<f64> { rows.iter().map(|&k| v[k]).collect() };
     let duration_s = loc.config.duration.duration(&t).with_context(|| {
         format!("{what}: needs at least 2 samples with increasing time to have a duration, got {}", t.len())
@@ -310,6 +315,15 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     let result: RunResult = match &args.column {
         Some(col) => {
             let eq: Vec<f64> = pick(table.column(col)?).iter().map(|x| history_unit.to_pa(*x)).collect();
+            // Unit checks before counting, so they are shown even when the count fails (a S_ut
+            // typed in MPa makes Goodman fail): the largest rainflow range is max − min.
+            let (lo, hi) = eq.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(*x), h.max(*x)));
+            let early = loc.plausibility(&eq, if eq.is_empty() { 0.0 } else { hi - lo }, display_unit);
+            if !global.quiet {
+                for w in &early {
+                    eprintln!("warning: {w}");
+                }
+            }
             let assessment = loc.assess_equivalent(eq.clone()).map_err(at_row)?;
             let n = eq.len();
             RunResult {
@@ -350,7 +364,11 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
             }
         }
     };
-    let warnings = loc.plausibility(&result.assessment.sigma_eq, result.assessment.max_range(), display_unit);
+    // Loads: the counted history exists only now (column histories were checked before counting).
+    let warnings = match &args.column {
+        Some(_) => Vec::new(),
+        None => loc.plausibility(&result.assessment.sigma_eq, result.assessment.max_range(), display_unit),
+    };
     let set = LocationSet {
         file: source_file.clone().unwrap_or_else(|| PathBuf::from("<flags>")),
         locations: BTreeMap::from([(loc.name.clone(), loc.clone())]),
@@ -364,13 +382,12 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     ];
     write_outputs(global, &args, &input, source_file.as_deref(), &loc, batches)?;
     if !global.quiet {
-        for n in &notes {
-            eprintln!("note: {what}: {n}");
-        }
         for w in &warnings {
             eprintln!("warning: {w}");
         }
-        print_summary(&args, &input, &table, &result, &loc, source_file.as_deref(), display_unit, &global.out);
+        let text = print_summary(&args, &input, &table, &result, &loc, source_file.as_deref(), display_unit, &global.out);
+        // Through `?`, so a closed pipe (`| head`) ends quietly instead of panicking in println!.
+        std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes())?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -629,7 +646,9 @@ fn print_summary(
     source_file: Option<&Path>,
     unit: StressUnit,
     out: &Path,
-) {
+) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
     let a = &r.assessment;
     let f = |pa: f64| unit.format(pa, 5);
     let what = match &args.column {
@@ -637,21 +656,21 @@ fn print_summary(
         None => format!("loads {:?} via the location's stress route, stresses shown in {unit}", args.load_columns),
     };
     let rate = r.damage_per_h();
-    println!("input       {} — {what} ({})", input.display(), table.describe());
+    _ = writeln!(o, "input       {} — {what} ({})", input.display(), table.describe());
     let convention = match loc.config.duration {
         drilltwin::stages::fatigue::DurationConvention::Samples => "samples × mean spacing",
         drilltwin::stages::fatigue::DurationConvention::Span => "t_last − t_first",
     };
-    println!("samples     {} over {:.6} s (duration = {convention})", r.t.len(), r.duration_s);
+    _ = writeln!(o, "samples     {} over {:.6} s (duration = {convention})", r.t.len(), r.duration_s);
     let from = match source_file {
         Some(p) => format!(" from {}", p.display()),
         None => " (from flags)".into(),
     };
-    println!("location    {}{from}; equivalent {}", loc.name, r.equivalent_method);
-    println!("S–N         {}", describe_curve(loc, unit));
+    _ = writeln!(o, "location    {}{from}; equivalent {}", loc.name, r.equivalent_method);
+    _ = writeln!(o, "S–N         {}", describe_curve(loc, unit));
     let su = loc.config.ultimate_strength_pa.map(|s| format!(", S_ut = {}", f(s))).unwrap_or_default();
     let sy = loc.config.yield_strength_pa.map(|s| format!(", S_y = {}", f(s))).unwrap_or_default();
-    println!("mean stress {}{su}{sy}", loc.config.mean_stress.name());
+    _ = writeln!(o, "mean stress {}{su}{sy}", loc.config.mean_stress.name());
     let counting = match loc.config.counting {
         drilltwin::fatigue::CountingMode::Astm => "astm",
         drilltwin::fatigue::CountingMode::FourPoint => "four_point",
@@ -663,13 +682,13 @@ fn print_summary(
         drilltwin::fatigue::Residue::Repeat => "repeat (history repeated once: the residue closes into full cycles)",
     };
     let gate = if loc.rainflow.gate > 0.0 { f(loc.rainflow.gate) } else { "none".into() };
-    println!("counting    {counting}, residue {residue}, hysteresis {gate}");
+    _ = writeln!(o, "counting    {counting}, residue {residue}, hysteresis {gate}");
     if let Some(g) = &loc.classes {
-        println!("classes     {} of {} from {} to {}", g.count(), f(g.width()), f(g.lower()), f(g.upper()));
+        _ = writeln!(o, "classes     {} of {} from {} to {}", g.count(), f(g.width()), f(g.lower()), f(g.upper()));
     }
-    println!("cycles      {} counted ({} records), max range {}", a.cycle_count(), a.cycles.len(), f(a.max_range()));
-    println!("damage      {:.6e}", a.damage);
-    println!("damage/h    {} 1/h", scientific(rate, 7));
+    _ = writeln!(o, "cycles      {} counted ({} records), max range {}", a.cycle_count(), a.cycles.len(), f(a.max_range()));
+    _ = writeln!(o, "damage      {:.6e}", a.damage);
+    _ = writeln!(o, "damage/h    {} 1/h", scientific(rate, 7));
     if rate == 0.0 {
         let why = if a.cycles.is_empty() {
             "no cycle counted: the history has no reversal".to_string()
@@ -678,11 +697,13 @@ fn print_summary(
         } else {
             "the counted cycles do no damage with this curve and mean-stress correction".to_string()
         };
-        println!("life        infinite ({why})");
+        _ = writeln!(o, "life        infinite ({why})");
+    } else if 1.0 / rate < 1e9 {
+        _ = writeln!(o, "life        {:.6} h", 1.0 / rate);
     } else {
-        println!("life        {:.6} h", 1.0 / rate);
+        _ = writeln!(o, "life        {:.6e} h", 1.0 / rate);
     }
-    println!(
+    _ = writeln!(o, 
         "wrote       {}, {}, {} and {} under {}",
         args.cycles_dataset,
         args.damage_dataset,
@@ -690,6 +711,7 @@ fn print_summary(
         args.settings_dataset,
         out.display()
     );
+    o
 }
 
 fn write_outputs(
