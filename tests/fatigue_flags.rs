@@ -621,3 +621,24 @@ fn flags_and_location_file_give_the_same_result() {
 fn tree(p: &Path) -> Vec<(String, Vec<u8>)> {
     crate::util::tree_bytes(p)
 }
+
+#[test]
+fn ensure_file_writes_a_zero_row_file_only_where_nothing_was_written() {
+    use arrow::datatypes::{DataType, Schema};
+    use drilltwin::dataset::units::si_field;
+    use drilltwin::dataset::{DatasetWriter, Provenance};
+    let wd = Workdir::new();
+    let schema = std::sync::Arc::new(Schema::new(vec![si_field("range_pa", DataType::Float64, "range")]));
+    let prov = Provenance::new("fatigue", serde_json::json!({}), vec![]);
+    let mut w = DatasetWriter::create(wd.path(), "d", schema.clone(), &["label"], prov).unwrap();
+    let b = RecordBatch::try_new(schema, vec![std::sync::Arc::new(Float64Array::from(vec![1.0, 2.0]))]).unwrap();
+    w.write(&["a"], &b).unwrap();
+    w.ensure_file(&["a"]).unwrap();
+    w.ensure_file(&["b"]).unwrap();
+    let m = w.commit().unwrap();
+    let files: Vec<(&str, u64)> = m.files.iter().map(|f| (f.path.as_str(), f.rows)).collect();
+    assert_eq!(files, vec![("label=a/part-00000.parquet", 2), ("label=b/part-00000.parquet", 0)]);
+    let t = Dataset::open(&wd.join("d")).unwrap().read_table().unwrap();
+    assert_eq!(f64s(&t, "range_pa"), [1.0, 2.0]);
+    assert!(wd.join("d").join("label=b/part-00000.parquet").is_file());
+}

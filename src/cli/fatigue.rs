@@ -103,6 +103,14 @@ fn named<T: DeserializeOwned>(s: &str) -> T {
 pub struct Args {
     #[command(flatten)]
     pipeline: PipelineArg,
+    /// The user-history options (boxed: they are many).
+    #[command(flatten)]
+    user: Box<UserArgs>,
+}
+
+/// The options of `fatigue --input`.
+#[derive(Debug, clap::Args)]
+pub struct UserArgs {
     /// A user history to assess instead of running the stage: Parquet (recognised by content),
     /// a Parquet dataset directory, CSV, or whitespace-separated text (`t x` columns).
     #[arg(long)]
@@ -246,9 +254,10 @@ const KEY_FLAGS: [(&str, &str); 12] = [
 
 /// Runs the stage, or assesses a user history.
 pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
-    let Some(input) = args.input.clone() else {
+    let Some(input) = args.user.input.clone() else {
         return run_stage(global, args.pipeline.source()?, "fatigue");
     };
+    let args = *args.user;
     let history_unit = if args.column.is_some() { args.unit.unit() } else { StressUnit::Pa };
     let display_unit = if args.column.is_some() { history_unit } else { StressUnit::MPa };
     let names = [&args.cycles_dataset, &args.damage_dataset, &args.matrix_dataset, &args.settings_dataset];
@@ -385,7 +394,8 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         for w in &warnings {
             eprintln!("warning: {w}");
         }
-        let text = print_summary(&args, &input, &table, &result, &loc, source_file.as_deref(), display_unit, &global.out);
+        let text =
+            print_summary(&args, &input, &table, &result, &loc, source_file.as_deref(), display_unit, &global.out);
         // Through `?`, so a closed pipe (`| head`) ends quietly instead of panicking in println!.
         std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes())?;
     }
@@ -433,7 +443,7 @@ fn check_times(
 }
 
 /// The checked location: from the location file (if any), with the flags applied on top.
-fn location(args: &Args, history_unit: StressUnit) -> anyhow::Result<(Location, Option<PathBuf>)> {
+fn location(args: &UserArgs, history_unit: StressUnit) -> anyhow::Result<(Location, Option<PathBuf>)> {
     let (mut config, name, source) = match &args.location {
         Some(file) => {
             let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
@@ -543,7 +553,7 @@ fn location(args: &Args, history_unit: StressUnit) -> anyhow::Result<(Location, 
 
 /// The S–N curve given by `--sn-curve FORM` and its constants; a constant of another form is an
 /// error, so a typo cannot be ignored.
-fn sn_curve_from_flags(args: &Args, form: &str) -> anyhow::Result<SnCurveSpec> {
+fn sn_curve_from_flags(args: &UserArgs, form: &str) -> anyhow::Result<SnCurveSpec> {
     let given: [(&str, bool); 8] = [
         ("--sn-a", args.sn_a.is_some()),
         ("--sn-b", args.sn_b.is_some()),
@@ -638,7 +648,7 @@ fn describe_curve(loc: &Location, unit: StressUnit) -> String {
 
 #[allow(clippy::too_many_arguments)]
 fn print_summary(
-    args: &Args,
+    args: &UserArgs,
     input: &Path,
     table: &LoadTable,
     r: &RunResult,
@@ -686,7 +696,13 @@ fn print_summary(
     if let Some(g) = &loc.classes {
         _ = writeln!(o, "classes     {} of {} from {} to {}", g.count(), f(g.width()), f(g.lower()), f(g.upper()));
     }
-    _ = writeln!(o, "cycles      {} counted ({} records), max range {}", a.cycle_count(), a.cycles.len(), f(a.max_range()));
+    _ = writeln!(
+        o,
+        "cycles      {} counted ({} records), max range {}",
+        a.cycle_count(),
+        a.cycles.len(),
+        f(a.max_range())
+    );
     _ = writeln!(o, "damage      {:.6e}", a.damage);
     _ = writeln!(o, "damage/h    {} 1/h", scientific(rate, 7));
     if rate == 0.0 {
@@ -703,7 +719,8 @@ fn print_summary(
     } else {
         _ = writeln!(o, "life        {:.6e} h", 1.0 / rate);
     }
-    _ = writeln!(o, 
+    _ = writeln!(
+        o,
         "wrote       {}, {}, {} and {} under {}",
         args.cycles_dataset,
         args.damage_dataset,
@@ -716,7 +733,7 @@ fn print_summary(
 
 fn write_outputs(
     global: &Global,
-    args: &Args,
+    args: &UserArgs,
     input: &Path,
     loc_file: Option<&Path>,
     loc: &Location,
