@@ -358,9 +358,12 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     let out = st.wd.join("post");
     let summary = run(&out, &st.post).unwrap();
     assert_eq!(summary.stages.iter().map(|s| s.stage.as_str()).collect::<Vec<_>>(), ["ingest", "classify", "life"]);
-    // Only the recording without the torque channel fails (in classify; ingest calls it partial).
+    // Only the recording without the torque channel fails in classify (ingest calls it partial);
+    // life counts it and the one too short for a window: their damage is unknown.
     let failed: Vec<(&str, u64)> = summary.stages.iter().map(|s| (s.stage.as_str(), s.failed_items)).collect();
-    assert_eq!(failed, [("ingest", 0), ("classify", 1), ("life", 0)]);
+    assert_eq!(failed, [("ingest", 0), ("classify", 1), ("life", 2)]);
+    let life_note = &summary.stages[2].notes;
+    assert!(life_note.iter().any(|n| n.contains("2 recordings have no classified window")), "{life_note:?}");
 
     let recs = table(&out, "recordings");
     // Recording id → file stem of its first path (rows are sorted by id, then path).
@@ -434,20 +437,30 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         }
     }
     let rl = table(&out, "recording_life");
-    // Every recording with an id has a row per location, the short one included (zero damage);
-    // the copy is counted once.
+    // Every recording with an id has a row per location, the short one and the unclassified one
+    // included (with null damage: unknown, not zero); the copy is counted once.
     assert_eq!(rl.num_rows(), 7 * 2);
     let mut by_loc: BTreeMap<&str, f64> = BTreeMap::new();
     let mut by_trip: BTreeMap<(&str, &str), f64> = BTreeMap::new();
     for k in 0..rl.num_rows() {
         let id = s(&rl, "recording_id").value(k).to_string();
         let loc = s(&rl, "location").value(k);
-        let expect = hand.get(&(id.clone(), LOCATIONS.iter().find(|l| **l == loc).unwrap())).copied().unwrap_or(0.0);
+        let duration = f(&rl, "duration_s").value(k);
+        if ["short", "no_torque"].contains(&label_of[&id].as_str()) {
+            // No classified window: every damage and rate column is null, all the time unclassified.
+            assert_eq!(i(&rl, "windows").value(k), 0);
+            for c in ["damage", "damage_p10", "damage_p50", "damage_p90", "damage_per_h", "sequence_damage"] {
+                assert!(f(&rl, c).is_null(k), "{id}: {c} must be null");
+            }
+            assert!(rl.column_by_name("damage_by_label").unwrap().is_null(k));
+            assert_eq!(f(&rl, "unclassified_s").value(k), duration);
+            continue;
+        }
+        let expect = hand[&(id.clone(), *LOCATIONS.iter().find(|l| **l == loc).unwrap())];
         let got = f(&rl, "damage").value(k);
         assert!((got - expect).abs() <= 1e-12 * expect.max(1e-30), "{id} {loc}: {got} vs {expect}");
-        if label_of[&id] == "short" {
-            assert_eq!((i(&rl, "windows").value(k), got), (0, 0.0));
-        }
+        let classified = f(&rl, "classified_s").value(k);
+        assert!((f(&rl, "unclassified_s").value(k) - (duration - classified).max(0.0)).abs() < 1e-9);
         let (p10, p50, p90) =
             (f(&rl, "damage_p10").value(k), f(&rl, "damage_p50").value(k), f(&rl, "damage_p90").value(k));
         assert!(p10 <= p50 && p50 <= p90, "{p10} {p50} {p90}");
@@ -469,6 +482,11 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     for k in 0..tl.num_rows() {
         let e = by_trip[&(s(&tl, "trip_id").value(k), s(&tl, "location").value(k))];
         assert!((f(&tl, "damage").value(k) - e).abs() <= 1e-12 * e);
+        // T2 holds the two unclassified recordings (1 s + 10 s): at least that is not counted.
+        let unclassified = f(&tl, "unclassified_s").value(k);
+        if s(&tl, "trip_id").value(k) == "T2" {
+            assert!(unclassified >= 11.0 - 1e-9, "{unclassified}");
+        }
     }
 
     // Components: cumulative = prior + batch; remaining life = (1 - D) / rate.
@@ -497,6 +515,17 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         assert!(seq.is_valid(k) && seq.value(k) > 0.0 && seq.value(k).is_finite());
     }
     assert!(s(&cl, "serial").is_null(0));
+    // The batch's unclassified share: recorded time no classified window covers, by hand.
+    let recorded: f64 = (0..rl.num_rows()).step_by(2).map(|k| f(&rl, "duration_s").value(k)).sum();
+    let share = (recorded - classified_h * 3600.0) / recorded;
+    for k in 0..3 {
+        assert!(
+            (f(&cl, "unclassified_share").value(k) - share).abs() < 1e-9,
+            "{}",
+            f(&cl, "unclassified_share").value(k)
+        );
+        assert!(share > 11.0 / recorded - 1e-9);
+    }
 
     // Sequence-aware, by hand, for recordings whose windows all carry one label l: the label's
     // history is a 2 Hz sine of amplitude A = 200 + 50·l MPa, so the damage is
@@ -548,7 +577,9 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     assert_eq!(ran, ["life"]);
     let after = table(&out, "recording_life");
     for (k, b) in before.iter().enumerate() {
-        assert!((f(&after, "damage").value(k) - 2.0 * b).abs() <= 1e-12 * b.max(1e-30));
+        if f(&after, "damage").is_valid(k) {
+            assert!((f(&after, "damage").value(k) - 2.0 * b).abs() <= 1e-12 * b.max(1e-30));
+        }
     }
 }
 

@@ -241,17 +241,27 @@ impl LifeStage {
     }
 }
 
-fn list_f64_field(name: &str, description: &str) -> arrow::datatypes::Field {
-    plain_field(name, super::ml_data::list_f64_type(), description)
+/// Damage columns: null where no window was classified (the damage is unknown, not zero).
+fn damage_fields(prefix: &str) -> Vec<arrow::datatypes::Field> {
+    let f =
+        |name: &str, description: &str| field(&format!("{prefix}{name}"), DataType::Float64, true, None, description);
+    vec![
+        f("damage", "expected Miner damage (failure at 1); null without a classified window"),
+        f("damage_p10", "10th percentile of the damage (Monte Carlo); null without a classified window"),
+        f("damage_p50", "median damage (Monte Carlo); null without a classified window"),
+        f("damage_p90", "90th percentile of the damage (Monte Carlo); null without a classified window"),
+    ]
 }
 
-fn damage_fields(prefix: &str) -> Vec<arrow::datatypes::Field> {
-    vec![
-        plain_field(&format!("{prefix}damage"), DataType::Float64, "expected Miner damage (failure at 1)"),
-        plain_field(&format!("{prefix}damage_p10"), DataType::Float64, "10th percentile of the damage (Monte Carlo)"),
-        plain_field(&format!("{prefix}damage_p50"), DataType::Float64, "median damage (Monte Carlo)"),
-        plain_field(&format!("{prefix}damage_p90"), DataType::Float64, "90th percentile of the damage (Monte Carlo)"),
-    ]
+/// `unclassified_s`: the part of the recorded time no classified window covers.
+fn unclassified_field() -> arrow::datatypes::Field {
+    field(
+        "unclassified_s",
+        DataType::Float64,
+        true,
+        Some("s"),
+        "duration_s - classified_s: recorded time whose damage is not counted (null when the duration is unknown)",
+    )
 }
 
 /// Schema of `recording_life` (one row per recording and location).
@@ -262,6 +272,7 @@ pub fn recording_life_schema() -> SchemaRef {
         plain_field("location", DataType::Utf8, "monitored location"),
         field("duration_s", DataType::Float64, true, Some("s"), "recording duration (recordings.duration_s)"),
         si_field("classified_s", DataType::Float64, "time covered by classified windows (sum of weight_s)"),
+        unclassified_field(),
         plain_field("windows", DataType::Int64, "classified windows"),
         plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
     ];
@@ -272,7 +283,13 @@ pub fn recording_life_schema() -> SchemaRef {
 
 fn tail_fields() -> Vec<arrow::datatypes::Field> {
     vec![
-        si_field("damage_per_h", DataType::Float64, "damage / classified hours (0 without classified time)"),
+        field(
+            "damage_per_h",
+            DataType::Float64,
+            true,
+            Some("1/h"),
+            "damage / classified hours; null without a classified window",
+        ),
         field(
             "sequence_damage",
             DataType::Float64,
@@ -281,7 +298,13 @@ fn tail_fields() -> Vec<arrow::datatypes::Field> {
             "damage of the labels' stress histories concatenated in classified order (null unless sequence_aware)",
         ),
         plain_field("labels", DataType::List(utf8_item()), "labels of damage_by_label, then `unknown`"),
-        list_f64_field("damage_by_label", "expected damage attributed to each label of `labels`"),
+        field(
+            "damage_by_label",
+            super::ml_data::list_f64_type(),
+            true,
+            None,
+            "expected damage attributed to each label of `labels`; null without a classified window",
+        ),
     ]
 }
 
@@ -293,6 +316,7 @@ pub fn trip_life_schema() -> SchemaRef {
         plain_field("recordings", DataType::Int64, "recordings of the trip"),
         si_field("duration_s", DataType::Float64, "sum of the recordings' durations"),
         si_field("classified_s", DataType::Float64, "time covered by classified windows"),
+        unclassified_field(),
         plain_field("windows", DataType::Int64, "classified windows"),
         plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
     ];
@@ -312,16 +336,48 @@ pub fn component_life_schema() -> SchemaRef {
         plain_field("inventory", DataType::Utf8, "inventory name (`[inventory] name` of the inventory file)"),
         plain_field("prior_damage", DataType::Float64, "damage before this batch (inventory)"),
         si_field("classified_s", DataType::Float64, "classified time of the batch"),
+        si_field("unclassified_s", DataType::Float64, "recorded time of the batch that no classified window covers"),
+        plain_field(
+            "unclassified_share",
+            DataType::Float64,
+            "unclassified_s / recorded time (1 when nothing was classified): the time whose damage is not counted",
+        ),
     ];
     f.extend(damage_fields("batch_"));
+    let none = "; null when nothing was classified";
+    let nullable =
+        |name: &str, unit: Option<&str>, description: String| field(name, DataType::Float64, true, unit, &description);
     f.extend([
-        plain_field("cumulative_damage", DataType::Float64, "prior_damage + batch_damage"),
-        si_field("damage_rate_per_h", DataType::Float64, "recent damage rate: batch_damage / classified hours"),
-        si_field("remaining_life_h", DataType::Float64, "(1 - cumulative_damage) / damage_rate_per_h; inf at rate 0"),
-        si_field("remaining_life_p10_h", DataType::Float64, "remaining life at the batch damage P90 (pessimistic)"),
-        si_field("remaining_life_p50_h", DataType::Float64, "remaining life at the batch damage P50"),
-        si_field("remaining_life_p90_h", DataType::Float64, "remaining life at the batch damage P10 (optimistic)"),
-        plain_field("dominant_label", DataType::Utf8, "label with the largest share of batch_damage (or unknown)"),
+        nullable("cumulative_damage", None, format!("prior_damage + batch_damage{none}")),
+        nullable(
+            "damage_rate_per_h",
+            Some("1/h"),
+            format!("recent damage rate: batch_damage / classified hours{none}"),
+        ),
+        nullable(
+            "remaining_life_h",
+            Some("h"),
+            format!("(1 - cumulative_damage) / damage_rate_per_h; inf at rate 0{none}"),
+        ),
+        nullable(
+            "remaining_life_p10_h",
+            Some("h"),
+            format!("remaining life at the batch damage P90 (pessimistic){none}"),
+        ),
+        nullable("remaining_life_p50_h", Some("h"), format!("remaining life at the batch damage P50{none}")),
+        nullable(
+            "remaining_life_p90_h",
+            Some("h"),
+            format!("remaining life at the batch damage P10 (optimistic){none}"),
+        ),
+        field(
+            "dominant_label",
+            DataType::Utf8,
+            true,
+            None,
+            "label with the largest share of batch_damage (`none` when the classified damage is 0); null when nothing \
+             was classified",
+        ),
         field("sequence_batch_damage", DataType::Float64, true, None, "sequence-aware batch damage (sequence_aware)"),
         field(
             "sequence_remaining_life_h",
@@ -547,9 +603,19 @@ struct GroupDamage {
 }
 
 impl GroupDamage {
+    /// Whether any window was classified: without one the damage is unknown, never zero.
+    fn is_classified(&self) -> bool {
+        self.windows > 0
+    }
+
     fn rate_per_h(&self) -> f64 {
         if self.classified_s > 0.0 { self.damage / (self.classified_s / 3600.0) } else { 0.0 }
     }
+}
+
+/// `duration - classified` (not below 0), when the duration is known.
+fn unclassified_s(duration_s: Option<f64>, classified_s: f64) -> Option<f64> {
+    duration_s.map(|d| (d - classified_s).max(0.0))
 }
 
 /// Shared read-only inputs of the per-group computations.
@@ -646,18 +712,27 @@ impl LifeStage {
     }
 }
 
+/// A column of `f(g)` where `g` has a classified window, null elsewhere.
+fn known(rows: &[&GroupDamage], f: impl Fn(&GroupDamage) -> f64) -> ArrayRef {
+    Arc::new(Float64Array::from(rows.iter().map(|g| g.is_classified().then(|| f(g))).collect::<Vec<_>>()))
+}
+
 fn group_columns(rows: &[&GroupDamage]) -> Vec<ArrayRef> {
     let labels: Vec<Vec<String>> = rows.iter().map(|g| g.by_label.iter().map(|x| x.0.clone()).collect()).collect();
     let by: Vec<Vec<f64>> = rows.iter().map(|g| g.by_label.iter().map(|x| x.1).collect()).collect();
+    let by_label = list_f64(by.iter().map(Vec::as_slice));
+    let nulls = arrow::buffer::NullBuffer::from(rows.iter().map(|g| g.is_classified()).collect::<Vec<bool>>());
+    let (item, offsets, values, _) = by_label.as_list::<i32>().clone().into_parts();
+    let by_label = arrow::array::ListArray::new(item, offsets, values, Some(nulls));
     vec![
-        floats(rows.iter().map(|g| g.damage).collect()),
-        floats(rows.iter().map(|g| g.pct.p10).collect()),
-        floats(rows.iter().map(|g| g.pct.p50).collect()),
-        floats(rows.iter().map(|g| g.pct.p90).collect()),
-        floats(rows.iter().map(|g| g.rate_per_h()).collect()),
-        Arc::new(Float64Array::from(rows.iter().map(|g| g.sequence).collect::<Vec<_>>())),
+        known(rows, |g| g.damage),
+        known(rows, |g| g.pct.p10),
+        known(rows, |g| g.pct.p50),
+        known(rows, |g| g.pct.p90),
+        known(rows, |g| g.rate_per_h()),
+        Arc::new(Float64Array::from(rows.iter().map(|g| g.sequence.filter(|_| g.is_classified())).collect::<Vec<_>>())),
         list_utf8(&labels),
-        list_f64(by.iter().map(Vec::as_slice)),
+        Arc::new(by_label),
     ]
 }
 
@@ -767,6 +842,21 @@ impl Stage for LifeStage {
             .collect::<Result<_, _>>()?;
         bar.finish_and_clear();
 
+        // A recording without a single classified window has unknown damage: a failed item (the
+        // run exits 1), its rows null, never zero.
+        let unclassified: Vec<&str> =
+            recordings.iter().filter(|r| of(&r.id).is_empty()).map(|r| r.id.as_str()).collect();
+        if !unclassified.is_empty() {
+            let shown: Vec<&str> = unclassified.iter().take(5).map(|id| &id[..id.len().min(12)]).collect();
+            ctx.note(format!(
+                "{} recordings have no classified window (not ingested or not classified, see \
+                 recording_classification): their damage is unknown (null), not counted in trip or component \
+                 life; first ids: {}",
+                unclassified.len(),
+                shown.join(", ")
+            ));
+            ctx.record_item_failures(unclassified.len() as u64);
+        }
         let rows: Vec<&GroupDamage> = per_recording.iter().collect();
         let mut cols: Vec<ArrayRef> = vec![
             strings(tasks.iter().map(|(r, _)| r.id.as_str())),
@@ -774,6 +864,13 @@ impl Stage for LifeStage {
             strings(tasks.iter().map(|(_, l)| l.as_str())),
             Arc::new(Float64Array::from(tasks.iter().map(|(r, _)| r.duration_s).collect::<Vec<_>>())),
             floats(rows.iter().map(|g| g.classified_s).collect()),
+            Arc::new(Float64Array::from(
+                tasks
+                    .iter()
+                    .zip(&rows)
+                    .map(|((r, _), g)| unclassified_s(r.duration_s, g.classified_s))
+                    .collect::<Vec<_>>(),
+            )),
             ints(rows.iter().map(|g| g.windows as i64).collect()),
             ints(rows.iter().map(|g| g.unknown as i64).collect()),
         ];
@@ -789,6 +886,16 @@ impl Stage for LifeStage {
             ints(trip_tasks.iter().map(|(t, _)| trips[t].len() as i64).collect()),
             floats(trip_tasks.iter().map(|(t, _)| trips[t].iter().filter_map(|r| r.duration_s).sum()).collect()),
             floats(rows.iter().map(|g| g.classified_s).collect()),
+            Arc::new(Float64Array::from(
+                trip_tasks
+                    .iter()
+                    .zip(&rows)
+                    .map(|((t, _), g)| {
+                        let d: Option<f64> = trips[t].iter().map(|r| r.duration_s).sum();
+                        unclassified_s(d, g.classified_s)
+                    })
+                    .collect::<Vec<_>>(),
+            )),
             ints(rows.iter().map(|g| g.windows as i64).collect()),
             ints(rows.iter().map(|g| g.unknown as i64).collect()),
         ];
@@ -798,7 +905,8 @@ impl Stage for LifeStage {
         ctx.commit(w)?;
 
         let comps = &self.inventory.components;
-        let mut out: Vec<(crate::life::ComponentPrognosis, &GroupDamage, String, Option<f64>)> = Vec::new();
+        let recorded_s: f64 = recordings.iter().filter_map(|r| r.duration_s).sum();
+        let mut out: Vec<(crate::life::ComponentPrognosis, &GroupDamage, Option<String>, Option<f64>)> = Vec::new();
         for (i, c) in comps.iter().enumerate() {
             let g = &per_location[locations.iter().position(|l| *l == c.location).expect("checked above")];
             let hours = g.classified_s / 3600.0;
@@ -812,12 +920,18 @@ impl Stage for LifeStage {
                 .max_by(|a, b| a.1.1.total_cmp(&b.1.1).then(b.0.cmp(&a.0)))
                 .map(|(_, x)| x.0.clone())
                 .unwrap_or_else(|| "none".into());
+            let dominant = g.is_classified().then_some(dominant);
             let seq_life = g
                 .sequence
                 .map(|d| crate::life::remaining_life_h(c.prior_damage + d, if hours > 0.0 { d / hours } else { 0.0 }));
             out.push((p, g, dominant, seq_life));
         }
         let opt = |v: Vec<Option<&str>>| -> ArrayRef { Arc::new(StringArray::from(v)) };
+        // Nothing classified at a location: no damage, no remaining life is claimed.
+        type Row<'g> = (crate::life::ComponentPrognosis, &'g GroupDamage, Option<String>, Option<f64>);
+        let comp = |out: &[Row], f: fn(&Row) -> f64| -> ArrayRef {
+            Arc::new(Float64Array::from(out.iter().map(|o| o.1.is_classified().then(|| f(o))).collect::<Vec<_>>()))
+        };
         let cols: Vec<ArrayRef> = vec![
             strings(comps.iter().map(|c| c.id.as_str())),
             strings(comps.iter().map(|c| c.kind.as_str())),
@@ -827,19 +941,31 @@ impl Stage for LifeStage {
             strings(comps.iter().map(|_| self.inventory.inventory.name.clone())),
             floats(comps.iter().map(|c| c.prior_damage).collect()),
             floats(out.iter().map(|o| o.1.classified_s).collect()),
-            floats(out.iter().map(|o| o.1.damage).collect()),
-            floats(out.iter().map(|o| o.1.pct.p10).collect()),
-            floats(out.iter().map(|o| o.1.pct.p50).collect()),
-            floats(out.iter().map(|o| o.1.pct.p90).collect()),
-            floats(out.iter().map(|o| o.0.cumulative_damage).collect()),
-            floats(out.iter().map(|o| o.0.rate_per_h).collect()),
-            floats(out.iter().map(|o| o.0.remaining_life_h).collect()),
-            floats(out.iter().map(|o| o.0.remaining_life_p10_h).collect()),
-            floats(out.iter().map(|o| o.0.remaining_life_p50_h).collect()),
-            floats(out.iter().map(|o| o.0.remaining_life_p90_h).collect()),
-            strings(out.iter().map(|o| o.2.as_str())),
-            Arc::new(Float64Array::from(out.iter().map(|o| o.1.sequence).collect::<Vec<_>>())),
-            Arc::new(Float64Array::from(out.iter().map(|o| o.3).collect::<Vec<_>>())),
+            floats(out.iter().map(|o| unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0)).collect()),
+            floats(
+                out.iter()
+                    .map(|o| match (o.1.is_classified(), recorded_s > 0.0) {
+                        (false, _) => 1.0,
+                        (true, true) => unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0) / recorded_s,
+                        (true, false) => 0.0,
+                    })
+                    .collect(),
+            ),
+            comp(&out, |o| o.1.damage),
+            comp(&out, |o| o.1.pct.p10),
+            comp(&out, |o| o.1.pct.p50),
+            comp(&out, |o| o.1.pct.p90),
+            comp(&out, |o| o.0.cumulative_damage),
+            comp(&out, |o| o.0.rate_per_h),
+            comp(&out, |o| o.0.remaining_life_h),
+            comp(&out, |o| o.0.remaining_life_p10_h),
+            comp(&out, |o| o.0.remaining_life_p50_h),
+            comp(&out, |o| o.0.remaining_life_p90_h),
+            opt(out.iter().map(|o| o.2.as_deref()).collect()),
+            Arc::new(Float64Array::from(
+                out.iter().map(|o| o.1.sequence.filter(|_| o.1.is_classified())).collect::<Vec<_>>(),
+            )),
+            Arc::new(Float64Array::from(out.iter().map(|o| o.3.filter(|_| o.1.is_classified())).collect::<Vec<_>>())),
         ];
         let mut w = ctx.writer("component_life", component_life_schema(), &[])?;
         w.write(&[], &RecordBatch::try_new(component_life_schema(), cols)?)?;
