@@ -272,12 +272,18 @@ fn float_column(batch: &RecordBatch, name: &str) -> Option<Vec<f64>> {
     Some((0..f.len()).map(|i| if f.is_valid(i) { f.value(i) } else { f64::NAN }).collect())
 }
 
-/// Column `name` formatted for a table: floats through [`num`], anything else as text, null as "".
+/// Column `name` formatted for a table: floats through [`num`], anything else as text; a null
+/// float shows as `null` (unknown: e.g. the damage of an unclassified recording), other nulls as "".
 fn display_column(batch: &RecordBatch, name: &str) -> Option<Vec<String>> {
-    match batch.column_by_name(name)?.data_type() {
-        DataType::Float16 | DataType::Float32 | DataType::Float64 => {
-            Some(float_column(batch, name)?.into_iter().map(num).collect())
-        }
+    let col = batch.column_by_name(name)?;
+    match col.data_type() {
+        DataType::Float16 | DataType::Float32 | DataType::Float64 => Some(
+            float_column(batch, name)?
+                .into_iter()
+                .enumerate()
+                .map(|(i, x)| if col.is_null(i) { "null".to_string() } else { num(x) })
+                .collect(),
+        ),
         _ => Some(text_column(batch, name)?.into_iter().map(Option::unwrap_or_default).collect()),
     }
 }
@@ -458,7 +464,8 @@ fn generic_table(ds: &Dataset, sort_by: &[&str]) -> Result<String> {
     let cells: Vec<Vec<String>> = names.iter().map(|n| display_column(&b, n).unwrap_or_default()).collect();
     let mut order: Vec<usize> = (0..b.num_rows()).collect();
     if let Some(key) = sort_by.iter().find_map(|k| float_column(&b, k)) {
-        order.sort_by(|&i, &j| key[i].total_cmp(&key[j]));
+        // Unknown (null) first: a component whose life is unknown is not the safest one.
+        order.sort_by(|&i, &j| key[j].is_nan().cmp(&key[i].is_nan()).then(key[i].total_cmp(&key[j])));
     }
     let rows: Vec<Vec<String>> = order
         .iter()
