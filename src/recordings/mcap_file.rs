@@ -596,16 +596,7 @@ impl McapFile {
             stream_record_limit(self.bytes.len()),
             &mut on_channel,
             |channel: &Arc<mcap::Channel<'static>>, m: RawMessage<'_>| {
-                let r = on_message(MessageRef {
-                    channel,
-                    sequence: m.sequence,
-                    log_time_ns: m.log_time_ns,
-                    publish_time_ns: m.publish_time_ns,
-                    index,
-                    data: m.data,
-                });
-                index += 1;
-                r.map_err(|e| stopped = Some(e)).is_ok()
+                deliver(&mut on_message, channel, m, &mut index, &mut stopped)
             },
         );
         let end = walker.data_section(&self.bytes[..self.data_limit]);
@@ -664,16 +655,7 @@ impl McapFile {
             stream_record_limit(self.bytes.len()),
             |_: &Arc<mcap::Channel<'static>>| {},
             |channel: &Arc<mcap::Channel<'static>>, m: RawMessage<'_>| {
-                let r = f(MessageRef {
-                    channel,
-                    sequence: m.sequence,
-                    log_time_ns: m.log_time_ns,
-                    publish_time_ns: m.publish_time_ns,
-                    index,
-                    data: m.data,
-                });
-                index += 1;
-                r.map_err(|e| stopped = Some(e)).is_ok()
+                deliver(&mut f, channel, m, &mut index, &mut stopped)
             },
         );
         for (ci, chunk) in summary.chunk_indexes.iter().enumerate() {
@@ -724,6 +706,30 @@ impl RecoveryCause {
             Self::DamagedEnd => "damaged_end",
         }
     }
+}
+
+/// Hands one message of the walk to `f` as the `index`-th [`MessageRef`]; an error from `f` is
+/// kept in `stopped` and stops the walk (returns false).
+fn deliver<F>(
+    f: &mut F,
+    channel: &Arc<mcap::Channel<'static>>,
+    m: RawMessage<'_>,
+    index: &mut u64,
+    stopped: &mut Option<RecordingError>,
+) -> bool
+where
+    F: FnMut(MessageRef<'_>) -> Result<()>,
+{
+    let r = f(MessageRef {
+        channel,
+        sequence: m.sequence,
+        log_time_ns: m.log_time_ns,
+        publish_time_ns: m.publish_time_ns,
+        index: *index,
+        data: m.data,
+    });
+    *index += 1;
+    r.map_err(|e| *stopped = Some(e)).is_ok()
 }
 
 /// How a recording was read when its end was damaged or its data section cut short.
