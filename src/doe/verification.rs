@@ -3,36 +3,7 @@
 
 use super::surface::ResponseSurface;
 use super::terms::{ModelSpec, Monomial};
-use crate::physics::TABLE_3_2;
-
-/// Eq. 3.6 as printed in §3.2.1.3, with the erratum of REFERENCE.md §2 (`+ 0.001447 + ρv` is
-/// `+ 0.001447·ρ·v`); factors x1..x5 = d_min (mm), τ (Pa), κ (kg/(m·s)), ρ (kg/m³), v (m/s); ζ in percent.
-const EQ_3_6: [(&str, f64); 24] = [
-    ("1", 12.54627),
-    ("x1", -0.693954),
-    ("x2", -0.084),
-    ("x3", 4.24983),
-    ("x4", -0.001892),
-    ("x5", -2.20353),
-    ("x1*x2", 0.042799),
-    ("x1*x3", 0.184160),
-    ("x1*x4", 0.000276),
-    ("x1*x5", 0.157667),
-    ("x2*x3", -0.115017),
-    ("x2*x5", -0.357980),
-    ("x3*x4", 0.000089),
-    ("x3*x5", -3.34267),
-    ("x4*x5", 0.001447),
-    ("x1^2", 0.006495),
-    ("x2^2", 0.109795),
-    ("x1*x2*x3", -0.007902),
-    ("x1*x2*x5", 0.014765),
-    ("x1*x3*x4", -0.000118),
-    ("x1*x3*x5", -0.083163),
-    ("x1*x4*x5", -0.000127),
-    ("x3*x4*x5", 0.002956),
-    ("x1*x2^2", -0.005616),
-];
+use crate::physics::{EQ_3_6, TABLE_3_2};
 
 fn refit() -> ResponseSurface {
     let names: Vec<String> = ["d_min", "tau", "kappa", "rho", "v"].iter().map(|s| s.to_string()).collect();

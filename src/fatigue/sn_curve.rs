@@ -718,24 +718,36 @@ mod tests {
         assert!(!SnCurve::basquin(1e9, -0.1, StressMeasure::Amplitude).unwrap().has_endurance_limit());
     }
 
+    /// DNV-RP-C203 (2016) Table 2-1, S–N curves in air, typed from the standard (not from
+    /// [`DnvCurve::constants`]): (curve, m1, log a1 for N ≤ 1e7, log a2 for N > 1e7 with m2 = 5,
+    /// fatigue limit Δσ at 1e7 cycles in MPa). The same values appear unchanged in the 2011, 2014,
+    /// 2016 and 2019 editions.
+    const DNV_C203_TABLE_2_1: [(DnvCurve, f64, f64, f64, f64); 4] = [
+        (DnvCurve::B1, 4.0, 15.117, 17.146, 106.97),
+        (DnvCurve::D, 3.0, 12.164, 15.606, 52.63),
+        (DnvCurve::F1, 3.0, 11.699, 14.832, 36.84),
+        (DnvCurve::W3, 3.0, 10.970, 13.617, 21.05),
+    ];
+
     #[test]
     fn dnv_table_values() {
-        for (curve, knee) in
-            [(DnvCurve::B1, 106.97), (DnvCurve::D, 52.63), (DnvCurve::F1, 36.84), (DnvCurve::W3, 21.05)]
-        {
+        for (curve, m1, la1, la2, limit) in DNV_C203_TABLE_2_1 {
             let c = SnCurve::dnv(curve);
             assert_eq!(c.measure(), StressMeasure::Range);
-            // The published knee stresses round between the a1 and a2 lines (D: 52.64 vs 52.63 MPa).
-            assert_relative_eq!(c.knee_stress() / 1e6, knee, max_relative = 5e-4);
-            let (m1, la1, la2) = curve.constants();
-            // Above the knee: log N = log a1 − m1 log Δσ[MPa].
-            assert_relative_eq!(c.cycles_at(200e6).log10(), la1 - m1 * 200f64.log10(), epsilon = 1e-10);
-            // Below: log a2 with m = 5; amplitude input is half the range.
+            // The knee is where the a1 line reaches 1e7 cycles: Δσ = 10^((log a1 − 7)/m1). The
+            // standard's tabulated limit rounds between the a1 and a2 lines (D: 52.64 vs 52.63 MPa),
+            // so 5e-4 covers the table's last digit and nothing more.
+            assert_relative_eq!(c.knee_stress() / 1e6, limit, max_relative = 5e-4);
+            // Above the knee: log N = log a1 − m1 log Δσ[MPa], two points to pin slope and intercept.
+            for s_mpa in [150.0f64, 300.0] {
+                assert_relative_eq!(c.cycles_at(s_mpa * 1e6).log10(), la1 - m1 * s_mpa.log10(), epsilon = 1e-10);
+            }
+            // Below: log a2 with m2 = 5 (range 10 MPa = amplitude 5 MPa: the measure is the range).
             assert_relative_eq!(c.cycles_to_failure(5e6).log10(), la2 - 5.0 * 10f64.log10(), epsilon = 1e-10);
-            // Both lines meet at ~1e7 within the rounding of the published constants.
-            assert_relative_eq!(c.cycles_at(c.knee_stress() * 0.999_999).log10(), 7.0, epsilon = 2e-3);
+            assert_relative_eq!(c.cycles_at(15e6).log10(), la2 - 5.0 * 15f64.log10(), epsilon = 1e-10);
+            // The tabulated limit gives 1e7 cycles on either line within the table's rounding.
+            assert_relative_eq!(c.cycles_at(limit * 1e6).log10(), 7.0, epsilon = 2e-3);
         }
-        assert_relative_eq!(SnCurve::dnv(DnvCurve::D).cycles_at(52.63e6), 1e7, max_relative = 1e-3);
     }
 
     #[test]

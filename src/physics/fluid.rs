@@ -185,6 +185,36 @@ impl FluidCache {
     }
 }
 
+/// Eq. 3.6 as printed in §3.2.1.3, term by term (the one copy of the published coefficients: the
+/// response-surface verification refits Table 3.2 against it, and a test holds [`zeta_eq36`] to it), with the erratum of REFERENCE.md §2 (`+ 0.001447 + ρv` is
+/// `+ 0.001447·ρ·v`); factors x1..x5 = d_min (mm), τ (Pa), κ (kg/(m·s)), ρ (kg/m³), v (m/s); ζ in percent.
+pub const EQ_3_6: [(&str, f64); 24] = [
+    ("1", 12.54627),
+    ("x1", -0.693954),
+    ("x2", -0.084),
+    ("x3", 4.24983),
+    ("x4", -0.001892),
+    ("x5", -2.20353),
+    ("x1*x2", 0.042799),
+    ("x1*x3", 0.184160),
+    ("x1*x4", 0.000276),
+    ("x1*x5", 0.157667),
+    ("x2*x3", -0.115017),
+    ("x2*x5", -0.357980),
+    ("x3*x4", 0.000089),
+    ("x3*x5", -3.34267),
+    ("x4*x5", 0.001447),
+    ("x1^2", 0.006495),
+    ("x2^2", 0.109795),
+    ("x1*x2*x3", -0.007902),
+    ("x1*x2*x5", 0.014765),
+    ("x1*x3*x4", -0.000118),
+    ("x1*x3*x5", -0.083163),
+    ("x1*x4*x5", -0.000127),
+    ("x3*x4*x5", 0.002956),
+    ("x1*x2^2", -0.005616),
+];
+
 /// Eq. 3.6 with the erratum (`+ 0.001447·ρ·v`): damping ratio ζ in **percent**.
 /// Units: `d` = d_min (mm), `t` = τ (Pa), `k` = κ (kg/(m·s)), `r` = ρ (kg/m³), `v` (m/s).
 pub fn zeta_eq36(d: f64, t: f64, k: f64, r: f64, v: f64) -> f64 {
@@ -320,13 +350,56 @@ mod tests {
         1.0 - ss_res / ss_tot
     }
 
+    /// Evaluates a monomial such as `x1*x2^2` at `x` = (d_min, τ, κ, ρ, v), parsed here by hand so that
+    /// the check does not lean on the DoE term parser.
+    fn monomial(term: &str, x: &[f64; 5]) -> f64 {
+        if term == "1" {
+            return 1.0;
+        }
+        term.split('*')
+            .map(|f| {
+                let (var, pow) = f.split_once('^').map_or((f, 1), |(v, p)| (v, p.parse::<i32>().unwrap()));
+                x[var[1..].parse::<usize>().unwrap() - 1].powi(pow)
+            })
+            .product()
+    }
+
+    /// `zeta_eq36` holds exactly the 24 published terms: the two agree at 200 generic points of (and
+    /// beyond) the DoE box. A wrong, missing or extra coefficient makes the difference a nonzero
+    /// polynomial, which vanishes only on a set of measure zero, so a generic point exposes it; the
+    /// tolerance is summation rounding (terms up to ~10³ in percent).
+    #[test]
+    fn zeta_eq36_is_the_published_equation_term_by_term() {
+        assert_eq!(EQ_3_6.len(), 24);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..200 {
+            let x = [40.0 * u(), 12.0 * u(), 2.5 * u(), 900.0 + 1000.0 * u(), 2.0 * u()];
+            let table: f64 = EQ_3_6.iter().map(|(t, c)| c * monomial(t, &x)).sum();
+            let f = zeta_eq36(x[0], x[1], x[2], x[3], x[4]);
+            assert!((f - table).abs() < 1e-10 * (1.0 + table.abs()), "{x:?}: {f} vs {table}");
+        }
+    }
+
     #[test]
     fn eq36_reproduces_table_3_2() {
         let r2 = r_squared(TABLE_3_2.iter().map(|r| (r[6], zeta_eq36(r[0], r[1], r[2], r[3], r[4]))));
+        // §3.2.1.3: R² = 0.97 (REFERENCE §2: 0.972 with the erratum).
         assert!(r2 >= 0.97, "R² = {r2}");
-        // the printed reading "+ 0.001447 + ρ·v" is off by thousands
-        let printed = zeta_eq36(21.46, 5.0, 1.0, 1375.0, 0.8) + 1375.0 * 0.8;
-        assert!(printed > 1000.0);
+        // The printed reading "+ 0.001447 + ρv" replaces 0.001447·ρv by 0.001447 + ρv: every row of
+        // Table 3.2 (ρv ≥ 100, ζ ≤ 25 %) is then missed by more than 99 percentage points, while the
+        // erratum reading stays within 3 points of every row.
+        for r in TABLE_3_2.iter() {
+            let z = zeta_eq36(r[0], r[1], r[2], r[3], r[4]);
+            let printed = z - 0.001447 * r[3] * r[4] + 0.001447 + r[3] * r[4];
+            assert!(printed - r[6] > 99.0, "{r:?}: printed reading {printed}");
+            assert!((z - r[6]).abs() < 3.0, "{r:?}: {z}");
+        }
     }
 
     #[test]
@@ -357,7 +430,16 @@ mod tests {
         }
         let f = FluidModel::new(1375.0, 5.0, 1.0, 0.8);
         let z = f.damping_ratio(0.02146);
-        assert!((z - 0.1183).abs() < 0.02, "ζ = {z}");
+        // Centre point of Table 3.2 (d_min 21.46 mm, τ 5, κ 1, ρ 1375, v 0.8): eq. 3.6 evaluated by
+        // hand from the printed coefficients gives 12.034357874 %; the model must return it as a
+        // fraction, to rounding.
+        assert!((z - 0.12034357874).abs() < 1e-12, "ζ = {z}");
+        // The table's eight replicated centre runs measured 11.83 %: eq. 3.6 is 0.20 points (1.7 %)
+        // above them, its residual there, which is below the fit's residual standard deviation on
+        // Table 3.2 (√(SSE/(n − p)), n = 50, p = 24).
+        let sse: f64 = TABLE_3_2.iter().map(|r| (r[6] - zeta_eq36(r[0], r[1], r[2], r[3], r[4])).powi(2)).sum();
+        let s = (sse / 26.0).sqrt();
+        assert!((100.0 * z - 11.83).abs() < s, "ζ = {z}, residual sd {s}");
         let c = FluidModel { lateral_damping: LateralDampingModel::Constant, constant_damping_ratio: 0.05, ..f };
         assert_eq!(c.damping_ratio(0.01), 0.05);
         assert!((f.buoyancy_force(1.0, 9.81) - 1375.0 * 9.81).abs() < 1e-9);

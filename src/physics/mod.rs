@@ -53,7 +53,8 @@ pub use error::{PhysicsError, Result};
 #[cfg(test)]
 pub(crate) use fluid::TABLE_3_2;
 pub use fluid::{
-    FluidCache, FluidModel, LateralDampingModel, axial_drag_eq37, critical_damping, lateral_beam_stiffness, zeta_eq36,
+    EQ_3_6, FluidCache, FluidModel, LateralDampingModel, axial_drag_eq37, critical_damping, lateral_beam_stiffness,
+    zeta_eq36,
 };
 pub use health::{check_energy, check_state};
 pub use integrator::{StepPlan, plan_step};

@@ -140,11 +140,23 @@ fn action_reaction_and_momentum() {
     s.accumulate_forces(0.0, &st0.q, &st0.v, false, &mut f2);
     let my: f64 = (0..n).map(|i| f2[6 * i + DOF_TILT_X] + s.segments()[i].depth * f2[6 * i + DOF_X]).sum();
     assert!(my.abs() < 1e-9 * scale * s.length(), "moment {my}");
-    // each interface load acts equal and opposite: the loads on either side reconstruct the forces
-    for i in 1..n {
-        let l = s.interface_loads(&st, i).unwrap();
-        assert!(l.axial.is_finite() && l.torque.is_finite());
+    // Each interface load acts equal and opposite (`InterfaceLoads`: what the part below exerts on the
+    // part above), so with no gravity, wall, fluid or boundary springs the generalised force on segment i
+    // in x, y, z and spin is the load of the interface below it minus that of the interface above it:
+    // f_i = L_{i+1} − L_i, with L_0 = L_n = 0 at the free ends. Tilt DOFs are left out: they also carry
+    // the lever arms and the P-delta terms. The two sides are computed by different code paths
+    // (`accumulate_forces` vs `interface_loads`), so a sign or a missing damper part fails here.
+    let loads: Vec<InterfaceLoads> =
+        (0..=n).map(|i| if i == 0 || i == n { InterfaceLoads::default() } else { s.interface_loads(&st, i).unwrap() }).collect();
+    let parts = |l: &InterfaceLoads| [l.shear_x, l.shear_y, l.axial, l.torque];
+    for i in 0..n {
+        let (above, below) = (parts(&loads[i]), parts(&loads[i + 1]));
+        for (k, dof) in [DOF_X, DOF_Y, DOF_Z, DOF_SPIN].into_iter().enumerate() {
+            let want = below[k] - above[k];
+            assert!((f[6 * i + dof] - want).abs() < 1e-9 * scale, "segment {i} dof {dof}: {} vs {want}", f[6 * i + dof]);
+        }
     }
+    assert!(loads[1..n].iter().any(|l| l.axial.abs() > 1e-3 * scale && l.torque.abs() > 0.0), "a state with loads");
 
     let p = |st: &StringState, dof: usize| -> f64 {
         (0..n)

@@ -26,9 +26,72 @@ fn lab_rig_parses_and_builds() {
     assert!(s.elements().iter().any(|e| e.kind == ElementKind::FlexibleCoupling && e.coupling.is_some()));
     assert!(s.interfaces().iter().any(|i| i.coupling.is_some()));
     assert!(s.length() > 1.0 && s.length() < 5.0);
-    // soft coupling: first torsional mode at the P8 stick-slip scale (≈ 1–5 Hz)
+    // First torsional mode, by hand (see `LabRigHand`): the lower part on the coupling, the coupling in
+    // series with the stiff remainder of the chain. `modal` holds the axial DOFs fixed, so the
+    // coupling's shortening kink adds k_a·s'(0)² at full interface axial stiffness.
+    let hand = LabRigHand::new();
     let f = natural_frequencies(&s, Family::Torsional).unwrap();
-    assert!(f[0] > 0.5 && f[0] < 10.0, "lab rig f1 torsional = {}", f[0]);
+    let want = hand.frequency(hand.k_locked());
+    assert!((f[0] / want - 1.0).abs() < 0.01, "lab rig f1 torsional {} vs hand {want} Hz", f[0]);
+    assert!((want - 4.14).abs() < 0.02, "hand value {want}");
+}
+
+/// The lab rig's first torsional mode from `datasets/strings/lab_rig.toml` and the thesis's
+/// eq. 6.5–6.6, by hand (values typed here, not taken from the assembly).
+///
+/// Coupling at zero twist: eq. 6.6 slope 0.0699 N·m/rad × `torque_scale` 10 = 0.699 N·m/rad, and the
+/// |θ| kink of eq. 6.5, slope s'(0) = 0.0005 m/rad, which adds k_ax·s'(0)² (energy ½k_ax s²).
+/// Below the coupling (one rigid body at this frequency, its own springs ≥ 500 N·m/rad): bit
+/// 2e-3 kg·m² (file), holder ρπr⁴l/2 with r = 22.5 mm, l = 0.12 m, two 16 mm × 0.5 m solid pipes.
+/// Above: the coupling is in series with the top spring (200 N·m/rad) and the interfaces up to it
+/// (compliance of each interface = half of each neighbouring element's l/GJ); the same for the lower
+/// interfaces. Those parts' own frequencies are ≥ 49 Hz, so their inertia is neglected; the
+/// resulting error is of order (f1/49 Hz)² ≈ 0.7 % on f1², i.e. < 0.5 % on f1, hence the 1 %.
+///
+/// The hand value is 4.14 Hz, not the 2–3 Hz once claimed for this file: the kink term
+/// k_ax·s'(0)² = 0.98 N·m/rad exceeds the torque slope 0.699. With the axial DOFs free (platform
+/// 2e6 and base 1e5 N/m in series) it would fall to 0.02 N·m/rad and f1 to 2.73 Hz, but in the time
+/// domain the static tension at the coupling (36 N) times s'(0) is a ±0.018 N·m sign(θ) torque, equal
+/// to the elastic torque at 26 mrad, and above ~0.1 rad eq. 6.6's θ² term doubles the stiffness: the
+/// rig has no amplitude range where a linear 2–3 Hz mode can be measured, so none is asserted.
+struct LabRigHand {
+    j_low: f64,
+    c_rest: f64,
+    k_torque: f64,
+    s1: f64,
+    k_ax_coupling: f64,
+}
+
+impl LabRigHand {
+    fn new() -> Self {
+        let pi = std::f64::consts::PI;
+        let (rho, g, e) = (7850.0, 7.7e10, 2.0e11);
+        let j_solid = |od: f64, l: f64| rho * pi * (od / 2.0f64).powi(4) * l / 2.0;
+        let c_tors = |od: f64, id: f64, l: f64, g: f64| l / (g * pi * ((od / 2.0f64).powi(4) - (id / 2.0f64).powi(4)) / 2.0);
+        let c_ax = |od: f64, id: f64, l: f64, e: f64| l / (e * pi * ((od / 2.0f64).powi(2) - (id / 2.0f64).powi(2)));
+        let j_low = 2.0e-3 + j_solid(0.045, 0.12) + 2.0 * j_solid(0.016, 0.5);
+        let (td, pipe) = (c_tors(0.040, 0.0, 0.10, g), c_tors(0.016, 0.0, 0.5, g));
+        let body = c_tors(0.040, 0.010, 0.06, 3.5e7);
+        let (holder, bit) = (c_tors(0.045, 0.0, 0.12, g), c_tors(0.050, 0.0, 0.05, g));
+        // top spring, td|p, p|p, p|p, p|body; holder|p, p|p, p|bit
+        let c_rest = 1.0 / 200.0
+            + 0.5 * (td + pipe)
+            + 2.0 * pipe
+            + 0.5 * (pipe + body)
+            + 0.5 * (holder + pipe)
+            + pipe
+            + 0.5 * (pipe + bit);
+        let k_ax_coupling = 2.0 / (c_ax(0.040, 0.010, 0.06, 1.0e8) + c_ax(0.045, 0.0, 0.12, e));
+        Self { j_low, c_rest, k_torque: 10.0 * 0.0699, s1: 0.0005, k_ax_coupling }
+    }
+    /// Coupling stiffness with the axial DOFs held (what `modal` linearises).
+    fn k_locked(&self) -> f64 {
+        self.k_torque + self.k_ax_coupling * self.s1 * self.s1
+    }
+    fn frequency(&self, k_coupling: f64) -> f64 {
+        let k = 1.0 / (1.0 / k_coupling + self.c_rest);
+        (k / self.j_low).sqrt() / (2.0 * std::f64::consts::PI)
+    }
 }
 
 #[test]
