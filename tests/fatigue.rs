@@ -467,12 +467,98 @@ fn thesis_appendix_a_as_written_and_corrected() {
     assert!(w.summary.life_hours.is_finite() && w.summary.life_hours > 0.0);
     let e = corrected_with_tail(TailRule::Extrapolate);
     assert!(e.summary.life_hours > w.summary.life_hours);
-    // Chapter 4 order of magnitude: the thesis's Appendix A code gave 21.6 h (Ansys 26.3 h) for
-    // its bending history; the script as written on the comparable 100 MPa sine must land within
-    // a factor of 10 of that (an independent Python re-implementation of the script gives 9.6 h).
-    let ratio = w.summary.life_hours / 21.6;
-    assert!(ratio.log10().abs() < 1.0, "as-written life {} h", w.summary.life_hours);
-    assert!((w.summary.life_hours - 9.56).abs() < 0.5, "as-written life {} h", w.summary.life_hours);
+    // The script as written, re-implemented here independently of the library (its own turning
+    // points, its own ASTM E1049 §5.4.4 stack count, the script's formulas with the Marin
+    // constants 1.58, −0.085 typed in): the library must give the same life to rounding.
+    let indep = appendix_a_as_written_independent();
+    assert!(rel(w.summary.life_hours, indep.life_hours) < 1e-9, "{} vs {:?}", w.summary.life_hours, indep);
+    assert!(rel(w.cycles, indep.cycles) < 1e-12 && indep.cycles == 81.5, "{indep:?}");
+    // Closed form: the sine has zero mean, so each full cycle's mean is ±rounding and the
+    // script's `if mean > 0` branch is a coin toss of the sampling (36.5 of 81.5 counts here). A
+    // cycle with mean ≤ 0 is given amplitude S_e, so N = N(S_e) = 1e6 by construction of a, b; one
+    // with mean > 0 keeps its own ≈ 100.4 MPa (Gerber factor 1 + 1e-30). The two extremes, every
+    // count at σ_a or every count at S_e, give 10 s·N/(81.5·3600 s/h) = 5.00 h and 34.08 h; the
+    // script's life lies between them.
+    let n_of = |s: f64| (s / w.a).powf(1.0 / w.b);
+    let life_h = |d: f64| 10.0 / d / 3600.0;
+    assert!(rel(n_of(w.endurance_limit), 1e6) < 1e-9);
+    let all_amp = life_h(81.5 / n_of(indep.max_amplitude));
+    let all_se = life_h(81.5 / n_of(w.endurance_limit));
+    assert!(rel(all_amp, 5.001) < 1e-3 && rel(all_se, 34.08) < 1e-3, "{all_amp} {all_se}");
+    assert!(all_amp < w.summary.life_hours && w.summary.life_hours < all_se);
+    assert_eq!(indep.positive_cycles, 36.5);
+    // The same steps in Python (double precision, 2026-12-20) gave 9.561397 h.
+    assert!(rel(w.summary.life_hours, 9.561397) < 1e-6, "as-written life {} h", w.summary.life_hours);
+    // Chapter 4: the thesis's Appendix A code gave 21.6 h (Ansys 26.3 h) for its own bending
+    // history (Fig. 4.11, not tabulated). That is inside the as-written script's band for a
+    // ≈100 MPa zero-mean bending sine, [5.0, 34.1] h, which is all that can be compared.
+    assert!(all_amp < 21.6 && 21.6 < all_se);
+}
+
+/// The thesis's Appendix A script as written, computed without the library.
+#[derive(Debug)]
+struct AppendixAIndependent {
+    /// Σ rainflow counts (half cycles count 0.5).
+    cycles: f64,
+    /// Σ counts of cycles whose (twice-halved) mean is > 0.
+    positive_cycles: f64,
+    /// Largest counted amplitude \[Pa\].
+    max_amplitude: f64,
+    /// Life \[h\] over the script's 10 s.
+    life_hours: f64,
+}
+
+fn appendix_a_as_written_independent() -> AppendixAIndependent {
+    let sut: f64 = 460e6;
+    let h: Vec<f64> =
+        (0..9000).map(|k| 5.7353e5 * 175.0 * (2.0 * std::f64::consts::PI * 9.0 * k as f64 / 1000.0).sin()).collect();
+    // Turning points, end points kept.
+    let mut tp = vec![h[0]];
+    tp.extend(h.windows(3).filter(|w| (w[1] - w[0]) * (w[2] - w[1]) < 0.0).map(|w| w[1]));
+    tp.push(h[h.len() - 1]);
+    // ASTM E1049-85 §5.4.4: (count, range, mean).
+    let mut st: Vec<f64> = Vec::new();
+    let mut cyc: Vec<(f64, f64, f64)> = Vec::new();
+    for x in tp {
+        st.push(x);
+        while st.len() >= 3 {
+            let n = st.len();
+            let (xr, yr) = ((st[n - 1] - st[n - 2]).abs(), (st[n - 2] - st[n - 3]).abs());
+            if xr < yr {
+                break;
+            }
+            let mean = 0.5 * (st[n - 2] + st[n - 3]);
+            if n == 3 {
+                cyc.push((0.5, yr, mean));
+                st.remove(0);
+            } else {
+                cyc.push((1.0, yr, mean));
+                let last = st[n - 1];
+                st.truncate(n - 3);
+                st.push(last);
+            }
+        }
+    }
+    cyc.extend(st.windows(2).map(|p| (0.5, (p[1] - p[0]).abs(), 0.5 * (p[0] + p[1]))));
+    // The script: k_a with S_ut in Pa, k_b = 1.51 (0.37 d)^−0.157, S_e = k_a k_b S_ut / 2,
+    // a = (f S_ut)² / S_e, b = −log10(f S_ut / S_e) / 3, mean halved again, Gerber on mean > 0,
+    // S_e for the others, Basquin with no cut-off, damage over 10 s.
+    let ka = 1.58 * sut.powf(-0.085);
+    let se = ka * 1.51 * (0.37 * 88.9f64).powf(-0.157) * sut / 2.0;
+    let fs = 0.9 * sut;
+    let (a, b) = (fs * fs / se, -(fs / se).log10() / 3.0);
+    let (mut d, mut tot, mut pos, mut amax) = (0.0, 0.0, 0.0, 0.0f64);
+    for (c, r, m) in cyc {
+        let (sa, sm) = (0.5 * r, 0.5 * m);
+        let sf = if sm > 0.0 { sa / (1.0 - (sm / sut).powi(2)) } else { se };
+        if sm > 0.0 {
+            pos += c;
+        }
+        d += c / (sf / a).powf(1.0 / b);
+        tot += c;
+        amax = amax.max(sa);
+    }
+    AppendixAIndependent { cycles: tot, positive_cycles: pos, max_amplitude: amax, life_hours: 10.0 / d / 3600.0 }
 }
 
 #[test]

@@ -142,9 +142,18 @@ fn end_to_end_classifies_separated_synthetic_labels() {
         std::fs::read_to_string(out.join("metrics.json")).unwrap()
     );
     assert!(m.level("uniform_1pct").unwrap().macro_f1 >= 0.9);
-    assert!(none.fault_accuracy.is_some());
-    assert!(m.level("spikes_3x5std").unwrap().fault_accuracy.is_some());
-    assert!((0.0..=1.0).contains(&none.unknown_rate));
+    // docs/stages/ml.md: a fault level's `fault_accuracy` is its own accuracy, and the `none` entry
+    // carries the accuracy over all fault windows, which with one fault level is the same number.
+    let spikes = m.level("spikes_3x5std").unwrap();
+    assert_eq!(spikes.fault_accuracy, Some(spikes.accuracy));
+    assert_eq!(none.fault_accuracy, Some(spikes.accuracy));
+    // Unknown counts as wrong, so accuracy + unknown rate cannot exceed 1 at any level; the unknown
+    // rate is a count over the level's windows (a multiple of 1/240).
+    for l in &m.levels {
+        assert!(l.accuracy + l.unknown_rate <= 1.0 + 1e-12, "{}: {} + {}", l.noise_level, l.accuracy, l.unknown_rate);
+        let count = l.unknown_rate * l.n_windows as f64;
+        assert!((count - count.round()).abs() < 1e-9, "{}: unknown rate {}", l.noise_level, l.unknown_rate);
+    }
     // Heatmaps per level; the PNG decodes to the default size.
     for l in &names {
         let png = out.join(format!("figures/confusion_{l}.png"));

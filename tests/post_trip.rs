@@ -493,8 +493,21 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         assert!(l10 <= l50 && l50 <= l90, "{l10} {l50} {l90}");
         let (d10, d90) = (f(&cl, "batch_damage_p10").value(k), f(&cl, "batch_damage_p90").value(k));
         assert!(d10 <= d90);
+        // The batch's sequence-aware damage counts all of the location's windows as one history, the
+        // recordings' concatenated: it is the sum of the per-recording sequence damages except for
+        // the cycles that close across a recording boundary. Each boundary changes at most two
+        // cycles (the two residue half-cycles it joins, and the one they form), each of amplitude at
+        // most the largest history's A = 200 + 50·(LABELS − 1) = 350 MPa, i.e. damage ≤ 1/N(A) = (A/1000 MPa)^10
+        // per cycle.
         let seq = f(&cl, "sequence_batch_damage");
-        assert!(seq.is_valid(k) && seq.value(k) > 0.0 && seq.value(k).is_finite());
+        let sum: f64 = (0..rl.num_rows())
+            .filter(|&j| s(&rl, "location").value(j) == loc)
+            .map(|j| f(&rl, "sequence_damage").value(j))
+            .sum();
+        let boundaries = (0..rl.num_rows()).filter(|&j| s(&rl, "location").value(j) == loc).count() as f64;
+        let a_max = (200e6 + 50e6 * (LABELS - 1) as f64) / 1000e6;
+        let bound = 2.0 * boundaries * a_max.powi(10);
+        assert!(seq.is_valid(k) && (seq.value(k) - sum).abs() <= bound, "{loc}: {} vs Σ {sum} (± {bound})", seq.value(k));
     }
     assert!(s(&cl, "serial").is_null(0));
 
