@@ -84,3 +84,54 @@ fn table_3_2_refit_statistics_match_section_3_2_1_3() {
     assert!((s.adj_r2 - adj).abs() < 1e-12);
     assert_eq!(two(s.adj_r2), 0.95, "adjusted R² = {} (thesis prints 0.94, see the doc comment)", s.adj_r2);
 }
+
+/// Table 5.2 of the thesis (stabilizer DoE on the field string): D1, D2 (m) and the maximum collar
+/// fatigue damage (per load block), as printed. Runs 2, 5, 8, 10, 11 are the centre point.
+const TABLE_5_2: [[f64; 3]; 13] = [
+    [61.4, 32.44, 4.31e-8],
+    [52.08, 23.32, 3.20e-8],
+    [61.40, 23.32, 1.40e-8],
+    [42.76, 32.44, 2.67e-8],
+    [52.08, 23.32, 3.20e-8],
+    [42.76, 23.32, 2.24e-8],
+    [52.08, 32.44, 2.69e-8],
+    [52.08, 23.32, 3.20e-8],
+    [61.40, 13.80, 3.03e-8],
+    [52.08, 23.32, 3.20e-8],
+    [52.08, 23.32, 3.20e-8],
+    [52.08, 13.80, 2.96e-8],
+    [42.76, 13.80, 2.76e-8],
+];
+
+/// What the thesis's §5.5 result rests on. Fig. 5.16 and the text put the minimum damage at
+/// D1 = 61.4 m, D2 = 23.12 m (Table 5.2's run 3 is at 23.32 m) and the maximum at D1 = 61.4 m,
+/// D2 = 32.44 m, "200 % of the minimum". Those are the table's own best and worst runs (ratio
+/// 4.31/1.40 = 3.08, i.e. +208 %). A quadratic response surface cannot carry them: refitted in
+/// D1, D2 (raw damage or log10), it explains about a third of the variance and predicts worse than
+/// the mean (predicted R² < 0), because run 3 is a lone dip between the 3.0–4.3e-8 runs beside
+/// it; its minimum lands on the opposite D1 edge (D1 = 42.76 m, raw and log10). So the thesis's optimum is a best run,
+/// not a fitted surface, and the drilltwin study (docs/studies.md) is compared with it as such.
+#[test]
+fn table_5_2_best_run_is_the_thesis_optimum_and_no_quadratic_fits_it() {
+    use super::optimum::{Goal, optimise};
+    let by = |f: fn(f64, f64) -> bool| {
+        TABLE_5_2.iter().copied().fold(TABLE_5_2[0], |best, r| if f(r[2], best[2]) { r } else { best })
+    };
+    let (best, worst) = (by(|a, b| a < b), by(|a, b| a > b));
+    assert_eq!((best[0], best[1]), (61.4, 23.32));
+    assert_eq!((worst[0], worst[1]), (61.4, 32.44));
+    assert!((worst[2] / best[2] - 3.08).abs() < 0.005, "ratio {}", worst[2] / best[2]);
+    let names: Vec<String> = ["D1", "D2"].iter().map(|s| s.to_string()).collect();
+    let terms = ModelSpec::Named(super::terms::ModelOrder::Quadratic).terms(&names).unwrap();
+    let x: Vec<Vec<f64>> = TABLE_5_2.iter().map(|r| r[..2].to_vec()).collect();
+    let bounds = [(42.76, 61.40), (13.80, 32.44)];
+    for log in [false, true] {
+        let y: Vec<f64> = TABLE_5_2.iter().map(|r| if log { r[2].log10() } else { r[2] }).collect();
+        let fit = ResponseSurface::fit(&terms, &x, &y).unwrap();
+        let min = optimise(&fit, &bounds, Goal::Minimize);
+        eprintln!("T52 log {log} min {:?} r2 {} pred {:?}", min.x, fit.stats.r2, fit.stats.pred_r2);
+        assert!(fit.stats.r2 < 0.5, "log10 {log}: R² {}", fit.stats.r2);
+        assert!(fit.stats.pred_r2.unwrap() < 0.0, "log10 {log}: predicted R² {:?}", fit.stats.pred_r2);
+        assert!((min.x[0] - 61.4).abs() > 9.0, "log10 {log}: fitted minimum at {:?}", min.x);
+    }
+}

@@ -98,10 +98,18 @@ mod tests {
         let mut uniq = pos.clone();
         uniq.sort();
         uniq.dedup();
+        // Each impulse adds exactly ±5·std of the clean window (the amplitude is taken before any
+        // spike lands), so at a position hit m times the change is k·5·std with k ≤ m and m − k even
+        // (opposite signs cancel in pairs); a single hit is exactly 5·std, to rounding.
         for p in uniq {
             let d = (x[p] - orig[p]).abs();
-            let m = pos.iter().filter(|&&q| q == p).count() as f64;
-            assert!(d <= 5.0 * s * m + 1e-9 && d > 0.0 || m > 1.0);
+            let m = pos.iter().filter(|&&q| q == p).count();
+            let k = (d / (5.0 * s)).round();
+            assert!((d - k * 5.0 * s).abs() <= 1e-12 * 5.0 * s, "position {p}: change {d}, 5σ = {}", 5.0 * s);
+            assert!(k as usize <= m && (m - k as usize) % 2 == 0, "position {p}: {k} × 5σ from {m} hits");
+            if m == 1 {
+                assert_eq!(k, 1.0);
+            }
         }
         let changed = x.iter().zip(&orig).filter(|(a, b)| a != b).count();
         assert!((1..=3).contains(&changed));

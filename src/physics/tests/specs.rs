@@ -252,19 +252,27 @@ fn unknown_kinds_and_fields_are_rejected_by_the_parser() {
     assert!(e.contains("material"), "{e}");
 }
 
-/// Thesis §3.3 scenario on the chapter 3 string: 60 rpm top drive, mass imbalance at element 11, lateral impulse
-/// at element 10. Runs cleanly, reaches the wall, and the eq. 3.6 (eccentricity-dependent) damping gives a different
-/// bending-moment history than a constant damping ratio.
+/// Thesis §3.3 scenario on the chapter 3 string: mass imbalance at element 11, lateral impulse at
+/// element 10, pinned ends, at 30 rpm ("lower speeds"). §3.3 gives its results only as Fig. 3.19
+/// (no tabulated values), so the magnitude cannot be compared; the sign it states is checked:
+/// "models with fixed damping constants underestimate the bending moment fluctuation at lower
+/// speeds" (§3.5). Its other remark, a "lower decay" with the damping model (Fig. 3.19.a), is
+/// not reproduced (equal decay within 0.1 %). The constant model gets ζ = eq. 3.6 at zero eccentricity for this
+/// fluid (0.1348, as `pipelines/fluid_study.toml`), so the two differ only through the
+/// eccentricity dependence. Fluctuation = √(var M_xz + var M_yz) at interface 11, as the
+/// `fluid_study` stage; decay = fluctuation over 3–6 s / over 0.5–3 s.
 #[test]
 fn ch3_scenario_runs_and_fluid_model_matters() {
-    let run = |model: LateralDampingModel| -> (f64, usize) {
+    let zeta_centred = zeta_eq36(36.46, 5.0, 1.0, 1375.0, 0.8) / 100.0;
+    assert!((zeta_centred - 0.1348).abs() < 5e-5, "{zeta_centred}");
+    let run = |model: LateralDampingModel| -> (f64, f64, usize) {
         let mut spec = load("ch3_fluid_string.toml");
         if let Some(f) = spec.fluid.as_mut() {
             f.lateral_damping = model;
-            f.constant_damping_ratio = 0.05;
+            f.constant_damping_ratio = zeta_centred;
         }
         let s = spec.build().unwrap();
-        let w = 2.0 * std::f64::consts::PI;
+        let w = std::f64::consts::PI; // 30 rpm
         let mut st = static_equilibrium(&s).unwrap();
         st.set_spin_rate(w);
         let mut sim = Simulator::new(s, IntegrationParams { output_rate: 200.0, ..Default::default() }).unwrap();
@@ -275,20 +283,35 @@ fn ch3_scenario_runs_and_fluid_model_matters() {
             }
         });
         let mut loads = (MassImbalance { segment: 10, mass_eccentricity: 2.0, phase: 0.0 }, impulse);
-        let mut peak: f64 = 0.0;
+        let mut early = Vec::new();
+        let mut late = Vec::new();
         let mut contacts = 0;
-        sim.simulate(3.0, &mut loads, |s| {
-            peak = peak.max(s.interface_loads(11).unwrap().bending_magnitude());
+        sim.simulate(6.0, &mut loads, |s| {
+            let l = s.interface_loads(11).unwrap();
+            if (0.5..3.0).contains(&s.time()) {
+                early.push((l.bending_xz, l.bending_yz));
+            } else if s.time() >= 3.0 {
+                late.push((l.bending_xz, l.bending_yz));
+            }
             contacts += (0..22).filter(|&i| s.string().contact_force(s.state(), i).normal > 0.0).count();
         })
         .unwrap();
-        (peak, contacts)
+        let fluct = |v: &[(f64, f64)]| {
+            let n = v.len() as f64;
+            let (mx, my) = (v.iter().map(|p| p.0).sum::<f64>() / n, v.iter().map(|p| p.1).sum::<f64>() / n);
+            (v.iter().map(|p| (p.0 - mx).powi(2) + (p.1 - my).powi(2)).sum::<f64>() / n).sqrt()
+        };
+        (fluct(&early), fluct(&late), contacts)
     };
-    let (m_eq36, c_eq36) = run(LateralDampingModel::Eq36);
-    let (m_const, _) = run(LateralDampingModel::Constant);
-    assert!(m_eq36.is_finite() && m_eq36 > 0.0);
-    assert!(c_eq36 > 0, "the impulse and imbalance should bring the string to the wall");
-    assert!((m_eq36 - m_const).abs() / m_const > 1e-3, "eq36 {m_eq36} vs constant {m_const}");
+    let (e36, l36, c36) = run(LateralDampingModel::Eq36);
+    let (ec, lc, _) = run(LateralDampingModel::Constant);
+    assert!(c36 > 0, "the impulse and imbalance should bring the string to the wall");
+    // Sign (§3.5): the constant model underestimates the fluctuation at low speed, in both windows
+    // (measured +3.8 % in each: 109.7 vs 105.6 and 33.3 vs 32.1 N·m).
+    assert!(e36 > ec && l36 > lc, "eq. 3.6 {e36}/{l36} vs constant {ec}/{lc} N·m");
+    // "Lower decay" is not reproduced: the late/early ratios agree within 0.1 % (0.30397 vs 0.30392),
+    // so only that they do not differ the other way by more is held here; docs/physics.md says so.
+    assert!((l36 / e36) / (lc / ec) > 0.999, "decay eq. 3.6 {} vs constant {}", l36 / e36, lc / ec);
 }
 
 /// Stabilizers (blade diameter close to gauge) are the first to touch the wall when the BHA is displaced uniformly.

@@ -8,6 +8,29 @@ use crate::physics::*;
 /// holder times the sign of the spin, rad/s; fraction of samples in wall contact; time average of the raw
 /// x·ẏ − y·ẋ times the sign of the spin, m²/s).
 fn run_whirl(mu: f64, speed: f64, duration: f64) -> (f64, f64, f64) {
+    let w = run_whirl_orbit(mu, speed, duration);
+    (w.rate, w.contact, w.raw)
+}
+
+/// Averages over the second half of a [`run_whirl`] run.
+struct Orbit {
+    /// Mean whirl rate × sign of spin (rad/s).
+    rate: f64,
+    /// Fraction of samples in contact.
+    contact: f64,
+    /// Mean raw x·ẏ − y·ẋ × sign of spin (m²/s).
+    raw: f64,
+    /// Mean orbit radius of the holder centre (m).
+    radius: f64,
+    /// Mean spin rate of the holder (rad/s).
+    spin: f64,
+    /// Over the samples in wall contact: mean whirl rate (x·ẏ − y·ẋ)/r² (rad/s, signed) and mean
+    /// pure-rolling rate −ω·R_c/r of the same samples (rad/s).
+    contact_rate: f64,
+    rolling_rate: f64,
+}
+
+fn run_whirl_orbit(mu: f64, speed: f64, duration: f64) -> Orbit {
     let steel = Material::steel();
     let rod = Element::tube(ElementKind::DrillPipe, 1.0 / 3.0, 0.005, 0.0, steel).unwrap();
     let holder = Element::tube(ElementKind::DrillCollar, 0.1, 0.025, 0.0, steel).unwrap();
@@ -52,6 +75,8 @@ fn run_whirl(mu: f64, speed: f64, duration: f64) -> (f64, f64, f64) {
     sim.set_state(st).unwrap();
     let mut imb = MassImbalance { segment: mid, mass_eccentricity: 0.01, phase: 0.0 };
     let (mut sum, mut raw, mut n, mut touching) = (0.0, 0.0, 0usize, 0usize);
+    let (mut radius, mut spin) = (0.0, 0.0);
+    let (mut c_rate, mut c_roll) = (0.0, 0.0);
     let t_avg = duration / 2.0;
     sim.simulate(duration, &mut imb, |s| {
         if s.time() >= t_avg {
@@ -60,14 +85,27 @@ fn run_whirl(mu: f64, speed: f64, duration: f64) -> (f64, f64, f64) {
             let h = g.q[DOF_X] * g.v[DOF_Y] - g.q[DOF_Y] * g.v[DOF_X];
             sum += h / r2;
             raw += h;
+            radius += r2.sqrt();
+            spin += g.v[DOF_SPIN];
             n += 1;
             if s.string().contact_force(s.state(), mid).normal > 0.0 {
                 touching += 1;
+                c_rate += h / r2;
+                c_roll += -g.v[DOF_SPIN] * 0.025 / r2.sqrt();
             }
         }
     })
     .unwrap();
-    (sum / n as f64 * speed.signum(), touching as f64 / n as f64, raw / n as f64 * speed.signum())
+    let n = n as f64;
+    Orbit {
+        rate: sum / n * speed.signum(),
+        contact: touching as f64 / n,
+        raw: raw / n * speed.signum(),
+        radius: radius / n,
+        spin: spin / n,
+        contact_rate: c_rate / touching.max(1) as f64,
+        rolling_rate: c_roll / touching.max(1) as f64,
+    }
 }
 
 #[test]
@@ -75,13 +113,25 @@ fn low_friction_forward_whirl_high_friction_backward_whirl() {
     let (fwd, contact_lo, fwd_raw) = run_whirl(0.02, 15.0, 6.0);
     assert!(fwd_raw > 0.0, "sign of mean(x·ẏ − y·ẋ) relative to spin: {fwd_raw}");
     assert!(contact_lo > 0.2, "imbalance must bring the holder to the wall (contact fraction {contact_lo})");
-    // synchronous forward whirl: whirl rate ≈ +spin
-    assert!((fwd - 15.0).abs() < 0.1 * 15.0, "low friction: expected forward synchronous whirl, got {fwd} rad/s");
-    let (bwd, contact_hi, bwd_raw) = run_whirl(0.6, 15.0, 6.0);
+    // Synchronous forward whirl: the imbalance force turns with the spin, so the steady orbit turns at
+    // the spin rate (15 rad/s; measured 15.10). What is left over is the decaying free lateral
+    // vibration (ζ = 0.02) in the averaging window; 2 % is a judgement for it, not derived.
+    assert!((fwd - 15.0).abs() < 0.02 * 15.0, "low friction: expected forward synchronous whirl, got {fwd} rad/s");
+    let o = run_whirl_orbit(0.6, 15.0, 6.0);
+    let (bwd, contact_hi, bwd_raw) = (o.rate, o.contact, o.raw);
     assert!(bwd_raw < 0.0, "sign of mean(x·ẏ − y·ẋ) relative to spin: {bwd_raw}");
     assert!(contact_hi > 0.2, "contact fraction {contact_hi}");
-    // backward rolling whirl: rate ≈ −spin·R/c = −15·0.025/0.005 = −75 rad/s
-    assert!(bwd < -2.0 * 15.0, "high friction: expected fast backward whirl, got {bwd} rad/s");
+    // Backward rolling whirl. No slip at the contact point (centre at radius r turning at Ω, point
+    // R_c = 25 mm further out spinning at ω): Ω·r + ω·R_c = 0, so Ω = −ω·R_c/r, sample by sample
+    // over the contact samples. The slip the model allows is the regularised friction's: the tanh
+    // term reaches its Coulomb value within a few v_Coul = v_brk/10 = 2 mm/s, against a contact
+    // speed ω·R_c = 375 mm/s, so ≤ 5 mm/s of slip is ≤ 1.3 %: asserted within 1.5 % (measured 1e-5).
+    // With r = c = 5 mm (no penetration) the rate would be −75 rad/s; the contact spring lets the
+    // holder press 0.5 mm into the wall, so |Ω| stays below ω·R_c/c.
+    assert!(o.contact > 0.99, "rolling needs permanent contact: {}", o.contact);
+    assert!((o.contact_rate / o.rolling_rate - 1.0).abs() < 0.015, "whirl {} vs rolling {} rad/s", o.contact_rate, o.rolling_rate);
+    assert!(bwd < 0.0 && -bwd < 15.0 * 0.025 / 0.005, "backward whirl {bwd} rad/s vs the no-penetration bound −75");
+    assert!((o.spin / 15.0 - 1.0).abs() < 0.01, "holder spin {}", o.spin);
     // reversing the spin reverses the precession sense of the same physics
     let (fwd_rev, _, _) = run_whirl(0.02, -15.0, 6.0);
     assert!((fwd_rev - 15.0).abs() < 1.5, "reversed spin, low friction: {fwd_rev}");
