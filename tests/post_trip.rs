@@ -507,7 +507,11 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
         let boundaries = (0..rl.num_rows()).filter(|&j| s(&rl, "location").value(j) == loc).count() as f64;
         let a_max = (200e6 + 50e6 * (LABELS - 1) as f64) / 1000e6;
         let bound = 2.0 * boundaries * a_max.powi(10);
-        assert!(seq.is_valid(k) && (seq.value(k) - sum).abs() <= bound, "{loc}: {} vs Σ {sum} (± {bound})", seq.value(k));
+        assert!(
+            seq.is_valid(k) && (seq.value(k) - sum).abs() <= bound,
+            "{loc}: {} vs Σ {sum} (± {bound})",
+            seq.value(k)
+        );
     }
     assert!(s(&cl, "serial").is_null(0));
 

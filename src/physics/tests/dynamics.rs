@@ -146,14 +146,19 @@ fn action_reaction_and_momentum() {
     // f_i = L_{i+1} − L_i, with L_0 = L_n = 0 at the free ends. Tilt DOFs are left out: they also carry
     // the lever arms and the P-delta terms. The two sides are computed by different code paths
     // (`accumulate_forces` vs `interface_loads`), so a sign or a missing damper part fails here.
-    let loads: Vec<InterfaceLoads> =
-        (0..=n).map(|i| if i == 0 || i == n { InterfaceLoads::default() } else { s.interface_loads(&st, i).unwrap() }).collect();
+    let loads: Vec<InterfaceLoads> = (0..=n)
+        .map(|i| if i == 0 || i == n { InterfaceLoads::default() } else { s.interface_loads(&st, i).unwrap() })
+        .collect();
     let parts = |l: &InterfaceLoads| [l.shear_x, l.shear_y, l.axial, l.torque];
     for i in 0..n {
         let (above, below) = (parts(&loads[i]), parts(&loads[i + 1]));
         for (k, dof) in [DOF_X, DOF_Y, DOF_Z, DOF_SPIN].into_iter().enumerate() {
             let want = below[k] - above[k];
-            assert!((f[6 * i + dof] - want).abs() < 1e-9 * scale, "segment {i} dof {dof}: {} vs {want}", f[6 * i + dof]);
+            assert!(
+                (f[6 * i + dof] - want).abs() < 1e-9 * scale,
+                "segment {i} dof {dof}: {} vs {want}",
+                f[6 * i + dof]
+            );
         }
     }
     assert!(loads[1..n].iter().any(|l| l.axial.abs() > 1e-3 * scale && l.torque.abs() > 0.0), "a state with loads");

@@ -67,7 +67,8 @@ impl LabRigHand {
         let pi = std::f64::consts::PI;
         let (rho, g, e) = (7850.0, 7.7e10, 2.0e11);
         let j_solid = |od: f64, l: f64| rho * pi * (od / 2.0f64).powi(4) * l / 2.0;
-        let c_tors = |od: f64, id: f64, l: f64, g: f64| l / (g * pi * ((od / 2.0f64).powi(4) - (id / 2.0f64).powi(4)) / 2.0);
+        let c_tors =
+            |od: f64, id: f64, l: f64, g: f64| l / (g * pi * ((od / 2.0f64).powi(4) - (id / 2.0f64).powi(4)) / 2.0);
         let c_ax = |od: f64, id: f64, l: f64, e: f64| l / (e * pi * ((od / 2.0f64).powi(2) - (id / 2.0f64).powi(2)));
         let j_low = 2.0e-3 + j_solid(0.045, 0.12) + 2.0 * j_solid(0.016, 0.5);
         let (td, pipe) = (c_tors(0.040, 0.0, 0.10, g), c_tors(0.016, 0.0, 0.5, g));

@@ -129,7 +129,12 @@ fn low_friction_forward_whirl_high_friction_backward_whirl() {
     // With r = c = 5 mm (no penetration) the rate would be −75 rad/s; the contact spring lets the
     // holder press 0.5 mm into the wall, so |Ω| stays below ω·R_c/c.
     assert!(o.contact > 0.99, "rolling needs permanent contact: {}", o.contact);
-    assert!((o.contact_rate / o.rolling_rate - 1.0).abs() < 0.015, "whirl {} vs rolling {} rad/s", o.contact_rate, o.rolling_rate);
+    assert!(
+        (o.contact_rate / o.rolling_rate - 1.0).abs() < 0.015,
+        "whirl {} vs rolling {} rad/s",
+        o.contact_rate,
+        o.rolling_rate
+    );
     assert!(bwd < 0.0 && -bwd < 15.0 * 0.025 / 0.005, "backward whirl {bwd} rad/s vs the no-penetration bound −75");
     assert!((o.spin / 15.0 - 1.0).abs() < 0.01, "holder spin {}", o.spin);
     // reversing the spin reverses the precession sense of the same physics
