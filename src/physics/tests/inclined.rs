@@ -229,6 +229,7 @@ fn p6_lumped_bha_on_the_wall() {
     let s_auto = s.clone();
     let n = s.n_segments();
     let rubbing: Vec<usize> = (10..n).collect();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     // oracle inputs, from the elements (not the resolved segments) and the friction law
     let w = 5.0 * bha.mass * STANDARD_GRAVITY * inc.sin();
     let mu_peak = peak_coefficient(&friction);
@@ -236,8 +237,21 @@ fn p6_lumped_bha_on_the_wall() {
     let r = bha.contact_radius;
     let (ts, tc) = (r * w * mu_peak.atan().sin(), r * w * friction.kinetic_coefficient.atan().sin());
     let (ts_nominal, tc_nominal) = (r * w * mu_peak, r * w * friction.kinetic_coefficient);
-    let k = 1.0 / s.interfaces()[..=10].iter().map(|it| 1.0 / it.k_torsion).sum::<f64>();
-    let j = 5.0 * bha.polar_inertia + s.segments()[..10].iter().map(|g| g.polar_inertia).sum::<f64>() / 3.0;
+    // k and J by hand from the dimensions (not from the assembly). Torsion: G = 77 GPa, ρ = 8000 kg/m³,
+    // polar moments I_p = π/2·(r_o⁴ − r_i⁴): pipe r 0.0635/0.054 m, collar 0.0857/0.0357 m.
+    // Compliance l/(G·I_p); the top spring defaults to 2/C of the top element (half a pipe), each
+    // interface is half of each neighbour: ½C_pipe + 9·C_pipe + ½(C_pipe + C_collar) = 10·C_pipe + ½C_collar.
+    // J: five 9 m collars ρ·l·I_p, plus ⅓ of the pipe's (its mass scaled 1e-3, inertia with it) for a
+    // linear twist profile along a massless-in-the-limit shaft.
+    let ip = |ro: f64, ri: f64| PI / 2.0 * (ro.powi(4) - ri.powi(4));
+    let (ip_pipe, ip_collar) = (ip(0.0635, 0.054), ip(0.0857, 0.0357));
+    let (c_pipe, c_collar) = (100.0 / (77e9 * ip_pipe), 9.0 / (77e9 * ip_collar));
+    let k = 1.0 / (10.0 * c_pipe + 0.5 * c_collar);
+    let j = 5.0 * 8000.0 * 9.0 * ip_collar + 1e-3 * 8000.0 * 1000.0 * ip_pipe / 3.0;
+    // the assembly must agree with the hand values (else the oracle below is about another string)
+    let k_asm = 1.0 / s.interfaces()[..=10].iter().map(|it| 1.0 / it.k_torsion).sum::<f64>();
+    let j_asm = 5.0 * bha.polar_inertia + s.segments()[..10].iter().map(|g| g.polar_inertia).sum::<f64>() / 3.0;
+    assert!(rel(k_asm, k) < 1e-9 && rel(j_asm, j) < 1e-9, "assembly k {k_asm} J {j_asm} vs hand k {k} J {j}");
     let wn = (k / j).sqrt();
     let exact = crate::scenario::single_dof_stick_slip(k, j, ts, tc, omega_td).unwrap();
     let f_rat = tc / ts;
@@ -265,7 +279,6 @@ fn p6_lumped_bha_on_the_wall() {
         m.normal_range.0 / w,
         m.normal_range.1 / w,
     );
-    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     assert!(m.period.is_finite(), "no stick-slip cycles");
     // exact single-DOF oracle
     assert!(rel(swing, exact.max_torque - exact.min_torque) < 0.03, "swing vs exact");
@@ -293,8 +306,9 @@ fn p6_lumped_bha_on_the_wall() {
     assert!(a.period.is_finite(), "no stick-slip cycles at the automatic step");
     assert!(rel(a.max_torque - a.min_torque, exact.max_torque - exact.min_torque) < 0.03, "automatic step: swing");
     assert!(rel(a.max_torque, exact.max_torque) < 0.03, "automatic step: max torque");
-    // It creeps a little more while stuck (the cap m_eff/h, not the law's slope, holds the stick): period −5 %
-    // when this test was written.
+    // It creeps while stuck (the cap m_eff/h, not the law's slope, holds the stick), which shortens the
+    // period: −5.0 % measured. The 6 % is that measurement plus a margin, an integrator allowance and
+    // not a model tolerance (issue #22 item 5): removing the creep needs a true stick state, not done.
     assert!(rel(a.period, exact.period) < 0.06, "automatic step: period");
 }
 

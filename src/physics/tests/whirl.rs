@@ -135,6 +135,7 @@ fn low_friction_forward_whirl_high_friction_backward_whirl() {
         o.contact_rate,
         o.rolling_rate
     );
+    assert!(o.radius > 0.005, "orbit radius {} inside the clearance while in contact", o.radius);
     assert!(bwd < 0.0 && -bwd < 15.0 * 0.025 / 0.005, "backward whirl {bwd} rad/s vs the no-penetration bound −75");
     assert!((o.spin / 15.0 - 1.0).abs() < 0.01, "holder spin {}", o.spin);
     // reversing the spin reverses the precession sense of the same physics
