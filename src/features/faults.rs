@@ -106,7 +106,7 @@ mod tests {
             let m = pos.iter().filter(|&&q| q == p).count();
             let k = (d / (5.0 * s)).round();
             assert!((d - k * 5.0 * s).abs() <= 1e-12 * 5.0 * s, "position {p}: change {d}, 5σ = {}", 5.0 * s);
-            assert!(k as usize <= m && (m - k as usize) % 2 == 0, "position {p}: {k} × 5σ from {m} hits");
+            assert!(k as usize <= m && (m - k as usize).is_multiple_of(2), "position {p}: {k} × 5σ from {m} hits");
             if m == 1 {
                 assert_eq!(k, 1.0);
             }
