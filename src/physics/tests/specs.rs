@@ -26,9 +26,73 @@ fn lab_rig_parses_and_builds() {
     assert!(s.elements().iter().any(|e| e.kind == ElementKind::FlexibleCoupling && e.coupling.is_some()));
     assert!(s.interfaces().iter().any(|i| i.coupling.is_some()));
     assert!(s.length() > 1.0 && s.length() < 5.0);
-    // soft coupling: first torsional mode at the P8 stick-slip scale (≈ 1–5 Hz)
+    // First torsional mode, by hand (see `LabRigHand`): the lower part on the coupling, the coupling in
+    // series with the stiff remainder of the chain. `modal` holds the axial DOFs fixed, so the
+    // coupling's shortening kink adds k_a·s'(0)² at full interface axial stiffness.
+    let hand = LabRigHand::new();
     let f = natural_frequencies(&s, Family::Torsional).unwrap();
-    assert!(f[0] > 0.5 && f[0] < 10.0, "lab rig f1 torsional = {}", f[0]);
+    let want = hand.frequency(hand.k_locked());
+    assert!((f[0] / want - 1.0).abs() < 0.01, "lab rig f1 torsional {} vs hand {want} Hz", f[0]);
+    assert!((want - 4.14).abs() < 0.02, "hand value {want}");
+}
+
+/// The lab rig's first torsional mode from `datasets/strings/lab_rig.toml` and the thesis's
+/// eq. 6.5–6.6, by hand (values typed here, not taken from the assembly).
+///
+/// Coupling at zero twist: eq. 6.6 slope 0.0699 N·m/rad × `torque_scale` 10 = 0.699 N·m/rad, and the
+/// |θ| kink of eq. 6.5, slope s'(0) = 0.0005 m/rad, which adds k_ax·s'(0)² (energy ½k_ax s²).
+/// Below the coupling (one rigid body at this frequency, its own springs ≥ 500 N·m/rad): bit
+/// 2e-3 kg·m² (file), holder ρπr⁴l/2 with r = 22.5 mm, l = 0.12 m, two 16 mm × 0.5 m solid pipes.
+/// Above: the coupling is in series with the top spring (200 N·m/rad) and the interfaces up to it
+/// (compliance of each interface = half of each neighbouring element's l/GJ); the same for the lower
+/// interfaces. Those parts' own frequencies are ≥ 49 Hz, so their inertia is neglected; the
+/// resulting error is of order (f1/49 Hz)² ≈ 0.7 % on f1², i.e. < 0.5 % on f1, hence the 1 %.
+///
+/// The hand value is 4.14 Hz, not the 2–3 Hz once claimed for this file: the kink term
+/// k_ax·s'(0)² = 0.98 N·m/rad exceeds the torque slope 0.699. With the axial DOFs free (platform
+/// 2e6 and base 1e5 N/m in series) it would fall to 0.02 N·m/rad and f1 to 2.73 Hz, but in the time
+/// domain the static tension at the coupling (36 N) times s'(0) is a ±0.018 N·m sign(θ) torque, equal
+/// to the elastic torque at 26 mrad, and above ~0.1 rad eq. 6.6's θ² term doubles the stiffness: the
+/// rig has no amplitude range where a linear 2–3 Hz mode can be measured, so none is asserted.
+struct LabRigHand {
+    j_low: f64,
+    c_rest: f64,
+    k_torque: f64,
+    s1: f64,
+    k_ax_coupling: f64,
+}
+
+impl LabRigHand {
+    fn new() -> Self {
+        let pi = std::f64::consts::PI;
+        let (rho, g, e) = (7850.0, 7.7e10, 2.0e11);
+        let j_solid = |od: f64, l: f64| rho * pi * (od / 2.0f64).powi(4) * l / 2.0;
+        let c_tors =
+            |od: f64, id: f64, l: f64, g: f64| l / (g * pi * ((od / 2.0f64).powi(4) - (id / 2.0f64).powi(4)) / 2.0);
+        let c_ax = |od: f64, id: f64, l: f64, e: f64| l / (e * pi * ((od / 2.0f64).powi(2) - (id / 2.0f64).powi(2)));
+        let j_low = 2.0e-3 + j_solid(0.045, 0.12) + 2.0 * j_solid(0.016, 0.5);
+        let (td, pipe) = (c_tors(0.040, 0.0, 0.10, g), c_tors(0.016, 0.0, 0.5, g));
+        let body = c_tors(0.040, 0.010, 0.06, 3.5e7);
+        let (holder, bit) = (c_tors(0.045, 0.0, 0.12, g), c_tors(0.050, 0.0, 0.05, g));
+        // top spring, td|p, p|p, p|p, p|body; holder|p, p|p, p|bit
+        let c_rest = 1.0 / 200.0
+            + 0.5 * (td + pipe)
+            + 2.0 * pipe
+            + 0.5 * (pipe + body)
+            + 0.5 * (holder + pipe)
+            + pipe
+            + 0.5 * (pipe + bit);
+        let k_ax_coupling = 2.0 / (c_ax(0.040, 0.010, 0.06, 1.0e8) + c_ax(0.045, 0.0, 0.12, e));
+        Self { j_low, c_rest, k_torque: 10.0 * 0.0699, s1: 0.0005, k_ax_coupling }
+    }
+    /// Coupling stiffness with the axial DOFs held (what `modal` linearises).
+    fn k_locked(&self) -> f64 {
+        self.k_torque + self.k_ax_coupling * self.s1 * self.s1
+    }
+    fn frequency(&self, k_coupling: f64) -> f64 {
+        let k = 1.0 / (1.0 / k_coupling + self.c_rest);
+        (k / self.j_low).sqrt() / (2.0 * std::f64::consts::PI)
+    }
 }
 
 #[test]
@@ -189,19 +253,27 @@ fn unknown_kinds_and_fields_are_rejected_by_the_parser() {
     assert!(e.contains("material"), "{e}");
 }
 
-/// Thesis §3.3 scenario on the chapter 3 string: 60 rpm top drive, mass imbalance at element 11, lateral impulse
-/// at element 10. Runs cleanly, reaches the wall, and the eq. 3.6 (eccentricity-dependent) damping gives a different
-/// bending-moment history than a constant damping ratio.
+/// Thesis §3.3 scenario on the chapter 3 string: mass imbalance at element 11, lateral impulse at
+/// element 10, pinned ends, at 30 rpm ("lower speeds"). §3.3 gives its results only as Fig. 3.19
+/// (no tabulated values), so the magnitude cannot be compared; the sign it states is checked:
+/// "models with fixed damping constants underestimate the bending moment fluctuation at lower
+/// speeds" (§3.5). Its other remark, a "lower decay" with the damping model (Fig. 3.19.a), is
+/// not reproduced (equal decay within 0.1 %). The constant model gets ζ = eq. 3.6 at zero eccentricity for this
+/// fluid (0.1348, as `pipelines/fluid_study.toml`), so the two differ only through the
+/// eccentricity dependence. Fluctuation = √(var M_xz + var M_yz) at interface 11, as the
+/// `fluid_study` stage; decay = fluctuation over 3–6 s / over 0.5–3 s.
 #[test]
 fn ch3_scenario_runs_and_fluid_model_matters() {
-    let run = |model: LateralDampingModel| -> (f64, usize) {
+    let zeta_centred = zeta_eq36(36.46, 5.0, 1.0, 1375.0, 0.8) / 100.0;
+    assert!((zeta_centred - 0.1348).abs() < 5e-5, "{zeta_centred}");
+    let run = |model: LateralDampingModel| -> (f64, f64, usize) {
         let mut spec = load("ch3_fluid_string.toml");
         if let Some(f) = spec.fluid.as_mut() {
             f.lateral_damping = model;
-            f.constant_damping_ratio = 0.05;
+            f.constant_damping_ratio = zeta_centred;
         }
         let s = spec.build().unwrap();
-        let w = 2.0 * std::f64::consts::PI;
+        let w = std::f64::consts::PI; // 30 rpm
         let mut st = static_equilibrium(&s).unwrap();
         st.set_spin_rate(w);
         let mut sim = Simulator::new(s, IntegrationParams { output_rate: 200.0, ..Default::default() }).unwrap();
@@ -212,20 +284,35 @@ fn ch3_scenario_runs_and_fluid_model_matters() {
             }
         });
         let mut loads = (MassImbalance { segment: 10, mass_eccentricity: 2.0, phase: 0.0 }, impulse);
-        let mut peak: f64 = 0.0;
+        let mut early = Vec::new();
+        let mut late = Vec::new();
         let mut contacts = 0;
-        sim.simulate(3.0, &mut loads, |s| {
-            peak = peak.max(s.interface_loads(11).unwrap().bending_magnitude());
+        sim.simulate(6.0, &mut loads, |s| {
+            let l = s.interface_loads(11).unwrap();
+            if (0.5..3.0).contains(&s.time()) {
+                early.push((l.bending_xz, l.bending_yz));
+            } else if s.time() >= 3.0 {
+                late.push((l.bending_xz, l.bending_yz));
+            }
             contacts += (0..22).filter(|&i| s.string().contact_force(s.state(), i).normal > 0.0).count();
         })
         .unwrap();
-        (peak, contacts)
+        let fluct = |v: &[(f64, f64)]| {
+            let n = v.len() as f64;
+            let (mx, my) = (v.iter().map(|p| p.0).sum::<f64>() / n, v.iter().map(|p| p.1).sum::<f64>() / n);
+            (v.iter().map(|p| (p.0 - mx).powi(2) + (p.1 - my).powi(2)).sum::<f64>() / n).sqrt()
+        };
+        (fluct(&early), fluct(&late), contacts)
     };
-    let (m_eq36, c_eq36) = run(LateralDampingModel::Eq36);
-    let (m_const, _) = run(LateralDampingModel::Constant);
-    assert!(m_eq36.is_finite() && m_eq36 > 0.0);
-    assert!(c_eq36 > 0, "the impulse and imbalance should bring the string to the wall");
-    assert!((m_eq36 - m_const).abs() / m_const > 1e-3, "eq36 {m_eq36} vs constant {m_const}");
+    let (e36, l36, c36) = run(LateralDampingModel::Eq36);
+    let (ec, lc, _) = run(LateralDampingModel::Constant);
+    assert!(c36 > 0, "the impulse and imbalance should bring the string to the wall");
+    // Sign (§3.5): the constant model underestimates the fluctuation at low speed, in both windows
+    // (measured +3.8 % in each: 109.7 vs 105.6 and 33.3 vs 32.1 N·m).
+    assert!(e36 > ec && l36 > lc, "eq. 3.6 {e36}/{l36} vs constant {ec}/{lc} N·m");
+    // "Lower decay" is not reproduced: the late/early ratios agree within 0.1 % (0.30397 vs 0.30392),
+    // so only that they do not differ the other way by more is held here; docs/physics.md says so.
+    assert!((l36 / e36) / (lc / ec) > 0.999, "decay eq. 3.6 {} vs constant {}", l36 / e36, lc / ec);
 }
 
 /// Stabilizers (blade diameter close to gauge) are the first to touch the wall when the BHA is displaced uniformly.
