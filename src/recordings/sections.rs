@@ -479,20 +479,18 @@ where
                 let m = parse_message(body).ok_or_else(|| {
                     WalkError::Corrupt(format!("{}: message record shorter than its 22-byte header", at()))
                 })?;
-                let channel = match self.table.get(m.channel_id) {
-                    Some(c) => c.clone(),
-                    None => match self.table.force_pending(m.channel_id) {
-                        Some(c) => {
-                            (self.on_channel)(&c);
-                            c
-                        }
+                if self.table.get(m.channel_id).is_none() {
+                    match self.table.force_pending(m.channel_id) {
+                        Some(c) => (self.on_channel)(&c),
                         None => {
                             *self.unknown.entry(m.channel_id).or_default() += 1;
                             return Ok(());
                         }
-                    },
-                };
-                if !(self.on_message)(&channel, m) {
+                    }
+                }
+                // Borrowed, not cloned: a message costs no reference-count traffic.
+                let channel = self.table.get(m.channel_id).expect("resolved above");
+                if !(self.on_message)(channel, m) {
                     return Err(WalkError::Stopped);
                 }
             }
