@@ -148,9 +148,9 @@ pub fn read_recording(path: &Path, mapping: &ValidMapping) -> Result<Recording> 
 
 /// Reads an opened (possibly in-memory) file through `mapping`, in one walk of its data section.
 ///
-/// Channels are routed to decoders as they become known (the summary's first, then each
-/// Channel record as the walk meets it), so a channel declared only inside a chunk is read
-/// like any other. Every count in [`Recording::summary`] is of the messages read.
+/// A channel is routed to its decoders at its first message, wherever its Channel record was
+/// (summary, data section, inside a chunk); mapped channels without a message get an empty
+/// series after the walk. Every count in [`Recording::summary`] is of the messages read.
 ///
 /// Bad messages are collected in [`Recording::failures`]; the read fails only
 /// when mapped messages exist and none decodes.
