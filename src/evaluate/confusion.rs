@@ -4,24 +4,23 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{EvaluateError, Result};
 use super::report::ConfusionRow;
+use crate::scenario::Label;
 
 /// Prediction emitted when the classifier rejects a window (e.g. every
 /// model's log-likelihood is below threshold). It is a column, never a row.
 pub const UNKNOWN: &str = "unknown";
 
-/// The ten drilltwin vibration labels in canonical order (thesis §6.6–6.8).
-pub const VIBRATION_LABELS: [&str; 10] = [
-    "normal",
-    "stick_slip_low",
-    "stick_slip_medium",
-    "stick_slip_high",
-    "bit_bounce_low",
-    "bit_bounce_medium",
-    "bit_bounce_high",
-    "whirl_low",
-    "whirl_medium",
-    "whirl_high",
-];
+/// The ten drilltwin vibration labels in canonical order (thesis §6.6–6.8), as strings: the
+/// string forms of [`Label::ALL`], its one source.
+pub const VIBRATION_LABELS: [&str; Label::ALL.len()] = {
+    let mut names = [""; Label::ALL.len()];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = Label::ALL[i].as_str();
+        i += 1;
+    }
+    names
+};
 
 /// Counts of (true label, predicted label) pairs.
 ///

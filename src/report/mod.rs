@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use crate::dataset::{Dataset, Manifest};
 use crate::evaluate::MetricsSummary;
 use crate::pipeline::RUN_RECORD_FILE;
-use crate::stages::ml_data::label_key;
+use crate::stages::io::ml::label_key;
 use charts::{Series, decimate, line_chart, log_category_chart};
 use html::{escape, figure, num, table};
 

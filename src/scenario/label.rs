@@ -79,7 +79,7 @@ impl Label {
     ];
 
     /// Canonical string form, e.g. `stick_slip_medium`.
-    pub fn as_str(self) -> &'static str {
+    pub const fn as_str(self) -> &'static str {
         use Severity::*;
         match self {
             Label::Normal => "normal",

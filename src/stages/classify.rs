@@ -26,10 +26,8 @@ use serde::{Deserialize, Serialize};
 
 use super::features::{FeaturesConfig, decimation_factor};
 use super::ingest::{IngestStatus, surface_column};
-use super::ml_data::{
-    FOLD_ALL, ModelRecord, classification_columns, classification_fields, col_bool, col_f64, col_list, col_str, floats,
-    ints, partition_value, read_models, read_scalers, strings,
-};
+use super::io::ml::{FOLD_ALL, ModelRecord, classification_columns, classification_fields, read_models, read_scalers};
+use super::io::{col_bool, col_f64, col_list, col_str, floats, ints, partition_value, strings};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, DatasetFile, read_file, read_file_head};
 use crate::features::{
@@ -239,7 +237,7 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
             let trip = col_str(&b, "trip_id", &what)?;
             let status = col_str(&b, "status", &what)?;
             let error = col_str(&b, "error", &what)?;
-            let start = super::ml_data::col_i64(&b, "aligned_start_time_ns", &what)?;
+            let start = super::io::col_i64(&b, "aligned_start_time_ns", &what)?;
             for i in 0..b.num_rows() {
                 out.push(RecordingRow {
                     recording_id: id.is_valid(i).then(|| id.value(i).to_string()),
@@ -449,11 +447,11 @@ fn windows_batch(id: &str, o: &Outcome, labels: &[String]) -> Result<RecordBatch
     let cs: Vec<&Classification> = w.iter().map(|s| &s.classification).collect();
     let mut columns = vec![
         strings(std::iter::repeat_n(id, w.len())),
-        ints(w.iter().map(|s| s.window).collect()),
-        floats(w.iter().map(|s| s.t_start_s).collect()),
-        floats(w.iter().map(|s| s.t_end_s).collect()),
-        ints(w.iter().map(|s| s.start_ns).collect()),
-        floats(w.iter().map(|s| s.weight_s).collect()),
+        ints(w.iter().map(|s| s.window)),
+        floats(w.iter().map(|s| s.t_start_s)),
+        floats(w.iter().map(|s| s.t_end_s)),
+        ints(w.iter().map(|s| s.start_ns)),
+        floats(w.iter().map(|s| s.weight_s)),
     ];
     columns.extend(classification_columns(labels, &cs));
     Ok(RecordBatch::try_new(recording_windows_schema(), columns)?)
@@ -608,14 +606,13 @@ impl Stage for ClassifyStage {
                     rows.iter().map(|(_, o)| o.error.as_deref()).collect::<Vec<_>>(),
                 )),
                 Arc::new(arrow::array::Float64Array::from(rows.iter().map(|(_, o)| o.rate_hz).collect::<Vec<_>>())),
-                ints(rows.iter().map(|(_, o)| o.windows.len() as i64).collect()),
-                ints(rows.iter().map(|(_, o)| o.skipped as i64).collect()),
+                ints(rows.iter().map(|(_, o)| o.windows.len() as i64)),
+                ints(rows.iter().map(|(_, o)| o.skipped as i64)),
                 ints(
                     rows.iter()
-                        .map(|(_, o)| o.windows.iter().filter(|w| w.classification.label.is_none()).count() as i64)
-                        .collect(),
+                        .map(|(_, o)| o.windows.iter().filter(|w| w.classification.label.is_none()).count() as i64),
                 ),
-                floats(rows.iter().map(|(_, o)| o.windows.iter().map(|w| w.weight_s).sum()).collect()),
+                floats(rows.iter().map(|(_, o)| o.windows.iter().map(|w| w.weight_s).sum::<f64>())),
                 Arc::new(arrow::array::StringArray::from(
                     rows.iter().map(|(_, o)| dominant(o, &labels)).collect::<Vec<_>>(),
                 )),

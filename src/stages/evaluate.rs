@@ -15,10 +15,11 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use super::ml_data::{
-    FOLD_POOLED, LevelWindows, ModelRecord, WindowsTable, classification_columns, classification_fields, floats, ints,
-    label_key, read_models, read_windows, strings, write_atomic,
+use super::io::ml::{
+    FOLD_POOLED, LevelWindows, ModelRecord, WindowsTable, classification_columns, classification_fields, label_key,
+    read_models, read_windows,
 };
+use super::io::{floats, ints, strings, write_atomic};
 use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
     BaselineSummary, ConfusionMatrix, CrossValReport, HeatmapParams, MetricsSummary, NoiseLevelMetrics,
@@ -177,10 +178,10 @@ fn evaluate_level(
 fn predictions_batch(schema: &SchemaRef, level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBatch, StageError> {
     let win = |p: &Prediction| &level.folds[&p.fold][p.window];
     let mut columns = vec![
-        ints(ps.iter().map(|p| p.fold as i64).collect()),
+        ints(ps.iter().map(|p| p.fold as i64)),
         strings(ps.iter().map(|p| win(p).window_id.as_str())),
         strings(ps.iter().map(|p| win(p).run_id.as_str())),
-        floats(ps.iter().map(|p| win(p).t_start_s).collect()),
+        floats(ps.iter().map(|p| win(p).t_start_s)),
         strings(ps.iter().map(|p| win(p).label.as_str())),
     ];
     let cs: Vec<&Classification> = ps.iter().map(|p| &p.classification).collect();
@@ -300,7 +301,7 @@ impl Stage for EvaluateStage {
                     strings(rows.iter().map(|r| fold_name(r.fold))),
                     strings(rows.iter().map(|r| r.true_label.as_str())),
                     strings(rows.iter().map(|r| r.predicted_label.as_str())),
-                    ints(rows.iter().map(|r| r.count as i64).collect()),
+                    ints(rows.iter().map(|r| r.count as i64)),
                 ],
             )?;
             cw.write(&[level], &b)?;
@@ -318,11 +319,11 @@ impl Stage for EvaluateStage {
                 vec![
                     strings(rows.iter().map(|r| fold_name(r.fold))),
                     strings(rows.iter().map(|r| r.label.as_str())),
-                    floats(rows.iter().map(|r| r.precision).collect()),
-                    floats(rows.iter().map(|r| r.recall).collect()),
-                    floats(rows.iter().map(|r| r.f1).collect()),
-                    ints(rows.iter().map(|r| r.support as i64).collect()),
-                    floats(rows.iter().map(|r| r.accuracy).collect()),
+                    floats(rows.iter().map(|r| r.precision)),
+                    floats(rows.iter().map(|r| r.recall)),
+                    floats(rows.iter().map(|r| r.f1)),
+                    ints(rows.iter().map(|r| r.support as i64)),
+                    floats(rows.iter().map(|r| r.accuracy)),
                     floats(macro_f1),
                 ],
             )?;

@@ -24,7 +24,7 @@ use crate::dataset::{Dataset, read_file};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::export::DEFAULT_EPOCH_NS;
 use crate::recordings::{ExportOptions, ExportSeries, SurfaceChannel, write_run};
-use crate::stages::ml_data::{col_bool, col_f64, col_str, ints, partition_value, strings, write_atomic};
+use crate::stages::io::{col_bool, col_f64, col_str, ints, partition_value, strings, write_atomic};
 
 /// `[stages.export_mcap]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -442,10 +442,10 @@ impl Stage for ExportMcapStage {
                 strings(files.iter().map(|f| &f.scenario)),
                 strings(files.iter().map(|_| &self.config.trip)),
                 strings(files.iter().map(|f| &f.sha256)),
-                ints(files.iter().map(|f| f.messages as i64).collect()),
-                ints(files.iter().map(|f| f.bytes as i64).collect()),
-                ints(files.iter().map(|f| f.samples as i64).collect()),
-                crate::stages::ml_data::floats(files.iter().map(|f| f.duration_s).collect()),
+                ints(files.iter().map(|f| f.messages as i64)),
+                ints(files.iter().map(|f| f.bytes as i64)),
+                ints(files.iter().map(|f| f.samples as i64)),
+                crate::stages::io::floats(files.iter().map(|f| f.duration_s)),
             ],
         )?;
         let mut w = ctx.writer("exported_recordings", exported_schema(), &[])?;

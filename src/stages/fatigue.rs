@@ -20,7 +20,7 @@
 //! [`Assessment`], the schemas and batch builders) are public because `drilltwin fatigue --input`
 //! runs the same code on a user's history.
 
-use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch};
 use arrow::datatypes::{DataType, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -39,6 +39,8 @@ use crate::fatigue::{
     signed_von_mises, significant,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec, TomlSource};
+pub use crate::stages::io::{f64_column, str_column};
+use crate::stages::io::{floats, strings};
 
 /// Names of the six load columns of the `loads` dataset, in the fatigue library's canonical order.
 pub const LOAD_COLUMNS: [&str; 6] = ["bending_x_nm", "bending_y_nm", "shear_x_n", "shear_y_n", "axial_n", "torque_nm"];
@@ -962,13 +964,6 @@ fn life(damage_per_h: f64) -> f64 {
     if damage_per_h == 0.0 { f64::INFINITY } else { 1.0 / damage_per_h }
 }
 
-fn strings(v: impl IntoIterator<Item = String>) -> ArrayRef {
-    Arc::new(StringArray::from(v.into_iter().collect::<Vec<_>>()))
-}
-fn floats(v: impl IntoIterator<Item = f64>) -> ArrayRef {
-    Arc::new(Float64Array::from(v.into_iter().collect::<Vec<_>>()))
-}
-
 /// `stress_history` rows of one result.
 pub fn stress_history_batch(r: &RunResult) -> Result<RecordBatch, arrow::error::ArrowError> {
     let n = r.t.len();
@@ -1072,30 +1067,6 @@ pub fn damage_rates_batch(results: &[&RunResult], set: &LocationSet) -> Result<R
             floats(n7),
         ],
     )
-}
-
-/// A Float64 column of a batch (integer columns are cast), or an error listing the columns.
-pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64>, StageError> {
-    let col = batch.column_by_name(name).ok_or_else(|| {
-        let names: Vec<&str> = batch.schema_ref().fields().iter().map(|f| f.name().as_str()).collect();
-        format!("{what}: no column `{name}`; available columns: {names:?}")
-    })?;
-    let cast = arrow::compute::cast(col, &DataType::Float64)
-        .map_err(|e| format!("{what}: column `{name}` ({}) is not numeric: {e}", col.data_type()))?;
-    let a = cast.as_any().downcast_ref::<Float64Array>().expect("cast to Float64");
-    Ok((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }).collect())
-}
-
-/// A UTF-8 column of a batch, or an error listing the columns.
-pub fn str_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<String>, StageError> {
-    let col = batch.column_by_name(name).ok_or_else(|| {
-        let names: Vec<&str> = batch.schema_ref().fields().iter().map(|f| f.name().as_str()).collect();
-        format!("{what}: no column `{name}`; available columns: {names:?}")
-    })?;
-    let cast = arrow::compute::cast(col, &DataType::Utf8)
-        .map_err(|e| format!("{what}: column `{name}` ({}) is not text: {e}", col.data_type()))?;
-    let a = cast.as_any().downcast_ref::<StringArray>().expect("cast to Utf8");
-    Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
 }
 
 /// One (run, location) series of the loads dataset.

@@ -11,9 +11,8 @@ use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use super::ml_data::{
-    FOLD_ALL, bools, col_f64, col_str, floats, ints, label_key, list_f64, list_f64_type, partition_value, strings,
-};
+use super::io::ml::{FOLD_ALL, label_key};
+use super::io::{bools, col_f64, col_str, floats, ints, list_f64, list_f64_type, partition_value, strings};
 use crate::dataset::read_file;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::features::{
@@ -385,9 +384,9 @@ impl Stage for FeaturesStage {
                 schema.clone(),
                 vec![
                     strings(rows.iter().map(|r| r.channel.as_str())),
-                    floats(rows.iter().map(|r| r.mean).collect()),
-                    floats(rows.iter().map(|r| r.std).collect()),
-                    bools(rows.iter().map(|r| r.constant).collect()),
+                    floats(rows.iter().map(|r| r.mean)),
+                    floats(rows.iter().map(|r| r.std)),
+                    bools(rows.iter().map(|r| r.constant)),
                 ],
             )?;
             w.write(&[fold], &b)?;
@@ -419,8 +418,8 @@ impl Stage for FeaturesStage {
                     strings(idx.iter().map(|&i| format!("{}/w{:06}", cuts[i].run_id, cuts[i].window.index))),
                     strings(idx.iter().map(|&i| cuts[i].run_id.as_str())),
                     strings(idx.iter().map(|&i| cuts[i].label.as_str())),
-                    ints(idx.iter().map(|&i| cuts[i].window.index as i64).collect()),
-                    floats(idx.iter().map(|&i| cuts[i].t_start_s).collect()),
+                    ints(idx.iter().map(|&i| cuts[i].window.index as i64)),
+                    floats(idx.iter().map(|&i| cuts[i].t_start_s)),
                     bools(vec![fault; idx.len()]),
                 ];
                 cols.extend((0..channels.len()).map(|c| list_f64(idx.iter().map(|&i| noisy[i][c].as_slice()))));

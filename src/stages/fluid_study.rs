@@ -17,7 +17,7 @@ use arrow::datatypes::{DataType, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::ml_data::write_atomic;
+use super::io::write_atomic;
 use super::simulate::resolve;
 use super::study::{StudyBase, StudySim, run_point};
 use crate::dataset::units::{field, plain_field, si_field};

@@ -241,7 +241,7 @@ fn in_shard(files: Vec<Source>, shard: Option<crate::dataset::Shard>) -> Vec<Sou
 /// The files a dataset lists: `path` (relative to the output root) and, when present,
 /// `sha256` of the content the listing stage wrote.
 fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, String> {
-    use crate::stages::ml_data::col_str;
+    use crate::stages::io::col_str;
     use arrow::array::Array;
     let ds = crate::dataset::Dataset::open(&out.join(dataset))
         .map_err(|e| format!("recordings dataset `{dataset}`: {e}"))?;

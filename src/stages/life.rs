@@ -21,9 +21,10 @@ use serde::{Deserialize, Serialize};
 
 use super::fatigue::LocationSet;
 use super::features::run_noise_seed;
-use super::ml_data::{
-    col_bool, col_f64, col_i64, col_list, col_str, floats, ints, label_key, list_f64, list_utf8, partition_value,
-    strings, utf8_item,
+use super::io::ml::label_key;
+use super::io::{
+    col_bool, col_f64, col_i64, col_list, col_str, floats, ints, list_f64, list_utf8, partition_value, strings,
+    utf8_item,
 };
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
@@ -300,7 +301,7 @@ fn tail_fields() -> Vec<arrow::datatypes::Field> {
         plain_field("labels", DataType::List(utf8_item()), "labels of damage_by_label, then `unknown`"),
         field(
             "damage_by_label",
-            super::ml_data::list_f64_type(),
+            super::io::list_f64_type(),
             true,
             None,
             "expected damage attributed to each label of `labels`; null without a classified window",
@@ -471,7 +472,7 @@ fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
                     }
                     Some(_) => {}
                 }
-                let posteriors = super::ml_data::list_row_f64(ps, i, &what, "posteriors")?;
+                let posteriors = super::io::list_row_f64(ps, i, &what, "posteriors")?;
                 out.entry(id.value(i).to_string()).or_default().push(WindowRow {
                     window: win.value(i),
                     weight_s: weight.value(i),
@@ -863,7 +864,7 @@ impl Stage for LifeStage {
             strings(tasks.iter().map(|(r, _)| r.trip_id.as_str())),
             strings(tasks.iter().map(|(_, l)| l.as_str())),
             Arc::new(Float64Array::from(tasks.iter().map(|(r, _)| r.duration_s).collect::<Vec<_>>())),
-            floats(rows.iter().map(|g| g.classified_s).collect()),
+            floats(rows.iter().map(|g| g.classified_s)),
             Arc::new(Float64Array::from(
                 tasks
                     .iter()
@@ -871,8 +872,8 @@ impl Stage for LifeStage {
                     .map(|((r, _), g)| unclassified_s(r.duration_s, g.classified_s))
                     .collect::<Vec<_>>(),
             )),
-            ints(rows.iter().map(|g| g.windows as i64).collect()),
-            ints(rows.iter().map(|g| g.unknown as i64).collect()),
+            ints(rows.iter().map(|g| g.windows as i64)),
+            ints(rows.iter().map(|g| g.unknown as i64)),
         ];
         cols.extend(group_columns(&rows));
         let mut w = ctx.writer("recording_life", recording_life_schema(), &[])?;
@@ -883,9 +884,9 @@ impl Stage for LifeStage {
         let mut cols: Vec<ArrayRef> = vec![
             strings(trip_tasks.iter().map(|(t, _)| *t)),
             strings(trip_tasks.iter().map(|(_, l)| l.as_str())),
-            ints(trip_tasks.iter().map(|(t, _)| trips[t].len() as i64).collect()),
-            floats(trip_tasks.iter().map(|(t, _)| trips[t].iter().filter_map(|r| r.duration_s).sum()).collect()),
-            floats(rows.iter().map(|g| g.classified_s).collect()),
+            ints(trip_tasks.iter().map(|(t, _)| trips[t].len() as i64)),
+            floats(trip_tasks.iter().map(|(t, _)| trips[t].iter().filter_map(|r| r.duration_s).sum())),
+            floats(rows.iter().map(|g| g.classified_s)),
             Arc::new(Float64Array::from(
                 trip_tasks
                     .iter()
@@ -896,8 +897,8 @@ impl Stage for LifeStage {
                     })
                     .collect::<Vec<_>>(),
             )),
-            ints(rows.iter().map(|g| g.windows as i64).collect()),
-            ints(rows.iter().map(|g| g.unknown as i64).collect()),
+            ints(rows.iter().map(|g| g.windows as i64)),
+            ints(rows.iter().map(|g| g.unknown as i64)),
         ];
         cols.extend(group_columns(&rows));
         let mut w = ctx.writer("trip_life", trip_life_schema(), &[])?;
@@ -939,18 +940,14 @@ impl Stage for LifeStage {
             opt(comps.iter().map(|c| c.position.as_deref()).collect()),
             opt(comps.iter().map(|c| c.serial.as_deref()).collect()),
             strings(comps.iter().map(|_| self.inventory.inventory.name.clone())),
-            floats(comps.iter().map(|c| c.prior_damage).collect()),
-            floats(out.iter().map(|o| o.1.classified_s).collect()),
-            floats(out.iter().map(|o| unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0)).collect()),
-            floats(
-                out.iter()
-                    .map(|o| match (o.1.is_classified(), recorded_s > 0.0) {
-                        (false, _) => 1.0,
-                        (true, true) => unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0) / recorded_s,
-                        (true, false) => 0.0,
-                    })
-                    .collect(),
-            ),
+            floats(comps.iter().map(|c| c.prior_damage)),
+            floats(out.iter().map(|o| o.1.classified_s)),
+            floats(out.iter().map(|o| unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0))),
+            floats(out.iter().map(|o| match (o.1.is_classified(), recorded_s > 0.0) {
+                (false, _) => 1.0,
+                (true, true) => unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0) / recorded_s,
+                (true, false) => 0.0,
+            })),
             comp(&out, |o| o.1.damage),
             comp(&out, |o| o.1.pct.p10),
             comp(&out, |o| o.1.pct.p50),

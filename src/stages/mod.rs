@@ -10,8 +10,9 @@ pub mod features;
 pub mod fluid_study;
 pub mod ingest;
 mod ingest_reuse;
+pub mod io;
 pub mod life;
-pub mod ml_data;
+
 pub mod train;
 
 use crate::pipeline::StageRegistry;

@@ -23,6 +23,7 @@ use crate::scenario::{
     SeverityMetrics, SurfaceChannels, SurfaceTruth, Twin, TwinSettings, differentiate, lateral_shock_rms,
     measure_label, named_interface, synthesize_surface,
 };
+use crate::stages::io::{floats, repeated};
 
 /// `[stages.simulate]` configuration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -323,10 +324,6 @@ fn truncate_surface(s: &mut SurfaceChannels, n: usize) {
     }
 }
 
-fn f64s(v: impl IntoIterator<Item = f64>) -> ArrayRef {
-    Arc::new(Float64Array::from_iter_values(v))
-}
-
 fn runs_schema() -> SchemaRef {
     let f = DataType::Float64;
     let n = |name: &str, unit: Option<&str>, d: &str| field(name, DataType::Float64, true, unit, d);
@@ -432,10 +429,6 @@ fn downhole_schema() -> SchemaRef {
     ]))
 }
 
-fn strs(n: usize, s: &str) -> ArrayRef {
-    Arc::new(StringArray::from(vec![s; n]))
-}
-
 impl Stage for SimulateStage {
     fn name(&self) -> &str {
         "simulate"
@@ -494,7 +487,7 @@ impl SimulateStage {
     fn write_runs(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
         let schema = runs_schema();
         let n = results.len();
-        let s = |f: fn(&ScenarioSample) -> f64| f64s(results.iter().map(|r| f(&r.sample)));
+        let s = |f: fn(&ScenarioSample) -> f64| floats(results.iter().map(|r| f(&r.sample)));
         let m = |f: fn(&SeverityMetrics) -> f64| -> ArrayRef {
             Arc::new(Float64Array::from(
                 results.iter().map(|r| r.outcome.as_ref().ok().map(|d| f(&d.metrics))).collect::<Vec<_>>(),
@@ -504,7 +497,7 @@ impl SimulateStage {
             results.iter().map(|r| r.outcome.as_ref().ok().map(|d| d.label.as_str())).collect();
         let cols: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from_iter_values(results.iter().map(|r| r.run_id.as_str()))),
-            strs(n, &self.spec.name),
+            repeated(n, &self.spec.name),
             Arc::new(StringArray::from_iter_values(results.iter().map(|r| r.sample.scenario.as_str()))),
             Arc::new(StringArray::from(label)),
             Arc::new(StringArray::from_iter_values(results.iter().map(|r| r.sample.intended_label.as_str()))),
@@ -531,8 +524,8 @@ impl SimulateStage {
             s(|x| x.wall_friction),
             s(|x| x.bit_torque_ripple),
             Arc::new(UInt32Array::from_iter_values(results.iter().map(|r| r.sample.bit_torque_lobes))),
-            f64s(std::iter::repeat_n(self.cfg.duration_s, n)),
-            f64s(std::iter::repeat_n(self.cfg.sample_rate_hz, n)),
+            floats(std::iter::repeat_n(self.cfg.duration_s, n)),
+            floats(std::iter::repeat_n(self.cfg.sample_rate_hz, n)),
             Arc::new(StringArray::from_iter_values(
                 results.iter().map(|r| if r.outcome.is_ok() { "ok" } else { "failed" }),
             )),
@@ -623,15 +616,15 @@ impl SimulateStage {
                 Ok(RecordBatch::try_new(
                     ls.clone(),
                     vec![
-                        strs(n, &r.run_id),
-                        f64s(t.iter().copied().take(n)),
-                        strs(n, name),
-                        f64s(l.iter().map(|x| x.bending_xz)),
-                        f64s(l.iter().map(|x| x.bending_yz)),
-                        f64s(l.iter().map(|x| x.shear_x)),
-                        f64s(l.iter().map(|x| x.shear_y)),
-                        f64s(l.iter().map(|x| x.axial)),
-                        f64s(l.iter().map(|x| x.torque)),
+                        repeated(n, &r.run_id),
+                        floats(t.iter().copied().take(n)),
+                        repeated(n, name),
+                        floats(l.iter().map(|x| x.bending_xz)),
+                        floats(l.iter().map(|x| x.bending_yz)),
+                        floats(l.iter().map(|x| x.shear_x)),
+                        floats(l.iter().map(|x| x.shear_y)),
+                        floats(l.iter().map(|x| x.axial)),
+                        floats(l.iter().map(|x| x.torque)),
                     ],
                 )?)
             })
@@ -663,13 +656,13 @@ fn surface_batches(_: &SimulateStage, r: &RunResult, d: &RunData) -> Result<Vec<
     Ok(vec![RecordBatch::try_new(
         surface_schema(),
         vec![
-            strs(n, &r.run_id),
-            f64s(s.t_s.iter().copied()),
-            f64s(s.motor_current_a.iter().copied()),
-            f64s(s.axial_accel_m_s2.iter().copied()),
-            f64s(s.rotary_speed_rad_s.iter().copied()),
-            f64s(s.hook_load_n.iter().copied()),
-            f64s(s.surface_torque_nm.iter().copied()),
+            repeated(n, &r.run_id),
+            floats(s.t_s.iter().copied()),
+            floats(s.motor_current_a.iter().copied()),
+            floats(s.axial_accel_m_s2.iter().copied()),
+            floats(s.rotary_speed_rad_s.iter().copied()),
+            floats(s.hook_load_n.iter().copied()),
+            floats(s.surface_torque_nm.iter().copied()),
         ],
     )?])
 }
@@ -681,14 +674,14 @@ fn downhole_batches(_: &SimulateStage, r: &RunResult, d: &RunData) -> Result<Vec
     Ok(vec![RecordBatch::try_new(
         downhole_schema(),
         vec![
-            strs(n, &r.run_id),
-            f64s(h.t.iter().copied()),
-            f64s(h.bit_speed.iter().copied()),
-            f64s(h.wob.iter().copied()),
-            f64s(h.bit_torque.iter().copied()),
-            f64s(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
-            f64s(h.lat_x.iter().copied()),
-            f64s(h.lat_y.iter().copied()),
+            repeated(n, &r.run_id),
+            floats(h.t.iter().copied()),
+            floats(h.bit_speed.iter().copied()),
+            floats(h.wob.iter().copied()),
+            floats(h.bit_torque.iter().copied()),
+            floats(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
+            floats(h.lat_x.iter().copied()),
+            floats(h.lat_y.iter().copied()),
             Arc::new(BooleanArray::from(h.contact.clone())),
         ],
     )?])

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::fatigue::{Location, LocationSet, RunResult, run_series};
-use super::ml_data::write_atomic;
+use super::io::write_atomic;
 use super::simulate::{RunData, SimulateConfig, resolve, simulate_run};
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{

@@ -11,10 +11,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-use super::ml_data::{
-    FOLD_ALL, Rescale, bools, floats, fold_key, ints, label_key, list_f64, list_f64_type, list_utf8, read_scalers,
-    read_windows, strings, utf8_item,
-};
+use super::io::ml::{FOLD_ALL, Rescale, fold_key, label_key, read_scalers, read_windows};
+use super::io::{bools, floats, ints, list_f64, list_f64_type, list_utf8, strings, utf8_item};
 use crate::dataset::units::plain_field;
 use crate::hmm::{CovarianceType, GmmHmm, GmmHmmParams, GmmHmmValidParams, HmmError, Sequence, calibrate_threshold};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
@@ -259,9 +257,9 @@ impl Stage for TrainStage {
                 ms.clone(),
                 vec![
                     strings(ts.iter().map(|t| t.label.as_str())),
-                    ints(parts.iter().map(|p| p.n_states as i64).collect()),
-                    ints(parts.iter().map(|p| p.n_mix as i64).collect()),
-                    ints(parts.iter().map(|p| p.n_features as i64).collect()),
+                    ints(parts.iter().map(|p| p.n_states as i64)),
+                    ints(parts.iter().map(|p| p.n_mix as i64)),
+                    ints(parts.iter().map(|p| p.n_features as i64)),
                     list_utf8(&vec![channels.clone(); ts.len()]),
                     strings(parts.iter().map(|p| cov(p.covariance_type))),
                     list_f64(parts.iter().map(|p| p.start.as_slice())),
@@ -272,21 +270,17 @@ impl Stage for TrainStage {
                     floats(
                         reports
                             .iter()
-                            .map(|r| r.restarts.get(r.best_restart).map_or(f64::NAN, |b| b.final_log_likelihood))
-                            .collect(),
+                            .map(|r| r.restarts.get(r.best_restart).map_or(f64::NAN, |b| b.final_log_likelihood)),
                     ),
                     ints(
                         reports
                             .iter()
-                            .map(|r| r.restarts.get(r.best_restart).map_or(0, |b| b.log_likelihoods.len() as i64))
-                            .collect(),
+                            .map(|r| r.restarts.get(r.best_restart).map_or(0, |b| b.log_likelihoods.len() as i64)),
                     ),
-                    bools(
-                        reports.iter().map(|r| r.restarts.get(r.best_restart).is_some_and(|b| b.converged)).collect(),
-                    ),
-                    ints(reports.iter().map(|r| r.best_restart as i64).collect()),
-                    ints(rs.iter().map(|r| r.n_windows as i64).collect()),
-                    floats(rs.iter().map(|r| r.threshold).collect()),
+                    bools(reports.iter().map(|r| r.restarts.get(r.best_restart).is_some_and(|b| b.converged))),
+                    ints(reports.iter().map(|r| r.best_restart as i64)),
+                    ints(rs.iter().map(|r| r.n_windows as i64)),
+                    floats(rs.iter().map(|r| r.threshold)),
                 ],
             )?;
             mw.write(&[&ts[0].noise, &ts[0].fold], &b)?;

@@ -1,7 +1,6 @@
-//! Shared I/O of the `features`, `train` and `evaluate` stages (and later
-//! `classify`): Arrow column access with errors that name dataset and column,
-//! list-column builders, the readers of `windows`, `scalers` and `models`, and
-//! atomic writes of stage-owned files (figures, `metrics.json`).
+//! The learning datasets' contracts, shared by the `features`, `train`, `evaluate`, `classify`
+//! and `life` stages: the readers of `windows`, `scalers` and `models`, the per-window
+//! classification columns, and the sort keys of labels and folds.
 //!
 //! Layout contract (see docs/stages/ml.md): a window is stored once, in the
 //! `fold=<f>` partition of the fold it is a *test* window of, with every channel
@@ -9,47 +8,25 @@
 //! folds). Training for fold `g` re-expresses a window of fold `f ≠ g` in
 //! scaler `g` with the exact affine map [`Rescale`].
 
-use arrow::array::{
-    Array, ArrayRef, AsArray, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray,
-};
-use arrow::buffer::OffsetBuffer;
-use arrow::datatypes::{DataType, Field, Float64Type};
+use arrow::array::{ArrayRef, AsArray, ListArray};
+use arrow::datatypes::{DataType, Field};
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::sync::Arc;
 
+use super::columns::{
+    bools, col_bool, col_f64, col_i64, col_list, col_str, floats, list_f64, list_f64_type, list_row_f64, list_utf8,
+    partition_value, strings, utf8_item,
+};
 use crate::dataset::units::plain_field;
-use crate::dataset::{Dataset, DatasetFile, read_file};
-use crate::evaluate::VIBRATION_LABELS;
+use crate::dataset::{Dataset, read_file};
 use crate::features::{NoiseSpec, ScalerRow, StandardScaler};
 use crate::hmm::{Classification, CovarianceType, GmmHmm, GmmHmmParts};
 use crate::pipeline::StageError;
+use crate::scenario::Label;
 
 /// Fold key of the scaler and models fitted on every window (used by `classify`).
 pub const FOLD_ALL: &str = "all";
 /// Fold key of the rows summed over all test folds in `confusion` and `metrics`.
 pub const FOLD_POOLED: &str = "pooled";
-
-/// The element field of `List<Float64>` columns (non-null values).
-pub fn f64_item() -> Arc<Field> {
-    Arc::new(Field::new("item", DataType::Float64, false))
-}
-/// The element field of `List<Utf8>` columns.
-pub fn utf8_item() -> Arc<Field> {
-    Arc::new(Field::new("item", DataType::Utf8, false))
-}
-/// `List<Float64>` data type.
-pub fn list_f64_type() -> DataType {
-    DataType::List(f64_item())
-}
-
-/// Builds a `List<Float64>` array, one list per row.
-pub fn list_f64<'a>(rows: impl IntoIterator<Item = &'a [f64]>) -> ArrayRef {
-    let rows: Vec<&[f64]> = rows.into_iter().collect();
-    let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
-    let values = Float64Array::from_iter_values(rows.iter().flat_map(|r| r.iter().copied()));
-    Arc::new(ListArray::new(f64_item(), offsets, Arc::new(values), None))
-}
 
 /// The per-window classification columns shared by classify's `recording_windows` and
 /// evaluate's `predictions`, in schema order.
@@ -72,110 +49,23 @@ pub fn classification_columns(labels: &[String], cs: &[&Classification]) -> Vec<
     vec![
         strings(cs.iter().map(|c| name(c.label))),
         strings(cs.iter().map(|c| name(Some(c.best)))),
-        floats(cs.iter().map(|c| c.probabilities[c.best]).collect()),
-        bools(cs.iter().map(|c| c.label.is_none()).collect()),
-        floats(cs.iter().map(|c| c.mean_log_likelihoods[c.best]).collect()),
+        floats(cs.iter().map(|c| c.probabilities[c.best])),
+        bools(cs.iter().map(|c| c.label.is_none())),
+        floats(cs.iter().map(|c| c.mean_log_likelihoods[c.best])),
         list_utf8(&vec![labels.to_vec(); cs.len()]),
         list_f64(cs.iter().map(|c| c.log_likelihoods.as_slice())),
         list_f64(cs.iter().map(|c| c.probabilities.as_slice())),
     ]
 }
 
-/// Builds a `List<Utf8>` array, one list per row.
-pub fn list_utf8(rows: &[Vec<String>]) -> ArrayRef {
-    let offsets = OffsetBuffer::from_lengths(rows.iter().map(Vec::len));
-    let values = StringArray::from_iter_values(rows.iter().flatten());
-    Arc::new(ListArray::new(utf8_item(), offsets, Arc::new(values), None))
-}
-
-/// Shorthand constructors for owned columns.
-pub fn strings<S: AsRef<str>>(v: impl IntoIterator<Item = S>) -> ArrayRef {
-    Arc::new(StringArray::from_iter_values(v))
-}
-/// `Float64` column.
-pub fn floats(v: Vec<f64>) -> ArrayRef {
-    Arc::new(Float64Array::from(v))
-}
-/// `Int64` column.
-pub fn ints(v: Vec<i64>) -> ArrayRef {
-    Arc::new(Int64Array::from(v))
-}
-/// `Boolean` column.
-pub fn bools(v: Vec<bool>) -> ArrayRef {
-    Arc::new(BooleanArray::from(v))
-}
-
-fn column<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ArrayRef, StageError> {
-    batch.column_by_name(name).ok_or_else(|| format!("{what}: missing column `{name}`").into())
-}
-
-fn bad_type(what: &str, name: &str, expected: &str, found: &DataType) -> StageError {
-    format!("{what}: column `{name}` must be {expected}, found {found}").into()
-}
-
-/// A `Float64` column, or an error naming `what` (dataset/file) and the column.
-pub fn col_f64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Float64Array, StageError> {
-    let c = column(batch, name, what)?;
-    c.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "Float64", c.data_type()))
-}
-/// An `Int64` column.
-pub fn col_i64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Int64Array, StageError> {
-    let c = column(batch, name, what)?;
-    c.as_primitive_opt::<arrow::datatypes::Int64Type>().ok_or_else(|| bad_type(what, name, "Int64", c.data_type()))
-}
-/// A `Utf8` column.
-pub fn col_str<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a StringArray, StageError> {
-    let c = column(batch, name, what)?;
-    c.as_string_opt::<i32>().ok_or_else(|| bad_type(what, name, "Utf8", c.data_type()))
-}
-/// A `Boolean` column.
-pub fn col_bool<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a BooleanArray, StageError> {
-    let c = column(batch, name, what)?;
-    c.as_boolean_opt().ok_or_else(|| bad_type(what, name, "Boolean", c.data_type()))
-}
-/// A `List<_>` column.
-pub fn col_list<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ListArray, StageError> {
-    let c = column(batch, name, what)?;
-    c.as_list_opt::<i32>().ok_or_else(|| bad_type(what, name, "List", c.data_type()))
-}
-/// Row `i` of a `List<Float64>` column as a vector.
-pub fn list_row_f64(list: &ListArray, i: usize, what: &str, name: &str) -> Result<Vec<f64>, StageError> {
-    let v = list.value(i);
-    let a = v.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "List<Float64>", v.data_type()))?;
-    if a.null_count() > 0 {
-        return Err(format!("{what}: column `{name}` row {i} holds nulls").into());
-    }
-    Ok(a.values().to_vec())
-}
-
-/// The value of hive key `key` of a dataset file.
-pub fn partition_value<'a>(f: &'a DatasetFile, key: &str) -> Result<&'a str, StageError> {
-    f.partition
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
-        .ok_or_else(|| format!("{}: file is not under a `{key}=` partition", f.path.display()).into())
-}
-
-/// Sort key of a label: the ten drilltwin labels in canonical order, then any other label by name.
+/// Sort key of a label: the drilltwin labels in [`Label::ALL`] order, then any other label by name.
 pub fn label_key(label: &str) -> (usize, String) {
-    (VIBRATION_LABELS.iter().position(|l| *l == label).unwrap_or(VIBRATION_LABELS.len()), label.to_string())
+    (label.parse::<Label>().map_or(Label::ALL.len(), Label::index), label.to_string())
 }
 
 /// Sort key of a fold partition value: numeric folds in order, then `all`/others by name.
 pub fn fold_key(fold: &str) -> (u64, String) {
     (fold.parse::<u64>().unwrap_or(u64::MAX), fold.to_string())
-}
-
-/// Writes `bytes` to `path` atomically: a hidden temp file in the same directory, then rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
-    let dir = path.parent().ok_or_else(|| format!("{}: no parent directory", path.display()))?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("renaming {} to {}: {e}", tmp.display(), path.display()))?;
-    Ok(())
 }
 
 /// One window read back from `windows`.

@@ -1,0 +1,149 @@
+//! The Arrow column toolkit every stage uses: builders of owned columns, typed column access
+//! whose errors name the file and the column, and atomic writes of stage-owned files.
+
+use arrow::array::{
+    Array, ArrayRef, AsArray, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray,
+};
+use arrow::buffer::OffsetBuffer;
+use arrow::datatypes::{DataType, Field, Float64Type};
+use std::path::Path;
+use std::sync::Arc;
+
+use crate::dataset::DatasetFile;
+use crate::pipeline::StageError;
+
+/// The element field of `List<Float64>` columns (non-null values).
+pub fn f64_item() -> Arc<Field> {
+    Arc::new(Field::new("item", DataType::Float64, false))
+}
+/// The element field of `List<Utf8>` columns.
+pub fn utf8_item() -> Arc<Field> {
+    Arc::new(Field::new("item", DataType::Utf8, false))
+}
+/// `List<Float64>` data type.
+pub fn list_f64_type() -> DataType {
+    DataType::List(f64_item())
+}
+
+/// Builds a `List<Float64>` array, one list per row.
+pub fn list_f64<'a>(rows: impl IntoIterator<Item = &'a [f64]>) -> ArrayRef {
+    let rows: Vec<&[f64]> = rows.into_iter().collect();
+    let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
+    let values = Float64Array::from_iter_values(rows.iter().flat_map(|r| r.iter().copied()));
+    Arc::new(ListArray::new(f64_item(), offsets, Arc::new(values), None))
+}
+
+/// Builds a `List<Utf8>` array, one list per row.
+pub fn list_utf8(rows: &[Vec<String>]) -> ArrayRef {
+    let offsets = OffsetBuffer::from_lengths(rows.iter().map(Vec::len));
+    let values = StringArray::from_iter_values(rows.iter().flatten());
+    Arc::new(ListArray::new(utf8_item(), offsets, Arc::new(values), None))
+}
+
+/// `Utf8` column (shorthand constructors for owned columns follow).
+pub fn strings<S: AsRef<str>>(v: impl IntoIterator<Item = S>) -> ArrayRef {
+    Arc::new(StringArray::from_iter_values(v))
+}
+/// `Float64` column.
+pub fn floats(v: impl IntoIterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from_iter_values(v))
+}
+/// `Int64` column.
+pub fn ints(v: impl IntoIterator<Item = i64>) -> ArrayRef {
+    Arc::new(Int64Array::from_iter_values(v))
+}
+/// `Boolean` column.
+pub fn bools(v: impl IntoIterator<Item = bool>) -> ArrayRef {
+    Arc::new(BooleanArray::from(v.into_iter().collect::<Vec<_>>()))
+}
+/// `n` copies of one string (the partition-key columns of a per-item batch).
+pub fn repeated(n: usize, s: &str) -> ArrayRef {
+    Arc::new(StringArray::from(vec![s; n]))
+}
+
+fn column<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ArrayRef, StageError> {
+    batch.column_by_name(name).ok_or_else(|| format!("{what}: missing column `{name}`").into())
+}
+
+fn bad_type(what: &str, name: &str, expected: &str, found: &DataType) -> StageError {
+    format!("{what}: column `{name}` must be {expected}, found {found}").into()
+}
+
+/// A `Float64` column, or an error naming `what` (dataset/file) and the column.
+pub fn col_f64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Float64Array, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "Float64", c.data_type()))
+}
+/// An `Int64` column.
+pub fn col_i64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Int64Array, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_primitive_opt::<arrow::datatypes::Int64Type>().ok_or_else(|| bad_type(what, name, "Int64", c.data_type()))
+}
+/// A `Utf8` column.
+pub fn col_str<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a StringArray, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_string_opt::<i32>().ok_or_else(|| bad_type(what, name, "Utf8", c.data_type()))
+}
+/// A `Boolean` column.
+pub fn col_bool<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a BooleanArray, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_boolean_opt().ok_or_else(|| bad_type(what, name, "Boolean", c.data_type()))
+}
+/// A `List<_>` column.
+pub fn col_list<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ListArray, StageError> {
+    let c = column(batch, name, what)?;
+    c.as_list_opt::<i32>().ok_or_else(|| bad_type(what, name, "List", c.data_type()))
+}
+/// Row `i` of a `List<Float64>` column as a vector.
+pub fn list_row_f64(list: &ListArray, i: usize, what: &str, name: &str) -> Result<Vec<f64>, StageError> {
+    let v = list.value(i);
+    let a = v.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "List<Float64>", v.data_type()))?;
+    if a.null_count() > 0 {
+        return Err(format!("{what}: column `{name}` row {i} holds nulls").into());
+    }
+    Ok(a.values().to_vec())
+}
+
+/// The value of hive key `key` of a dataset file.
+pub fn partition_value<'a>(f: &'a DatasetFile, key: &str) -> Result<&'a str, StageError> {
+    f.partition
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+        .ok_or_else(|| format!("{}: file is not under a `{key}=` partition", f.path.display()).into())
+}
+
+/// Writes `bytes` to `path` atomically: a hidden temp file in the same directory, then rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
+    let dir = path.parent().ok_or_else(|| format!("{}: no parent directory", path.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("renaming {} to {}: {e}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+/// A numeric column of a batch as `f64` (integer columns are cast, nulls become NaN), or an
+/// error naming `what` and listing the columns the batch has.
+pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64>, StageError> {
+    let col = batch.column_by_name(name).ok_or_else(|| missing_listing(batch, name, what))?;
+    let cast = arrow::compute::cast(col, &DataType::Float64)
+        .map_err(|e| format!("{what}: column `{name}` ({}) is not numeric: {e}", col.data_type()))?;
+    let a = cast.as_primitive::<Float64Type>();
+    Ok((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }).collect())
+}
+
+/// A text column of a batch (other types are cast), or an error listing the columns.
+pub fn str_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<String>, StageError> {
+    let col = batch.column_by_name(name).ok_or_else(|| missing_listing(batch, name, what))?;
+    let cast = arrow::compute::cast(col, &DataType::Utf8)
+        .map_err(|e| format!("{what}: column `{name}` ({}) is not text: {e}", col.data_type()))?;
+    let a = cast.as_string::<i32>();
+    Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+}
+
+fn missing_listing(batch: &RecordBatch, name: &str, what: &str) -> StageError {
+    let names: Vec<&str> = batch.schema_ref().fields().iter().map(|f| f.name().as_str()).collect();
+    format!("{what}: no column `{name}`; available columns: {names:?}").into()
+}
