@@ -59,6 +59,7 @@ mod excitation;
 mod hoist;
 mod label;
 mod metrics;
+mod run;
 mod sensors;
 mod spec;
 mod stick_slip;
@@ -73,6 +74,10 @@ pub use label::{Bands, Label, LabelComparison, LabelThresholds, Phenomenon, Seve
 pub use metrics::{
     DownholeWindow, MetricSettings, Precession, SeverityMetrics, WhirlDirection, contact_fraction, contacts_per_second,
     lateral_shock_rms, lift_off_fraction, precession, stick_slip_index, sticking_fraction, wob_cv, wob_fluctuation,
+};
+pub use run::{
+    DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, MAX_SAMPLE_RATE_HZ, OVERSAMPLE, RunData, RunOptions, RunTiming,
+    simulate_run,
 };
 pub use sensors::{
     ChannelNoise, NoiseModel, SensorConfig, SurfaceChannels, SurfaceTruth, differentiate, encoder_speed, low_pass,

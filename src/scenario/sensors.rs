@@ -352,6 +352,22 @@ pub struct SurfaceChannels {
     pub surface_torque_nm: Vec<f64>,
 }
 
+impl SurfaceChannels {
+    /// Keeps the first `n` samples of every channel.
+    pub fn truncate(&mut self, n: usize) {
+        for v in [
+            &mut self.t_s,
+            &mut self.motor_current_a,
+            &mut self.axial_accel_m_s2,
+            &mut self.rotary_speed_rad_s,
+            &mut self.hook_load_n,
+            &mut self.surface_torque_nm,
+        ] {
+            v.truncate(n);
+        }
+    }
+}
+
 /// Turn dense surface truth into sampled channels: anti-alias (optional) → linear resampling →
 /// encoder quantisation (speed, optional) → accelerometer clipping → seeded noise.
 ///

@@ -23,6 +23,7 @@ use super::study::{StudyBase, StudySim, run_point};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::doe::LinePlot;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use crate::scenario::RunTiming;
 
 /// One model variant: a name and the string parameters it sets.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -123,9 +124,10 @@ impl FluidStudyStage {
         let cfg: FluidStudyConfig = spec.config()?;
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
         let files = [resolve(&cfg.string), resolve(&cfg.scenarios)];
-        let mut sim =
-            StudySim::new(&files[0], &files[1], cfg.duration_s, cfg.warmup_s, cfg.sample_rate_hz, None, seed, 0);
-        sim.settings.imbalance_segment = cfg.imbalance_segment;
+        let timing =
+            RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
+        let mut sim = StudySim::new(timing, None, seed, 0);
+        sim.options.settings.imbalance_segment = cfg.imbalance_segment;
         sim.check(spec)?;
         if cfg.rpm.is_empty() || cfg.rpm.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
             return Err(spec.problem(&["rpm"], format!("must list positive speeds in rpm, got {:?}", cfg.rpm)));

@@ -6,24 +6,22 @@
 //! before writing so bytes do not depend on the thread count. See docs/stages/simulate.md.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use arrow::array::{ArrayRef, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::datatypes::DataType;
 use arrow::record_batch::RecordBatch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::hash::json_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
-use crate::physics::{IntegrationParams, InterfaceLoads, StringSpec};
+use crate::physics::{InterfaceLoads, StringSpec};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{
-    ChannelNoise, DownholeWindow, Label, LabelThresholds, MetricSettings, ScenarioSample, ScenarioSet, SensorConfig,
-    SeverityMetrics, SurfaceChannels, SurfaceTruth, Twin, TwinSettings, differentiate, lateral_shock_rms,
-    measure_label, named_interface, synthesize_surface,
+    ChannelNoise, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, Label, RunData, RunOptions, RunTiming,
+    ScenarioError, ScenarioSample, ScenarioSet, SeverityMetrics, SurfaceChannels, TwinSettings, named_interface,
+    simulate_run,
 };
-use crate::stages::io::{floats, repeated};
+use crate::stages::io::{Table, bools, floats, repeated};
 
 /// `[stages.simulate]` configuration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -64,20 +62,17 @@ pub struct SimulateConfig {
 
 /// Default warm-up (s) of every stage that simulates.
 pub(crate) fn default_warmup() -> f64 {
-    1.0
+    DEFAULT_WARMUP_S
 }
 /// Default output sample rate (Hz) of every stage that simulates.
 pub(crate) fn default_rate() -> f64 {
-    1000.0
+    DEFAULT_SAMPLE_RATE_HZ
 }
 
 /// Row order of the outputs, for `drilltwin merge`: every dataset is sorted by `run_id` (a run's
 /// rows stay together, in time and location order); see [`crate::stages::merge_order`].
 pub(crate) const MERGE_ORDER: &[(&str, &[&str])] =
     &[("runs", &["run_id"]), ("surface", &["run_id"]), ("loads", &["run_id"]), ("downhole", &["run_id"])];
-
-/// Dense (simulation output) rate as a multiple of the sample rate: room for the anti-alias filter.
-const OVERSAMPLE: usize = 4;
 
 /// The stage.
 pub struct SimulateStage {
@@ -114,24 +109,30 @@ fn read_toml<T: serde::de::DeserializeOwned>(
     toml::from_str(&text).map_err(|e| spec.problem(&[key], format!("invalid file `{}`: {e}", path.display())))
 }
 
-/// Checks the durations and the sample rate of a simulation configuration, naming the key: shared
-/// by `simulate` and the design studies, which run the same simulations.
-pub(crate) fn check_timing(spec: &StageSpec, cfg: &SimulateConfig) -> Result<(), PipelineError> {
-    if !(cfg.duration_s.is_finite() && cfg.duration_s > 0.0) {
-        return Err(
-            spec.problem(&["duration_s"], format!("must be a positive number of seconds, got {}", cfg.duration_s))
-        );
+/// Checks a simulation timing, naming the key: shared by `simulate` and the design studies,
+/// which run the same simulations.
+pub(crate) fn check_timing(spec: &StageSpec, timing: &RunTiming) -> Result<(), PipelineError> {
+    timing.check().map_err(|e| match e {
+        ScenarioError::InvalidParameter { name, reason, .. } => spec.problem(&[name.as_str()], reason),
+        other => spec.problem(&[], other.to_string()),
+    })
+}
+
+impl SimulateConfig {
+    /// Duration, warm-up and rate as one value.
+    pub fn timing(&self) -> RunTiming {
+        RunTiming { duration_s: self.duration_s, warmup_s: self.warmup_s, sample_rate_hz: self.sample_rate_hz }
     }
-    if !(cfg.warmup_s.is_finite() && cfg.warmup_s >= 0.0) {
-        return Err(spec.problem(&["warmup_s"], format!("must be >= 0 s, got {}", cfg.warmup_s)));
+
+    /// The options of every run of this configuration.
+    pub fn run_options(&self) -> RunOptions {
+        RunOptions {
+            timing: self.timing(),
+            max_energy_j: self.max_energy_j,
+            sensor_noise: self.sensor_noise,
+            settings: TwinSettings::default(),
+        }
     }
-    if !(cfg.sample_rate_hz.is_finite() && cfg.sample_rate_hz > 0.0 && cfg.sample_rate_hz <= 20_000.0) {
-        return Err(spec.problem(&["sample_rate_hz"], format!("must be in (0, 20000] Hz, got {}", cfg.sample_rate_hz)));
-    }
-    if cfg.duration_s * cfg.sample_rate_hz < 3.0 {
-        return Err(spec.problem(&["duration_s"], "must hold at least 3 samples at sample_rate_hz"));
-    }
-    Ok(())
 }
 
 impl SimulateStage {
@@ -141,7 +142,7 @@ impl SimulateStage {
         if cfg.runs_per_scenario == 0 {
             return Err(spec.problem(&["runs_per_scenario"], "must be at least 1"));
         }
-        check_timing(spec, &cfg)?;
+        check_timing(spec, &cfg.timing())?;
         if let Some(e) = cfg.max_energy_j
             && !(e.is_finite() && e > 0.0)
         {
@@ -203,18 +204,6 @@ impl SimulateStage {
     }
 }
 
-/// Downhole truth at the output sample times.
-#[derive(Debug, Default)]
-pub(crate) struct Downhole {
-    pub(crate) t: Vec<f64>,
-    pub(crate) bit_speed: Vec<f64>,
-    pub(crate) wob: Vec<f64>,
-    pub(crate) bit_torque: Vec<f64>,
-    pub(crate) lat_x: Vec<f64>,
-    pub(crate) lat_y: Vec<f64>,
-    pub(crate) contact: Vec<bool>,
-}
-
 /// One finished (or failed) run.
 struct RunResult {
     run_id: String,
@@ -222,211 +211,211 @@ struct RunResult {
     outcome: Result<RunData, String>,
 }
 
-/// What one simulated run produced (shared with the `study` stages, which run the same code path).
-pub(crate) struct RunData {
-    pub(crate) label: Label,
-    pub(crate) metrics: SeverityMetrics,
-    pub(crate) surface: SurfaceChannels,
-    pub(crate) downhole: Downhole,
-    /// Loads per requested interface, at the output sample times.
-    pub(crate) loads: Vec<Vec<InterfaceLoads>>,
-}
-
-/// Simulate one run of `sample` on `spec`; the error string is the failure reason.
-pub(crate) fn simulate_run(
-    spec: &StringSpec,
-    sample: &ScenarioSample,
-    cfg: &SimulateConfig,
-    settings: &TwinSettings,
-    interfaces: &[usize],
-) -> Result<RunData, String> {
-    let rate = cfg.sample_rate_hz;
-    let params = IntegrationParams {
-        output_rate: rate * OVERSAMPLE as f64,
-        max_energy: cfg.max_energy_j,
-        ..IntegrationParams::default()
-    };
-    let mut twin = Twin::build(spec, sample, settings, params).map_err(|e| e.to_string())?;
-    let rec = twin.run(cfg.warmup_s, cfg.duration_s + 1.0 / rate, interfaces).map_err(|e| e.to_string())?;
-    let t0 = rec.first().map(|r| r.t).ok_or("no samples recorded")?;
-    let t: Vec<f64> = rec.iter().map(|r| r.t - t0).collect();
-    let col = |f: fn(&crate::scenario::TwinRecord) -> f64| rec.iter().map(f).collect::<Vec<f64>>();
-    let vz = col(|r| r.top_axial_velocity);
-    let accel = differentiate(&t, &vz).map_err(|e| e.to_string())?;
-    let (current, angle, speed, hook, torque) = (
-        col(|r| r.motor_current),
-        col(|r| r.top_angle),
-        col(|r| r.top_speed),
-        col(|r| r.hook_load),
-        col(|r| r.surface_torque),
-    );
-    let truth = SurfaceTruth {
-        t: &t,
-        motor_current: &current,
-        axial_accel: &accel,
-        top_angle: &angle,
-        top_speed: &speed,
-        hook_load: &hook,
-        surface_torque: &torque,
-    };
-    let sensors = SensorConfig {
-        sample_rate_hz: rate,
-        seed: sample.run_seed,
-        noise: cfg.sensor_noise,
-        ..SensorConfig::default()
-    };
-    let mut surface = synthesize_surface(&truth, &sensors).map_err(|e| e.to_string())?;
-    let n_out = ((cfg.duration_s * rate) + 1e-9).floor() as usize;
-    truncate_surface(&mut surface, n_out);
-    let mut d = Downhole::default();
-    let mut loads = vec![Vec::new(); interfaces.len()];
-    for (k, r) in rec.iter().step_by(OVERSAMPLE).take(n_out).enumerate() {
-        d.t.push(k as f64 / rate);
-        d.bit_speed.push(r.bit_speed);
-        d.wob.push(r.wob);
-        d.bit_torque.push(r.bit_torque);
-        d.lat_x.push(r.lateral[0]);
-        d.lat_y.push(r.lateral[1]);
-        d.contact.push(r.whirl_contact);
-        for (j, l) in r.loads.iter().enumerate() {
-            loads[j].push(*l);
-        }
-    }
-    // Over the same recorded samples, at the dense rate: impacts last a few ms.
-    let dense = &rec[..(n_out * OVERSAMPLE).min(rec.len())];
-    let (lx, ly): (Vec<f64>, Vec<f64>) = dense.iter().map(|r| (r.lateral[0], r.lateral[1])).unzip();
-    let lateral_shock = lateral_shock_rms(&lx, &ly, 1.0 / (rate * OVERSAMPLE as f64)).map_err(|e| e.to_string())?;
-    let window = DownholeWindow {
-        dt: 1.0 / rate,
-        bit_speed: &d.bit_speed,
-        wob: &d.wob,
-        lateral_x: &d.lat_x,
-        lateral_y: &d.lat_y,
-        contact: &d.contact,
-        clearance: twin.sim.string().segments()[twin.whirl_segment].clearance,
-        lateral_shock: Some(lateral_shock),
-    };
-    let metrics = SeverityMetrics::from_window(&window, &MetricSettings::default()).map_err(|e| e.to_string())?;
-    let label = measure_label(&metrics, &LabelThresholds::default());
-    Ok(RunData { label, metrics, surface, downhole: d, loads })
-}
-
-fn truncate_surface(s: &mut SurfaceChannels, n: usize) {
-    for v in [
-        &mut s.t_s,
-        &mut s.motor_current_a,
-        &mut s.axial_accel_m_s2,
-        &mut s.rotary_speed_rad_s,
-        &mut s.hook_load_n,
-        &mut s.surface_torque_nm,
-    ] {
-        v.truncate(n);
-    }
-}
-
-fn runs_schema() -> SchemaRef {
+/// The `runs` columns, one row per run: identity, setpoints, timing, outcome, truth metrics.
+fn runs_table(string: &str, timing: RunTiming) -> Table<[RunResult]> {
     let f = DataType::Float64;
+    let string = string.to_string();
+    let metric = |r: &RunResult, m: fn(&SeverityMetrics) -> f64| r.outcome.as_ref().ok().map(|d| m(&d.metrics));
     let n = |name: &str, unit: Option<&str>, d: &str| field(name, DataType::Float64, true, unit, d);
-    Arc::new(Schema::new(vec![
-        plain_field(
-            "run_id",
-            DataType::Utf8,
-            "content-derived run id (SHA-256 of config with input files by content, seed, scenario, run index)",
-        ),
-        plain_field("string", DataType::Utf8, "string definition name"),
-        plain_field("scenario", DataType::Utf8, "scenario name"),
-        field("label", DataType::Utf8, true, None, "label measured from downhole truth (null if the run failed)"),
-        plain_field("intended_label", DataType::Utf8, "label the scenario was designed to produce"),
-        plain_field("label_agrees", DataType::Boolean, "measured label equals the intended one"),
-        plain_field("seed", DataType::UInt64, "base seed of the sweep"),
-        plain_field("run_index", DataType::UInt64, "run index within the scenario"),
-        field("rpm_setpoint", f.clone(), false, Some("1/min"), "top-drive speed setpoint (rpm)"),
-        si_field("speed_setpoint_rad_s", f.clone(), "top-drive speed setpoint"),
-        si_field("wob_n", f.clone(), "nominal weight on bit"),
-        plain_field("mu_static", f.clone(), "bit static friction coefficient"),
-        plain_field("mu_kinetic", f.clone(), "bit kinetic friction coefficient"),
-        si_field("stribeck_speed_rad_s", f.clone(), "Stribeck decay speed of the bit law"),
-        field("imbalance_kg_m", f.clone(), false, Some("kg*m"), "mass imbalance m_u*e"),
-        si_field("mud_density_kg_m3", f.clone(), "drilling fluid density"),
-        field("mud_viscosity_pa_s", f.clone(), false, Some("Pa*s"), "drilling fluid viscosity"),
-        si_field("formation_amplitude_m", f.clone(), "formation profile amplitude"),
-        plain_field("formation_lobes", DataType::UInt32, "formation profile lobes per revolution"),
-        si_field("cam_lift_m", f.clone(), "lab cam lift (0 = disengaged)"),
-        plain_field("wall_friction", f.clone(), "wall friction coefficient"),
-        plain_field("bit_torque_ripple", f.clone(), "relative bit-torque ripple amplitude (0 = none)"),
-        plain_field("bit_torque_lobes", DataType::UInt32, "bit-torque ripple fluctuations per revolution"),
-        si_field("duration_s", f.clone(), "recorded duration"),
-        si_field("sample_rate_hz", f.clone(), "output sample rate"),
-        plain_field("status", DataType::Utf8, "ok or failed"),
-        field("failure_reason", DataType::Utf8, true, None, "why the run failed (null if ok)"),
-        n("ssi", None, "stick-slip index of bit speed"),
-        n("sticking_fraction", None, "fraction of samples with the bit stuck"),
-        n("wob_fluctuation", None, "(WOB max - min)/(2 mean)"),
-        n("lift_off_fraction", None, "fraction of samples with WOB <= 0"),
-        n("contact_rate", None, "fraction of samples with the whirl segment in wall contact"),
-        n("contact_events_per_second", Some("1/s"), "wall-contact events per second"),
-        n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"),
-        n("orbit_ratio", None, "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)"),
-        n(
-            "whirl_index",
-            None,
-            "lateral shock / (bit speed² · clearance) while in wall contact, else 0: the whirl severity score",
-        ),
-        n(
-            "lateral_shock_rms_m_s2",
-            Some("m/s^2"),
-            "RMS lateral acceleration of the whirl segment (truth, MWD lateral-shock analogue)",
-        ),
-        n("wob_mean_n", Some("N"), "mean downhole WOB over the recorded part (truth; wob_n is the setpoint)"),
-        n("bit_speed_mean_rad_s", Some("rad/s"), "mean bit speed over the recorded part (truth)"),
-    ]))
+    Table::<[RunResult]>::new()
+        .add_str(
+            plain_field(
+                "run_id",
+                DataType::Utf8,
+                "content-derived run id (SHA-256 of config with input files by content, seed, scenario, run index)",
+            ),
+            |r| &r.run_id,
+        )
+        .column(plain_field("string", DataType::Utf8, "string definition name"), move |rows| {
+            repeated(rows.len(), &string)
+        })
+        .add_str(plain_field("scenario", DataType::Utf8, "scenario name"), |r| &r.sample.scenario)
+        .add_opt_str(
+            field("label", DataType::Utf8, true, None, "label measured from downhole truth (null if the run failed)"),
+            |r| r.outcome.as_ref().ok().map(|d| d.label.as_str()),
+        )
+        .add_str(plain_field("intended_label", DataType::Utf8, "label the scenario was designed to produce"), |r| {
+            r.sample.intended_label.as_str()
+        })
+        .add_bool(plain_field("label_agrees", DataType::Boolean, "measured label equals the intended one"), |r| {
+            r.outcome.as_ref().is_ok_and(|d| d.label == r.sample.intended_label)
+        })
+        .add_u64(plain_field("seed", DataType::UInt64, "base seed of the sweep"), |r| r.sample.base_seed)
+        .add_u64(plain_field("run_index", DataType::UInt64, "run index within the scenario"), |r| r.sample.run_index)
+        .add_f64(field("rpm_setpoint", f.clone(), false, Some("1/min"), "top-drive speed setpoint (rpm)"), |r| {
+            r.sample.rpm
+        })
+        .add_f64(si_field("speed_setpoint_rad_s", f.clone(), "top-drive speed setpoint"), |r| r.sample.rpm_rad_s())
+        .add_f64(si_field("wob_n", f.clone(), "nominal weight on bit"), |r| r.sample.wob_n)
+        .add_f64(plain_field("mu_static", f.clone(), "bit static friction coefficient"), |r| r.sample.mu_static)
+        .add_f64(plain_field("mu_kinetic", f.clone(), "bit kinetic friction coefficient"), |r| r.sample.mu_kinetic)
+        .add_f64(si_field("stribeck_speed_rad_s", f.clone(), "Stribeck decay speed of the bit law"), |r| {
+            r.sample.stribeck_speed_rad_s
+        })
+        .add_f64(field("imbalance_kg_m", f.clone(), false, Some("kg*m"), "mass imbalance m_u*e"), |r| {
+            r.sample.imbalance_kg_m
+        })
+        .add_f64(si_field("mud_density_kg_m3", f.clone(), "drilling fluid density"), |r| r.sample.mud_density_kg_m3)
+        .add_f64(field("mud_viscosity_pa_s", f.clone(), false, Some("Pa*s"), "drilling fluid viscosity"), |r| {
+            r.sample.mud_viscosity_pa_s
+        })
+        .add_f64(si_field("formation_amplitude_m", f.clone(), "formation profile amplitude"), |r| {
+            r.sample.formation_amplitude_m
+        })
+        .add_u32(plain_field("formation_lobes", DataType::UInt32, "formation profile lobes per revolution"), |r| {
+            r.sample.formation_lobes
+        })
+        .add_f64(si_field("cam_lift_m", f.clone(), "lab cam lift (0 = disengaged)"), |r| r.sample.cam_lift_m)
+        .add_f64(plain_field("wall_friction", f.clone(), "wall friction coefficient"), |r| r.sample.wall_friction)
+        .add_f64(plain_field("bit_torque_ripple", f.clone(), "relative bit-torque ripple amplitude (0 = none)"), |r| {
+            r.sample.bit_torque_ripple
+        })
+        .add_u32(
+            plain_field("bit_torque_lobes", DataType::UInt32, "bit-torque ripple fluctuations per revolution"),
+            |r| r.sample.bit_torque_lobes,
+        )
+        .add_f64(si_field("duration_s", f.clone(), "recorded duration"), move |_| timing.duration_s)
+        .add_f64(si_field("sample_rate_hz", f.clone(), "output sample rate"), move |_| timing.sample_rate_hz)
+        .add_str(
+            plain_field("status", DataType::Utf8, "ok or failed"),
+            |r| {
+                if r.outcome.is_ok() { "ok" } else { "failed" }
+            },
+        )
+        .add_opt_str(field("failure_reason", DataType::Utf8, true, None, "why the run failed (null if ok)"), |r| {
+            r.outcome.as_ref().err().map(String::as_str)
+        })
+        .add_opt_f64(n("ssi", None, "stick-slip index of bit speed"), move |r| metric(r, |m| m.stick_slip_index))
+        .add_opt_f64(n("sticking_fraction", None, "fraction of samples with the bit stuck"), move |r| {
+            metric(r, |m| m.sticking_fraction)
+        })
+        .add_opt_f64(n("wob_fluctuation", None, "(WOB max - min)/(2 mean)"), move |r| metric(r, |m| m.wob_fluctuation))
+        .add_opt_f64(n("lift_off_fraction", None, "fraction of samples with WOB <= 0"), move |r| {
+            metric(r, |m| m.lift_off_fraction)
+        })
+        .add_opt_f64(n("contact_rate", None, "fraction of samples with the whirl segment in wall contact"), move |r| {
+            metric(r, |m| m.contact_fraction)
+        })
+        .add_opt_f64(n("contact_events_per_second", Some("1/s"), "wall-contact events per second"), move |r| {
+            metric(r, |m| m.contacts_per_second)
+        })
+        .add_opt_f64(n("precession_rate_rad_s", Some("rad/s"), "whirl precession rate, positive = forward"), move |r| {
+            metric(r, |m| m.precession_rate)
+        })
+        .add_opt_f64(
+            n(
+                "orbit_ratio",
+                None,
+                "95th-percentile radial displacement of the whirl segment over its clearance (<= 1)",
+            ),
+            move |r| metric(r, |m| m.orbit_ratio),
+        )
+        .add_opt_f64(
+            n(
+                "whirl_index",
+                None,
+                "lateral shock / (bit speed² · clearance) while in wall contact, else 0: the whirl severity score",
+            ),
+            move |r| metric(r, |m| m.whirl_index),
+        )
+        .add_opt_f64(
+            n(
+                "lateral_shock_rms_m_s2",
+                Some("m/s^2"),
+                "RMS lateral acceleration of the whirl segment (truth, MWD lateral-shock analogue)",
+            ),
+            move |r| metric(r, |m| m.lateral_shock_rms),
+        )
+        .add_opt_f64(
+            n("wob_mean_n", Some("N"), "mean downhole WOB over the recorded part (truth; wob_n is the setpoint)"),
+            |r| truth_mean(r, |d| &d.downhole.wob),
+        )
+        .add_opt_f64(n("bit_speed_mean_rad_s", Some("rad/s"), "mean bit speed over the recorded part (truth)"), |r| {
+            truth_mean(r, |d| &d.downhole.bit_speed)
+        })
 }
 
-fn surface_schema() -> SchemaRef {
-    let f = DataType::Float64;
-    Arc::new(Schema::new(vec![
-        plain_field("run_id", DataType::Utf8, "run id"),
-        si_field("t_s", f.clone(), "time from the start of the recorded part"),
-        si_field("motor_current_a", f.clone(), "top-drive armature current"),
-        si_field(
-            "axial_accel_m_s2",
-            f.clone(),
-            "axial acceleration of the top (rig floor/platform), downward positive",
-        ),
-        si_field("rotary_speed_rad_s", f.clone(), "surface rotary speed"),
-        si_field("hook_load_n", f.clone(), "hook load (negative: lab platform pushing down)"),
-        si_field("surface_torque_nm", f, "torque at the top of the string"),
-    ]))
+/// One run's series: the rows of `surface`, `downhole` or (per interface) `loads`.
+struct RunSeries<'a, T: ?Sized> {
+    run_id: &'a str,
+    data: &'a T,
 }
 
-fn loads_schema() -> SchemaRef {
+/// The `surface` columns: the sampled surface channels of one run.
+fn surface_table<'a>() -> Table<RunSeries<'a, SurfaceChannels>> {
     let f = DataType::Float64;
-    Arc::new(Schema::new(vec![
-        plain_field("run_id", DataType::Utf8, "run id"),
-        si_field("t_s", f.clone(), "time from the start of the recorded part"),
-        plain_field("location", DataType::Utf8, "named interface"),
-        si_field("bending_x_nm", f.clone(), "bending moment in the x-z plane"),
-        si_field("bending_y_nm", f.clone(), "bending moment in the y-z plane"),
-        si_field("shear_x_n", f.clone(), "shear force in x"),
-        si_field("shear_y_n", f.clone(), "shear force in y"),
-        si_field("axial_n", f.clone(), "axial force, tension positive"),
-        si_field("torque_nm", f, "torque"),
-    ]))
+    let ch = |get: fn(&SurfaceChannels) -> &Vec<f64>| {
+        move |r: &RunSeries<'a, SurfaceChannels>| floats(get(r.data).iter().copied())
+    };
+    Table::new()
+        .column(plain_field("run_id", DataType::Utf8, "run id"), |r: &RunSeries<'a, SurfaceChannels>| {
+            repeated(r.data.t_s.len(), r.run_id)
+        })
+        .column(si_field("t_s", f.clone(), "time from the start of the recorded part"), ch(|s| &s.t_s))
+        .column(si_field("motor_current_a", f.clone(), "top-drive armature current"), ch(|s| &s.motor_current_a))
+        .column(
+            si_field(
+                "axial_accel_m_s2",
+                f.clone(),
+                "axial acceleration of the top (rig floor/platform), downward positive",
+            ),
+            ch(|s| &s.axial_accel_m_s2),
+        )
+        .column(si_field("rotary_speed_rad_s", f.clone(), "surface rotary speed"), ch(|s| &s.rotary_speed_rad_s))
+        .column(
+            si_field("hook_load_n", f.clone(), "hook load (negative: lab platform pushing down)"),
+            ch(|s| &s.hook_load_n),
+        )
+        .column(si_field("surface_torque_nm", f, "torque at the top of the string"), ch(|s| &s.surface_torque_nm))
 }
 
-fn downhole_schema() -> SchemaRef {
+/// One interface's loads over a run.
+struct InterfaceSeries<'a> {
+    t: &'a [f64],
+    location: &'a str,
+    loads: &'a [InterfaceLoads],
+}
+
+/// The `loads` columns: the internal loads at one named interface over one run.
+fn loads_table<'a>() -> Table<RunSeries<'a, InterfaceSeries<'a>>> {
+    type R<'a> = RunSeries<'a, InterfaceSeries<'a>>;
     let f = DataType::Float64;
-    Arc::new(Schema::new(vec![
-        plain_field("run_id", DataType::Utf8, "run id"),
-        si_field("t_s", f.clone(), "time from the start of the recorded part"),
-        si_field("bit_speed_rad_s", f.clone(), "bit angular speed"),
-        si_field("wob_n", f.clone(), "weight on bit (bottom contact force)"),
-        si_field("bit_torque_nm", f.clone(), "bit-rock resisting torque"),
-        si_field("lateral_disp_m", f.clone(), "radial displacement of the whirl segment"),
-        si_field("lateral_x_m", f.clone(), "x displacement of the whirl segment"),
-        si_field("lateral_y_m", f, "y displacement of the whirl segment"),
-        plain_field("contact", DataType::Boolean, "whirl segment in wall contact"),
-    ]))
+    let load = |get: fn(&InterfaceLoads) -> f64| move |r: &R<'a>| floats(r.data.loads.iter().map(get));
+    Table::new()
+        .column(plain_field("run_id", DataType::Utf8, "run id"), |r: &R<'a>| repeated(r.data.loads.len(), r.run_id))
+        .column(si_field("t_s", f.clone(), "time from the start of the recorded part"), |r: &R<'a>| {
+            floats(r.data.t.iter().copied().take(r.data.loads.len()))
+        })
+        .column(plain_field("location", DataType::Utf8, "named interface"), |r: &R<'a>| {
+            repeated(r.data.loads.len(), r.data.location)
+        })
+        .column(si_field("bending_x_nm", f.clone(), "bending moment in the x-z plane"), load(|l| l.bending_xz))
+        .column(si_field("bending_y_nm", f.clone(), "bending moment in the y-z plane"), load(|l| l.bending_yz))
+        .column(si_field("shear_x_n", f.clone(), "shear force in x"), load(|l| l.shear_x))
+        .column(si_field("shear_y_n", f.clone(), "shear force in y"), load(|l| l.shear_y))
+        .column(si_field("axial_n", f.clone(), "axial force, tension positive"), load(|l| l.axial))
+        .column(si_field("torque_nm", f, "torque"), load(|l| l.torque))
+}
+
+/// The `downhole` columns: the downhole truth of one run.
+fn downhole_table<'a>() -> Table<RunSeries<'a, Downhole>> {
+    type R<'a> = RunSeries<'a, Downhole>;
+    let f = DataType::Float64;
+    let ch = |get: fn(&Downhole) -> &Vec<f64>| move |r: &R<'a>| floats(get(r.data).iter().copied());
+    Table::new()
+        .column(plain_field("run_id", DataType::Utf8, "run id"), |r: &R<'a>| repeated(r.data.t.len(), r.run_id))
+        .column(si_field("t_s", f.clone(), "time from the start of the recorded part"), ch(|h| &h.t))
+        .column(si_field("bit_speed_rad_s", f.clone(), "bit angular speed"), ch(|h| &h.bit_speed))
+        .column(si_field("wob_n", f.clone(), "weight on bit (bottom contact force)"), ch(|h| &h.wob))
+        .column(si_field("bit_torque_nm", f.clone(), "bit-rock resisting torque"), ch(|h| &h.bit_torque))
+        .column(si_field("lateral_disp_m", f.clone(), "radial displacement of the whirl segment"), |r: &R<'a>| {
+            floats(r.data.lat_x.iter().zip(&r.data.lat_y).map(|(x, y)| x.hypot(*y)))
+        })
+        .column(si_field("lateral_x_m", f.clone(), "x displacement of the whirl segment"), ch(|h| &h.lat_x))
+        .column(si_field("lateral_y_m", f, "y displacement of the whirl segment"), ch(|h| &h.lat_y))
+        .column(plain_field("contact", DataType::Boolean, "whirl segment in wall contact"), |r: &R<'a>| {
+            bools(r.data.contact.iter().copied())
+        })
 }
 
 impl Stage for SimulateStage {
@@ -454,10 +443,11 @@ impl Stage for SimulateStage {
         }
         let bar = crate::progress::bar(samples.len() as u64, "simulate");
         let interfaces: Vec<usize> = self.locations.iter().map(|l| l.1).collect();
+        let options = self.cfg.run_options();
         let mut results: Vec<RunResult> = samples
             .into_par_iter()
             .map(|sample| {
-                let outcome = simulate_run(&self.spec, &sample, &self.cfg, &TwinSettings::default(), &interfaces);
+                let outcome = simulate_run(&self.spec, &sample, &options, &interfaces);
                 bar.inc(1);
                 RunResult { run_id: self.run_id(&sample), sample, outcome }
             })
@@ -485,66 +475,9 @@ impl Stage for SimulateStage {
 
 impl SimulateStage {
     fn write_runs(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
-        let schema = runs_schema();
-        let n = results.len();
-        let s = |f: fn(&ScenarioSample) -> f64| floats(results.iter().map(|r| f(&r.sample)));
-        let m = |f: fn(&SeverityMetrics) -> f64| -> ArrayRef {
-            Arc::new(Float64Array::from(
-                results.iter().map(|r| r.outcome.as_ref().ok().map(|d| f(&d.metrics))).collect::<Vec<_>>(),
-            ))
-        };
-        let label: Vec<Option<&str>> =
-            results.iter().map(|r| r.outcome.as_ref().ok().map(|d| d.label.as_str())).collect();
-        let cols: Vec<ArrayRef> = vec![
-            Arc::new(StringArray::from_iter_values(results.iter().map(|r| r.run_id.as_str()))),
-            repeated(n, &self.spec.name),
-            Arc::new(StringArray::from_iter_values(results.iter().map(|r| r.sample.scenario.as_str()))),
-            Arc::new(StringArray::from(label)),
-            Arc::new(StringArray::from_iter_values(results.iter().map(|r| r.sample.intended_label.as_str()))),
-            Arc::new(BooleanArray::from(
-                results
-                    .iter()
-                    .map(|r| r.outcome.as_ref().map(|d| d.label == r.sample.intended_label).unwrap_or(false))
-                    .collect::<Vec<_>>(),
-            )),
-            Arc::new(UInt64Array::from_iter_values(results.iter().map(|r| r.sample.base_seed))),
-            Arc::new(UInt64Array::from_iter_values(results.iter().map(|r| r.sample.run_index))),
-            s(|x| x.rpm),
-            s(|x| x.rpm_rad_s()),
-            s(|x| x.wob_n),
-            s(|x| x.mu_static),
-            s(|x| x.mu_kinetic),
-            s(|x| x.stribeck_speed_rad_s),
-            s(|x| x.imbalance_kg_m),
-            s(|x| x.mud_density_kg_m3),
-            s(|x| x.mud_viscosity_pa_s),
-            s(|x| x.formation_amplitude_m),
-            Arc::new(UInt32Array::from_iter_values(results.iter().map(|r| r.sample.formation_lobes))),
-            s(|x| x.cam_lift_m),
-            s(|x| x.wall_friction),
-            s(|x| x.bit_torque_ripple),
-            Arc::new(UInt32Array::from_iter_values(results.iter().map(|r| r.sample.bit_torque_lobes))),
-            floats(std::iter::repeat_n(self.cfg.duration_s, n)),
-            floats(std::iter::repeat_n(self.cfg.sample_rate_hz, n)),
-            Arc::new(StringArray::from_iter_values(
-                results.iter().map(|r| if r.outcome.is_ok() { "ok" } else { "failed" }),
-            )),
-            Arc::new(StringArray::from(results.iter().map(|r| r.outcome.as_ref().err().cloned()).collect::<Vec<_>>())),
-            m(|x| x.stick_slip_index),
-            m(|x| x.sticking_fraction),
-            m(|x| x.wob_fluctuation),
-            m(|x| x.lift_off_fraction),
-            m(|x| x.contact_fraction),
-            m(|x| x.contacts_per_second),
-            m(|x| x.precession_rate),
-            m(|x| x.orbit_ratio),
-            m(|x| x.whirl_index),
-            m(|x| x.lateral_shock_rms),
-            truth_mean(results, |d| &d.downhole.wob),
-            truth_mean(results, |d| &d.downhole.bit_speed),
-        ];
-        let mut w = ctx.writer("runs", schema.clone(), &[])?;
-        w.write(&[], &RecordBatch::try_new(schema, cols)?)?;
+        let table = runs_table(&self.spec.name, self.cfg.timing());
+        let mut w = ctx.writer("runs", table.schema(), &[])?;
+        w.write(&[], &table.batch(results)?)?;
         ctx.commit(w)?;
         Ok(())
     }
@@ -554,9 +487,9 @@ impl SimulateStage {
     /// is the stage's serial tail after the parallel simulation otherwise); each partition still sees
     /// its runs in id order, so the bytes do not depend on the thread count.
     fn write_series(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
-        let mut ws = ctx.writer("surface", surface_schema(), &["label"])?;
-        let mut wl = ctx.writer("loads", loads_schema(), &["label"])?;
-        let mut wd = ctx.writer("downhole", downhole_schema(), &["label"])?;
+        let mut ws = ctx.writer("surface", surface_table().schema(), &["label"])?;
+        let mut wl = ctx.writer("loads", loads_table().schema(), &["label"])?;
+        let mut wd = ctx.writer("downhole", downhole_table().schema(), &["label"])?;
         // Partition order: labels in canonical order, runs by id within a label.
         let by_label: Vec<(Label, Vec<(&RunResult, &RunData)>)> = Label::ALL
             .into_iter()
@@ -606,83 +539,28 @@ impl SimulateStage {
 
     /// One `loads` batch per configured interface of a run.
     fn loads_batches(&self, r: &RunResult, d: &RunData) -> Result<Vec<RecordBatch>, StageError> {
-        let ls = loads_schema();
-        let t = &d.downhole.t;
         self.locations
             .iter()
             .zip(&d.loads)
-            .map(|((name, _), l)| {
-                let n = l.len();
-                Ok(RecordBatch::try_new(
-                    ls.clone(),
-                    vec![
-                        repeated(n, &r.run_id),
-                        floats(t.iter().copied().take(n)),
-                        repeated(n, name),
-                        floats(l.iter().map(|x| x.bending_xz)),
-                        floats(l.iter().map(|x| x.bending_yz)),
-                        floats(l.iter().map(|x| x.shear_x)),
-                        floats(l.iter().map(|x| x.shear_y)),
-                        floats(l.iter().map(|x| x.axial)),
-                        floats(l.iter().map(|x| x.torque)),
-                    ],
-                )?)
+            .map(|((name, _), loads)| {
+                let series = InterfaceSeries { t: &d.downhole.t, location: name, loads };
+                Ok(loads_table().batch(&RunSeries { run_id: &r.run_id, data: &series })?)
             })
             .collect()
     }
 }
 
-/// Per-run mean of a downhole truth series (null for a failed run).
-fn truth_mean(results: &[RunResult], series: fn(&RunData) -> &Vec<f64>) -> ArrayRef {
-    Arc::new(Float64Array::from(
-        results
-            .iter()
-            .map(|r| {
-                r.outcome
-                    .as_ref()
-                    .ok()
-                    .map(series)
-                    .filter(|x| !x.is_empty())
-                    .map(|x| x.iter().sum::<f64>() / x.len() as f64)
-            })
-            .collect::<Vec<_>>(),
-    ))
+/// Mean of a downhole truth series of a run (null for a failed run).
+fn truth_mean(r: &RunResult, series: fn(&RunData) -> &Vec<f64>) -> Option<f64> {
+    r.outcome.as_ref().ok().map(series).filter(|x| !x.is_empty()).map(|x| x.iter().sum::<f64>() / x.len() as f64)
 }
 
 /// The run's `surface` batch.
 fn surface_batches(_: &SimulateStage, r: &RunResult, d: &RunData) -> Result<Vec<RecordBatch>, StageError> {
-    let s = &d.surface;
-    let n = s.t_s.len();
-    Ok(vec![RecordBatch::try_new(
-        surface_schema(),
-        vec![
-            repeated(n, &r.run_id),
-            floats(s.t_s.iter().copied()),
-            floats(s.motor_current_a.iter().copied()),
-            floats(s.axial_accel_m_s2.iter().copied()),
-            floats(s.rotary_speed_rad_s.iter().copied()),
-            floats(s.hook_load_n.iter().copied()),
-            floats(s.surface_torque_nm.iter().copied()),
-        ],
-    )?])
+    Ok(vec![surface_table().batch(&RunSeries { run_id: &r.run_id, data: &d.surface })?])
 }
 
 /// The run's `downhole` batch.
 fn downhole_batches(_: &SimulateStage, r: &RunResult, d: &RunData) -> Result<Vec<RecordBatch>, StageError> {
-    let h = &d.downhole;
-    let n = h.t.len();
-    Ok(vec![RecordBatch::try_new(
-        downhole_schema(),
-        vec![
-            repeated(n, &r.run_id),
-            floats(h.t.iter().copied()),
-            floats(h.bit_speed.iter().copied()),
-            floats(h.wob.iter().copied()),
-            floats(h.bit_torque.iter().copied()),
-            floats(h.lat_x.iter().zip(&h.lat_y).map(|(x, y)| x.hypot(*y))),
-            floats(h.lat_x.iter().copied()),
-            floats(h.lat_y.iter().copied()),
-            Arc::new(BooleanArray::from(h.contact.clone())),
-        ],
-    )?])
+    Ok(vec![downhole_table().batch(&RunSeries { run_id: &r.run_id, data: &d.downhole })?])
 }

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use super::fatigue::{Location, LocationSet, RunResult, run_series};
 use super::io::write_atomic;
-use super::simulate::{RunData, SimulateConfig, resolve, simulate_run};
+use super::simulate::resolve;
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{
     ContourPlot, Design, DesignSpec, Factor, Goal, ModelSpec, Monomial, Optimum, ResponseSurface, optimise, to_natural,
@@ -28,7 +28,10 @@ use crate::doe::{
 use crate::fatigue::TailRule;
 use crate::physics::StringSpec;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
-use crate::scenario::{ChannelNoise, ScenarioSet, ScenarioSpec, TwinSettings, named_interface};
+use crate::scenario::{
+    ChannelNoise, RunData, RunOptions, RunTiming, ScenarioSet, ScenarioSpec, TwinSettings, named_interface,
+    simulate_run,
+};
 
 /// What a response measures at one design point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -221,46 +224,30 @@ pub(crate) struct StudyBase {
     pub(crate) scenario: ScenarioSpec,
 }
 
-/// Simulation settings shared by the study stages.
+/// Simulation settings shared by the study stages: every design point runs the same seeded
+/// scenario sample (common random numbers) with these options.
 #[derive(Debug, Clone)]
 pub(crate) struct StudySim {
-    pub(crate) cfg: SimulateConfig,
-    pub(crate) settings: TwinSettings,
+    pub(crate) options: RunOptions,
     pub(crate) seed: u64,
     pub(crate) run_index: u64,
 }
 
 impl StudySim {
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn new(
-        string: &Path,
-        scenarios: &Path,
-        duration_s: f64,
-        warmup_s: f64,
-        sample_rate_hz: f64,
-        max_energy_j: Option<f64>,
-        seed: u64,
-        run_index: u64,
-    ) -> Self {
-        let cfg = SimulateConfig {
-            string: string.to_path_buf(),
-            scenarios: scenarios.to_path_buf(),
-            runs_per_scenario: 1,
-            duration_s,
-            warmup_s,
-            sample_rate_hz,
-            seed: Some(seed),
-            locations: Vec::new(),
-            labels: None,
+    /// Noise-free runs with the default twin settings.
+    pub(crate) fn new(timing: RunTiming, max_energy_j: Option<f64>, seed: u64, run_index: u64) -> Self {
+        let options = RunOptions {
+            timing,
             max_energy_j,
             sensor_noise: ChannelNoise::default(),
+            settings: TwinSettings::default(),
         };
-        StudySim { cfg, settings: TwinSettings::default(), seed, run_index }
+        StudySim { options, seed, run_index }
     }
 
     /// Checks durations and rates like `simulate` does, naming the key.
     pub(crate) fn check(&self, spec: &StageSpec) -> Result<(), PipelineError> {
-        super::simulate::check_timing(spec, &self.cfg)
+        super::simulate::check_timing(spec, &self.options.timing)
     }
 }
 
@@ -339,7 +326,7 @@ pub(crate) fn run_point(
         interfaces.push(i);
     }
     let sample = scenario.sample(sim.seed, sim.run_index).map_err(|e| e.to_string())?;
-    let data = simulate_run(string, &sample, &sim.cfg, &sim.settings, &interfaces)?;
+    let data = simulate_run(string, &sample, &sim.options, &interfaces)?;
     let mut fatigue = BTreeMap::new();
     for ((name, loc), loads) in locations.iter().zip(&data.loads) {
         let Some(loc) = loc else { continue };
@@ -389,16 +376,9 @@ impl StudyStage {
         let cfg: StudyConfig = spec.config()?;
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
         let files = [resolve(&cfg.string), resolve(&cfg.scenarios), resolve(&cfg.locations)];
-        let sim = StudySim::new(
-            &files[0],
-            &files[1],
-            cfg.duration_s,
-            cfg.warmup_s,
-            cfg.sample_rate_hz,
-            cfg.max_energy_j,
-            seed,
-            cfg.run_index,
-        );
+        let timing =
+            RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
+        let sim = StudySim::new(timing, cfg.max_energy_j, seed, cfg.run_index);
         sim.check(spec)?;
         if cfg.factors.is_empty() {
             return Err(

@@ -71,7 +71,7 @@ impl<R: ?Sized> Table<R> {
     }
 }
 
-impl<T: 'static> Table<[T]> {
+impl<T> Table<[T]> {
     /// A `Float64` column, one value per row.
     pub fn add_f64(self, field: Field, get: impl Fn(&T) -> f64 + Send + Sync + 'static) -> Self {
         self.column(field, move |rows| floats(rows.iter().map(&get)))
