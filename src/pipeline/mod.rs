@@ -30,6 +30,9 @@ pub use crate::dataset::Shard;
 pub use error::PipelineError;
 pub use merge::{MergeOrder, MergeSummary, MergedDataset, merge};
 pub use runner::{OutputLock, RUN_RECORD_FILE, RunOptions, RunSummary, StageReport, StageStatus, run};
-pub use spec::{PipelineMeta, QUICKSTART, StageFactory, StageRegistry, StageSpec, ValidPipeline, quickstart_source};
+pub use spec::{
+    PipelineMeta, QUICKSTART, StageFactory, StageRegistry, StageSpec, ValidPipeline, input_name, quickstart_source,
+    resolve_input,
+};
 pub use stage::{Stage, StageContext, StageError, StageInput};
 pub use toml_source::{ConfigProblem, TomlSource};

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::PipelineError;
 use super::stage::{Stage, StageInput};
@@ -12,18 +12,33 @@ use super::toml_source::{ConfigProblem, TomlSource};
 /// The built-in quickstart pipeline, run by `drilltwin run` without arguments.
 pub const QUICKSTART: &str = include_str!("../../pipelines/quickstart.toml");
 
-/// The built-in quickstart's text. Its input paths (`"datasets/..."`) are
-/// relative to the repository root; when the working directory has no
-/// `datasets/` folder (the binary run from elsewhere), they are pointed at the
-/// source tree the binary was built from, so `drilltwin run` works anywhere.
+/// The built-in quickstart's text. Its input paths (`"datasets/..."`) are relative to the
+/// repository root; like every relative input path they are found by [`resolve_input`], so
+/// `drilltwin run` works from any directory and records the same configuration everywhere.
 pub fn quickstart_source() -> TomlSource {
-    let text = if Path::new("datasets").is_dir() {
-        QUICKSTART.to_string()
-    } else {
-        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/datasets/");
-        QUICKSTART.replace("\"datasets/", &format!("\"{root}"))
-    };
-    TomlSource { file: "<built-in pipelines/quickstart.toml>".into(), text }
+    TomlSource { file: "<built-in pipelines/quickstart.toml>".into(), text: QUICKSTART.to_string() }
+}
+
+/// The source tree the binary was built from: where the built-in `datasets/` live.
+const SOURCE_TREE: &str = env!("CARGO_MANIFEST_DIR");
+
+/// Where an input file named in a pipeline is read from: an absolute path as given; a relative
+/// path from the working directory, or, when it is not there, from the source tree the binary
+/// was built from (so the shipped `datasets/...` files are found from any directory). `None`
+/// when neither holds the file. One rule for every input file of every stage.
+pub fn resolve_input(path: &Path) -> Option<PathBuf> {
+    if path.is_file() {
+        return Some(path.to_path_buf());
+    }
+    let fallback = Path::new(SOURCE_TREE).join(path);
+    (path.is_relative() && fallback.is_file()).then_some(fallback)
+}
+
+/// How an input file is named in manifests: a file of the source tree by its path inside it (as
+/// a pipeline names it), any other file by its path. The same pipeline thus records the same
+/// names, and the same configuration hash, from any working directory.
+pub fn input_name(path: &Path) -> String {
+    path.strip_prefix(SOURCE_TREE).unwrap_or(path).display().to_string()
 }
 
 /// The `[pipeline]` table.
@@ -76,6 +91,21 @@ impl StageSpec<'_> {
             key: path.join("."),
             message: message.into(),
         }
+    }
+
+    /// The input file that `key` names, found by [`resolve_input`], or an error at the key
+    /// saying where it was looked for. Stages call this for every input file when the
+    /// pipeline is validated.
+    pub fn input_file(&self, key: &[&str], path: &Path) -> Result<PathBuf, PipelineError> {
+        resolve_input(path).ok_or_else(|| {
+            let looked = if path.is_relative() {
+                let cwd = std::env::current_dir().map(|d| d.display().to_string()).unwrap_or_else(|_| "?".into());
+                format!(" (looked in the working directory {cwd} and in the drilltwin source tree {SOURCE_TREE})")
+            } else {
+                String::new()
+            };
+            self.problem(key, format!("input file `{}` not found{looked}", path.display()))
+        })
     }
 
     fn located(&self, p: ConfigProblem) -> PipelineError {

@@ -184,9 +184,10 @@ pub(crate) fn input_ref(out: &Path, input: &StageInput) -> Result<Option<InputRe
             name: format!("external:{}", root.join(dataset).display()),
             content_hash: m.content_hash,
         })),
-        StageInput::File(path) => {
-            Ok(Some(InputRef { name: format!("file:{}", path.display()), content_hash: file_sha256(path)? }))
-        }
+        StageInput::File(path) => Ok(Some(InputRef {
+            name: format!("file:{}", super::spec::input_name(path)),
+            content_hash: file_sha256(path)?,
+        })),
         StageInput::Files { label, paths } => {
             use rayon::prelude::*;
             let mut paths: Vec<&PathBuf> = paths.iter().collect();

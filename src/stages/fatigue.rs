@@ -1136,6 +1136,8 @@ pub fn run_series(
 pub struct FatigueStage {
     params: FatigueParams,
     set: LocationSet,
+    /// `locations` as found ([`StageSpec::input_file`]).
+    locations_file: PathBuf,
 }
 
 impl FatigueStage {
@@ -1145,17 +1147,9 @@ impl FatigueStage {
         if params.loads.is_empty() {
             return Err(spec.problem(&["loads"], "must name the input dataset, e.g. \"loads\""));
         }
-        if !params.locations.is_file() {
-            return Err(spec.problem(
-                &["locations"],
-                format!(
-                    "location file {} not found (paths are relative to the working directory; run from the repository root)",
-                    params.locations.display()
-                ),
-            ));
-        }
-        let set = LocationSet::from_path(&params.locations)?;
-        Ok(Box::new(FatigueStage { params, set }))
+        let locations_file = spec.input_file(&["locations"], &params.locations)?;
+        let set = LocationSet::from_path(&locations_file)?;
+        Ok(Box::new(FatigueStage { params, set, locations_file }))
     }
 }
 
@@ -1167,7 +1161,7 @@ impl Stage for FatigueStage {
         "fatigue"
     }
     fn inputs(&self) -> Vec<StageInput> {
-        vec![StageInput::Dataset(self.params.loads.clone()), StageInput::File(self.params.locations.clone())]
+        vec![StageInput::Dataset(self.params.loads.clone()), StageInput::File(self.locations_file.clone())]
     }
     fn outputs(&self) -> Vec<String> {
         OUTPUTS.iter().map(|s| s.to_string()).collect()

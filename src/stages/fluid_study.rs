@@ -18,7 +18,6 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::io::write_atomic;
-use super::simulate::resolve;
 use super::study::{StudyBase, StudySim, run_point};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::doe::LinePlot;
@@ -123,7 +122,7 @@ impl FluidStudyStage {
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let cfg: FluidStudyConfig = spec.config()?;
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
-        let files = [resolve(&cfg.string), resolve(&cfg.scenarios)];
+        let files = [spec.input_file(&["string"], &cfg.string)?, spec.input_file(&["scenarios"], &cfg.scenarios)?];
         let timing =
             RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
         let mut sim = StudySim::new(timing, None, seed, 0);

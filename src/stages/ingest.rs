@@ -129,7 +129,7 @@ impl IngestStage {
         {
             return Err(spec.problem(&["recordings"], "empty list; give a directory or at least one file"));
         }
-        let mapping_path = crate::stages::simulate::resolve(&config.mapping);
+        let mapping_path = spec.input_file(&["mapping"], &config.mapping)?;
         let mapping = load_mapping(&mapping_path).map_err(|m| spec.problem(&["mapping"], m))?;
         if mapping.channels.is_empty() {
             return Err(spec.problem(&["mapping"], "the mapping has no [[channels]]; nothing would be ingested"));

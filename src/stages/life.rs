@@ -187,7 +187,7 @@ impl LifeStage {
     /// Builds the stage from its pipeline table (reads and checks the inventory).
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let mut config: LifeConfig = spec.config()?;
-        let inventory_path = crate::stages::simulate::resolve(&config.inventory);
+        let inventory_path = spec.input_file(&["inventory"], &config.inventory)?;
         let inventory = Inventory::from_path(&inventory_path).map_err(|m| spec.problem(&["inventory"], m))?;
         if config.samples == 0 {
             return Err(spec.problem(&["samples"], "at least one Monte Carlo sample is needed"));
@@ -200,11 +200,14 @@ impl LifeStage {
         {
             return Err(spec.problem(&["unknown"], "as_label needs a label name"));
         }
-        let locations = config
-            .locations
-            .clone()
-            .or_else(|| inventory.inventory.locations.clone())
-            .map(|p| crate::stages::simulate::resolve(&p));
+        let locations = match (&config.locations, &inventory.inventory.locations) {
+            (Some(p), _) => Some(spec.input_file(&["locations"], p)?),
+            (None, Some(p)) => Some(
+                spec.input_file(&["inventory"], p)
+                    .map_err(|e| spec.problem(&["inventory"], format!("its [inventory] locations: {e}")))?,
+            ),
+            (None, None) => None,
+        };
         if config.sequence_aware {
             match &locations {
                 None => {

@@ -81,22 +81,10 @@ pub struct SimulateStage {
     spec: StringSpec,
     set: ScenarioSet,
     locations: Vec<(String, usize)>,
-    /// `string` and `scenarios` as read (see [`resolve`]).
+    /// `string` and `scenarios` as found ([`StageSpec::input_file`]).
     files: [PathBuf; 2],
     /// SHA-256 of the content of `files`: what a run's identity depends on, not their paths.
     file_hashes: [String; 2],
-}
-
-/// A relative input path that is missing from the working directory falls back to the source checkout
-/// the binary was built from, so the built-in quickstart (`datasets/...` paths) runs from any directory.
-pub(crate) fn resolve(path: &std::path::Path) -> PathBuf {
-    if path.is_relative() && !path.exists() {
-        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
-        if p.exists() {
-            return p;
-        }
-    }
-    path.to_path_buf()
 }
 
 fn read_toml<T: serde::de::DeserializeOwned>(
@@ -148,7 +136,7 @@ impl SimulateStage {
         {
             return Err(spec.problem(&["max_energy_j"], format!("must be a positive energy in J, got {e}")));
         }
-        let files = [resolve(&cfg.string), resolve(&cfg.scenarios)];
+        let files = [spec.input_file(&["string"], &cfg.string)?, spec.input_file(&["scenarios"], &cfg.scenarios)?];
         let sspec: StringSpec = read_toml(spec, "string", &files[0])?;
         let string =
             sspec.build().map_err(|e| spec.problem(&["string"], format!("`{}`: {e}", cfg.string.display())))?;

@@ -20,7 +20,6 @@ use serde::{Deserialize, Serialize};
 
 use super::fatigue::{Location, LocationSet, RunResult, run_series};
 use super::io::write_atomic;
-use super::simulate::resolve;
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{
     ContourPlot, Design, DesignSpec, Factor, Goal, ModelSpec, Monomial, Optimum, ResponseSurface, optimise, to_natural,
@@ -375,7 +374,11 @@ impl StudyStage {
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let cfg: StudyConfig = spec.config()?;
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
-        let files = [resolve(&cfg.string), resolve(&cfg.scenarios), resolve(&cfg.locations)];
+        let files = [
+            spec.input_file(&["string"], &cfg.string)?,
+            spec.input_file(&["scenarios"], &cfg.scenarios)?,
+            spec.input_file(&["locations"], &cfg.locations)?,
+        ];
         let timing =
             RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
         let sim = StudySim::new(timing, cfg.max_energy_j, seed, cfg.run_index);
