@@ -1,4 +1,5 @@
 use crate::dataset::DatasetError;
+use crate::doe::DoeError;
 use crate::evaluate::EvaluateError;
 use crate::fatigue::FatigueError;
 use crate::features::FeatureError;
@@ -7,6 +8,7 @@ use crate::life::LifeError;
 use crate::physics::PhysicsError;
 use crate::pipeline::PipelineError;
 use crate::recordings::RecordingError;
+use crate::report::ReportError;
 use crate::scenario::ScenarioError;
 
 /// The crate's error: one variant per fallible module.
@@ -43,6 +45,12 @@ pub enum Error {
     /// Pipeline loading or execution.
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
+    /// Designs of experiments and response surfaces.
+    #[error(transparent)]
+    Doe(#[from] DoeError),
+    /// The run report.
+    #[error(transparent)]
+    Report(#[from] ReportError),
 }
 
 /// `Result` with the crate's [`Error`] as default.

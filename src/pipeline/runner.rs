@@ -92,8 +92,9 @@ impl RunSummary {
 
     /// The summary as written to [`RUN_RECORD_FILE`]: pipeline, `shard` (`i/n` or
     /// null), `skipped` (stages a shard run left out), `finished_at`
-    /// (RFC 3339 UTC), `wall_s`, and per stage `stage`, `status` (`ran` or
-    /// `cached`), `rows`, `datasets`, `wall_s`, `failed_items`, `notes`.
+    /// (RFC 3339 UTC), `wall_s`, `labels` (the vibration labels in canonical order, for
+    /// readers that sort by label: the notebooks, the report), and per stage `stage`,
+    /// `status` (`ran` or `cached`), `rows`, `datasets`, `wall_s`, `failed_items`, `notes`.
     pub fn to_json(&self) -> serde_json::Value {
         let stages: Vec<serde_json::Value> = self
             .stages
@@ -116,6 +117,7 @@ impl RunSummary {
             "skipped": self.skipped,
             "finished_at": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
             "wall_s": self.wall.as_secs_f64(),
+            "labels": crate::scenario::Label::ALL.map(crate::scenario::Label::as_str),
             "stages": stages,
         })
     }

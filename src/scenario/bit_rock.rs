@@ -1,5 +1,5 @@
-//! Bit–rock interaction laws: a velocity-weakening (Stribeck-type) friction torque and a
-//! Richard–Germay–Detournay style depth-of-cut law.
+//! The bit–rock interaction law of the twin: a velocity-weakening (Stribeck-type) friction torque.
+//! docs/extending.md says which files a second law (e.g. a depth-of-cut law) touches.
 //!
 //! Sign convention: ω > 0 is forward (drilling) rotation; the returned bit torque is the *resisting*
 //! torque magnitude signed like ω (subtract it from the bit's torque balance). WOB is compression-positive;
@@ -102,118 +102,6 @@ impl StribeckBit {
     pub fn critical_speed(&self, wob: f64, damping: f64) -> f64 {
         let ratio = self.negative_damping(0.0, wob) / damping;
         if ratio > 1.0 { self.stribeck_speed * ratio.ln() } else { 0.0 }
-    }
-}
-
-/// Richard–Germay–Detournay style bit law: cutting plus frictional contact, with the depth of cut set
-/// by the axial and angular bit velocities.
-///
-/// With d = 2π v/ω the depth of cut per revolution (m), bit radius a, intrinsic specific energy ε and
-/// cutter inclination ratio ζ, the cutting components are W_c = ζ ε a d (N) and T_c = ½ ε a² d (N·m);
-/// the remaining weight W_f = clamp(W − W_c, 0, σ a l) is carried by the wear flats and produces the
-/// frictional torque T_f = ½ μ γ a W_f. At constant rate of penetration v, T_c ∝ 1/ω: the law is
-/// velocity-weakening, which is the RGD mechanism for torsional stick-slip (coupled to the axial motion
-/// through d). Quasi-static simplification: the mechanics supplies W; axial bit dynamics stay there.
-/// Regularisation: d uses √(ω² + ω_reg²) and is capped at `max_depth_of_cut`, and the total torque
-/// is multiplied by tanh(ω/ω_reg) so it is odd and bounded at ω = 0.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DepthOfCutBit {
-    /// Bit radius a (m).
-    pub bit_radius: f64,
-    /// Intrinsic specific energy ε (Pa); of the order of the rock's compressive strength.
-    pub intrinsic_specific_energy: f64,
-    /// Cutter force inclination ratio ζ (–), typically 0.5–0.8.
-    pub cutting_ratio: f64,
-    /// Wear-flat friction coefficient μ (–).
-    pub contact_friction: f64,
-    /// Bit geometry factor γ (–), ≈ 1 for a flat PDC face.
-    pub geometry_factor: f64,
-    /// Contact strength σ (Pa).
-    pub contact_strength: f64,
-    /// Total wear-flat length l (m).
-    pub wear_flat_length: f64,
-    /// Regularisation speed ω_reg (rad/s).
-    pub regularisation_speed: f64,
-    /// Cap on the depth of cut per revolution (m).
-    pub max_depth_of_cut: f64,
-}
-
-/// Output of [`DepthOfCutBit::response`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct BitResponse {
-    /// Depth of cut per revolution d (m).
-    pub depth_of_cut: f64,
-    /// Cutting weight W_c (N).
-    pub cutting_force: f64,
-    /// Contact (wear-flat) weight W_f (N).
-    pub contact_force: f64,
-    /// Total bit torque, signed like ω (N·m).
-    pub torque: f64,
-}
-
-impl DepthOfCutBit {
-    /// Validate: every parameter finite and > 0 (γ, μ ≥ 0).
-    pub fn check(&self) -> Result<()> {
-        require_positive("bit_radius", self.bit_radius)?;
-        require_positive("intrinsic_specific_energy", self.intrinsic_specific_energy)?;
-        require_positive("cutting_ratio", self.cutting_ratio)?;
-        require_non_negative("contact_friction", self.contact_friction)?;
-        require_non_negative("geometry_factor", self.geometry_factor)?;
-        require_non_negative("contact_strength", self.contact_strength)?;
-        require_non_negative("wear_flat_length", self.wear_flat_length)?;
-        require_positive("regularisation_speed", self.regularisation_speed)?;
-        require_positive("max_depth_of_cut", self.max_depth_of_cut)?;
-        Ok(())
-    }
-
-    /// Depth of cut per revolution (m) from the axial bit velocity `axial_velocity` (m/s, downward
-    /// positive; upward motion cuts nothing) and angular velocity `omega` (rad/s).
-    pub fn depth_of_cut(&self, axial_velocity: f64, omega: f64) -> f64 {
-        let denom = (omega * omega + self.regularisation_speed * self.regularisation_speed).sqrt();
-        (2.0 * std::f64::consts::PI * axial_velocity.max(0.0) / denom).min(self.max_depth_of_cut)
-    }
-
-    /// Full response for bit speed `omega` (rad/s), axial velocity (m/s, down positive) and `wob` (N).
-    pub fn response(&self, omega: f64, axial_velocity: f64, wob: f64) -> BitResponse {
-        let a = self.bit_radius;
-        let d = self.depth_of_cut(axial_velocity, omega);
-        let w = wob.max(0.0);
-        let wc = self.cutting_ratio * self.intrinsic_specific_energy * a * d;
-        let wf = (w - wc).clamp(0.0, self.contact_strength * a * self.wear_flat_length);
-        let tc = 0.5 * self.intrinsic_specific_energy * a * a * d;
-        let tf = 0.5 * self.contact_friction * self.geometry_factor * a * wf;
-        let torque = if w > 0.0 { (tc + tf) * (omega / self.regularisation_speed).tanh() } else { 0.0 };
-        BitResponse { depth_of_cut: d, cutting_force: wc, contact_force: wf, torque }
-    }
-}
-
-/// Choice of bit–rock law.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BitRockLaw {
-    /// Velocity-weakening friction (default).
-    Stribeck(StribeckBit),
-    /// Cutting + friction with depth of cut from velocities.
-    DepthOfCut(DepthOfCutBit),
-}
-
-impl BitRockLaw {
-    /// Bit torque (N·m, signed like ω) for bit speed `omega` (rad/s), axial bit velocity (m/s, down
-    /// positive; ignored by the Stribeck law) and `wob` (N).
-    pub fn torque(&self, omega: f64, axial_velocity: f64, wob: f64) -> f64 {
-        match self {
-            BitRockLaw::Stribeck(b) => b.torque(omega, wob),
-            BitRockLaw::DepthOfCut(b) => b.response(omega, axial_velocity, wob).torque,
-        }
-    }
-
-    /// Validate the chosen law's parameters.
-    pub fn check(&self) -> Result<()> {
-        match self {
-            BitRockLaw::Stribeck(b) => b.check(),
-            BitRockLaw::DepthOfCut(b) => b.check(),
-        }
     }
 }
 
@@ -455,37 +343,5 @@ mod tests {
                 assert_abs_diff_eq!(lo, ts_nominal * (1.0 - 2.0 * (1.0 - f_rat)), epsilon = 0.03 * ts_nominal);
             }
         }
-    }
-
-    #[test]
-    fn depth_of_cut_law() {
-        let b = DepthOfCutBit {
-            bit_radius: 0.108,
-            intrinsic_specific_energy: 60e6,
-            cutting_ratio: 0.6,
-            contact_friction: 0.6,
-            geometry_factor: 1.0,
-            contact_strength: 60e6,
-            wear_flat_length: 1e-3,
-            regularisation_speed: 1e-2,
-            max_depth_of_cut: 0.01,
-        };
-        assert!(b.check().is_ok());
-        // 10 m/h at 120 rpm → d = 2π v/ω.
-        let v = 10.0 / 3600.0;
-        let om = 120.0 * PI / 30.0;
-        assert_relative_eq!(b.depth_of_cut(v, om), 2.0 * PI * v / om, max_relative = 1e-5);
-        assert_abs_diff_eq!(b.depth_of_cut(-v, om), 0.0);
-        let r = b.response(om, v, 100e3);
-        let d = 2.0 * PI * v / om;
-        assert_relative_eq!(r.cutting_force, 0.6 * 60e6 * 0.108 * d, max_relative = 1e-5);
-        assert_relative_eq!(r.contact_force, 60e6 * 0.108 * 1e-3, max_relative = 1e-9);
-        // Velocity weakening at fixed ROP; odd in ω.
-        assert!(b.response(2.0 * om, v, 100e3).torque < r.torque);
-        assert_abs_diff_eq!(b.response(-om, v, 100e3).torque, -r.torque, epsilon = 1e-9);
-        assert_abs_diff_eq!(b.response(om, v, -1.0).torque, 0.0);
-        let law = BitRockLaw::DepthOfCut(b);
-        assert_abs_diff_eq!(law.torque(om, v, 100e3), r.torque);
-        assert!(DepthOfCutBit { bit_radius: -1.0, ..b }.check().unwrap_err().to_string().contains("bit_radius"));
     }
 }

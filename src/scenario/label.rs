@@ -377,9 +377,24 @@ mod tests {
     }
     const N: WhirlDirection = WhirlDirection::None;
 
+    /// Where each label sits in [`Label::ALL`]. The match is exhaustive, so a new variant does
+    /// not compile until it is placed here, and the test below then checks `ALL` holds it there.
+    fn canonical_position(l: Label) -> usize {
+        let s = |s: Severity| Severity::ALL.iter().position(|x| *x == s).unwrap();
+        match l {
+            Label::Normal => 0,
+            Label::StickSlip(v) => 1 + s(v),
+            Label::BitBounce(v) => 4 + s(v),
+            Label::Whirl(v) => 7 + s(v),
+        }
+    }
+
     #[test]
     fn ten_labels_round_trip_strings() {
         assert_eq!(Label::ALL.len(), 10);
+        for (i, l) in Label::ALL.iter().enumerate() {
+            assert_eq!(canonical_position(*l), i, "{l} is out of place in Label::ALL");
+        }
         let mut seen = std::collections::HashSet::new();
         for (i, l) in Label::ALL.iter().enumerate() {
             let s = l.to_string();

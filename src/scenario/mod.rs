@@ -4,7 +4,7 @@
 //! - [`TopDrive`]: DC motor + cascaded PI speed controller; input the top-element speed, output the
 //!   torque on the string and the motor-current channel.
 //! - [`Hoist`]: WOB control by hook load (field) or by a spring-mounted platform (lab rig).
-//! - [`StribeckBit`], [`DepthOfCutBit`], [`BitRockLaw`]: bit torque laws that produce stick-slip;
+//! - [`StribeckBit`]: the velocity-weakening bit torque law that produces stick-slip;
 //!   [`single_dof_stick_slip`]: the closed-form single-DOF limit cycle (period, SSI, torque swing).
 //! - [`CamProfile`], [`FormationExcitation`], [`imbalance_force`]: axial and lateral excitations.
 //! - [`SeverityMetrics`], [`measure_label`], [`Label`]: downhole truth → severity → label.
@@ -66,7 +66,7 @@ mod stick_slip;
 mod top_drive;
 mod twin;
 
-pub use bit_rock::{BitResponse, BitRockLaw, DepthOfCutBit, StribeckBit};
+pub use bit_rock::StribeckBit;
 pub use error::{Result, ScenarioError};
 pub use excitation::{BottomProfile, CamProfile, FormationExcitation, imbalance_force};
 pub use hoist::{Hoist, HoistMode, HoistState, buoyed_weight, platform_wob, wob_from_hook_load};
@@ -100,8 +100,6 @@ mod tests {
         check::<TopDrive>();
         check::<Hoist>();
         check::<StribeckBit>();
-        check::<DepthOfCutBit>();
-        check::<BitRockLaw>();
         check::<CamProfile>();
         check::<FormationExcitation>();
         check::<Label>();

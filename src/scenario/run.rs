@@ -78,6 +78,10 @@ pub struct RunOptions {
     pub sensor_noise: ChannelNoise,
     /// Twin assembly settings.
     pub settings: TwinSettings,
+    /// Settings of the severity metrics measured from the downhole truth.
+    pub metric_settings: MetricSettings,
+    /// Bands and fractions that turn those metrics into the run's label.
+    pub label_thresholds: LabelThresholds,
 }
 
 /// Downhole truth at the output sample times.
@@ -191,8 +195,8 @@ pub fn simulate_run(
         clearance: twin.sim.string().segments()[twin.whirl_segment].clearance,
         lateral_shock: Some(lateral_shock),
     };
-    let metrics = SeverityMetrics::from_window(&window, &MetricSettings::default()).map_err(|e| e.to_string())?;
-    let label = measure_label(&metrics, &LabelThresholds::default());
+    let metrics = SeverityMetrics::from_window(&window, &options.metric_settings).map_err(|e| e.to_string())?;
+    let label = measure_label(&metrics, &options.label_thresholds);
     Ok(RunData { label, metrics, surface, downhole: d, loads })
 }
 

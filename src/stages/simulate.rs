@@ -17,9 +17,9 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::physics::{InterfaceLoads, StringSpec};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{
-    ChannelNoise, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, Label, RunData, RunOptions, RunTiming,
-    ScenarioError, ScenarioSample, ScenarioSet, SeverityMetrics, SurfaceChannels, TwinSettings, named_interface,
-    simulate_run,
+    ChannelNoise, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, Label, LabelThresholds, MetricSettings, RunData,
+    RunOptions, RunTiming, ScenarioError, ScenarioSample, ScenarioSet, SeverityMetrics, SurfaceChannels, TwinSettings,
+    named_interface, simulate_run,
 };
 use crate::stages::io::{Table, bools, floats, repeated};
 
@@ -58,6 +58,18 @@ pub struct SimulateConfig {
     /// per-label models collapse onto near-deterministic signals.
     #[serde(default)]
     pub sensor_noise: ChannelNoise,
+    /// Label bands and fractions (`[stages.<name>.label_thresholds]`, any subset of the keys;
+    /// defaults in docs/stages/simulate.md). Left out of the recorded configuration while at
+    /// the defaults, so the run ids of a pipeline that does not set them do not change.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub label_thresholds: LabelThresholds,
+    /// Settings of the severity metrics (`[stages.<name>.metric_settings]`), likewise.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub metric_settings: MetricSettings,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 /// Default warm-up (s) of every stage that simulates.
@@ -119,6 +131,8 @@ impl SimulateConfig {
             max_energy_j: self.max_energy_j,
             sensor_noise: self.sensor_noise,
             settings: TwinSettings::default(),
+            metric_settings: self.metric_settings,
+            label_thresholds: self.label_thresholds,
         }
     }
 }
@@ -131,6 +145,7 @@ impl SimulateStage {
             return Err(spec.problem(&["runs_per_scenario"], "must be at least 1"));
         }
         check_timing(spec, &cfg.timing())?;
+        cfg.label_thresholds.check().map_err(|e| spec.problem(&["label_thresholds"], e.to_string()))?;
         if let Some(e) = cfg.max_energy_j
             && !(e.is_finite() && e > 0.0)
         {

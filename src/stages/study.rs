@@ -240,6 +240,8 @@ impl StudySim {
             max_energy_j,
             sensor_noise: ChannelNoise::default(),
             settings: TwinSettings::default(),
+            metric_settings: Default::default(),
+            label_thresholds: Default::default(),
         };
         StudySim { options, seed, run_index }
     }
