@@ -352,3 +352,38 @@ fn field_backward_whirl_without_mud_rolls_below_the_pure_rolling_rate() {
         assert!(contact[i] > 0.5, "run {i}: contact rate {}", contact[i]);
     }
 }
+
+/// `label_thresholds` in the pipeline file: the defaults written out explicitly change nothing
+/// (not even the run ids, which hash the configuration), and bands raised above the runs'
+/// stick-slip index relabel stick-slip runs. Expected values come from the thresholds' definition
+/// (scenario::LabelThresholds: an index below `low` is no stick-slip), not from a previous run.
+#[test]
+fn label_thresholds_are_configurable_and_defaults_keep_run_ids() {
+    let base = "runs_per_scenario = 1\nduration_s = 1.0\nlabels = [\"stick_slip_high\"]";
+    let run_into = |extra: &str| {
+        let w = Workdir::new();
+        let out = w.path().join("out");
+        simulate_into(&pipeline_text(&format!("{base}\n{extra}")), &out, 1);
+        (w, out)
+    };
+    let (_w0, plain) = run_into("");
+    let (_w1, explicit) =
+        run_into("[stages.simulate.label_thresholds]\nstick_slip = { low = 0.3, medium = 0.6, high = 1.0 }");
+    let (_w2, raised) =
+        run_into("[stages.simulate.label_thresholds]\nstick_slip = { low = 1000.0, medium = 2000.0, high = 3000.0 }");
+    assert_eq!(tree_bytes(&plain.join("runs")), tree_bytes(&explicit.join("runs")));
+    let (a, c) = (table(&plain, "runs"), table(&raised, "runs"));
+    assert_eq!(strings(&a, "label"), vec![Some("stick_slip_high".to_string())]);
+    let ssi = floats(&c, "ssi")[0];
+    assert!(ssi > 1.0 && ssi < 1000.0, "ssi {ssi}");
+    let relabelled = strings(&c, "label")[0].clone().unwrap();
+    assert!(!relabelled.starts_with("stick_slip"), "{relabelled}");
+    assert_ne!(strings(&a, "run_id"), strings(&c, "run_id"), "a changed threshold is part of the run's identity");
+    let e = pipeline(&pipeline_text(&format!(
+        "{base}\n[stages.simulate.label_thresholds]\nstick_slip = {{ low = 0.9, medium = 0.6, high = 1.0 }}"
+    )))
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(e.contains("label_thresholds"), "{e}");
+}

@@ -14,8 +14,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{Array, ArrayRef, AsArray, Float64Array, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::array::{Array, AsArray};
+use arrow::datatypes::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -23,7 +23,7 @@ use super::fatigue::LocationSet;
 use super::features::run_noise_seed;
 use super::io::ml::label_key;
 use super::io::{
-    col_bool, col_f64, col_i64, col_list, col_str, floats, ints, list_f64, list_utf8, partition_value, strings,
+    Table, col_bool, col_f64, col_i64, col_list, col_str, list_f64, list_f64_type, list_utf8, partition_value,
     utf8_item,
 };
 use crate::dataset::units::{field, plain_field, si_field};
@@ -245,16 +245,124 @@ impl LifeStage {
     }
 }
 
-/// Damage columns: null where no window was classified (the damage is unknown, not zero).
-fn damage_fields(prefix: &str) -> Vec<arrow::datatypes::Field> {
+/// One `recording_life` row: a recording at a location.
+struct RecordingLifeRow<'a> {
+    recording: &'a RecordingInfo,
+    location: &'a str,
+    damage: &'a GroupDamage,
+}
+
+/// One `trip_life` row: a trip at a location.
+struct TripLifeRow<'a> {
+    trip_id: &'a str,
+    location: &'a str,
+    recordings: &'a [&'a RecordingInfo],
+    damage: &'a GroupDamage,
+}
+
+impl TripLifeRow<'_> {
+    /// The trip's recorded time; unknown when any recording's duration is.
+    fn duration_s(&self) -> Option<f64> {
+        self.recordings.iter().map(|r| r.duration_s).sum()
+    }
+}
+
+/// One `component_life` row: an inventory component and the batch damage at its location.
+struct ComponentLifeRow<'a> {
+    component: &'a Component,
+    inventory: &'a str,
+    prognosis: crate::life::ComponentPrognosis,
+    damage: &'a GroupDamage,
+    dominant_label: Option<String>,
+    sequence_life_h: Option<f64>,
+    /// Recorded time of the whole batch, s.
+    recorded_s: f64,
+}
+
+/// Something whose damage columns are a [`GroupDamage`].
+trait HasDamage {
+    fn damage(&self) -> &GroupDamage;
+}
+impl HasDamage for RecordingLifeRow<'_> {
+    fn damage(&self) -> &GroupDamage {
+        self.damage
+    }
+}
+impl HasDamage for TripLifeRow<'_> {
+    fn damage(&self) -> &GroupDamage {
+        self.damage
+    }
+}
+impl HasDamage for ComponentLifeRow<'_> {
+    fn damage(&self) -> &GroupDamage {
+        self.damage
+    }
+}
+
+/// The four damage columns (`<prefix>damage`, `_p10`, `_p50`, `_p90`): null where no window was
+/// classified (the damage is unknown, not zero).
+fn add_damage_columns<R: HasDamage>(t: Table<[R]>, prefix: &str) -> Table<[R]> {
     let f =
         |name: &str, description: &str| field(&format!("{prefix}{name}"), DataType::Float64, true, None, description);
-    vec![
-        f("damage", "expected Miner damage (failure at 1); null without a classified window"),
+    t.add_opt_f64(f("damage", "expected Miner damage (failure at 1); null without a classified window"), |r| {
+        known(r.damage(), |g| g.damage)
+    })
+    .add_opt_f64(
         f("damage_p10", "10th percentile of the damage (Monte Carlo); null without a classified window"),
-        f("damage_p50", "median damage (Monte Carlo); null without a classified window"),
+        |r| known(r.damage(), |g| g.pct.p10),
+    )
+    .add_opt_f64(f("damage_p50", "median damage (Monte Carlo); null without a classified window"), |r| {
+        known(r.damage(), |g| g.pct.p50)
+    })
+    .add_opt_f64(
         f("damage_p90", "90th percentile of the damage (Monte Carlo); null without a classified window"),
-    ]
+        |r| known(r.damage(), |g| g.pct.p90),
+    )
+}
+
+/// The columns after the damage of `recording_life` and `trip_life`: rate, sequence-aware
+/// damage, and the damage by label.
+fn add_tail_columns<R: HasDamage>(t: Table<[R]>) -> Table<[R]> {
+    t.add_opt_f64(
+        field(
+            "damage_per_h",
+            DataType::Float64,
+            true,
+            Some("1/h"),
+            "damage / classified hours; null without a classified window",
+        ),
+        |r| known(r.damage(), GroupDamage::rate_per_h),
+    )
+    .add_opt_f64(
+        field(
+            "sequence_damage",
+            DataType::Float64,
+            true,
+            None,
+            "damage of the labels' stress histories concatenated in classified order (null unless sequence_aware)",
+        ),
+        |r| r.damage().sequence.filter(|_| r.damage().is_classified()),
+    )
+    .column(plain_field("labels", DataType::List(utf8_item()), "labels of damage_by_label, then `unknown`"), |rows| {
+        list_utf8(&rows.iter().map(|r| r.damage().by_label.iter().map(|x| x.0.clone()).collect()).collect::<Vec<_>>())
+    })
+    .column(
+        field(
+            "damage_by_label",
+            list_f64_type(),
+            true,
+            None,
+            "expected damage attributed to each label of `labels`; null without a classified window",
+        ),
+        |rows| {
+            let by: Vec<Vec<f64>> = rows.iter().map(|r| r.damage().by_label.iter().map(|x| x.1).collect()).collect();
+            let list = list_f64(by.iter().map(Vec::as_slice));
+            let nulls =
+                arrow::buffer::NullBuffer::from(rows.iter().map(|r| r.damage().is_classified()).collect::<Vec<bool>>());
+            let (item, offsets, values, _) = list.as_list::<i32>().clone().into_parts();
+            Arc::new(arrow::array::ListArray::new(item, offsets, values, Some(nulls)))
+        },
+    )
 }
 
 /// `unclassified_s`: the part of the recorded time no classified window covers.
@@ -268,130 +376,160 @@ fn unclassified_field() -> arrow::datatypes::Field {
     )
 }
 
-/// Schema of `recording_life` (one row per recording and location).
+/// The `recording_life` columns (one row per recording and location).
+fn recording_life_table<'a>() -> Table<[RecordingLifeRow<'a>]> {
+    let t = Table::<[RecordingLifeRow<'a>]>::new()
+        .add_str(plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"), |r| &r.recording.id)
+        .add_str(plain_field("trip_id", DataType::Utf8, "trip of the recording"), |r| &r.recording.trip_id)
+        .add_str(plain_field("location", DataType::Utf8, "monitored location"), |r| r.location)
+        .add_opt_f64(
+            field("duration_s", DataType::Float64, true, Some("s"), "recording duration (recordings.duration_s)"),
+            |r| r.recording.duration_s,
+        )
+        .add_f64(
+            si_field("classified_s", DataType::Float64, "time covered by classified windows (sum of weight_s)"),
+            |r| r.damage.classified_s,
+        )
+        .add_opt_f64(unclassified_field(), |r| unclassified_s(r.recording.duration_s, r.damage.classified_s))
+        .add_i64(plain_field("windows", DataType::Int64, "classified windows"), |r| r.damage.windows as i64)
+        .add_i64(plain_field("windows_unknown", DataType::Int64, "windows classified unknown"), |r| {
+            r.damage.unknown as i64
+        });
+    add_tail_columns(add_damage_columns(t, ""))
+}
+
+/// Schema of `recording_life`.
 pub fn recording_life_schema() -> SchemaRef {
-    let mut f = vec![
-        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"),
-        plain_field("trip_id", DataType::Utf8, "trip of the recording"),
-        plain_field("location", DataType::Utf8, "monitored location"),
-        field("duration_s", DataType::Float64, true, Some("s"), "recording duration (recordings.duration_s)"),
-        si_field("classified_s", DataType::Float64, "time covered by classified windows (sum of weight_s)"),
-        unclassified_field(),
-        plain_field("windows", DataType::Int64, "classified windows"),
-        plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
-    ];
-    f.extend(damage_fields(""));
-    f.extend(tail_fields());
-    Arc::new(Schema::new(f))
+    recording_life_table().schema()
 }
 
-fn tail_fields() -> Vec<arrow::datatypes::Field> {
-    vec![
-        field(
-            "damage_per_h",
-            DataType::Float64,
-            true,
-            Some("1/h"),
-            "damage / classified hours; null without a classified window",
-        ),
-        field(
-            "sequence_damage",
-            DataType::Float64,
-            true,
-            None,
-            "damage of the labels' stress histories concatenated in classified order (null unless sequence_aware)",
-        ),
-        plain_field("labels", DataType::List(utf8_item()), "labels of damage_by_label, then `unknown`"),
-        field(
-            "damage_by_label",
-            super::io::list_f64_type(),
-            true,
-            None,
-            "expected damage attributed to each label of `labels`; null without a classified window",
-        ),
-    ]
+/// The `trip_life` columns (one row per trip and location).
+fn trip_life_table<'a>() -> Table<[TripLifeRow<'a>]> {
+    let t = Table::<[TripLifeRow<'a>]>::new()
+        .add_str(plain_field("trip_id", DataType::Utf8, "trip"), |r| r.trip_id)
+        .add_str(plain_field("location", DataType::Utf8, "monitored location"), |r| r.location)
+        .add_i64(plain_field("recordings", DataType::Int64, "recordings of the trip"), |r| r.recordings.len() as i64)
+        .add_f64(si_field("duration_s", DataType::Float64, "sum of the recordings' durations"), |r| {
+            r.recordings.iter().filter_map(|x| x.duration_s).sum()
+        })
+        .add_f64(si_field("classified_s", DataType::Float64, "time covered by classified windows"), |r| {
+            r.damage.classified_s
+        })
+        .add_opt_f64(unclassified_field(), |r| unclassified_s(r.duration_s(), r.damage.classified_s))
+        .add_i64(plain_field("windows", DataType::Int64, "classified windows"), |r| r.damage.windows as i64)
+        .add_i64(plain_field("windows_unknown", DataType::Int64, "windows classified unknown"), |r| {
+            r.damage.unknown as i64
+        });
+    add_tail_columns(add_damage_columns(t, ""))
 }
 
-/// Schema of `trip_life` (one row per trip and location).
+/// Schema of `trip_life`.
 pub fn trip_life_schema() -> SchemaRef {
-    let mut f = vec![
-        plain_field("trip_id", DataType::Utf8, "trip"),
-        plain_field("location", DataType::Utf8, "monitored location"),
-        plain_field("recordings", DataType::Int64, "recordings of the trip"),
-        si_field("duration_s", DataType::Float64, "sum of the recordings' durations"),
-        si_field("classified_s", DataType::Float64, "time covered by classified windows"),
-        unclassified_field(),
-        plain_field("windows", DataType::Int64, "classified windows"),
-        plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
-    ];
-    f.extend(damage_fields(""));
-    f.extend(tail_fields());
-    Arc::new(Schema::new(f))
+    trip_life_table().schema()
 }
 
-/// Schema of `component_life` (one row per inventory component).
-pub fn component_life_schema() -> SchemaRef {
-    let mut f = vec![
-        plain_field("component_id", DataType::Utf8, "component id from the inventory"),
-        plain_field("type", DataType::Utf8, "component type"),
-        plain_field("location", DataType::Utf8, "monitored location whose damage it takes"),
-        field("position", DataType::Utf8, true, None, "position in the string (inventory)"),
-        field("serial", DataType::Utf8, true, None, "serial number (inventory)"),
-        plain_field("inventory", DataType::Utf8, "inventory name (`[inventory] name` of the inventory file)"),
-        plain_field("prior_damage", DataType::Float64, "damage before this batch (inventory)"),
-        si_field("classified_s", DataType::Float64, "classified time of the batch"),
-        si_field("unclassified_s", DataType::Float64, "recorded time of the batch that no classified window covers"),
-        plain_field(
-            "unclassified_share",
-            DataType::Float64,
-            "unclassified_s / recorded time (1 when nothing was classified): the time whose damage is not counted",
-        ),
-    ];
-    f.extend(damage_fields("batch_"));
+/// The `component_life` columns (one row per inventory component).
+fn component_life_table<'a>() -> Table<[ComponentLifeRow<'a>]> {
+    let t = Table::<[ComponentLifeRow<'a>]>::new()
+        .add_str(plain_field("component_id", DataType::Utf8, "component id from the inventory"), |r| &r.component.id)
+        .add_str(plain_field("type", DataType::Utf8, "component type"), |r| &r.component.kind)
+        .add_str(plain_field("location", DataType::Utf8, "monitored location whose damage it takes"), |r| {
+            &r.component.location
+        })
+        .add_opt_str(field("position", DataType::Utf8, true, None, "position in the string (inventory)"), |r| {
+            r.component.position.as_deref()
+        })
+        .add_opt_str(field("serial", DataType::Utf8, true, None, "serial number (inventory)"), |r| {
+            r.component.serial.as_deref()
+        })
+        .add_str(
+            plain_field("inventory", DataType::Utf8, "inventory name (`[inventory] name` of the inventory file)"),
+            |r| r.inventory,
+        )
+        .add_f64(plain_field("prior_damage", DataType::Float64, "damage before this batch (inventory)"), |r| {
+            r.component.prior_damage
+        })
+        .add_f64(si_field("classified_s", DataType::Float64, "classified time of the batch"), |r| r.damage.classified_s)
+        .add_f64(
+            si_field(
+                "unclassified_s",
+                DataType::Float64,
+                "recorded time of the batch that no classified window covers",
+            ),
+            |r| unclassified_s(Some(r.recorded_s), r.damage.classified_s).unwrap_or(0.0),
+        )
+        .add_f64(
+            plain_field(
+                "unclassified_share",
+                DataType::Float64,
+                "unclassified_s / recorded time (1 when nothing was classified): the time whose damage is not counted",
+            ),
+            |r| match (r.damage.is_classified(), r.recorded_s > 0.0) {
+                (false, _) => 1.0,
+                (true, true) => unclassified_s(Some(r.recorded_s), r.damage.classified_s).unwrap_or(0.0) / r.recorded_s,
+                (true, false) => 0.0,
+            },
+        );
     let none = "; null when nothing was classified";
     let nullable =
         |name: &str, unit: Option<&str>, description: String| field(name, DataType::Float64, true, unit, &description);
-    f.extend([
-        nullable("cumulative_damage", None, format!("prior_damage + batch_damage{none}")),
-        nullable(
-            "damage_rate_per_h",
-            Some("1/h"),
-            format!("recent damage rate: batch_damage / classified hours{none}"),
-        ),
-        nullable(
-            "remaining_life_h",
-            Some("h"),
-            format!("(1 - cumulative_damage) / damage_rate_per_h; inf at rate 0{none}"),
-        ),
-        nullable(
-            "remaining_life_p10_h",
-            Some("h"),
-            format!("remaining life at the batch damage P90 (pessimistic){none}"),
-        ),
-        nullable("remaining_life_p50_h", Some("h"), format!("remaining life at the batch damage P50{none}")),
-        nullable(
-            "remaining_life_p90_h",
-            Some("h"),
-            format!("remaining life at the batch damage P10 (optimistic){none}"),
-        ),
-        field(
-            "dominant_label",
-            DataType::Utf8,
-            true,
-            None,
-            "label with the largest share of batch_damage (`none` when the classified damage is 0); null when nothing \
-             was classified",
-        ),
-        field("sequence_batch_damage", DataType::Float64, true, None, "sequence-aware batch damage (sequence_aware)"),
-        field(
-            "sequence_remaining_life_h",
-            DataType::Float64,
-            true,
-            Some("h"),
-            "remaining life from the sequence-aware damage (sequence_aware)",
-        ),
-    ]);
-    Arc::new(Schema::new(f))
+    // Nothing classified at a location: no damage, no remaining life is claimed.
+    let claimed = |r: &ComponentLifeRow, f: fn(&crate::life::ComponentPrognosis) -> f64| {
+        r.damage.is_classified().then(|| f(&r.prognosis))
+    };
+    add_damage_columns(t, "batch_")
+        .add_opt_f64(nullable("cumulative_damage", None, format!("prior_damage + batch_damage{none}")), move |r| {
+            claimed(r, |p| p.cumulative_damage)
+        })
+        .add_opt_f64(
+            nullable("damage_rate_per_h", Some("1/h"), format!("recent damage rate: batch_damage / classified hours{none}")),
+            move |r| claimed(r, |p| p.rate_per_h),
+        )
+        .add_opt_f64(
+            nullable("remaining_life_h", Some("h"), format!("(1 - cumulative_damage) / damage_rate_per_h; inf at rate 0{none}")),
+            move |r| claimed(r, |p| p.remaining_life_h),
+        )
+        .add_opt_f64(
+            nullable("remaining_life_p10_h", Some("h"), format!("remaining life at the batch damage P90 (pessimistic){none}")),
+            move |r| claimed(r, |p| p.remaining_life_p10_h),
+        )
+        .add_opt_f64(nullable("remaining_life_p50_h", Some("h"), format!("remaining life at the batch damage P50{none}")), move |r| {
+            claimed(r, |p| p.remaining_life_p50_h)
+        })
+        .add_opt_f64(
+            nullable("remaining_life_p90_h", Some("h"), format!("remaining life at the batch damage P10 (optimistic){none}")),
+            move |r| claimed(r, |p| p.remaining_life_p90_h),
+        )
+        .add_opt_str(
+            field(
+                "dominant_label",
+                DataType::Utf8,
+                true,
+                None,
+                "label with the largest share of batch_damage (`none` when the classified damage is 0); null when nothing \
+                 was classified",
+            ),
+            |r| r.dominant_label.as_deref(),
+        )
+        .add_opt_f64(
+            field("sequence_batch_damage", DataType::Float64, true, None, "sequence-aware batch damage (sequence_aware)"),
+            |r| r.damage.sequence.filter(|_| r.damage.is_classified()),
+        )
+        .add_opt_f64(
+            field(
+                "sequence_remaining_life_h",
+                DataType::Float64,
+                true,
+                Some("h"),
+                "remaining life from the sequence-aware damage (sequence_aware)",
+            ),
+            |r| r.sequence_life_h.filter(|_| r.damage.is_classified()),
+        )
+}
+
+/// Schema of `component_life`.
+pub fn component_life_schema() -> SchemaRef {
+    component_life_table().schema()
 }
 
 /// One recording of `recordings`.
@@ -716,28 +854,9 @@ impl LifeStage {
     }
 }
 
-/// A column of `f(g)` where `g` has a classified window, null elsewhere.
-fn known(rows: &[&GroupDamage], f: impl Fn(&GroupDamage) -> f64) -> ArrayRef {
-    Arc::new(Float64Array::from(rows.iter().map(|g| g.is_classified().then(|| f(g))).collect::<Vec<_>>()))
-}
-
-fn group_columns(rows: &[&GroupDamage]) -> Vec<ArrayRef> {
-    let labels: Vec<Vec<String>> = rows.iter().map(|g| g.by_label.iter().map(|x| x.0.clone()).collect()).collect();
-    let by: Vec<Vec<f64>> = rows.iter().map(|g| g.by_label.iter().map(|x| x.1).collect()).collect();
-    let by_label = list_f64(by.iter().map(Vec::as_slice));
-    let nulls = arrow::buffer::NullBuffer::from(rows.iter().map(|g| g.is_classified()).collect::<Vec<bool>>());
-    let (item, offsets, values, _) = by_label.as_list::<i32>().clone().into_parts();
-    let by_label = arrow::array::ListArray::new(item, offsets, values, Some(nulls));
-    vec![
-        known(rows, |g| g.damage),
-        known(rows, |g| g.pct.p10),
-        known(rows, |g| g.pct.p50),
-        known(rows, |g| g.pct.p90),
-        known(rows, |g| g.rate_per_h()),
-        Arc::new(Float64Array::from(rows.iter().map(|g| g.sequence.filter(|_| g.is_classified())).collect::<Vec<_>>())),
-        list_utf8(&labels),
-        Arc::new(by_label),
-    ]
+/// `f(g)` where `g` has a classified window; unknown (null) otherwise.
+fn known(g: &GroupDamage, f: impl Fn(&GroupDamage) -> f64) -> Option<f64> {
+    g.is_classified().then(|| f(g))
 }
 
 impl Stage for LifeStage {
@@ -861,56 +980,29 @@ impl Stage for LifeStage {
             ));
             ctx.record_item_failures(unclassified.len() as u64);
         }
-        let rows: Vec<&GroupDamage> = per_recording.iter().collect();
-        let mut cols: Vec<ArrayRef> = vec![
-            strings(tasks.iter().map(|(r, _)| r.id.as_str())),
-            strings(tasks.iter().map(|(r, _)| r.trip_id.as_str())),
-            strings(tasks.iter().map(|(_, l)| l.as_str())),
-            Arc::new(Float64Array::from(tasks.iter().map(|(r, _)| r.duration_s).collect::<Vec<_>>())),
-            floats(rows.iter().map(|g| g.classified_s)),
-            Arc::new(Float64Array::from(
-                tasks
-                    .iter()
-                    .zip(&rows)
-                    .map(|((r, _), g)| unclassified_s(r.duration_s, g.classified_s))
-                    .collect::<Vec<_>>(),
-            )),
-            ints(rows.iter().map(|g| g.windows as i64)),
-            ints(rows.iter().map(|g| g.unknown as i64)),
-        ];
-        cols.extend(group_columns(&rows));
-        let mut w = ctx.writer("recording_life", recording_life_schema(), &[])?;
-        w.write(&[], &RecordBatch::try_new(recording_life_schema(), cols)?)?;
+        let rows: Vec<RecordingLifeRow> = tasks
+            .iter()
+            .zip(&per_recording)
+            .map(|((recording, location), damage)| RecordingLifeRow { recording, location, damage })
+            .collect();
+        let table = recording_life_table();
+        let mut w = ctx.writer("recording_life", table.schema(), &[])?;
+        w.write(&[], &table.batch(&rows)?)?;
         ctx.commit(w)?;
 
-        let rows: Vec<&GroupDamage> = per_trip.iter().collect();
-        let mut cols: Vec<ArrayRef> = vec![
-            strings(trip_tasks.iter().map(|(t, _)| *t)),
-            strings(trip_tasks.iter().map(|(_, l)| l.as_str())),
-            ints(trip_tasks.iter().map(|(t, _)| trips[t].len() as i64)),
-            floats(trip_tasks.iter().map(|(t, _)| trips[t].iter().filter_map(|r| r.duration_s).sum())),
-            floats(rows.iter().map(|g| g.classified_s)),
-            Arc::new(Float64Array::from(
-                trip_tasks
-                    .iter()
-                    .zip(&rows)
-                    .map(|((t, _), g)| {
-                        let d: Option<f64> = trips[t].iter().map(|r| r.duration_s).sum();
-                        unclassified_s(d, g.classified_s)
-                    })
-                    .collect::<Vec<_>>(),
-            )),
-            ints(rows.iter().map(|g| g.windows as i64)),
-            ints(rows.iter().map(|g| g.unknown as i64)),
-        ];
-        cols.extend(group_columns(&rows));
-        let mut w = ctx.writer("trip_life", trip_life_schema(), &[])?;
-        w.write(&[], &RecordBatch::try_new(trip_life_schema(), cols)?)?;
+        let rows: Vec<TripLifeRow> = trip_tasks
+            .iter()
+            .zip(&per_trip)
+            .map(|((trip_id, location), damage)| TripLifeRow { trip_id, location, recordings: &trips[trip_id], damage })
+            .collect();
+        let table = trip_life_table();
+        let mut w = ctx.writer("trip_life", table.schema(), &[])?;
+        w.write(&[], &table.batch(&rows)?)?;
         ctx.commit(w)?;
 
         let comps = &self.inventory.components;
         let recorded_s: f64 = recordings.iter().filter_map(|r| r.duration_s).sum();
-        let mut out: Vec<(crate::life::ComponentPrognosis, &GroupDamage, Option<String>, Option<f64>)> = Vec::new();
+        let mut rows: Vec<ComponentLifeRow> = Vec::new();
         for (i, c) in comps.iter().enumerate() {
             let g = &per_location[locations.iter().position(|l| *l == c.location).expect("checked above")];
             let hours = g.classified_s / 3600.0;
@@ -928,47 +1020,19 @@ impl Stage for LifeStage {
             let seq_life = g
                 .sequence
                 .map(|d| crate::life::remaining_life_h(c.prior_damage + d, if hours > 0.0 { d / hours } else { 0.0 }));
-            out.push((p, g, dominant, seq_life));
+            rows.push(ComponentLifeRow {
+                component: c,
+                inventory: &self.inventory.inventory.name,
+                prognosis: p,
+                damage: g,
+                dominant_label: dominant,
+                sequence_life_h: seq_life,
+                recorded_s,
+            });
         }
-        let opt = |v: Vec<Option<&str>>| -> ArrayRef { Arc::new(StringArray::from(v)) };
-        // Nothing classified at a location: no damage, no remaining life is claimed.
-        type Row<'g> = (crate::life::ComponentPrognosis, &'g GroupDamage, Option<String>, Option<f64>);
-        let comp = |out: &[Row], f: fn(&Row) -> f64| -> ArrayRef {
-            Arc::new(Float64Array::from(out.iter().map(|o| o.1.is_classified().then(|| f(o))).collect::<Vec<_>>()))
-        };
-        let cols: Vec<ArrayRef> = vec![
-            strings(comps.iter().map(|c| c.id.as_str())),
-            strings(comps.iter().map(|c| c.kind.as_str())),
-            strings(comps.iter().map(|c| c.location.as_str())),
-            opt(comps.iter().map(|c| c.position.as_deref()).collect()),
-            opt(comps.iter().map(|c| c.serial.as_deref()).collect()),
-            strings(comps.iter().map(|_| self.inventory.inventory.name.clone())),
-            floats(comps.iter().map(|c| c.prior_damage)),
-            floats(out.iter().map(|o| o.1.classified_s)),
-            floats(out.iter().map(|o| unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0))),
-            floats(out.iter().map(|o| match (o.1.is_classified(), recorded_s > 0.0) {
-                (false, _) => 1.0,
-                (true, true) => unclassified_s(Some(recorded_s), o.1.classified_s).unwrap_or(0.0) / recorded_s,
-                (true, false) => 0.0,
-            })),
-            comp(&out, |o| o.1.damage),
-            comp(&out, |o| o.1.pct.p10),
-            comp(&out, |o| o.1.pct.p50),
-            comp(&out, |o| o.1.pct.p90),
-            comp(&out, |o| o.0.cumulative_damage),
-            comp(&out, |o| o.0.rate_per_h),
-            comp(&out, |o| o.0.remaining_life_h),
-            comp(&out, |o| o.0.remaining_life_p10_h),
-            comp(&out, |o| o.0.remaining_life_p50_h),
-            comp(&out, |o| o.0.remaining_life_p90_h),
-            opt(out.iter().map(|o| o.2.as_deref()).collect()),
-            Arc::new(Float64Array::from(
-                out.iter().map(|o| o.1.sequence.filter(|_| o.1.is_classified())).collect::<Vec<_>>(),
-            )),
-            Arc::new(Float64Array::from(out.iter().map(|o| o.3.filter(|_| o.1.is_classified())).collect::<Vec<_>>())),
-        ];
-        let mut w = ctx.writer("component_life", component_life_schema(), &[])?;
-        w.write(&[], &RecordBatch::try_new(component_life_schema(), cols)?)?;
+        let table = component_life_table();
+        let mut w = ctx.writer("component_life", table.schema(), &[])?;
+        w.write(&[], &table.batch(&rows)?)?;
         ctx.commit(w)?;
         Ok(())
     }
