@@ -324,12 +324,27 @@ fn field_scenarios_show_their_signatures() {
 }
 
 /// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
-/// string's eq. 3.6 mud damping replaced by none, whirl_high runs roll backwards on the wall at a
-/// precession below the pure-rolling rate −Ω·r_c/c (contact radius over radial clearance: 82.55 mm
-/// / 25.4 mm for the 6.5-in collars in the 8.5-in hole), because the contact slips part of the
-/// time, and stay in contact most of it.
+/// string's eq. 3.6 mud damping replaced by none, whirl_high runs roll backwards on the wall.
+///
+/// Oracle: rolling without slip at the contact point. The whirl segment (lowest 6.5-in collar,
+/// contact radius R_c = 82.55 mm, radial clearance c = 25.4 mm in the 8.5-in hole) at orbit radius
+/// r turning at Ω, spinning at ω, has tangential contact slip Ω·r + ω·R_c, so pure rolling is
+/// Ω = −ω·R_c/r. It is evaluated from the `downhole` table sample by sample over the intervals in
+/// which the collar is in its own wall contact (r > c at both ends): Ω from the wrapped phase
+/// increment of (x, y) over the 5 ms interval (exact for any |Ω| < π/5 ms), r and ω (the bit speed:
+/// the stiff BHA between the collar and the bit twists little) at the interval's midpoint. The
+/// measured r is 1.1–3.4 c (the 1e6 N/m wall spring gives way under the ≈ 40 kN imbalance force), so
+/// the −Ω_spin·R_c/c of the old check (setpoint speed, r = c) was not the rolling rate of these runs.
+///
+/// Tolerance. Backward whirl is driven by the wall friction, which opposes the slip: it can drag the
+/// orbit up to the rolling rate but not past it, so the mean precession over the contact intervals
+/// cannot exceed the rolling rate except by the slip of the regularised law while rolling (a few
+/// v_Coul = v_brk/10 = 2 mm/s against ω·R_c ≈ 1.1 m/s: 0.5 %) and the bit-for-collar spin: upper
+/// bound 1.01 × rolling. Below it, the contact slips after each impact (slip up to 1 m/s measured)
+/// and the model has no closed form for how long: the lower bound 0.5 is a judgement (the contact
+/// rolls more than it slides on average), not a model tolerance. Measured 0.81 and 0.91.
 #[test]
-fn field_backward_whirl_without_mud_rolls_below_the_pure_rolling_rate() {
+fn field_backward_whirl_without_mud_rolls_at_most_at_the_pure_rolling_rate() {
     let w = Workdir::new();
     let string = std::fs::read_to_string(crate_path("datasets/strings/ch5_field_string.toml")).unwrap();
     let undamped = string.replace(r#"lateral_damping = "eq36""#, r#"lateral_damping = "none""#);
@@ -342,13 +357,37 @@ fn field_backward_whirl_without_mud_rolls_below_the_pure_rolling_rate() {
     assert_eq!(runs.num_rows(), 2);
     let labels = strings(&runs, "label");
     let precession = floats(&runs, "precession_rate_rad_s");
-    let spin = floats(&runs, "speed_setpoint_rad_s");
     let contact = floats(&runs, "contact_rate");
-    let rolling_ratio = 0.08255 / 0.0254;
+    let run_ids = strings(&runs, "run_id");
+    let downhole = table(&out, "downhole");
+    let (ids, t) = (strings(&downhole, "run_id"), floats(&downhole, "t_s"));
+    let (x, y, w) =
+        (floats(&downhole, "lateral_x_m"), floats(&downhole, "lateral_y_m"), floats(&downhole, "bit_speed_rad_s"));
+    let (r_c, c) = (0.08255, 0.0254);
     for i in 0..runs.num_rows() {
         assert_eq!(labels[i].as_deref(), Some("whirl_high"), "run {i}");
-        let r = -precession[i] / (spin[i] * rolling_ratio);
-        assert!(r > 0.5 && r < 1.05, "run {i}: precession {} rad/s = {r} × pure rolling", precession[i]);
+        assert!(precession[i] < 0.0, "run {i}: precession {} rad/s", precession[i]);
         assert!(contact[i] > 0.5, "run {i}: contact rate {}", contact[i]);
+        let k: Vec<usize> = (0..ids.len()).filter(|&j| ids[j] == run_ids[i]).collect();
+        let (mut whirl, mut rolling, mut n_contact) = (0.0, 0.0, 0usize);
+        for p in k.windows(2) {
+            let (a, b) = (p[0], p[1]);
+            let (ra, rb) = (x[a].hypot(y[a]), x[b].hypot(y[b]));
+            if ra <= c || rb <= c {
+                continue;
+            }
+            let dt = t[b] - t[a];
+            assert!((dt - 0.005).abs() < 1e-9, "run {i}: samples {a}, {b} not consecutive");
+            let mut dphi = y[b].atan2(x[b]) - y[a].atan2(x[a]);
+            dphi -= std::f64::consts::TAU * (dphi / std::f64::consts::TAU).round();
+            whirl += dphi / dt;
+            rolling += -0.5 * (w[a] + w[b]) * r_c / (0.5 * (ra + rb));
+            n_contact += 1;
+        }
+        let own_contact = n_contact as f64 / (k.len() - 1) as f64;
+        assert!(own_contact > 0.5, "run {i}: whirl segment in wall contact {own_contact} of the time");
+        let ratio = whirl / rolling;
+        eprintln!("run {i}: whirl / rolling over the contact intervals {ratio:.4}, own contact {own_contact:.3}");
+        assert!(ratio > 0.5 && ratio <= 1.01, "run {i}: precession {ratio} × the rolling rate −ω·R_c/r");
     }
 }
