@@ -165,6 +165,82 @@ impl ContactParams {
     }
 }
 
+/// What holds a segment against the wall in [`ContactParams::evaluate_stick`]: the step and the
+/// generalised forces already acting on it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StickStep {
+    /// Integration step h (s).
+    pub h: f64,
+    /// 1/m (1/kg) of the segment's translations.
+    pub inv_mass: f64,
+    /// 1/J_p (1/(kg·m²)) of its spin.
+    pub inv_polar_inertia: f64,
+    /// Every other generalised force on the segment this evaluation (x, y, z in N, spin moment in N·m):
+    /// interfaces, external loads, weight, fluid.
+    pub other: [f64; 4],
+}
+
+impl ContactParams {
+    /// Wall contact with a true stick state (Karnopp-style, at the velocity level of the step).
+    ///
+    /// The friction that brings the contact point's slip (tangential `v_t`, axial `v_z`) to zero by
+    /// the end of the step, whatever else acts on the segment, is `F = −m_eff·(v/h + a)`, with `a` the
+    /// contact point's acceleration from `step.other` and `m_eff` its effective mass (`1/(1/m +
+    /// r_c²/J_p)` tangentially, `m` axially). While `|F| ≤ μ_s·N` the contact sticks and that force is
+    /// applied: no creep, and the breakaway comes exactly when the load needs more than the static
+    /// friction. Otherwise the contact slides with the law of [`ContactParams::evaluate_implicit`]
+    /// (`h_over_m` as there; 0 gives the plain law). Only a slip slower than about μ_s·N·h/m_eff can
+    /// stick in one step, so the sliding branch is the law. Used when
+    /// [`crate::physics::IntegrationParams::stick_friction`] is set (off by default).
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate_stick(
+        &self,
+        x: f64,
+        y: f64,
+        vx: f64,
+        vy: f64,
+        vz: f64,
+        spin: f64,
+        r_c: f64,
+        clearance: f64,
+        h_over_m: f64,
+        step: &StickStep,
+    ) -> ContactForce {
+        let r2 = x * x + y * y;
+        if r2 <= clearance * clearance {
+            return ContactForce::default();
+        }
+        let r = r2.sqrt();
+        let (erx, ery) = (x / r, y / r);
+        let pen = r - clearance;
+        let vr = vx * erx + vy * ery;
+        let n = (self.stiffness * pen + self.damping * vr).max(0.0);
+        let (etx, ety) = (-ery, erx);
+        let vt = vx * etx + vy * ety + spin * r_c;
+        let [ox, oy, oz, om] = step.other;
+        let at = (ox * etx + oy * ety) * step.inv_mass + r_c * om * step.inv_polar_inertia;
+        let az = oz * step.inv_mass;
+        let m_t = 1.0 / (step.inv_mass + r_c * r_c * step.inv_polar_inertia);
+        let m_z = 1.0 / step.inv_mass;
+        let (st, sz) = (-m_t * (vt / step.h + at), -m_z * (vz / step.h + az));
+        let (ft, fz) = if st.hypot(sz) <= self.friction.static_coefficient * n {
+            (st, sz)
+        } else {
+            let g0 = self.friction.force_over_speed(n, vt.hypot(vz));
+            let g = if h_over_m > 0.0 { g0.min(1.0 / h_over_m) } else { g0 };
+            (-g * vt, -g * vz)
+        };
+        ContactForce {
+            normal: n,
+            fx: -n * erx + ft * etx,
+            fy: -n * ery + ft * ety,
+            fz,
+            torque: ft * r_c,
+            penetration: pen,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,6 +262,39 @@ mod tests {
         assert_relative_eq!(f.force(n, 5.0), 30.0, max_relative = 1e-3);
         assert_relative_eq!(f.force_over_speed(n, 0.02) * 0.02, f.force(n, 0.02), max_relative = 1e-12);
         assert!(f.force_over_speed(n, 0.0).is_finite());
+    }
+
+    /// The stick state holds the contact point at rest while the static friction suffices: with a
+    /// spin moment M and a lateral push on a segment at rest on the wall, the friction makes the contact
+    /// point's tangential acceleration (F_t/m + r_c·(M + r_c·F_t)/J, by hand) exactly zero and the axial
+    /// one too; a moment needing more than μ_s·N gets the sliding law instead.
+    #[test]
+    fn stick_state_holds_the_contact_point_and_breaks_away_above_static_friction() {
+        let friction =
+            StribeckFriction { static_coefficient: 0.3, kinetic_coefficient: 0.2, breakaway_velocity: 1e-3, viscous: 0.0 };
+        let c = ContactParams { stiffness: 1e6, damping: 0.0, friction };
+        let (m, j, r_c, clearance) = (100.0, 0.5, 0.1, 0.01);
+        let x = 0.011; // 1 mm into the wall on +x: N = 1000 N, e_t = +y
+        let hold = |moment: f64, fy: f64, fz: f64| {
+            let step = StickStep { h: 1e-4, inv_mass: 1.0 / m, inv_polar_inertia: 1.0 / j, other: [0.0, fy, fz, moment] };
+            let f = c.evaluate_stick(x, 0.0, 0.0, 0.0, 0.0, 0.0, r_c, clearance, 0.0, &step);
+            let ft = f.fy; // tangential friction (e_t = +y)
+            let a_t = (fy + ft) / m + r_c * (moment + f.torque) / j;
+            let a_z = (fz + f.fz) / m;
+            (f, ft, a_t, a_z)
+        };
+        // 20 N·m and 50 N lateral, 30 N axial: holding needs |F| < μ_s·N = 300 N
+        let (f, ft, a_t, a_z) = hold(20.0, 50.0, 30.0);
+        assert_relative_eq!(f.normal, 1000.0, max_relative = 1e-12);
+        assert!(a_t.abs() < 1e-12 && a_z.abs() < 1e-12, "stuck contact point accelerates: {a_t}, {a_z}");
+        assert_relative_eq!(f.torque, ft * r_c, max_relative = 1e-12);
+        assert!(ft.hypot(f.fz) <= 300.0);
+        // by hand: F_t = −(fy/m + r_c·M/J)/(1/m + r_c²/J) = −(0.5 + 4)/(0.01 + 0.02) = −150 N
+        assert_relative_eq!(ft, -150.0, max_relative = 1e-12);
+        assert_relative_eq!(f.fz, -30.0, max_relative = 1e-12);
+        // 100 N·m needs (0.1·100/0.5)/0.03 = 667 N > 300 N: slides with the law, zero at zero slip
+        let (f, ft, _, _) = hold(100.0, 0.0, 0.0);
+        assert_eq!((ft, f.fz, f.torque), (0.0, 0.0, 0.0));
     }
 
     #[test]

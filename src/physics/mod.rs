@@ -47,7 +47,7 @@ mod state;
 mod string;
 
 pub use compliance::{Compliances, FlexibleCouplingLaw, Section, shear_coefficient};
-pub use contact::{ContactForce, ContactParams, StribeckFriction};
+pub use contact::{ContactForce, ContactParams, StickStep, StribeckFriction};
 pub use element::{Element, ElementKind};
 pub use error::{PhysicsError, Result};
 #[cfg(test)]

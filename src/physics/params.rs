@@ -26,6 +26,11 @@ pub struct IntegrationParams {
     /// (g = min(F/v, m_eff/h), see [`crate::physics::ContactParams::evaluate_implicit`]) instead of the
     /// plain explicit law, which is unstable on the near-zero-slip slope at the automatic step. Default true.
     pub implicit_friction: bool,
+    /// Give the wall contact a true stick state ([`crate::physics::ContactParams::evaluate_stick`]): while the
+    /// friction needed to hold the contact point at rest through the step is within μ_s·N it is applied exactly,
+    /// so a stuck segment does not creep; above it the contact slides with the law (capped as
+    /// `implicit_friction` says). Default false: the defaults' numerics (and every shipped dataset) do not use it.
+    pub stick_friction: bool,
     /// Health: largest translational speed (m/s) before the run is declared diverged. Default 1e3 m/s.
     pub max_speed: f64,
     /// Health: largest angular speed (rad/s) before the run is declared diverged. Default 1e4 rad/s.
@@ -43,6 +48,7 @@ impl Default for IntegrationParams {
             fixed_step: None,
             gyroscopic: true,
             implicit_friction: true,
+            stick_friction: false,
             max_speed: 1e3,
             max_angular_speed: 1e4,
             max_energy: None,

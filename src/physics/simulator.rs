@@ -114,12 +114,13 @@ impl Simulator {
     fn eval_acc<L: ExternalLoads + ?Sized>(&mut self, loads: &mut L) {
         self.forces.clear();
         loads.apply(self.state.t, &self.state, &mut self.forces);
-        self.string.accumulate_forces_step(
+        self.string.accumulate_forces_with(
             self.state.t,
             &self.state.q,
             &self.state.v,
             self.params.gyroscopic,
             if self.params.implicit_friction { self.plan.dt } else { 0.0 },
+            self.params.stick_friction.then_some(self.plan.dt),
             &mut self.forces.f,
         );
         for ((a, f), im) in self.acc.iter_mut().zip(&self.forces.f).zip(&self.inv_mass) {

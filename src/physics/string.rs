@@ -1,6 +1,6 @@
 //! The assembled drill string: elements, boundary conditions, wellbore, fluid, and its force law.
 
-use super::contact::{ContactForce, ContactParams};
+use super::contact::{ContactForce, ContactParams, StickStep};
 use super::element::Element;
 use super::error::{PhysicsError, Result, spec_err};
 use super::fluid::{FluidCache, FluidModel, critical_damping, lateral_beam_stiffness};
@@ -582,6 +582,24 @@ impl DrillString {
     /// As [`DrillString::accumulate_forces`], with wall friction capped for step `h` (s)
     /// (see [`ContactParams::evaluate_implicit`]); `h = 0` gives the plain friction law. Used by the simulator.
     pub fn accumulate_forces_step(&self, t: f64, q: &[f64], v: &[f64], gyroscopic: bool, h: f64, f: &mut [f64]) {
+        self.accumulate_forces_with(t, q, v, gyroscopic, h, None, f)
+    }
+
+    /// As [`DrillString::accumulate_forces_step`]; with `stick = Some(h_s)` the wall contact has a true
+    /// stick state for a step of `h_s` s ([`ContactParams::evaluate_stick`]): each segment's fluid forces
+    /// are then added before its contact, which sees every other force on the segment. `None` is
+    /// `accumulate_forces_step` exactly (same operations in the same order).
+    #[allow(clippy::too_many_arguments)]
+    pub fn accumulate_forces_with(
+        &self,
+        t: f64,
+        q: &[f64],
+        v: &[f64],
+        gyroscopic: bool,
+        h: f64,
+        stick: Option<f64>,
+        f: &mut [f64],
+    ) {
         for it in &self.interfaces {
             let e = self.eval_interface(it, t, q, v);
             if let Some(i) = it.upper {
@@ -617,7 +635,39 @@ impl DrillString {
                 fs[3] -= h * vs[4];
                 fs[4] += h * vs[3];
             }
-            if let Some(w) = &self.well {
+            if let (Some(w), Some(h_s)) = (&self.well, stick) {
+                let h_over_m = h * (1.0 / s.mass + s.contact_radius * s.contact_radius / s.polar_inertia);
+                if let Some(fl) = &self.fluid_cache {
+                    let e = (qs[0] * qs[0] + qs[1] * qs[1]).sqrt();
+                    let d_min = (w.radius - s.outer_radius - e).max(0.0);
+                    let cd = fl.damping_ratio(d_min) * s.critical_lateral_damping;
+                    fs[0] -= cd * vs[0];
+                    fs[1] -= cd * vs[1];
+                    fs[2] -= fl.axial_drag_force(d_min) * s.drag_scale;
+                }
+                let step = StickStep {
+                    h: h_s,
+                    inv_mass: 1.0 / s.mass,
+                    inv_polar_inertia: 1.0 / s.polar_inertia,
+                    other: [fs[0], fs[1], fs[2], fs[5]],
+                };
+                let c = w.contact.evaluate_stick(
+                    qs[0],
+                    qs[1],
+                    vs[0],
+                    vs[1],
+                    vs[2],
+                    vs[5],
+                    s.contact_radius,
+                    s.clearance,
+                    h_over_m,
+                    &step,
+                );
+                fs[0] += c.fx;
+                fs[1] += c.fy;
+                fs[2] += c.fz;
+                fs[5] += c.torque;
+            } else if let Some(w) = &self.well {
                 let h_over_m = h * (1.0 / s.mass + s.contact_radius * s.contact_radius / s.polar_inertia);
                 let c = w.contact.evaluate_implicit(
                     qs[0],

@@ -183,6 +183,12 @@ fn automatic() -> IntegrationParams {
     IntegrationParams { output_rate: 200.0, ..Default::default() }
 }
 
+/// The automatic step with the true stick state of [`crate::physics::ContactParams::evaluate_stick`]
+/// (`stick_friction`, off by default).
+fn automatic_stick() -> IntegrationParams {
+    IntegrationParams { output_rate: 200.0, stick_friction: true, ..Default::default() }
+}
+
 /// The friction law's true static peak max_v F(1, v): with v_St = √2·v_brk (eq. 6.2) the Stribeck term peaks at
 /// v_brk at exactly F_brk − F_C, where tanh(v_brk/v_Coul) = tanh 10 falls short of 1 by 4e-9, so the peak is μ_s
 /// to 1e-8 (computed, not assumed).
@@ -206,7 +212,9 @@ fn p6_friction() -> StribeckFriction {
 /// Δτ = 2T_s(1 − f_rat), min = T_s(1 − 2(1 − f_rat)), period = Δτ/(k ω_TD) + π/ω_n.
 ///
 /// Numerics: the reference run uses the plain law at 5 µs ([`plain_law`]); the simulator's defaults
-/// ([`automatic`]) must give the same swing and peak within 3 % and the period within 6 %. The earlier damper form of the implicit friction,
+/// ([`automatic`]) must give the same swing and peak within 3 % and the period within 6 % (an integrator allowance:
+/// the default cap creeps while stuck); with the true stick state ([`automatic_stick`]) the automatic step is held to
+/// the reference's 3 % on all four figures. The earlier damper form of the implicit friction,
 /// g/(1 + g·h/m_eff), failed that: at the automatic step the BHA broke away at 0.21·W·r_c instead of 0.29 and
 /// then slid steadily without stick-slip. The
 /// regularised law creeps while "stuck" and breaks away on its rising branch: at v_brk 0.5 mm/s the breakaway
@@ -227,6 +235,7 @@ fn p6_lumped_bha_on_the_wall() {
     };
     let s = off_bottom(DrillString::builder().repeat(10, pipe).repeat(5, bha.clone()), top, friction, inc);
     let s_auto = s.clone();
+    let s_stick = s.clone();
     let n = s.n_segments();
     let rubbing: Vec<usize> = (10..n).collect();
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
@@ -306,10 +315,31 @@ fn p6_lumped_bha_on_the_wall() {
     assert!(a.period.is_finite(), "no stick-slip cycles at the automatic step");
     assert!(rel(a.max_torque - a.min_torque, exact.max_torque - exact.min_torque) < 0.03, "automatic step: swing");
     assert!(rel(a.max_torque, exact.max_torque) < 0.03, "automatic step: max torque");
-    // It creeps while stuck (the cap m_eff/h, not the law's slope, holds the stick), which shortens the
-    // period: −5.0 % measured. The 6 % is that measurement plus a margin, an integrator allowance and
-    // not a model tolerance (issue #22 item 5): removing the creep needs a true stick state, not done.
+    // It creeps while stuck (the cap m_eff/h, not the law's slope, holds the stick: the contact point
+    // slides at ≈ F·h/m_eff ≈ 0.6 mm/s under the holding force F ≈ μ_s·N), which shortens the period
+    // (−5.0 % measured). The 6 % is that measurement plus a margin: an integrator allowance of the
+    // default numerics, not a model tolerance. The stick run below removes the creep.
     assert!(rel(a.period, exact.period) < 0.06, "automatic step: period");
+    // With the true stick state (issue #22 item 5) the stuck contact is held at rest exactly until the
+    // load needs more than μ_s·N, so the automatic step integrates the same stick-slip model as the
+    // reference run and is held to the same model tolerance, 3 % on the period as on the swing: what is
+    // left is the model's own departure from the single-DOF oracle (the regularised law while sliding,
+    // the wall climb and the distributed pipe inertia), not the integrator's.
+    let k_run = run(s_stick, &rubbing, n - 1, omega_td, (22.0, 7.0), automatic_stick());
+    eprintln!(
+        "automatic step, true stick: swing {:.1}, min {:.1}, max {:.1} N·m, period {:.4} s ({:+.2} % vs exact)",
+        k_run.max_torque - k_run.min_torque,
+        k_run.min_torque,
+        k_run.max_torque,
+        k_run.period,
+        100.0 * (k_run.period / exact.period - 1.0)
+    );
+    assert!(k_run.period.is_finite(), "no stick-slip cycles with the stick state");
+    let k_swing = k_run.max_torque - k_run.min_torque;
+    assert!(rel(k_swing, exact.max_torque - exact.min_torque) < 0.03, "stick state: swing");
+    assert!(rel(k_run.max_torque, exact.max_torque) < 0.03, "stick state: max torque");
+    assert!(rel(k_run.min_torque, exact.min_torque) < 0.03, "stick state: min torque");
+    assert!(rel(k_run.period, exact.period) < 0.03, "stick state: period");
 }
 
 /// P6, case B (distributed, as P6 states it): 1000 m of 5-in pipe (20 × 50 m, contact radius 0.105 m, 3 mm
