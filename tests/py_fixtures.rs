@@ -1,10 +1,12 @@
 //! Recordings written by an independent writer: the Python `mcap` and
-//! `mcap-ros2-support` packages, via tests/py/write_mcap_fixtures.py.
+//! `mcap-ros2-support` packages, via tests/py/write_mcap_fixtures.py; and the rosbag2
+//! samples as that package decodes them, via tests/py/decode_rosbag2.py.
 //!
-//! `.ci/run` creates a venv, generates the fixtures into a temporary directory and
-//! exports `DRILLTWIN_PY_MCAP_FIXTURES=<dir>`; without that variable the test is
-//! skipped with a message (plain `cargo test` has no Python environment). Expected
-//! values are the script's closed-form formulas, recomputed here.
+//! `.ci/run` creates a venv, runs both scripts into a temporary directory and
+//! exports `DRILLTWIN_PY_MCAP_FIXTURES=<dir>`; without that variable the tests are
+//! skipped with a message (plain `cargo test` has no Python environment); with it, a
+//! missing fixture file fails the test. Expected values are the writer script's
+//! closed-form formulas, recomputed here, and the Python decoder's values.
 
 use std::f64::consts::TAU;
 use std::path::PathBuf;
@@ -165,4 +167,190 @@ fn python_writer_files_without_repeated_records_or_without_an_end_are_read() {
     check_values("json_died_mid_chunk", &rec, per_topic("/py/motor_current"));
     let hl = rec.series(SurfaceChannel::HookLoad).unwrap();
     assert_eq!(hl.value.len(), per_topic("/py/hook_load"));
+}
+
+/// The rosbag2 sample recordings (tests/data/mcap/rosbag2/, real recorder output), decoded by the
+/// ingest's CDR cursor and by `mcap-ros2-support` 0.6.0 (tests/py/decode_rosbag2.py, which builds
+/// its decoder from each channel's ros2msg schema text), compared value by value: integers and
+/// strings exactly, floats bit for bit (CDR carries the IEEE bits). Every message of every file is
+/// matched on topic, log time, publish time and sequence.
+///
+/// Coverage. The ingest's decoders (`Decoder`: std_msgs Float32/Float64, sensor_msgs Imu and
+/// JointState) handle none of the samples' schemas, and `Decoder::select` must refuse each of them
+/// (asserted, so none is misread as a number). What the samples do exercise is the CDR layer those
+/// decoders are built on: the encapsulation header, alignment counted from the byte after it,
+/// strings (u32 length including the NUL) and the primitives, here driven through
+/// `testing::cdr_walk` with each schema's field list typed in below from its ros2msg definition:
+/// `std_msgs/msg/String` (talker, wbag_0: 1,256 messages), `test_msgs/msg/Strings` (12 strings in a
+/// row, rewriter_b_0), `rcl_interfaces/msg/Log` (a u32 after four variable-length strings, the
+/// case a frame_id creates for Imu and JointState), `test_msgs/msg/BasicTypes` and its old-style
+/// name `test_msgs/BasicTypes` (every primitive width, 1 to 8 bytes, mostly zeros),
+/// `test_msgs/msg/Arrays` (fixed-size arrays of every primitive and of nested messages, with the
+/// extreme values: 127/−128, 65535, ±2^31, ±2^63, 2^64 − 1, ±3.1415, ±1.125; then an int32
+/// alignment check) and `test_msgs/msg/Empty`: 1,353 of the 1,360 messages.
+/// Not covered: `rcl_interfaces/msg/ParameterEvent` (7 messages; unbounded sequences of nested
+/// messages, each with its own u32 count): the cursor reads only f64 and string sequences
+/// (JointState) and has no schema-driven layout, so walking them would test a decoder the ingest
+/// does not have.
+#[test]
+fn rosbag2_samples_decode_like_mcap_ros2_support() {
+    use CdrPrim::*;
+    use drilltwin::recordings::decode::SelectError;
+    use drilltwin::recordings::testing::{CdrPrim, CdrValue, cdr_walk};
+    use std::collections::BTreeMap;
+
+    let Some(dir) = fixtures() else { return };
+    let path = dir.join("rosbag2_decoded.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!("{}: {e} (DRILLTWIN_PY_MCAP_FIXTURES is set: run tests/py/decode_rosbag2.py into it)", path.display())
+    });
+    let expect: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // the ROS 2 primitive types in the order of test_msgs/BasicTypes and test_msgs/Arrays
+    let prims: [(&str, CdrPrim); 14] = [
+        ("bool", Bool),
+        ("byte", U8),
+        ("char", U8),
+        ("float32", F32),
+        ("float64", F64),
+        ("int8", I8),
+        ("uint8", U8),
+        ("int16", I16),
+        ("uint16", U16),
+        ("int32", I32),
+        ("uint32", U32),
+        ("int64", I64),
+        ("uint64", U64),
+        ("string", Str),
+    ];
+    let basic_in = |prefix: &str| -> Vec<(String, CdrPrim)> {
+        prims[..13].iter().map(|(t, p)| (format!("{prefix}{t}_value"), *p)).collect()
+    };
+    let basic: Vec<(String, CdrPrim)> = basic_in("");
+    // test_msgs/Arrays: fixed-size arrays (no length prefix) of every primitive, of BasicTypes, of
+    // Constants (no fields: one placeholder byte each in CDR, read and not compared) and of Defaults
+    let fixed = |suffix: &str| -> Vec<(String, CdrPrim)> {
+        prims.iter().flat_map(|(t, p)| (0..3).map(move |i| (format!("{t}_values{suffix}.{i}"), *p))).collect()
+    };
+    let mut arrays = fixed("");
+    arrays.extend((0..3).flat_map(|i| basic_in(&format!("basic_types_values.{i}."))));
+    arrays.extend((0..3).map(|i| (format!("_constants_values.{i}"), U8)));
+    arrays.extend((0..3).flat_map(|i| basic_in(&format!("defaults_values.{i}."))));
+    arrays.extend(fixed("_default"));
+    arrays.push(("alignment_check".into(), I32));
+    let strings: Vec<(String, CdrPrim)> = ["string_value", "bounded_string_value"]
+        .iter()
+        .flat_map(|b| std::iter::once(b.to_string()).chain((1..=5).map(move |i| format!("{b}_default{i}"))))
+        .map(|n| (n, Str))
+        .collect();
+    let own = |v: &[(&str, CdrPrim)]| v.iter().map(|(n, p)| (n.to_string(), *p)).collect::<Vec<_>>();
+    let layouts: BTreeMap<&str, Vec<(String, CdrPrim)>> = BTreeMap::from([
+        ("std_msgs/msg/String", own(&[("data", Str)])),
+        ("test_msgs/msg/Strings", strings),
+        (
+            "rcl_interfaces/msg/Log",
+            own(&[
+                ("stamp.sec", I32),
+                ("stamp.nanosec", U32),
+                ("level", U8),
+                ("name", Str),
+                ("msg", Str),
+                ("file", Str),
+                ("function", Str),
+                ("line", U32),
+            ]),
+        ),
+        ("test_msgs/msg/BasicTypes", basic.clone()),
+        ("test_msgs/BasicTypes", basic),
+        ("test_msgs/msg/Arrays", arrays),
+        ("test_msgs/msg/Empty", vec![]),
+    ]);
+    let tagged = |v: &serde_json::Value| -> CdrValue {
+        let (k, x) = v.as_object().and_then(|o| o.iter().next()).unwrap();
+        match k.as_str() {
+            "bool" => CdrValue::Bool(x.as_bool().unwrap()),
+            "int" => CdrValue::Int(x.as_u64().map(i128::from).or(x.as_i64().map(i128::from)).unwrap()),
+            "f64_bits" => CdrValue::F64Bits(x.as_u64().unwrap()),
+            "str" => CdrValue::Str(x.as_str().unwrap().to_string()),
+            _ => panic!("unknown tag {k}"),
+        }
+    };
+    type Key = (String, u64, u64, u32);
+    let samples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap/rosbag2");
+    let files = expect["files"].as_object().unwrap();
+    assert_eq!(files.len(), 6, "decode_rosbag2.py decodes all six samples");
+    let (mut compared, mut uncovered) = (0usize, BTreeMap::<String, usize>::new());
+    for (name, messages) in files {
+        // Python's messages by (topic, log time, publish time, sequence), each with its schema and fields
+        let mut py: BTreeMap<Key, Vec<(String, Vec<(String, CdrValue)>)>> = BTreeMap::new();
+        for m in messages.as_array().unwrap() {
+            let key = (
+                m["topic"].as_str().unwrap().to_string(),
+                m["log_time"].as_u64().unwrap(),
+                m["publish_time"].as_u64().unwrap(),
+                m["sequence"].as_u64().unwrap() as u32,
+            );
+            let fields = m["fields"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|f| (f[0].as_str().unwrap().to_string(), tagged(&f[1])))
+                .collect();
+            py.entry(key).or_default().push((m["schema"].as_str().unwrap().to_string(), fields));
+        }
+        let mut ours: BTreeMap<Key, Vec<(String, Vec<(String, CdrValue)>)>> = BTreeMap::new();
+        let file = McapFile::open(&samples.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        file.for_each_message(|m| {
+            let schema = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+            assert_eq!(m.channel.message_encoding, "cdr", "{name} {}", m.channel.topic);
+            assert_eq!(
+                drilltwin::recordings::Decoder::select("cdr", &schema, "data"),
+                Err(SelectError::Unsupported),
+                "{name}: the ingest's decoders do not handle {schema}"
+            );
+            let key = (m.channel.topic.clone(), m.log_time_ns, m.publish_time_ns, m.sequence);
+            let fields = match layouts.get(schema.as_str()) {
+                Some(layout) => {
+                    let prims: Vec<CdrPrim> = layout.iter().map(|f| f.1).collect();
+                    let (values, (end, len)) =
+                        cdr_walk(m.data, &prims).unwrap_or_else(|e| panic!("{name} {schema} #{}: {e}", m.index));
+                    // only the padding to the next alignment may follow the last field
+                    assert!(len - end < 8, "{name} {schema} #{}: {} bytes after the last field", m.index, len - end);
+                    // placeholders (`_…`) are read, not compared: the Python decoder has no field for them
+                    layout.iter().map(|f| f.0.clone()).zip(values).filter(|(n, _)| !n.starts_with('_')).collect()
+                }
+                None => vec![],
+            };
+            ours.entry(key).or_default().push((schema, fields));
+            Ok(())
+        })
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(
+            ours.values().map(Vec::len).sum::<usize>(),
+            py.values().map(Vec::len).sum::<usize>(),
+            "{name}: message count"
+        );
+        assert_eq!(ours.keys().collect::<Vec<_>>(), py.keys().collect::<Vec<_>>(), "{name}: message keys");
+        for (key, mut mine) in ours {
+            let mut theirs = py.remove(&key).unwrap();
+            let order = |v: &(String, Vec<(String, CdrValue)>)| format!("{v:?}");
+            mine.sort_by_key(order);
+            for (schema, fields) in &mut theirs {
+                if !layouts.contains_key(schema.as_str()) {
+                    *uncovered.entry(schema.clone()).or_default() += 1;
+                    fields.clear();
+                }
+            }
+            theirs.sort_by_key(order);
+            assert_eq!(mine.len(), theirs.len(), "{name} {key:?}");
+            for ((s1, f1), (s2, f2)) in mine.iter().zip(&theirs) {
+                assert_eq!(s1, s2, "{name} {key:?}: schema");
+                assert_eq!(f1, f2, "{name} {key:?} {s1}: fields, ours vs mcap-ros2-support");
+                compared += usize::from(layouts.contains_key(s1.as_str()));
+            }
+        }
+    }
+    eprintln!("rosbag2 samples: {compared} messages compared field by field; not covered {uncovered:?}");
+    assert_eq!(compared, 1360 - 7, "all but ParameterEvent (7)");
+    let not_covered: Vec<&String> = uncovered.keys().collect();
+    assert_eq!(not_covered, ["rcl_interfaces/msg/ParameterEvent"]);
 }

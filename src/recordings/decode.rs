@@ -390,15 +390,16 @@ fn decode_json(data: &[u8], path: &[String]) -> Result<Sample, DecodeError> {
     Ok(Sample { value, header_stamp_ns: stamp })
 }
 
-/// Minimal CDR cursor over the body after the encapsulation header.
-struct Cdr<'a> {
+/// Minimal CDR cursor over the body after the encapsulation header (crate-visible for
+/// [`crate::recordings::testing::cdr_walk`], which compares it with an independent decoder).
+pub(crate) struct Cdr<'a> {
     body: &'a [u8],
     pos: usize,
     little: bool,
 }
 
 impl<'a> Cdr<'a> {
-    fn new(data: &'a [u8]) -> Result<Self, DecodeError> {
+    pub(crate) fn new(data: &'a [u8]) -> Result<Self, DecodeError> {
         if data.len() < 4 {
             return Err(DecodeError::Truncated { what: "encapsulation header", offset: 0, need: 4, len: data.len() });
         }
@@ -410,7 +411,7 @@ impl<'a> Cdr<'a> {
         Ok(Self { body: &data[4..], pos: 0, little })
     }
 
-    fn take(&mut self, n: usize, align: usize, what: &'static str) -> Result<&'a [u8], DecodeError> {
+    pub(crate) fn take(&mut self, n: usize, align: usize, what: &'static str) -> Result<&'a [u8], DecodeError> {
         let start = self.pos.div_ceil(align) * align;
         let end = start.checked_add(n).filter(|&e| e <= self.body.len()).ok_or(DecodeError::Truncated {
             what,
@@ -422,7 +423,7 @@ impl<'a> Cdr<'a> {
         Ok(&self.body[start..end])
     }
 
-    fn u32(&mut self, what: &'static str) -> Result<u32, DecodeError> {
+    pub(crate) fn u32(&mut self, what: &'static str) -> Result<u32, DecodeError> {
         let b: [u8; 4] = self.take(4, 4, what)?.try_into().map_err(|_| DecodeError::Truncated {
             what,
             offset: self.pos,
@@ -432,11 +433,11 @@ impl<'a> Cdr<'a> {
         Ok(if self.little { u32::from_le_bytes(b) } else { u32::from_be_bytes(b) })
     }
 
-    fn f32(&mut self, what: &'static str) -> Result<f32, DecodeError> {
+    pub(crate) fn f32(&mut self, what: &'static str) -> Result<f32, DecodeError> {
         Ok(f32::from_bits(self.u32(what)?))
     }
 
-    fn f64(&mut self, what: &'static str) -> Result<f64, DecodeError> {
+    pub(crate) fn f64(&mut self, what: &'static str) -> Result<f64, DecodeError> {
         let b: [u8; 8] = self.take(8, 8, what)?.try_into().map_err(|_| DecodeError::Truncated {
             what,
             offset: self.pos,
@@ -459,8 +460,18 @@ impl<'a> Cdr<'a> {
         self.take(bytes, 8, "f64 sequence").map(|_| ())
     }
 
+    /// Whether the payload is little endian (encapsulation `00 01`).
+    pub(crate) fn little(&self) -> bool {
+        self.little
+    }
+
+    /// (offset after the last field read, body length), both counted after the header.
+    pub(crate) fn position(&self) -> (usize, usize) {
+        (self.pos, self.body.len())
+    }
+
     /// String bytes without the trailing NUL.
-    fn string(&mut self, what: &'static str) -> Result<&'a [u8], DecodeError> {
+    pub(crate) fn string(&mut self, what: &'static str) -> Result<&'a [u8], DecodeError> {
         let n = self.u32(what)? as usize;
         let b = self.take(n, 1, what)?;
         Ok(b.strip_suffix(&[0]).unwrap_or(b))

@@ -243,3 +243,69 @@ pub fn write_mcap(channels: &[TestChannel], layout: Layout) -> Vec<u8> {
     w.finish().expect("finish");
     w.into_inner().into_inner()
 }
+
+/// A ROS 2 primitive field type, for [`cdr_walk`]. `byte` and `char` are `U8` in ROS 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CdrPrim {
+    Bool,
+    U8,
+    I8,
+    U16,
+    I16,
+    U32,
+    I32,
+    U64,
+    I64,
+    F32,
+    F64,
+    Str,
+}
+
+/// A value read by [`cdr_walk`]: integers widened, floats as the bits of the f64 they decode to
+/// (a float32 widened exactly), strings without the trailing NUL.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CdrValue {
+    Bool(bool),
+    Int(i128),
+    F64Bits(u64),
+    Str(String),
+}
+
+/// Reads the flat field list `layout` from a CDR payload with the ingest's own CDR cursor
+/// (`decode::Cdr`: encapsulation header, alignment relative to the byte after it, string length
+/// including the NUL), so that its primitives can be compared with an independent decoder on
+/// other recorders' messages. Returns the values and (offset after the last field, body length).
+/// The 1-, 2- and 8-byte integers are read here with the cursor's `take` and byte order; `u32`,
+/// `f32`, `f64` and strings are the cursor's own readers, used by the production decoders.
+pub fn cdr_walk(data: &[u8], layout: &[CdrPrim]) -> Result<(Vec<CdrValue>, (usize, usize)), super::DecodeError> {
+    use super::decode::Cdr;
+    let mut c = Cdr::new(data)?;
+    let mut out = Vec::with_capacity(layout.len());
+    fn uint(c: &mut Cdr<'_>, n: usize) -> Result<u64, super::DecodeError> {
+        let little = c.little();
+        let b = c.take(n, n, "integer")?;
+        let mut v = 0u64;
+        for i in 0..n {
+            let byte = if little { b[n - 1 - i] } else { b[i] };
+            v = (v << 8) | byte as u64;
+        }
+        Ok(v)
+    }
+    for p in layout {
+        out.push(match p {
+            CdrPrim::Bool => CdrValue::Bool(uint(&mut c, 1)? != 0),
+            CdrPrim::U8 => CdrValue::Int(uint(&mut c, 1)? as i128),
+            CdrPrim::I8 => CdrValue::Int(uint(&mut c, 1)? as u8 as i8 as i128),
+            CdrPrim::U16 => CdrValue::Int(uint(&mut c, 2)? as i128),
+            CdrPrim::I16 => CdrValue::Int(uint(&mut c, 2)? as u16 as i16 as i128),
+            CdrPrim::U32 => CdrValue::Int(c.u32("u32")? as i128),
+            CdrPrim::I32 => CdrValue::Int(c.u32("i32")? as i32 as i128),
+            CdrPrim::U64 => CdrValue::Int(uint(&mut c, 8)? as i128),
+            CdrPrim::I64 => CdrValue::Int(uint(&mut c, 8)? as i64 as i128),
+            CdrPrim::F32 => CdrValue::F64Bits((c.f32("f32")? as f64).to_bits()),
+            CdrPrim::F64 => CdrValue::F64Bits(c.f64("f64")?.to_bits()),
+            CdrPrim::Str => CdrValue::Str(String::from_utf8_lossy(c.string("string")?).into_owned()),
+        });
+    }
+    Ok((out, c.position()))
+}
