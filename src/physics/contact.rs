@@ -270,13 +270,18 @@ mod tests {
     /// one too; a moment needing more than μ_s·N gets the sliding law instead.
     #[test]
     fn stick_state_holds_the_contact_point_and_breaks_away_above_static_friction() {
-        let friction =
-            StribeckFriction { static_coefficient: 0.3, kinetic_coefficient: 0.2, breakaway_velocity: 1e-3, viscous: 0.0 };
+        let friction = StribeckFriction {
+            static_coefficient: 0.3,
+            kinetic_coefficient: 0.2,
+            breakaway_velocity: 1e-3,
+            viscous: 0.0,
+        };
         let c = ContactParams { stiffness: 1e6, damping: 0.0, friction };
         let (m, j, r_c, clearance) = (100.0, 0.5, 0.1, 0.01);
         let x = 0.011; // 1 mm into the wall on +x: N = 1000 N, e_t = +y
         let hold = |moment: f64, fy: f64, fz: f64| {
-            let step = StickStep { h: 1e-4, inv_mass: 1.0 / m, inv_polar_inertia: 1.0 / j, other: [0.0, fy, fz, moment] };
+            let step =
+                StickStep { h: 1e-4, inv_mass: 1.0 / m, inv_polar_inertia: 1.0 / j, other: [0.0, fy, fz, moment] };
             let f = c.evaluate_stick(x, 0.0, 0.0, 0.0, 0.0, 0.0, r_c, clearance, 0.0, &step);
             let ft = f.fy; // tangential friction (e_t = +y)
             let a_t = (fy + ft) / m + r_c * (moment + f.torque) / j;
