@@ -275,13 +275,15 @@ fn rosbag2_samples_decode_like_mcap_ros2_support() {
         }
     };
     type Key = (String, u64, u64, u32);
+    /// Per message key: (schema, named field values) of each message with that key.
+    type ByKey = BTreeMap<Key, Vec<(String, Vec<(String, CdrValue)>)>>;
     let samples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap/rosbag2");
     let files = expect["files"].as_object().unwrap();
     assert_eq!(files.len(), 6, "decode_rosbag2.py decodes all six samples");
     let (mut compared, mut uncovered) = (0usize, BTreeMap::<String, usize>::new());
     for (name, messages) in files {
         // Python's messages by (topic, log time, publish time, sequence), each with its schema and fields
-        let mut py: BTreeMap<Key, Vec<(String, Vec<(String, CdrValue)>)>> = BTreeMap::new();
+        let mut py = ByKey::new();
         for m in messages.as_array().unwrap() {
             let key = (
                 m["topic"].as_str().unwrap().to_string(),
@@ -297,7 +299,7 @@ fn rosbag2_samples_decode_like_mcap_ros2_support() {
                 .collect();
             py.entry(key).or_default().push((m["schema"].as_str().unwrap().to_string(), fields));
         }
-        let mut ours: BTreeMap<Key, Vec<(String, Vec<(String, CdrValue)>)>> = BTreeMap::new();
+        let mut ours = ByKey::new();
         let file = McapFile::open(&samples.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         file.for_each_message(|m| {
             let schema = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
