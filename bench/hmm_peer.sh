@@ -10,11 +10,9 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 manifest="${1:-${HMM_BENCH_MANIFEST:-$here/../Cargo.toml}}"
 venv="$here/.venv"
-if [ ! -x "$venv/bin/python" ]; then
-    python3.11 -m venv "$venv"
-    "$venv/bin/pip" install --quiet --upgrade pip
-    "$venv/bin/pip" install --quiet numpy "hmmlearn==0.3.3"
-fi
+# shellcheck source=bench/venv.sh
+. "$here/venv.sh"
+bench_venv "$venv" numpy==2.2.6 hmmlearn==0.3.3
 # Single-threaded on both sides: no BLAS/OpenMP threads for numpy/scipy.
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 RAYON_NUM_THREADS=1
 exec "$venv/bin/python" "$here/hmm_peer.py" --manifest "$manifest" "${@:2}"

@@ -14,10 +14,9 @@ ENCODING="${MCAP_BENCH_ENCODING:-json}"
 FILE="${MCAP_BENCH_FILE:-$HERE/.data/bench_${ENCODING}_zstd_${N}.mcap}"
 VENV="$HERE/.venv"
 
-if [ ! -x "$VENV/bin/python" ]; then
-  python3.11 -m venv "$VENV"
-  "$VENV/bin/pip" install --quiet mcap zstandard lz4
-fi
+# shellcheck source=bench/venv.sh
+. "$HERE/venv.sh"
+bench_venv "$VENV" mcap==1.6.0 zstandard==0.26.0 lz4==4.4.5
 PY="$VENV/bin/python"
 mkdir -p "$(dirname "$FILE")"
 if [ ! -s "$FILE" ]; then

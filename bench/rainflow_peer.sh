@@ -11,11 +11,9 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 manifest="${1:-${RAINFLOW_MANIFEST:-$here/../Cargo.toml}}"
 venv="${RAINFLOW_VENV:-$here/.venv}"
-if [ ! -x "$venv/bin/python" ]; then
-  python3.11 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --upgrade pip
-  "$venv/bin/pip" install --quiet numpy rainflow fatpack
-fi
+# shellcheck source=bench/venv.sh
+. "$here/venv.sh"
+bench_venv "$venv" numpy==2.2.6 rainflow==3.3.0 fatpack==0.7.8
 cargo="${RAINFLOW_CARGO:-cargo}"
 $cargo build --quiet --release --example rainflow_throughput --manifest-path "$manifest"
 exec "$venv/bin/python" "$here/rainflow_peer.py" --manifest "$manifest" --cargo "$cargo" \

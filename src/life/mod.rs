@@ -32,4 +32,4 @@ pub use prognosis::{
     component_prognosis, damage_by_label, damage_percentiles, expected_damage, remaining_life_h,
 };
 pub use rates::{DamageRateTable, RateStats};
-pub use sequence::{LabelHistory, sequence_damage};
+pub use sequence::{LabelHistory, sequence_damage, sequence_segments};

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 use crate::fatigue::{DamageModel, RainflowCounter, RainflowParams};
 
-use super::{LifeError, Result};
+use super::{ClassifiedWindow, DamageRateTable, LifeError, Result, UnknownPolicy};
 
 /// A representative stress history of one label at one location.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,6 +22,54 @@ pub struct LabelHistory<'a> {
     pub stress_pa: &'a [f64],
     /// Their sample rate (Hz).
     pub sample_rate_hz: f64,
+}
+
+/// The classified order of a batch as (label, duration in s) segments for [`sequence_damage`]:
+/// consecutive windows of one label merge into one segment. A window classified `unknown`
+/// (`ClassifiedWindow::label` = `None`) takes the label `policy` gives it: `AsLabel(l)` gives `l`;
+/// `Posterior` the label of its largest posterior (the first on ties), `posterior_labels` naming
+/// the posterior's entries; `Conservative` the label with the largest mean damage rate at
+/// `location` in `table`.
+pub fn sequence_segments(
+    windows: &[ClassifiedWindow],
+    policy: &UnknownPolicy,
+    posterior_labels: &[String],
+    table: &DamageRateTable,
+    location: &str,
+) -> Result<Vec<(String, f64)>> {
+    let most_damaging = || {
+        table
+            .labels()
+            .iter()
+            .filter_map(|l| table.get(l, location).ok().map(|s| (l, s.mean_per_h)))
+            .fold(None::<(&String, f64)>, |acc, (l, r)| match acc {
+                Some((_, best)) if best >= r => acc,
+                _ => Some((l, r)),
+            })
+            .map(|(l, _)| l.clone())
+            .ok_or_else(|| LifeError::MissingRate { label: "any label".into(), location: location.to_string() })
+    };
+    let mut segments: Vec<(String, f64)> = Vec::new();
+    for w in windows {
+        let label = match &w.label {
+            Some(l) => l.clone(),
+            None => match policy {
+                UnknownPolicy::AsLabel(l) => l.clone(),
+                UnknownPolicy::Posterior => {
+                    let k = (0..w.posterior.len())
+                        .max_by(|&a, &b| w.posterior[a].total_cmp(&w.posterior[b]).then(b.cmp(&a)))
+                        .unwrap_or(0);
+                    posterior_labels.get(k).cloned().unwrap_or_default()
+                }
+                UnknownPolicy::Conservative => most_damaging()?,
+            },
+        };
+        match segments.last_mut() {
+            Some((l, d)) if *l == label => *d += w.duration_s,
+            _ => segments.push((label, w.duration_s)),
+        }
+    }
+    Ok(segments)
 }
 
 /// Damage of the concatenation of `segments` (label, duration in s): each
@@ -72,6 +120,40 @@ pub fn sequence_damage(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn window(label: Option<&str>, duration_s: f64, posterior: Vec<f64>) -> ClassifiedWindow {
+        ClassifiedWindow { duration_s, label: label.map(str::to_string), posterior }
+    }
+
+    /// Two labels at `x`: normal 1e-6/h, whirl_high 1e-3/h (the conservative choice).
+    fn rates() -> DamageRateTable {
+        let mut t = DamageRateTable::new(vec!["normal".into(), "whirl_high".into()]);
+        t.insert("normal", "x", crate::life::RateStats::from_runs(vec![1e-6]).unwrap()).unwrap();
+        t.insert("whirl_high", "x", crate::life::RateStats::from_runs(vec![1e-3]).unwrap()).unwrap();
+        t
+    }
+
+    #[test]
+    fn segments_merge_runs_of_one_label_and_resolve_unknowns_by_the_policy() {
+        let labels = vec!["normal".to_string(), "whirl_high".to_string()];
+        let ws = [
+            window(Some("normal"), 2.0, vec![0.9, 0.1]),
+            window(Some("normal"), 2.0, vec![0.8, 0.2]),
+            window(None, 1.0, vec![0.7, 0.3]),
+            window(Some("whirl_high"), 3.0, vec![0.1, 0.9]),
+        ];
+        let seg = |p: UnknownPolicy| sequence_segments(&ws, &p, &labels, &rates(), "x").unwrap();
+        let owned = |v: &[(&str, f64)]| v.iter().map(|(l, d)| (l.to_string(), *d)).collect::<Vec<_>>();
+        // By hand: normal 2 + 2 s, then the unknown window, then whirl_high 3 s.
+        assert_eq!(seg(UnknownPolicy::AsLabel("normal".into())), owned(&[("normal", 5.0), ("whirl_high", 3.0)]));
+        // Its largest posterior (0.7) is normal's.
+        assert_eq!(seg(UnknownPolicy::Posterior), owned(&[("normal", 5.0), ("whirl_high", 3.0)]));
+        // The largest rate at `x` is whirl_high's: the unknown second joins the whirl segment.
+        assert_eq!(seg(UnknownPolicy::Conservative), owned(&[("normal", 4.0), ("whirl_high", 4.0)]));
+        let empty = DamageRateTable::new(vec![]);
+        assert!(sequence_segments(&ws, &UnknownPolicy::Conservative, &labels, &empty, "x").is_err());
+    }
+
     use crate::fatigue::{MeanStress, MeanStressMethod, SnCurve, StressMeasure};
 
     fn model() -> DamageModel {

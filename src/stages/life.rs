@@ -30,7 +30,7 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
 use crate::life::{
     ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeParams, RateStats, UnknownPolicy,
-    component_prognosis, damage_by_label, damage_percentiles, expected_damage, sequence_damage,
+    component_prognosis, damage_by_label, damage_percentiles, expected_damage, sequence_damage, sequence_segments,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -812,36 +812,16 @@ impl LifeStage {
         let loc = set.locations.get(location).ok_or_else(|| {
             format!("location `{location}` is not in {} (needed for sequence_aware)", set.file.display())
         })?;
-        let max_label = db
-            .table
-            .labels()
+        let cw: Vec<ClassifiedWindow> = windows
             .iter()
-            .filter_map(|l| db.table.get(l, location).ok().map(|s| (l, s.mean_per_h)))
-            .fold(None::<(&String, f64)>, |acc, (l, r)| match acc {
-                Some((_, best)) if best >= r => acc,
-                _ => Some((l, r)),
+            .map(|w| ClassifiedWindow {
+                duration_s: w.weight_s,
+                label: w.label.clone(),
+                posterior: w.posteriors.clone(),
             })
-            .map(|(l, _)| l.clone());
-        let mut segments: Vec<(String, f64)> = Vec::new();
-        for w in windows {
-            let label = match &w.label {
-                Some(l) => l.clone(),
-                None => match &self.params.unknown {
-                    UnknownPolicy::AsLabel(l) => l.clone(),
-                    UnknownPolicy::Posterior => {
-                        let k = (0..w.posteriors.len())
-                            .max_by(|&a, &b| w.posteriors[a].total_cmp(&w.posteriors[b]).then(b.cmp(&a)))
-                            .unwrap_or(0);
-                        db.model_labels.get(k).cloned().unwrap_or_default()
-                    }
-                    _ => max_label.clone().ok_or_else(|| format!("no damage rates at `{location}`"))?,
-                },
-            };
-            match segments.last_mut() {
-                Some((l, d)) if *l == label => *d += w.weight_s,
-                _ => segments.push((label, w.weight_s)),
-            }
-        }
+            .collect();
+        let segments = sequence_segments(&cw, &self.params.unknown, db.model_labels, db.table, location)
+            .map_err(|e| e.to_string())?;
         let mut hist = BTreeMap::new();
         for (label, _) in &segments {
             let (s, rate) = db
