@@ -137,30 +137,69 @@ impl ContactParams {
         clearance: f64,
         h_over_m: f64,
     ) -> ContactForce {
+        let Some(w) = self.wall_frame(x, y, vx, vy, clearance) else {
+            return ContactForce::default();
+        };
+        let vt = w.slip(vx, vy, spin, r_c);
+        let s = (vt * vt + vz * vz).sqrt();
+        let g0 = self.friction.force_over_speed(w.normal, s);
+        let g = if h_over_m > 0.0 { g0.min(1.0 / h_over_m) } else { g0 };
+        w.force(-g * vt, -g * vz, r_c)
+    }
+
+    /// The contact frame at lateral position (x, y) and velocity (vx, vy), with the normal force;
+    /// `None` while the segment is clear of the wall.
+    #[inline]
+    fn wall_frame(&self, x: f64, y: f64, vx: f64, vy: f64, clearance: f64) -> Option<WallFrame> {
         let r2 = x * x + y * y;
         if r2 <= clearance * clearance {
-            return ContactForce::default();
+            return None;
         }
         let r = r2.sqrt();
         let (erx, ery) = (x / r, y / r);
-        let pen = r - clearance;
+        let penetration = r - clearance;
         let vr = vx * erx + vy * ery;
-        let n = (self.stiffness * pen + self.damping * vr).max(0.0);
-        // tangential unit vector e_t = z × e_r = (−e_ry, e_rx)
-        let (etx, ety) = (-ery, erx);
-        let vt = vx * etx + vy * ety + spin * r_c;
-        let s = (vt * vt + vz * vz).sqrt();
-        let g0 = self.friction.force_over_speed(n, s);
-        let g = if h_over_m > 0.0 { g0.min(1.0 / h_over_m) } else { g0 };
-        let ft = -g * vt;
-        let fz = -g * vz;
+        let normal = (self.stiffness * penetration + self.damping * vr).max(0.0);
+        Some(WallFrame { normal, er: (erx, ery), penetration })
+    }
+}
+
+/// Where a segment touches the wall: the outward radial unit vector e_r, the penetration and the
+/// normal force. The tangential unit vector is e_t = z × e_r = (−e_ry, e_rx).
+struct WallFrame {
+    normal: f64,
+    er: (f64, f64),
+    penetration: f64,
+}
+
+impl WallFrame {
+    /// e_t.
+    #[inline]
+    fn tangent(&self) -> (f64, f64) {
+        (-self.er.1, self.er.0)
+    }
+
+    /// Tangential slip of the contact point: the segment's tangential velocity plus its spin
+    /// times the contact radius `r_c`.
+    #[inline]
+    fn slip(&self, vx: f64, vy: f64, spin: f64, r_c: f64) -> f64 {
+        let (etx, ety) = self.tangent();
+        vx * etx + vy * ety + spin * r_c
+    }
+
+    /// The contact force with tangential friction `ft` and axial friction `fz` (N).
+    #[inline]
+    fn force(&self, ft: f64, fz: f64, r_c: f64) -> ContactForce {
+        let (erx, ery) = self.er;
+        let (etx, ety) = self.tangent();
+        let n = self.normal;
         ContactForce {
             normal: n,
             fx: -n * erx + ft * etx,
             fy: -n * ery + ft * ety,
             fz,
             torque: ft * r_c,
-            penetration: pen,
+            penetration: self.penetration,
         }
     }
 }
@@ -206,17 +245,12 @@ impl ContactParams {
         h_over_m: f64,
         step: &StickStep,
     ) -> ContactForce {
-        let r2 = x * x + y * y;
-        if r2 <= clearance * clearance {
+        let Some(w) = self.wall_frame(x, y, vx, vy, clearance) else {
             return ContactForce::default();
-        }
-        let r = r2.sqrt();
-        let (erx, ery) = (x / r, y / r);
-        let pen = r - clearance;
-        let vr = vx * erx + vy * ery;
-        let n = (self.stiffness * pen + self.damping * vr).max(0.0);
-        let (etx, ety) = (-ery, erx);
-        let vt = vx * etx + vy * ety + spin * r_c;
+        };
+        let n = w.normal;
+        let (etx, ety) = w.tangent();
+        let vt = w.slip(vx, vy, spin, r_c);
         let [ox, oy, oz, om] = step.other;
         let at = (ox * etx + oy * ety) * step.inv_mass + r_c * om * step.inv_polar_inertia;
         let az = oz * step.inv_mass;
@@ -230,14 +264,7 @@ impl ContactParams {
             let g = if h_over_m > 0.0 { g0.min(1.0 / h_over_m) } else { g0 };
             (-g * vt, -g * vz)
         };
-        ContactForce {
-            normal: n,
-            fx: -n * erx + ft * etx,
-            fy: -n * ery + ft * ety,
-            fz,
-            torque: ft * r_c,
-            penetration: pen,
-        }
+        w.force(ft, fz, r_c)
     }
 }
 
