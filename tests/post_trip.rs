@@ -14,7 +14,7 @@ use drilltwin::evaluate::VIBRATION_LABELS;
 use drilltwin::features::STANDARD_CHANNELS;
 use drilltwin::pipeline::{self, RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline};
 use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap};
-use drilltwin::stages::fatigue::{damage_rates_schema, run_damage_schema, stress_history_schema};
+use drilltwin::stages::fatigue::tables::{damage_rates_table, run_damage_table, stress_history_table};
 use rand::{RngExt, SeedableRng};
 
 use crate::util::{Workdir, tree_bytes};
@@ -106,9 +106,9 @@ fn batch_of(
 fn write_database(out: &Path, scale: f64) {
     let rate = |l: usize, loc: &str| rate(l, loc) * scale;
     let prov = || Provenance::new("fatigue", serde_json::json!({}), vec![]);
-    let rs = damage_rates_schema();
-    let ds = run_damage_schema();
-    let hs = stress_history_schema();
+    let rs = damage_rates_table().schema();
+    let ds = run_damage_table().schema();
+    let hs = stress_history_table().schema();
     let mut wr = DatasetWriter::create(out, "damage_rates", rs.clone(), &["label"], prov()).unwrap();
     let mut wd = DatasetWriter::create(out, "run_damage", ds.clone(), &["label"], prov()).unwrap();
     let mut wh = DatasetWriter::create(out, "stress_history", hs.clone(), &["label"], prov()).unwrap();

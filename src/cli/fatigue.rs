@@ -10,21 +10,20 @@ mod load_file;
 
 use anyhow::{Context, bail};
 use serde::de::DeserializeOwned;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use drilltwin::dataset::hash::file_sha256;
 use drilltwin::dataset::{DatasetWriter, InputRef, Provenance};
 use drilltwin::fatigue::{
-    FatigueError, LoadHistory, SnCurveSpec, StressMeasure, StressUnit, TailRule, scientific, significant,
+    ClassesConfig, DurationConvention, EquivalentMethod, FatigueError, FindleyConfig, Location, LocationConfig,
+    Residue, RunResult, SnCurveSpec, StressMeasure, StressUnit, TailRule, scientific, significant,
 };
 use drilltwin::pipeline::{OutputLock, TomlSource};
-use drilltwin::stages::fatigue::{
-    Assessment, ClassesConfig, EquivalentMethod, FindleyConfig, LOAD_COLUMNS, Location, LocationConfig, LocationSet,
-    RunResult, cycles_batch, cycles_schema, location_error, parse_location_configs, rainflow_matrix_batch,
-    rainflow_matrix_schema, run_damage_batch, run_damage_schema, settings_batch, settings_schema,
+use drilltwin::stages::fatigue::tables::{
+    SettingsRow, cycles_table, matrix_rows, rainflow_matrix_table, run_damage_rows, run_damage_table, settings_table,
 };
+use drilltwin::stages::fatigue::{LOAD_COLUMNS, location_error, parse_location_configs, setting_error};
 
 use super::Global;
 use super::stage::{PipelineArg, run_stage};
@@ -351,26 +350,7 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
             for (slot, col) in loads.iter_mut().zip(&args.load_columns) {
                 *slot = pick(table.column(col)?);
             }
-            let history = LoadHistory {
-                bending_x: &loads[0],
-                bending_y: &loads[1],
-                shear_x: &loads[2],
-                shear_y: &loads[3],
-                axial: &loads[4],
-                torque: &loads[5],
-            };
-            let (sigma, tau) = loc.stresses(&history).map_err(at_row)?;
-            let assessment: Assessment = loc.assess(&sigma, &tau).map_err(at_row)?;
-            RunResult {
-                run_id,
-                location: loc.name.clone(),
-                t,
-                sigma,
-                tau,
-                assessment,
-                duration_s,
-                equivalent_method: loc.config.equivalent.name(),
-            }
+            loc.assess_loads(&loads).map_err(at_row)?.into_run(run_id, &loc, t, duration_s)
         }
     };
     // Loads: the counted history exists only now (column histories were checked before counting).
@@ -378,16 +358,14 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         Some(_) => Vec::new(),
         None => loc.plausibility(&result.assessment.sigma_eq, result.assessment.max_range(), display_unit),
     };
-    let set = LocationSet {
-        file: source_file.clone().unwrap_or_else(|| PathBuf::from("<flags>")),
-        locations: BTreeMap::from([(loc.name.clone(), loc.clone())]),
-    };
     // Every output is built before anything is written: a failure leaves no partial dataset.
+    let matrix = matrix_rows(&result, &loc).map_err(anyhow::Error::from_boxed)?;
+    let settings = [SettingsRow { location: loc.clone(), history_unit, equivalent_method: result.equivalent_method }];
     let batches = [
-        cycles_batch(&result)?,
-        run_damage_batch(&[&result], &set)?,
-        rainflow_matrix_batch(&result, &loc).map_err(anyhow::Error::from_boxed)?,
-        settings_batch(&[(&loc, history_unit, result.equivalent_method)])?,
+        cycles_table().batch(&result)?,
+        run_damage_table().batch(&run_damage_rows(&[&result], |_| &loc))?,
+        rainflow_matrix_table().batch(&matrix)?,
+        settings_table().batch(&settings)?,
     ];
     write_outputs(global, &args, &input, source_file.as_deref(), &loc, batches)?;
     if !global.quiet {
@@ -540,7 +518,8 @@ fn location(args: &UserArgs, history_unit: StressUnit) -> anyhow::Result<(Locati
     } else {
         Location::new(&name, config)
     };
-    let loc = checked.map_err(|(keys, message)| {
+    let loc = checked.map_err(|e| {
+        let (keys, message) = setting_error(e);
         let flag = KEY_FLAGS.iter().find(|(k, _)| keys.first() == Some(k)).map(|(_, f)| format!(" (flag: {f})"));
         let flag = flag.unwrap_or_default();
         match &source {
@@ -668,8 +647,8 @@ fn print_summary(
     let rate = r.damage_per_h();
     _ = writeln!(o, "input       {} — {what} ({})", input.display(), table.describe());
     let convention = match loc.config.duration {
-        drilltwin::stages::fatigue::DurationConvention::Samples => "samples × mean spacing",
-        drilltwin::stages::fatigue::DurationConvention::Span => "t_last − t_first",
+        DurationConvention::Samples => "samples × mean spacing",
+        DurationConvention::Span => "t_last − t_first",
     };
     _ = writeln!(o, "samples     {} over {:.6} s (duration = {convention})", r.t.len(), r.duration_s);
     let from = match source_file {
@@ -681,15 +660,11 @@ fn print_summary(
     let su = loc.config.ultimate_strength_pa.map(|s| format!(", S_ut = {}", f(s))).unwrap_or_default();
     let sy = loc.config.yield_strength_pa.map(|s| format!(", S_y = {}", f(s))).unwrap_or_default();
     _ = writeln!(o, "mean stress {}{su}{sy}", loc.config.mean_stress.name());
-    let counting = match loc.config.counting {
-        drilltwin::fatigue::CountingMode::Astm => "astm",
-        drilltwin::fatigue::CountingMode::FourPoint => "four_point",
-        drilltwin::fatigue::CountingMode::Closed => "closed",
-    };
+    let counting = loc.config.counting.name();
     let residue = match loc.residue() {
-        drilltwin::fatigue::Residue::Half => "half (each unclosed range is a half cycle)",
-        drilltwin::fatigue::Residue::Ignore => "ignore (only closed loops count)",
-        drilltwin::fatigue::Residue::Repeat => "repeat (history repeated once: the residue closes into full cycles)",
+        Residue::Half => "half (each unclosed range is a half cycle)",
+        Residue::Ignore => "ignore (only closed loops count)",
+        Residue::Repeat => "repeat (history repeated once: the residue closes into full cycles)",
     };
     let gate = if loc.rainflow.gate > 0.0 { f(loc.rainflow.gate) } else { "none".into() };
     _ = writeln!(o, "counting    {counting}, residue {residue}, hysteresis {gate}");
@@ -759,7 +734,12 @@ fn write_outputs(
         inputs.push(InputRef { name: format!("file:{}", f.display()), content_hash: file_sha256(f)? });
     }
     let prov = Provenance::new("fatigue", config, inputs);
-    let schemas = [cycles_schema(), run_damage_schema(), rainflow_matrix_schema(), settings_schema()];
+    let schemas = [
+        cycles_table().schema(),
+        run_damage_table().schema(),
+        rainflow_matrix_table().schema(),
+        settings_table().schema(),
+    ];
     let names = [&args.cycles_dataset, &args.damage_dataset, &args.matrix_dataset, &args.settings_dataset];
     for ((name, schema), batch) in names.iter().zip(schemas).zip(batches) {
         let mut w = DatasetWriter::create(&global.out, name, schema, &[], prov.clone())?;

@@ -77,10 +77,56 @@ pub enum FatigueError {
         /// The limiting strength \[Pa\].
         limit_pa: f64,
     },
+    /// A setting of a monitored location is invalid ([`Location::new`](super::Location::new)).
+    #[error("{}", setting_message(key, message))]
+    InvalidSetting {
+        /// Dotted key path relative to the location's table (e.g. `["nominal", "outer_diameter_m"]`);
+        /// empty when the table as a whole is wrong.
+        key: Vec<&'static str>,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// A sample time is NaN or infinite.
+    #[error("t_s sample {index} is {value}")]
+    NonFiniteTime {
+        /// Index of the sample.
+        index: usize,
+        /// Its time.
+        value: f64,
+    },
+    /// Sample times do not increase.
+    #[error("t_s is not increasing at sample {index} ({value} after {previous}); rows of a run must be in time order")]
+    TimeNotIncreasing {
+        /// Index of the sample that is not later than the one before.
+        index: usize,
+        /// Its time \[s\].
+        value: f64,
+        /// The time of the sample before \[s\].
+        previous: f64,
+    },
+    /// A history too short to have a duration.
+    #[error("needs at least 2 samples, got {found}")]
+    TooFewSamples {
+        /// Number of samples given.
+        found: usize,
+    },
+    /// An error at a sample, with the sample's time.
+    #[error("{error} (t_s = {time_s})")]
+    AtTime {
+        /// Time of the sample \[s\].
+        time_s: f64,
+        /// The error.
+        error: Box<FatigueError>,
+    },
 }
 
 /// Result alias for the fatigue library.
 pub type Result<T, E = FatigueError> = std::result::Result<T, E>;
+
+/// `key: message`, or the message alone for the whole table.
+fn setting_message(key: &[&str], message: &str) -> String {
+    if key.is_empty() { message.to_string() } else { format!("{}: {message}", key.join(".")) }
+}
 
 /// Returns the first non-finite sample of `xs` as an error.
 pub(crate) fn check_finite(channel: &'static str, xs: &[f64]) -> Result<()> {

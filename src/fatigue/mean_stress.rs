@@ -43,6 +43,16 @@ pub enum CompressiveMean {
     Formula,
 }
 
+impl CompressiveMean {
+    /// The snake_case name (`no_credit`, `formula`), as in the settings datasets.
+    pub fn name(self) -> &'static str {
+        match self {
+            CompressiveMean::NoCredit => "no_credit",
+            CompressiveMean::Formula => "formula",
+        }
+    }
+}
+
 /// A mean-stress correction with its compressive-mean policy.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

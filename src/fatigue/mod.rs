@@ -15,6 +15,11 @@
 //! - cycles → damage: [`SnCurve`] + [`MeanStress`] in a [`DamageModel`], then [`DamageSummary`].
 //! - six section loads → stresses: [`NominalStressRoute`] or [`InfluenceMatrix`], then
 //!   [`signed_von_mises`], [`shigley_combined`] or [`findley`].
+//! - one monitored location, configured as a location file writes it ([`LocationConfig`]),
+//!   checked into a [`Location`]: loads → stresses → equivalent history → cycles → damage
+//!   ([`Location::assess`], [`Location::assess_loads`]); a (run, location) series with its
+//!   duration and damage rate ([`run_series`] → [`RunResult`]), rates over runs ([`damage_rates`]);
+//!   the curve's name in the datasets ([`sn_label`]).
 //! - the thesis's Appendix A hand calculation, as written and corrected: [`thesis_appendix_a`].
 //!
 //! # Example
@@ -42,18 +47,26 @@
 //! # }
 //! ```
 
+mod assessment;
 mod classes;
 mod damage;
 mod equivalent;
 mod error;
+mod location;
+mod location_config;
 mod matrix;
 mod mean_stress;
 mod rainflow;
 mod sn_curve;
+mod sn_label;
 mod stress;
 pub mod thesis_appendix_a;
 mod unit;
 
+pub use assessment::{
+    Assessment, CycleRow, DamageRate, LoadAssessment, RunResult, damage_rates, duration_from_times, life_hours,
+    percentile, run_series,
+};
 pub use classes::{
     ClassGrid, ClassGridSpec, MAX_CLASSES, MatrixCell, RainflowMatrix, count_classed, count_classed_with,
 };
@@ -63,6 +76,11 @@ pub use equivalent::{
     signed_von_mises, signed_von_mises_tensor,
 };
 pub use error::{FatigueError, Result};
+pub use location::Location;
+pub use location_config::{
+    ClassesConfig, DurationConvention, EquivalentMethod, Fibre, FindleyConfig, InfluenceConfig, LocationConfig,
+    MeanStressName, NominalConfig,
+};
 pub use matrix::{Bins, FromToMatrix, RangeMeanMatrix};
 pub use mean_stress::{CompressiveMean, MeanStress, MeanStressMethod};
 pub use rainflow::{
@@ -73,6 +91,7 @@ pub use sn_curve::{
     DnvCurve, MarinFactors, SizeFactor, SnCurve, SnCurveSpec, SnPoint, StressMeasure, SurfaceFinish, TailRule,
     code_aster_from_shigley, shigley_endurance_limit,
 };
+pub use sn_label::sn_label;
 pub use stress::{
     ComponentStresses, FibreLocation, InfluenceMatrix, LOAD_NAMES, LoadHistory, NominalComponents, NominalStressRoute,
     StressConcentration, TransverseShear, TubeSection,

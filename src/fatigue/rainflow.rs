@@ -115,6 +115,17 @@ pub enum CountingMode {
     Closed,
 }
 
+impl CountingMode {
+    /// The snake_case name (`astm`, `four_point`, `closed`), as in the settings datasets.
+    pub fn name(self) -> &'static str {
+        match self {
+            CountingMode::Astm => "astm",
+            CountingMode::FourPoint => "four_point",
+            CountingMode::Closed => "closed",
+        }
+    }
+}
+
 /// What happens to the residue: the turning points that a one-pass count leaves unclosed.
 ///
 /// With [`CountingMode::Astm`] the residue is every range that contains the start point (the

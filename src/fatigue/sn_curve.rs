@@ -25,6 +25,16 @@ pub enum StressMeasure {
     Range,
 }
 
+impl StressMeasure {
+    /// The snake_case name (`amplitude`, `range`), as in the settings datasets.
+    pub fn name(self) -> &'static str {
+        match self {
+            StressMeasure::Amplitude => "amplitude",
+            StressMeasure::Range => "range",
+        }
+    }
+}
+
 /// Behaviour below the knee (the lowest stress of the defined curve).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -36,6 +46,17 @@ pub enum TailRule {
     Haibach,
     /// Extend the last segment ("Miner elementary"; also how DNV's second slope continues).
     Extrapolate,
+}
+
+impl TailRule {
+    /// The snake_case name (`cutoff`, `haibach`, `extrapolate`), as in the settings datasets.
+    pub fn name(self) -> &'static str {
+        match self {
+            TailRule::Cutoff => "cutoff",
+            TailRule::Haibach => "haibach",
+            TailRule::Extrapolate => "extrapolate",
+        }
+    }
 }
 
 /// One point of an S–N table.

@@ -41,6 +41,12 @@ pub struct LoadHistory<'a> {
 pub const LOAD_NAMES: [&str; 6] = ["bending_x", "bending_y", "shear_x", "shear_y", "axial", "torque"];
 
 impl<'a> LoadHistory<'a> {
+    /// The history of six columns given in the order of [`LOAD_NAMES`].
+    pub fn from_columns(columns: &'a [Vec<f64>; 6]) -> Self {
+        let [bending_x, bending_y, shear_x, shear_y, axial, torque] = columns;
+        LoadHistory { bending_x, bending_y, shear_x, shear_y, axial, torque }
+    }
+
     /// The six channels in canonical order.
     pub fn channels(&self) -> [&'a [f64]; 6] {
         [self.bending_x, self.bending_y, self.shear_x, self.shear_y, self.axial, self.torque]

@@ -18,14 +18,14 @@ use arrow::datatypes::{DataType, Schema, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fatigue::{Location, LocationSet, RunResult, run_series};
+use super::fatigue::{LocationSet, run_series, setting_error};
 use super::io::write_atomic;
 use super::simulate::{RunData, SimulateConfig, resolve, simulate_run};
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{
     ContourPlot, Design, DesignSpec, Factor, Goal, ModelSpec, Monomial, Optimum, ResponseSurface, optimise, to_natural,
 };
-use crate::fatigue::TailRule;
+use crate::fatigue::{Location, RunResult, TailRule};
 use crate::physics::StringSpec;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{ChannelNoise, ScenarioSet, ScenarioSpec, TwinSettings, named_interface};
@@ -423,7 +423,10 @@ impl StudyStage {
             for loc in set.locations.values_mut() {
                 let mut c = loc.config.clone();
                 c.tail = Some(tail);
-                *loc = Location::new(&loc.name, c).map_err(|(k, m)| spec.problem(&["tail"], format!("{k:?}: {m}")))?;
+                *loc = Location::new(&loc.name, c).map_err(|e| {
+                    let (k, m) = setting_error(e);
+                    spec.problem(&["tail"], format!("{k:?}: {m}"))
+                })?;
             }
         }
         let (base_string, _) = base.patched(&[]).map_err(|e| spec.problem(&["string"], e))?;
