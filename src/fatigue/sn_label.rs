@@ -47,14 +47,16 @@ mod tests {
 
     #[test]
     fn power_law_without_knee() {
-        // The label shown for this curve in docs/stages/fatigue.md (user_settings.sn_curve).
+        // The label shown for this curve in docs/stages/fatigue.md (user_settings.sn_curve, a
+        // curve from flags with the default tail). Without a knee the curve is one power law at
+        // every stress, so the tail in effect is `extrapolate` whatever the spec's `tail` says.
         let spec = SnCurveSpec::Nsmk {
             m: 3.0,
             k: 1e12,
             measure: StressMeasure::Range,
             unit: StressUnit::MPa,
             knee_cycles: None,
-            tail: TailRule::Extrapolate,
+            tail: TailRule::Cutoff,
         };
         assert_eq!(label(spec), "nsmk(m=3, K=1e12, S in MPa) range, tail extrapolate");
     }
@@ -75,7 +77,8 @@ mod tests {
 
     #[test]
     fn stresses_below_one_mpa_are_in_pa() {
-        // a = 500 Pa prints with four significant digits in Pa, not as "0.0 MPa".
+        // a = 500 Pa prints with four significant digits in Pa, not as "0.0 MPa"; no knee, so the
+        // tail is `extrapolate` (see above).
         let spec = SnCurveSpec::Basquin {
             a: 500.0,
             b: -0.1,
@@ -84,6 +87,6 @@ mod tests {
             knee_cycles: None,
             tail: TailRule::Cutoff,
         };
-        assert_eq!(label(spec), "basquin(a=500.0 Pa, b=-0.1) amplitude, tail cutoff");
+        assert_eq!(label(spec), "basquin(a=500.0 Pa, b=-0.1) amplitude, tail extrapolate");
     }
 }
