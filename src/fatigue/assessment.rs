@@ -222,10 +222,8 @@ pub fn damage_rates(results: &[&RunResult]) -> Vec<DamageRate> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fatigue::{
-        CompressiveMean, CountingMode, DurationConvention, EquivalentMethod, FindleyConfig, LocationConfig,
-        MeanStressName, NominalConfig, SnCurveSpec, StressMeasure, StressUnit, TailRule,
-    };
+    use crate::fatigue::location::tests::{config, nominal};
+    use crate::fatigue::{DurationConvention, EquivalentMethod, MeanStressName};
 
     #[test]
     fn percentile_is_numpys_linear_interpolation() {
@@ -259,42 +257,11 @@ mod tests {
         assert_eq!(life_hours(0.25), 4.0);
     }
 
-    /// An axial-only tube location with N·Δσ³ = 10¹² (Δσ range in MPa), no mean-stress correction.
+    /// An axial-only solid bar of diameter 0.1 m with N·Δσ³ = 10¹² (Δσ range in MPa), no
+    /// mean-stress correction.
     fn tube() -> Location {
-        let config = LocationConfig {
-            description: String::new(),
-            nominal: Some(NominalConfig {
-                outer_diameter_m: 0.1,
-                inner_diameter_m: 0.0,
-                kf_bending: 1.0,
-                kf_axial: 1.0,
-                kfs_torsion: 1.0,
-                transverse_shear: Default::default(),
-                fibre: Default::default(),
-                fibre_angle_rad: 0.0,
-            }),
-            influence: None,
-            ultimate_strength_pa: None,
-            yield_strength_pa: None,
-            sn_curve: SnCurveSpec::Nsmk {
-                m: 3.0,
-                k: 1e12,
-                measure: StressMeasure::Range,
-                unit: StressUnit::MPa,
-                knee_cycles: None,
-                tail: TailRule::Extrapolate,
-            },
-            tail: None,
-            mean_stress: MeanStressName::None,
-            compressive_mean: CompressiveMean::NoCredit,
-            equivalent: EquivalentMethod::SignedVonMises,
-            findley: FindleyConfig::default(),
-            counting: CountingMode::Astm,
-            residue: None,
-            gate_pa: 0.0,
-            classes: None,
-            duration: DurationConvention::Samples,
-        };
+        let mut config = config(MeanStressName::None, None, EquivalentMethod::SignedVonMises);
+        config.nominal = Some(nominal(0.1, 0.0));
         Location::new("bar", config).unwrap()
     }
 

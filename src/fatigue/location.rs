@@ -374,7 +374,7 @@ impl Location {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::fatigue::{
         CompressiveMean, DurationConvention, FindleyConfig, NominalConfig, SnCurveSpec, StressMeasure, TailRule,
@@ -383,7 +383,7 @@ mod tests {
     const MPA: f64 = 1e6;
 
     /// N·Δσ³ = 10¹² with Δσ the range in MPa, no knee (a DNV-style power law).
-    fn nsmk() -> SnCurveSpec {
+    pub(crate) fn nsmk() -> SnCurveSpec {
         SnCurveSpec::Nsmk {
             m: 3.0,
             k: 1e12,
@@ -394,7 +394,12 @@ mod tests {
         }
     }
 
-    fn config(mean_stress: MeanStressName, s_ut: Option<f64>, equivalent: EquivalentMethod) -> LocationConfig {
+    /// A location with [`nsmk`], no stress route, ASTM counting on exact values.
+    pub(crate) fn config(
+        mean_stress: MeanStressName,
+        s_ut: Option<f64>,
+        equivalent: EquivalentMethod,
+    ) -> LocationConfig {
         LocationConfig {
             description: String::new(),
             nominal: None,
@@ -412,6 +417,20 @@ mod tests {
             gate_pa: 0.0,
             classes: None,
             duration: DurationConvention::Samples,
+        }
+    }
+
+    /// A tube of outer and inner diameter `od`, `id` [m], no notch, σ at the material point at 0 rad.
+    pub(crate) fn nominal(od: f64, id: f64) -> NominalConfig {
+        NominalConfig {
+            outer_diameter_m: od,
+            inner_diameter_m: id,
+            kf_bending: 1.0,
+            kf_axial: 1.0,
+            kfs_torsion: 1.0,
+            transverse_shear: Default::default(),
+            fibre: Fibre::MaterialPoint,
+            fibre_angle_rad: 0.0,
         }
     }
 
@@ -481,16 +500,7 @@ mod tests {
     fn nominal_route_axial_stress_is_force_over_area() {
         // Tube OD 0.1 m, ID 0.05 m: A = π/4·(0.1² − 0.05²) m². Axial force only: σ = F/A, τ = 0.
         let mut c = config(MeanStressName::None, None, EquivalentMethod::SignedVonMises);
-        c.nominal = Some(NominalConfig {
-            outer_diameter_m: 0.1,
-            inner_diameter_m: 0.05,
-            kf_bending: 1.0,
-            kf_axial: 1.0,
-            kfs_torsion: 1.0,
-            transverse_shear: Default::default(),
-            fibre: Fibre::MaterialPoint,
-            fibre_angle_rad: 0.0,
-        });
+        c.nominal = Some(nominal(0.1, 0.05));
         let loc = Location::new("pin", c).unwrap();
         let area = std::f64::consts::PI / 4.0 * (0.1f64.powi(2) - 0.05f64.powi(2));
         let f = [1e5, -2e5, 3e5];
