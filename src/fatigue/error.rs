@@ -118,6 +118,16 @@ pub enum FatigueError {
         /// The error.
         error: Box<FatigueError>,
     },
+    /// An error in one cell of a rainflow matrix.
+    #[error("rainflow matrix cell {from_class}→{to_class}: {error}")]
+    MatrixCell {
+        /// Class of the cell's first turning point.
+        from_class: usize,
+        /// Class of its second turning point.
+        to_class: usize,
+        /// The error.
+        error: Box<FatigueError>,
+    },
 }
 
 /// Result alias for the fatigue library.

@@ -4,10 +4,10 @@
 
 use super::{
     Assessment, ClassGrid, CountingMode, Cycle, CycleRow, DamageModel, EquivalentMethod, FatigueError, Fibre,
-    FibreLocation, InfluenceMatrix, LoadAssessment, LoadHistory, LocationConfig, MeanStress, MeanStressMethod,
-    MeanStressName, NominalStressRoute, RainflowMatrix, RainflowParams, Residue, ShigleyLoads, SnCurveSpec,
-    StressConcentration, StressUnit, TubeSection, count_classed, count_cycles_with, findley, shigley_combined,
-    signed_von_mises, significant, sn_label,
+    FibreLocation, InfluenceMatrix, LoadAssessment, LoadHistory, LocationConfig, MatrixCell, MeanStress,
+    MeanStressMethod, MeanStressName, NominalStressRoute, RainflowMatrix, RainflowParams, Residue, ShigleyLoads,
+    SnCurveSpec, StressConcentration, StressUnit, TubeSection, count_classed, count_cycles_with, findley,
+    shigley_combined, signed_von_mises, significant, sn_label,
 };
 
 #[derive(Debug, Clone)]
@@ -231,6 +231,27 @@ impl Location {
         Some(m)
     }
 
+    /// The non-empty cells of the from–to matrix of `cycles` ([`matrix`](Self::matrix)), each
+    /// with the Miner damage of its count at the class midpoints (amplitude half the cell's
+    /// range, mean the cell's mean); empty without classes.
+    ///
+    /// # Errors
+    /// A damage error, in [`FatigueError::MatrixCell`] naming the cell.
+    pub fn matrix_damage(&self, cycles: &[CycleRow]) -> Result<Vec<(MatrixCell, f64)>, FatigueError> {
+        let Some(m) = self.matrix(cycles) else {
+            return Ok(Vec::new());
+        };
+        let g = *m.grid();
+        m.cells()
+            .map(|c| {
+                let damage = self.model.damage_of(c.count, 0.5 * c.range(&g), c.mean(&g)).map_err(|e| {
+                    FatigueError::MatrixCell { from_class: c.from_class, to_class: c.to_class, error: Box::new(e) }
+                })?;
+                Ok((c, damage))
+            })
+            .collect()
+    }
+
     /// Warnings when a strength or the S–N curve looks like it is in another unit than the
     /// history \[Pa\] (a factor of 10⁶ between Pa and MPa is the usual slip). Stresses in the
     /// messages are printed in `unit` with Pa beside. Empty when everything is plausible.
@@ -377,7 +398,8 @@ impl Location {
 pub(crate) mod tests {
     use super::*;
     use crate::fatigue::{
-        CompressiveMean, DurationConvention, FindleyConfig, NominalConfig, SnCurveSpec, StressMeasure, TailRule,
+        ClassesConfig, CompressiveMean, DurationConvention, FindleyConfig, NominalConfig, SnCurveSpec, StressMeasure,
+        TailRule,
     };
 
     const MPA: f64 = 1e6;
@@ -514,6 +536,38 @@ pub(crate) mod tests {
             assert!(rel(*got, f / area) < 1e-12, "{got} vs {}", f / area);
         }
         assert!(s.tau.iter().all(|t| *t == 0.0));
+    }
+
+    #[test]
+    fn class_based_count_and_matrix_damage_by_hand() {
+        // 5 classes of 2 MPa from 0: 0.2, 7.9, 2.1, 5.2, 0.4, 9.6 MPa fall in classes 0, 3, 1, 2,
+        // 0, 4 (midpoints 1, 7, 3, 5, 1, 9 MPa). ASTM on 1, 7, 3, 5, 1, 9: a full cycle 3→5
+        // (range 2), half cycles 1→7 and 7→1 (range 6), the residue 1→9 (range 8): 2.5 cycles.
+        // D = (1·2³ + 0.5·6³ + 0.5·6³ + 0.5·8³)/10¹² = 480e-12, the matrix cells carry the same
+        // terms: (1→2) 8e-12, (0→3) 108e-12, (3→0) 108e-12, (0→4) 256e-12.
+        let mut c = config(MeanStressName::None, None, EquivalentMethod::SignedVonMises);
+        c.classes = Some(ClassesConfig { count: 5, width_pa: 2.0 * MPA, lower_pa: 0.0 });
+        let loc = Location::for_history("p", c).unwrap();
+        let history: Vec<f64> = [0.2, 7.9, 2.1, 5.2, 0.4, 9.6].iter().map(|x| x * MPA).collect();
+        let a = loc.assess_equivalent(history).unwrap();
+        assert_eq!((a.cycle_count(), a.cycles.len()), (2.5, 4));
+        assert!(rel(a.damage, 480e-12) < 1e-12, "{}", a.damage);
+        let mut cells: Vec<(usize, usize, f64, f64)> = loc
+            .matrix_damage(&a.cycles)
+            .unwrap()
+            .into_iter()
+            .map(|(c, d)| (c.from_class, c.to_class, c.count, d))
+            .collect();
+        cells.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        let want = [(0, 3, 0.5, 108e-12), (0, 4, 0.5, 256e-12), (1, 2, 1.0, 8e-12), (3, 0, 0.5, 108e-12)];
+        assert_eq!(cells.len(), want.len());
+        for (got, want) in cells.iter().zip(want) {
+            assert_eq!((got.0, got.1, got.2), (want.0, want.1, want.2));
+            assert!(rel(got.3, want.3) < 1e-12, "{got:?}");
+        }
+        // Without classes there is no matrix.
+        let plain = Location::for_history("p", config(MeanStressName::None, None, EquivalentMethod::SignedVonMises));
+        assert!(plain.unwrap().matrix_damage(&a.cycles).unwrap().is_empty());
     }
 
     #[test]

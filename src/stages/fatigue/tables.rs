@@ -207,32 +207,27 @@ pub struct MatrixRow {
 /// `rainflow_matrix` rows of one result (none when the location has no class grid); the damage
 /// of each cell is at its class midpoints.
 pub fn matrix_rows(r: &RunResult, loc: &Location) -> Result<Vec<MatrixRow>, StageError> {
-    let Some(m) = loc.matrix(&r.assessment.cycles) else {
+    let cells = loc
+        .matrix_damage(&r.assessment.cycles)
+        .map_err(|e| format!("run `{}`, location `{}`: {e}", r.run_id, loc.name))?;
+    let Some(g) = loc.classes else {
         return Ok(Vec::new());
     };
-    let g = *m.grid();
-    m.cells()
-        .map(|c| {
-            let damage = loc.model.damage_of(c.count, 0.5 * c.range(&g), c.mean(&g)).map_err(|e| {
-                format!(
-                    "run `{}`, location `{}`: rainflow matrix cell {}→{}: {e}",
-                    r.run_id, loc.name, c.from_class, c.to_class
-                )
-            })?;
-            Ok(MatrixRow {
-                run_id: r.run_id.clone(),
-                location: r.location.clone(),
-                from_class: c.from_class as i64,
-                to_class: c.to_class as i64,
-                from_pa: c.from_value(&g),
-                to_pa: c.to_value(&g),
-                range_pa: c.range(&g),
-                mean_pa: c.mean(&g),
-                count: c.count,
-                damage,
-            })
+    Ok(cells
+        .into_iter()
+        .map(|(c, damage)| MatrixRow {
+            run_id: r.run_id.clone(),
+            location: r.location.clone(),
+            from_class: c.from_class as i64,
+            to_class: c.to_class as i64,
+            from_pa: c.from_value(&g),
+            to_pa: c.to_value(&g),
+            range_pa: c.range(&g),
+            mean_pa: c.mean(&g),
+            count: c.count,
+            damage,
         })
-        .collect()
+        .collect())
 }
 
 /// `rainflow_matrix` (and `user_rainflow_matrix`): the from–to rainflow matrix of each
