@@ -558,7 +558,7 @@ pub(crate) mod tests {
             .into_iter()
             .map(|(c, d)| (c.from_class, c.to_class, c.count, d))
             .collect();
-        cells.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        cells.sort_by_key(|x| (x.0, x.1));
         let want = [(0, 3, 0.5, 108e-12), (0, 4, 0.5, 256e-12), (1, 2, 1.0, 8e-12), (3, 0, 0.5, 108e-12)];
         assert_eq!(cells.len(), want.len());
         for (got, want) in cells.iter().zip(want) {
