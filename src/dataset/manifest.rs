@@ -10,6 +10,7 @@ use std::path::Path;
 
 use super::DatasetError;
 use super::shard::Shard;
+use crate::features::WindowSpec;
 
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "_manifest.json";
@@ -60,6 +61,12 @@ pub struct Manifest {
     /// failures as the run that wrote them. Omitted when zero.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub failed_items: u64,
+    /// The window contract of the training windows, recorded by the features stage in the
+    /// manifests of `windows` and `scalers` (see [`WindowSpec`]); readers take it with
+    /// `stages::io::ml::read_window_spec`. Absent for every other dataset, and for datasets written
+    /// before the contract was recorded (rerun features).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window_spec: Option<WindowSpec>,
 }
 
 fn is_zero(n: &u64) -> bool {

@@ -35,6 +35,7 @@ use super::manifest::{ColumnEntry, FileEntry, InputRef, MANIFEST_FILE, Manifest,
 use super::partition::partition_dir;
 use super::shard::Shard;
 use super::units::{DESCRIPTION_KEY, UNIT_KEY, field_unit};
+use crate::features::WindowSpec;
 
 /// Rows per Parquet row group. Small enough that a writer per partition stays
 /// cheap in memory, large enough for good compression and fast scans.
@@ -246,6 +247,8 @@ pub struct DatasetWriter {
     committed: bool,
     /// Recorded in the manifest ([`Manifest::failed_items`]).
     failed_items: u64,
+    /// Recorded in the manifest ([`Manifest::window_spec`]).
+    window_spec: Option<WindowSpec>,
 }
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -304,6 +307,7 @@ impl DatasetWriter {
             open: BTreeMap::new(),
             committed: false,
             failed_items: 0,
+            window_spec: None,
         })
     }
 
@@ -412,6 +416,11 @@ impl DatasetWriter {
         self.failed_items = n;
     }
 
+    /// Records, in the manifest, the window contract of the windows this dataset belongs to.
+    pub fn set_window_spec(&mut self, spec: Option<WindowSpec>) {
+        self.window_spec = spec;
+    }
+
     /// Finishes every file, writes the manifest and moves the dataset into
     /// place atomically, replacing any previous version.
     pub fn commit(mut self) -> Result<Manifest, DatasetError> {
@@ -456,6 +465,7 @@ impl DatasetWriter {
             content_hash: sha256_hex(identity.as_bytes()),
             created_at: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
             failed_items: self.failed_items,
+            window_spec: self.window_spec.take(),
         };
         let manifest_path = self.tmp.join(MANIFEST_FILE);
         write_synced(&manifest_path, manifest.to_json().as_bytes())?;

@@ -5,23 +5,32 @@
 //! Dataflow: [`Signals`] → [`WindowValidParams::cut`] → [`WindowSet`] →
 //! ([`ValidNoiseSpec::apply`]) → [`StandardScaler`] fitted on the training
 //! folds from [`FoldValidParams::split`].
+//!
+//! The features stage states how it cut the windows in a [`WindowSpec`] (rate, length, hop,
+//! channels, noise and fault levels), recorded with its datasets; [`RecordingClassifier`] uses
+//! it with the trained scaler and label models to cut and classify a field recording's
+//! [`SurfaceSeries`] exactly as the training runs were cut.
 
 mod error;
 mod faults;
 mod folds;
 mod noise;
 mod params;
+mod recording_classifier;
 mod scaler;
 mod window;
+mod window_spec;
 
 pub use error::{FeatureError, Result};
 pub use faults::{apply_drift, apply_dropout, apply_spikes};
 pub use folds::FoldAssignment;
 pub use noise::{NoiseSpec, ValidNoiseSpec, noise_rng, noise_stream};
 pub use params::{FoldParams, FoldValidParams, WindowParams, WindowValidParams, seconds_to_samples};
+pub use recording_classifier::{RecordingClassifier, RecordingOutcome, RecordingStatus, ScoredWindow, SurfaceSeries};
 pub use scaler::{ScalerRow, StandardScaler};
 pub use window::{
     AXIAL_ACCEL, AXIAL_ACCEL_LOW_BAND_RMS, AXIAL_ACCEL_RMS, DerivedChannel, GappedWindowSet, HOOK_LOAD,
     HOOK_LOAD_DETRENDED, MOTOR_CURRENT, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE,
     Signals, Window, WindowSet,
 };
+pub use window_spec::{WindowSpec, decimation_factor};

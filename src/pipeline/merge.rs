@@ -298,6 +298,7 @@ fn merge_dataset(
     let partition_keys: Vec<&str> = first.partition_keys.iter().map(String::as_str).collect();
     let mut writer = DatasetWriter::create(out, name, schema.clone(), &partition_keys, provenance)?;
     writer.set_failed_items(roots.iter().map(|r| r.manifests[name].failed_items).sum());
+    writer.set_window_spec(first.window_spec.clone());
     let partitions: BTreeSet<&str> =
         roots.iter().flat_map(|r| r.manifests[name].partitions.iter().map(|p| p.path.as_str())).collect();
     // Which shard each item is in, over all partitions: an item in two shards means overlapping shards.

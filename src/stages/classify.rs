@@ -1,39 +1,35 @@
 //! `classify`: `recordings`, `recording_surface` + `models`, `scalers`, `windows` →
 //! `recording_windows`, `recording_classification`.
 //!
-//! Every ingested recording is cut into windows exactly as the features stage cut the training
-//! runs (length, hop, channels and derived channels are read from the `scalers` manifest, which
-//! records the features configuration), skipping windows that overlap a gap (`in_gap`). Windows
-//! are z-scored with the scaler of fold `all` and scored by the models of fold `all` (trained on
-//! every window) at one noise level (default `none`), with evaluate's decision rule: argmax of
-//! the per-sample mean log-likelihood, `unknown` below the winner's calibrated threshold.
+//! Glue: reads the window contract ([`read_window_spec`] on `scalers`), the scaler and the
+//! models of fold `all` into a [`RecordingClassifier`], hands it each ingested recording's
+//! [`SurfaceSeries`] (one trip's surface rows in memory at a time, recordings in parallel), and
+//! writes the outcomes sorted by recording id and window index. The windowing, resampling, gap
+//! handling and scoring are the domain's (`features::RecordingClassifier`). A later path with the
+//! same content is `duplicate`, one that ingest gave no surface rows `not_ingested`; a `failed`
+//! recording counts as a failed item.
 //!
 //! The models may come from another output root (`models_from`, e.g. the training run), declared
-//! as [`StageInput::External`] inputs so a retrained model invalidates the cache. Recordings are
-//! processed in parallel; output rows are sorted by recording id and window index. A recording
-//! that cannot be classified (a needed channel missing, a sample rate different from training's)
-//! gets status `failed` and counts as a failed item; one too short or too gappy for a single
-//! window gets status `no_windows` and is not a failure. Column reference: docs/stages/classify.md.
+//! as [`StageInput::External`] inputs so a retrained model invalidates the cache. Column
+//! reference: docs/stages/classify.md.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use arrow::array::{Array, RecordBatch};
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::array::Array;
+use arrow::datatypes::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::features::{FeaturesConfig, decimation_factor};
 use super::ingest::{IngestStatus, surface_column};
-use super::io::ml::{FOLD_ALL, ModelRecord, classification_columns, classification_fields, read_models, read_scalers};
-use super::io::{col_bool, col_f64, col_list, col_str, floats, ints, partition_value, strings};
+use super::io::ml::{FOLD_ALL, ModelRecord, add_classification_columns, read_models, read_scalers, read_window_spec};
+use super::io::{Table, col_bool, col_f64, col_i64, col_str, floats, ints, partition_value, strings};
 use crate::dataset::units::{field, plain_field, si_field};
-use crate::dataset::{Dataset, DatasetFile, read_file, read_file_head};
+use crate::dataset::{Dataset, DatasetFile, read_file};
 use crate::features::{
-    NoiseSpec, Signals, StandardScaler, Window, WindowParams, WindowValidParams, seconds_to_samples,
+    NoiseSpec, RecordingClassifier, RecordingOutcome, RecordingStatus, ScoredWindow, SurfaceSeries, WindowSpec,
 };
-use crate::hmm::{Classification, GmmHmmClassifier, Sequence, UnknownRule};
+use crate::hmm::{GmmHmmClassifier, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::SurfaceChannel;
 
@@ -78,58 +74,96 @@ impl ClassifyStage {
     }
 }
 
-/// Schema of `recording_windows` (partitioned by `trip_id`).
-pub fn recording_windows_schema() -> SchemaRef {
-    Arc::new(Schema::new(
-        [
-            plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"),
+/// The classified windows of one recording: a batch of `recording_windows`.
+pub struct RecordingWindows {
+    recording_id: String,
+    /// `aligned_start_time_ns` of the recording (0 if unknown): the epoch of `t_s = 0`.
+    aligned_start_ns: i64,
+    windows: Vec<ScoredWindow>,
+}
+
+/// The column table of `recording_windows` (partitioned by `trip_id`) for a classifier with `labels`.
+pub fn recording_windows_table(labels: Vec<String>) -> Table<RecordingWindows> {
+    let t = Table::<RecordingWindows>::new()
+        .column(plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"), |r| {
+            strings(std::iter::repeat_n(r.recording_id.as_str(), r.windows.len()))
+        })
+        .column(
             plain_field("window", DataType::Int64, "index on the recording's regular window grid (gaps leave holes)"),
-            si_field("t_start_s", DataType::Float64, "first sample, same clock as recording_surface.t_s"),
-            si_field("t_end_s", DataType::Float64, "end of the window: t_start_s + length samples / rate"),
+            |r| ints(r.windows.iter().map(|w| w.index as i64)),
+        )
+        .column(si_field("t_start_s", DataType::Float64, "first sample, same clock as recording_surface.t_s"), |r| {
+            floats(r.windows.iter().map(|w| w.t_start_s))
+        })
+        .column(si_field("t_end_s", DataType::Float64, "end of the window: t_start_s + length samples / rate"), |r| {
+            floats(r.windows.iter().map(|w| w.t_end_s))
+        })
+        .column(
             field("start_time_ns", DataType::Int64, false, Some("ns"), "t_start_s as ns since the Unix epoch"),
-            si_field("weight_s", DataType::Float64, "time the window stands for in damage sums: the hop"),
-        ]
-        .into_iter()
-        .chain(classification_fields())
-        .collect::<Vec<_>>(),
-    ))
+            |r| ints(r.windows.iter().map(|w| r.aligned_start_ns.saturating_add((w.t_start_s * 1e9).round() as i64))),
+        )
+        .column(si_field("weight_s", DataType::Float64, "time the window stands for in damage sums: the hop"), |r| {
+            floats(r.windows.iter().map(|w| w.weight_s))
+        });
+    add_classification_columns(t, labels, |r: &RecordingWindows| r.windows.iter().map(|w| &w.classification).collect())
 }
 
-/// Schema of `recording_classification` (one row per recording of `recordings`).
-pub fn recording_classification_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file (null if unreadable)"),
-        plain_field("path", DataType::Utf8, "file path as ingested"),
-        plain_field("trip_id", DataType::Utf8, "trip of the recording"),
-        plain_field("status", DataType::Utf8, "ok | no_windows | failed | not_ingested | duplicate"),
-        field("error", DataType::Utf8, true, None, "why the recording was not classified"),
-        field(
-            "sample_rate_hz",
-            DataType::Float64,
-            true,
-            Some("Hz"),
-            "rate the windows were cut at (after block-averaging); recording_surface rate if it failed before",
-        ),
-        plain_field("windows", DataType::Int64, "windows classified"),
-        plain_field("windows_skipped_gap", DataType::Int64, "grid windows skipped because they overlap a gap"),
-        plain_field("windows_unknown", DataType::Int64, "windows classified unknown"),
-        si_field("classified_s", DataType::Float64, "sum of weight_s of the classified windows"),
-        field("dominant_label", DataType::Utf8, true, None, "most frequent predicted label (ties: label order)"),
-    ]))
+/// One row of `recording_classification`.
+pub struct ClassificationRow {
+    recording_id: Option<String>,
+    path: String,
+    trip_id: String,
+    status: RecordingStatus,
+    error: Option<String>,
+    sample_rate_hz: Option<f64>,
+    windows: i64,
+    skipped: i64,
+    unknown: i64,
+    classified_s: f64,
+    dominant_label: Option<String>,
 }
 
-/// How windows are cut and scored: everything read from the training run.
-struct Trained {
-    window: WindowValidParams,
-    /// Samples per window in training, to detect a recording at another rate.
-    train_length: usize,
-    /// The features stage's `sample_rate_hz`: recordings above it are block-averaged down to it first.
-    resample_hz: Option<f64>,
-    scaler: StandardScaler,
-    classifier: GmmHmmClassifier<String>,
+/// The column table of `recording_classification` (one row per recording of `recordings`).
+pub fn recording_classification_table() -> Table<[ClassificationRow]> {
+    Table::<[ClassificationRow]>::new()
+        .add_opt_str(
+            field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file (null if unreadable)"),
+            |r| r.recording_id.as_deref(),
+        )
+        .add_str(plain_field("path", DataType::Utf8, "file path as ingested"), |r| &r.path)
+        .add_str(plain_field("trip_id", DataType::Utf8, "trip of the recording"), |r| &r.trip_id)
+        .add_str(plain_field("status", DataType::Utf8, "ok | no_windows | failed | not_ingested | duplicate"), |r| {
+            r.status.as_str()
+        })
+        .add_opt_str(field("error", DataType::Utf8, true, None, "why the recording was not classified"), |r| {
+            r.error.as_deref()
+        })
+        .add_opt_f64(
+            field(
+                "sample_rate_hz",
+                DataType::Float64,
+                true,
+                Some("Hz"),
+                "rate the windows were cut at (after block-averaging); recording_surface rate if it failed before",
+            ),
+            |r| r.sample_rate_hz,
+        )
+        .add_i64(plain_field("windows", DataType::Int64, "windows classified"), |r| r.windows)
+        .add_i64(
+            plain_field("windows_skipped_gap", DataType::Int64, "grid windows skipped because they overlap a gap"),
+            |r| r.skipped,
+        )
+        .add_i64(plain_field("windows_unknown", DataType::Int64, "windows classified unknown"), |r| r.unknown)
+        .add_f64(si_field("classified_s", DataType::Float64, "sum of weight_s of the classified windows"), |r| {
+            r.classified_s
+        })
+        .add_opt_str(
+            field("dominant_label", DataType::Utf8, true, None, "most frequent predicted label (ties: label order)"),
+            |r| r.dominant_label.as_deref(),
+        )
 }
 
-/// One recording of `recordings` with its surface rows (if ingested).
+/// One recording of `recordings` (if ingested, its surface rows are in `recording_surface`).
 struct RecordingRow {
     recording_id: Option<String>,
     path: String,
@@ -139,67 +173,15 @@ struct RecordingRow {
     aligned_start_ns: Option<i64>,
 }
 
-#[derive(Default)]
-struct Surface {
-    t: Vec<f64>,
-    columns: BTreeMap<&'static str, Vec<Option<f64>>>,
-    in_gap: Vec<bool>,
-}
-
-struct Scored {
-    window: i64,
-    t_start_s: f64,
-    t_end_s: f64,
-    start_ns: i64,
-    weight_s: f64,
-    classification: Classification,
-}
-
-struct Outcome {
-    status: &'static str,
-    error: Option<String>,
-    rate_hz: Option<f64>,
-    skipped: usize,
-    windows: Vec<Scored>,
-}
-
-impl Outcome {
-    fn failed(error: String, rate_hz: Option<f64>) -> Self {
-        Outcome { status: "failed", error: Some(error), rate_hz, skipped: 0, windows: Vec::new() }
-    }
-}
-
-fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<Trained, StageError> {
+/// The window contract, scaler and models of fold `all` of the training run.
+fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<RecordingClassifier, StageError> {
     let scalers_ds = ctx.open_input(&stage.model_input("scalers"))?;
     let what = scalers_ds.root.display().to_string();
-    let manifest = scalers_ds
-        .manifest
-        .as_ref()
-        .ok_or_else(|| format!("{what}: no manifest; the window configuration of training is unknown"))?;
-    let features: FeaturesConfig = serde_json::from_value(manifest.config.clone()).map_err(|e| {
-        format!("{what}: manifest config is not a features configuration ({e}); was it written by the features stage?")
-    })?;
-    let window = WindowParams::new()
-        .length_s(features.length_s)
-        .hop_s(features.hop_s)
-        .channels(features.channels.clone())
-        .derived(features.derived.clone())
-        .check()
-        .map_err(|e| format!("{what}: training window configuration: {e}"))?;
-    let channels = window.output_channels();
+    let spec = read_window_spec(&scalers_ds)?;
+    let channels = spec.output_channels().to_vec();
     let scaler = read_scalers(&scalers_ds)?
         .remove(FOLD_ALL)
         .ok_or_else(|| format!("{what}: no scaler for fold `{FOLD_ALL}`; rerun features"))?;
-    let names: Vec<&str> = scaler.rows().iter().map(|r| r.channel.as_str()).collect();
-    if names != channels.iter().map(String::as_str).collect::<Vec<_>>() {
-        return Err(format!("{what}: scaler channels {names:?} differ from the window channels {channels:?}").into());
-    }
-
-    let windows_ds = ctx.open_input(&stage.model_input("windows"))?;
-    let first = windows_ds.files.first().ok_or_else(|| format!("{}: no windows", windows_ds.root.display()))?;
-    let head = read_file_head(first, 1)?.ok_or_else(|| format!("{}: empty file", first.path.display()))?;
-    let list = col_list(&head, &channels[0], &first.path.display().to_string())?;
-    let train_length = list.value(0).len();
 
     let models_ds = ctx.open_input(&stage.model_input("models"))?;
     let key = (stage.config.noise.clone(), FOLD_ALL.to_string());
@@ -224,7 +206,7 @@ fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<Trained, St
     let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
     let classifier = GmmHmmClassifier::new(labels, models.into_iter().map(|m| m.model).collect())?
         .with_unknown_rule(UnknownRule::PerLabel { thresholds })?;
-    Ok(Trained { window, train_length, resample_hz: features.sample_rate_hz, scaler, classifier })
+    Ok(RecordingClassifier::new(spec, scaler, classifier).map_err(|e| format!("{what}: {e}; rerun features"))?)
 }
 
 fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
@@ -237,7 +219,7 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
             let trip = col_str(&b, "trip_id", &what)?;
             let status = col_str(&b, "status", &what)?;
             let error = col_str(&b, "error", &what)?;
-            let start = super::io::col_i64(&b, "aligned_start_time_ns", &what)?;
+            let start = col_i64(&b, "aligned_start_time_ns", &what)?;
             for i in 0..b.num_rows() {
                 out.push(RecordingRow {
                     recording_id: id.is_valid(i).then(|| id.value(i).to_string()),
@@ -255,12 +237,15 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
 
 /// The surface rows of every recording in `files` (part files of `recording_surface`, in dataset
 /// order), by recording id, in stored (time) order.
-fn read_surface(files: &[&DatasetFile], needed: &[&'static str]) -> Result<BTreeMap<String, Surface>, StageError> {
-    let mut out: BTreeMap<String, Surface> = BTreeMap::new();
+fn read_surface(
+    files: &[&DatasetFile],
+    needed: &[&'static str],
+) -> Result<BTreeMap<String, SurfaceSeries>, StageError> {
+    let mut out: BTreeMap<String, SurfaceSeries> = BTreeMap::new();
     // Two files with the same content share a recording id and both have surface rows; only the
     // first block of an id (contiguous rows, time increasing) is kept, so copies are never merged
     // into one series. A recording's rows may span part files of its partition.
-    let mut closed: std::collections::BTreeSet<String> = Default::default();
+    let mut closed: BTreeSet<String> = BTreeSet::new();
     let mut last: Option<String> = None;
     for f in files {
         let what = format!("recording_surface {}", f.rel_path);
@@ -275,7 +260,7 @@ fn read_surface(files: &[&DatasetFile], needed: &[&'static str]) -> Result<BTree
                     if let Some(prev) = last.replace(rid.to_string()) {
                         closed.insert(prev);
                     }
-                } else if out.get(rid).and_then(|s| s.t.last()).is_some_and(|&p| t.value(i) <= p) {
+                } else if out.get(rid).and_then(|s| s.t_s.last()).is_some_and(|&p| t.value(i) <= p) {
                     // The same id starting again at an earlier time: a copy right after the first
                     // (e.g. the next partition's first recording).
                     closed.insert(rid.to_string());
@@ -284,10 +269,10 @@ fn read_surface(files: &[&DatasetFile], needed: &[&'static str]) -> Result<BTree
                     continue;
                 }
                 let s = out.entry(rid.to_string()).or_default();
-                s.t.push(t.value(i));
+                s.t_s.push(t.value(i));
                 s.in_gap.push(gap.value(i));
                 for (name, c) in needed.iter().zip(&cols) {
-                    s.columns.entry(name).or_default().push(c.is_valid(i).then(|| c.value(i)));
+                    s.channels.entry(name.to_string()).or_default().push(c.is_valid(i).then(|| c.value(i)));
                 }
             }
         }
@@ -295,176 +280,36 @@ fn read_surface(files: &[&DatasetFile], needed: &[&'static str]) -> Result<BTree
     Ok(out)
 }
 
-/// Raw surface columns the windows need: the selected channels and the sources of derived ones.
-fn needed_columns(window: &WindowValidParams) -> Result<Vec<&'static str>, String> {
-    let mut v: Vec<&'static str> = Vec::new();
-    let names = window.channels().iter().map(String::as_str).chain(window.derived().iter().map(|d| d.source()));
-    for n in names {
-        let c = SurfaceChannel::ALL
-            .iter()
-            .map(|&c| surface_column(c))
-            .find(|c| *c == n)
-            .ok_or_else(|| format!("training channel `{n}` is not a recording_surface column"))?;
-        if !v.contains(&c) {
-            v.push(c);
-        }
-    }
-    Ok(v)
-}
-
-fn classify_one(rec: &RecordingRow, surface: Option<&Surface>, trained: &Trained, needed: &[&'static str]) -> Outcome {
-    let Some(s) = surface.filter(|s| s.t.len() >= 2) else {
-        return Outcome {
-            status: "no_windows",
-            error: Some("fewer than 2 surface samples".into()),
-            rate_hz: None,
-            skipped: 0,
-            windows: Vec::new(),
-        };
-    };
-    let n = s.t.len();
-    let duration = s.t[n - 1] - s.t[0];
-    if !(duration.is_finite() && duration > 0.0) {
-        return Outcome::failed("t_s does not increase".into(), None);
-    }
-    let dt_in = duration / (n - 1) as f64;
-    let rate_in = 1.0 / dt_in;
-    if let Some(i) = (1..n).find(|&i| ((s.t[i] - s.t[i - 1]) - dt_in).abs() > 1e-3 * dt_in) {
-        return Outcome::failed(
-            format!("t_s is not uniform at row {i} (step {} s, expected {dt_in} s)", s.t[i] - s.t[i - 1]),
-            Some(rate_in),
-        );
-    }
-    // Resample exactly as the features stage did in training (block averages of `factor` samples).
-    let factor = match trained.resample_hz {
-        Some(target) if rate_in > target * (1.0 + 1e-6) => match decimation_factor(rate_in, target) {
-            Ok(f) => f,
-            Err(e) => {
-                return Outcome::failed(
-                    format!("recording_surface rate vs training sample_rate_hz: {e}"),
-                    Some(rate_in),
-                );
-            }
-        },
-        _ => 1,
-    };
-    let dt = dt_in * factor as f64;
-    let rate = 1.0 / dt;
-    let length = seconds_to_samples(trained.window.length_s(), rate);
-    if length != trained.train_length {
-        return Outcome::failed(
-            format!(
-                "recording_surface is at {rate:.6} Hz, so a {} s window has {length} samples, but the models were \
-                 trained on {} samples per window (about {:.6} Hz); set the mapping's alignment.rate_hz to the \
-                 training rate",
-                trained.window.length_s(),
-                trained.train_length,
-                trained.train_length as f64 / trained.window.length_s()
-            ),
-            Some(rate),
-        );
-    }
-    // A channel null outside a recorded gap (e.g. missing from the file) also makes its samples unusable.
-    let mut in_gap = s.in_gap.clone();
-    let mut data = Vec::with_capacity(needed.len());
-    for c in needed {
-        let col = &s.columns[c];
-        if col.iter().all(Option::is_none) {
-            return Outcome::failed(
-                format!("channel `{c}` is missing (null in every row); the models need it"),
-                Some(rate),
-            );
-        }
-        for (g, v) in in_gap.iter_mut().zip(col) {
-            *g |= v.is_none_or(|x| !x.is_finite());
-        }
-        data.push(col.iter().map(|v| v.filter(|x| x.is_finite()).unwrap_or(0.0)).collect::<Vec<f64>>());
-    }
-    let mut signals = match Signals::new(needed.iter().map(|c| c.to_string()).collect(), data, rate_in) {
-        Ok(s) => s,
-        Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
-    };
-    if factor > 1 {
-        signals = match trained.window.resample(signals, factor, Some(&in_gap)) {
-            Ok(s) => s,
-            Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
-        };
-        // A block touching a gap sample is a gap sample at the resampled rate.
-        in_gap = in_gap.chunks_exact(factor).map(|c| c.iter().any(|g| *g)).collect();
-    }
-    let cut = match trained.window.cut_gapped(&signals, &in_gap) {
-        Ok(c) => c,
-        Err(e) => return Outcome::failed(e.to_string(), Some(rate)),
-    };
-    let hop_s = cut.set.hop as f64 * dt;
-    let d = cut.set.channels.len();
-    let scored: Result<Vec<Scored>, String> = cut
-        .set
-        .windows
-        .par_iter()
-        .map(|w| {
-            let mut w: Window = w.clone();
-            trained.scaler.transform(&mut w).map_err(|e| e.to_string())?;
-            let t = w.len();
-            let mut frames = vec![0.0; t * d];
-            for (c, row) in w.data.iter().enumerate() {
-                for (k, v) in row.iter().enumerate() {
-                    frames[k * d + c] = *v;
-                }
-            }
-            let seq = Sequence::new(&frames, d).map_err(|e| e.to_string())?;
-            let c = trained.classifier.classify(&seq).map_err(|e| format!("window {}: {e}", w.index))?;
-            let t_start_s = s.t[w.start * factor];
-            Ok(Scored {
-                window: w.index as i64,
-                t_start_s,
-                t_end_s: t_start_s + t as f64 * dt,
-                start_ns: rec.aligned_start_ns.unwrap_or(0).saturating_add((t_start_s * 1e9).round() as i64),
-                weight_s: hop_s,
-                classification: c,
-            })
+/// The `recording_surface` columns of the contract's input channels.
+fn needed_columns(spec: &WindowSpec) -> Result<Vec<&'static str>, String> {
+    spec.input_channels()
+        .iter()
+        .map(|n| {
+            SurfaceChannel::ALL
+                .iter()
+                .map(|&c| surface_column(c))
+                .find(|c| c == n)
+                .ok_or_else(|| format!("training channel `{n}` is not a recording_surface column"))
         })
-        .collect();
-    match scored {
-        Err(e) => Outcome::failed(e, Some(rate)),
-        Ok(windows) if windows.is_empty() => Outcome {
-            status: "no_windows",
-            error: Some(format!(
-                "no gap-free stretch of {} s ({} windows skipped over gaps)",
-                trained.window.length_s(),
-                cut.skipped
-            )),
-            rate_hz: Some(rate),
-            skipped: cut.skipped,
-            windows,
-        },
-        Ok(windows) => Outcome { status: "ok", error: None, rate_hz: Some(rate), skipped: cut.skipped, windows },
-    }
+        .collect()
 }
 
-fn windows_batch(id: &str, o: &Outcome, labels: &[String]) -> Result<RecordBatch, StageError> {
-    let w = &o.windows;
-    let cs: Vec<&Classification> = w.iter().map(|s| &s.classification).collect();
-    let mut columns = vec![
-        strings(std::iter::repeat_n(id, w.len())),
-        ints(w.iter().map(|s| s.window)),
-        floats(w.iter().map(|s| s.t_start_s)),
-        floats(w.iter().map(|s| s.t_end_s)),
-        ints(w.iter().map(|s| s.start_ns)),
-        floats(w.iter().map(|s| s.weight_s)),
-    ];
-    columns.extend(classification_columns(labels, &cs));
-    Ok(RecordBatch::try_new(recording_windows_schema(), columns)?)
-}
-
-fn dominant(o: &Outcome, labels: &[String]) -> Option<String> {
-    let mut counts = vec![0usize; labels.len() + 1];
-    for w in &o.windows {
-        counts[w.classification.label.unwrap_or(labels.len())] += 1;
+/// Why a recording is not classified before its surface is read: a later copy of the same
+/// content, or ingest gave it no surface rows. `None`: classify it.
+fn precheck(r: &RecordingRow, duplicate_of: Option<&str>) -> Option<RecordingOutcome> {
+    match (&r.recording_id, r.ingest_status.as_str()) {
+        (Some(_), _) if duplicate_of.is_some() => Some(RecordingOutcome::without_windows(
+            RecordingStatus::Duplicate,
+            format!("same content as {}; classified once", duplicate_of.unwrap_or("")),
+            None,
+        )),
+        (Some(_), status) if status.parse::<IngestStatus>().is_ok_and(IngestStatus::has_surface) => None,
+        _ => Some(RecordingOutcome::without_windows(
+            RecordingStatus::NotIngested,
+            format!("ingest status {}: {}", r.ingest_status, r.ingest_error.as_deref().unwrap_or("")),
+            None,
+        )),
     }
-    let best =
-        (0..counts.len()).filter(|&i| counts[i] > 0).max_by(|&a, &b| counts[a].cmp(&counts[b]).then(b.cmp(&a)))?;
-    Some(labels.get(best).cloned().unwrap_or_else(|| crate::evaluate::UNKNOWN.to_string()))
 }
 
 impl Stage for ClassifyStage {
@@ -499,45 +344,22 @@ impl Stage for ClassifyStage {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let trained = read_trained(ctx, self)?;
-        let needed = needed_columns(&trained.window)?;
+        let needed = needed_columns(trained.spec())?;
         let mut recordings = read_recordings(&ctx.open("recordings")?)?;
         recordings.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
         let surface_ds = ctx.open("recording_surface")?;
-        let labels: Vec<String> = trained.classifier.labels().to_vec();
+        let labels: Vec<String> = trained.classifier().labels().to_vec();
         let bar = crate::progress::bar(recordings.len() as u64, "classify");
         // The first path of a recording id is classified; later copies of the same content are not.
         let mut first_path: BTreeMap<&str, &str> = BTreeMap::new();
-        let duplicate_of: Vec<Option<String>> = recordings
+        let mut outcomes: Vec<Option<RecordingOutcome>> = recordings
             .iter()
             .map(|r| {
-                let id = r.recording_id.as_deref()?;
-                let first = *first_path.entry(id).or_insert(r.path.as_str());
-                (first != r.path).then(|| first.to_string())
-            })
-            .collect();
-        let mut outcomes: Vec<Option<Outcome>> = recordings
-            .iter()
-            .zip(&duplicate_of)
-            .map(|(r, dup)| match (&r.recording_id, r.ingest_status.as_str()) {
-                (Some(_), _) if dup.is_some() => Some(Outcome {
-                    status: "duplicate",
-                    error: Some(format!("same content as {}; classified once", dup.as_deref().unwrap_or(""))),
-                    rate_hz: None,
-                    skipped: 0,
-                    windows: Vec::new(),
-                }),
-                (Some(_), status) if status.parse::<IngestStatus>().is_ok_and(IngestStatus::has_surface) => None,
-                _ => Some(Outcome {
-                    status: "not_ingested",
-                    error: Some(format!(
-                        "ingest status {}: {}",
-                        r.ingest_status,
-                        r.ingest_error.as_deref().unwrap_or("")
-                    )),
-                    rate_hz: None,
-                    skipped: 0,
-                    windows: Vec::new(),
-                }),
+                let dup = r.recording_id.as_deref().and_then(|id| {
+                    let first = *first_path.entry(id).or_insert(r.path.as_str());
+                    (first != r.path).then_some(first)
+                });
+                precheck(r, dup)
             })
             .collect();
         // One trip at a time: a recording's surface rows are in its trip's partition, so only one
@@ -551,15 +373,15 @@ impl Stage for ClassifyStage {
         for f in &surface_ds.files {
             trips.entry(partition_value(f, "trip_id")?).or_default().push(f);
         }
+        let empty = SurfaceSeries::default();
         for (trip, files) in trips {
             let Some(todo) = pending.remove(trip) else { continue };
             let surface = read_surface(&files, &needed)?;
-            let scored: Vec<Outcome> = todo
+            let scored: Vec<RecordingOutcome> = todo
                 .par_iter()
                 .map(|&i| {
-                    let r = &recordings[i];
-                    let o =
-                        classify_one(r, r.recording_id.as_deref().and_then(|id| surface.get(id)), &trained, &needed);
+                    let id = recordings[i].recording_id.as_deref();
+                    let o = trained.classify(id.and_then(|id| surface.get(id)).unwrap_or(&empty));
                     bar.inc(1);
                     o
                 })
@@ -569,57 +391,55 @@ impl Stage for ClassifyStage {
             }
         }
         // Recordings whose trip has no surface rows at all.
-        let outcomes: Vec<Outcome> = recordings
-            .iter()
-            .zip(outcomes)
-            .map(|(r, o)| o.unwrap_or_else(|| classify_one(r, None, &trained, &needed)))
-            .collect();
+        let mut outcomes: Vec<RecordingOutcome> =
+            outcomes.into_iter().map(|o| o.unwrap_or_else(|| trained.classify(&empty))).collect();
         bar.finish_and_clear();
 
+        let summary = recording_classification_table();
+        let rows: Vec<ClassificationRow> = recordings
+            .iter()
+            .zip(&outcomes)
+            .map(|(r, o)| ClassificationRow {
+                recording_id: r.recording_id.clone(),
+                path: r.path.clone(),
+                trip_id: r.trip_id.clone(),
+                status: o.status,
+                error: o.error.clone(),
+                sample_rate_hz: o.sample_rate_hz,
+                windows: o.windows.len() as i64,
+                skipped: o.skipped as i64,
+                unknown: o.unknown_windows() as i64,
+                classified_s: o.classified_s(),
+                dominant_label: o
+                    .dominant_label(labels.len())
+                    .map(|l| l.map_or_else(|| crate::evaluate::UNKNOWN.to_string(), |i| labels[i].clone())),
+            })
+            .collect();
+
         let mut failed = 0u64;
-        let mut w = ctx.writer("recording_windows", recording_windows_schema(), &["trip_id"])?;
-        for (r, o) in recordings.iter().zip(&outcomes) {
-            if o.status == "failed" {
+        let table = recording_windows_table(labels);
+        let mut w = ctx.writer("recording_windows", table.schema(), &["trip_id"])?;
+        for (r, o) in recordings.iter().zip(&mut outcomes) {
+            if o.status == RecordingStatus::Failed {
                 failed += 1;
                 tracing::warn!("{}: not classified: {}", r.path, o.error.as_deref().unwrap_or(""));
             }
             if let Some(id) = &r.recording_id
                 && !o.windows.is_empty()
             {
-                w.write(&[&r.trip_id], &windows_batch(id, o, &labels)?)?;
+                let batch = RecordingWindows {
+                    recording_id: id.clone(),
+                    aligned_start_ns: r.aligned_start_ns.unwrap_or(0),
+                    windows: std::mem::take(&mut o.windows),
+                };
+                w.write(&[&r.trip_id], &table.batch(&batch)?)?;
             }
         }
         ctx.record_item_failures(failed);
         ctx.commit(w)?;
 
-        let rows: Vec<(&RecordingRow, &Outcome)> = recordings.iter().zip(&outcomes).collect();
-        let b = RecordBatch::try_new(
-            recording_classification_schema(),
-            vec![
-                Arc::new(arrow::array::StringArray::from(
-                    rows.iter().map(|(r, _)| r.recording_id.as_deref()).collect::<Vec<_>>(),
-                )),
-                strings(rows.iter().map(|(r, _)| r.path.as_str())),
-                strings(rows.iter().map(|(r, _)| r.trip_id.as_str())),
-                strings(rows.iter().map(|(_, o)| o.status)),
-                Arc::new(arrow::array::StringArray::from(
-                    rows.iter().map(|(_, o)| o.error.as_deref()).collect::<Vec<_>>(),
-                )),
-                Arc::new(arrow::array::Float64Array::from(rows.iter().map(|(_, o)| o.rate_hz).collect::<Vec<_>>())),
-                ints(rows.iter().map(|(_, o)| o.windows.len() as i64)),
-                ints(rows.iter().map(|(_, o)| o.skipped as i64)),
-                ints(
-                    rows.iter()
-                        .map(|(_, o)| o.windows.iter().filter(|w| w.classification.label.is_none()).count() as i64),
-                ),
-                floats(rows.iter().map(|(_, o)| o.windows.iter().map(|w| w.weight_s).sum::<f64>())),
-                Arc::new(arrow::array::StringArray::from(
-                    rows.iter().map(|(_, o)| dominant(o, &labels)).collect::<Vec<_>>(),
-                )),
-            ],
-        )?;
-        let mut w = ctx.writer("recording_classification", recording_classification_schema(), &[])?;
-        w.write(&[], &b)?;
+        let mut w = ctx.writer("recording_classification", summary.schema(), &[])?;
+        w.write(&[], &summary.batch(&rows)?)?;
         ctx.commit(w)?;
         Ok(())
     }

@@ -4,20 +4,19 @@
 //! scaler per fold on the clean training windows, and writes each window once per noise level
 //! (and sensor fault), scaled by the scaler of its own test fold. See docs/stages/ml.md.
 
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::datatypes::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
 use super::io::ml::{FOLD_ALL, label_key};
-use super::io::{bools, col_f64, col_str, floats, ints, list_f64, list_f64_type, partition_value, strings};
+use super::io::{Table, col_f64, col_str, list_f64, list_f64_type, partition_value};
 use crate::dataset::read_file;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::features::{
-    DerivedChannel, FeatureError, FoldParams, NoiseSpec, STANDARD_CHANNELS, Signals, StandardScaler, ValidNoiseSpec,
-    Window, WindowParams, WindowValidParams,
+    DerivedChannel, FeatureError, FoldParams, NoiseSpec, STANDARD_CHANNELS, ScalerRow, Signals, StandardScaler,
+    ValidNoiseSpec, Window, WindowParams, WindowSpec, WindowValidParams, decimation_factor,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -173,18 +172,35 @@ impl FeaturesStage {
     }
 }
 
-/// Schema of `windows` for the given channel names.
-pub fn windows_schema(channels: &[String]) -> SchemaRef {
-    let mut fields = vec![
-        plain_field("window_id", DataType::Utf8, "window id: `<run_id>/w<window index, 6 digits>`"),
-        plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"),
-        plain_field("label", DataType::Utf8, "measured vibration label of the run"),
-        plain_field("window", DataType::Int64, "window index within the run (0-based)"),
-        si_field("t_start_s", DataType::Float64, "time of the window's first sample within the run"),
-        plain_field("fault", DataType::Boolean, "true for sensor-fault levels (evaluation only)"),
-    ];
-    for c in channels {
-        fields.push(field(
+/// One row of `windows`: a window at one noise level, with its scaled samples.
+pub struct WindowRow {
+    window_id: String,
+    run_id: String,
+    label: String,
+    window: i64,
+    t_start_s: f64,
+    fault: bool,
+    /// One row of samples per channel.
+    data: Vec<Vec<f64>>,
+}
+
+/// The column table of `windows` for the given channel names.
+pub fn windows_table(channels: &[String]) -> Table<[WindowRow]> {
+    let mut t = Table::<[WindowRow]>::new()
+        .add_str(plain_field("window_id", DataType::Utf8, "window id: `<run_id>/w<window index, 6 digits>`"), |r| {
+            &r.window_id
+        })
+        .add_str(plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"), |r| &r.run_id)
+        .add_str(plain_field("label", DataType::Utf8, "measured vibration label of the run"), |r| &r.label)
+        .add_i64(plain_field("window", DataType::Int64, "window index within the run (0-based)"), |r| r.window)
+        .add_f64(si_field("t_start_s", DataType::Float64, "time of the window's first sample within the run"), |r| {
+            r.t_start_s
+        })
+        .add_bool(plain_field("fault", DataType::Boolean, "true for sensor-fault levels (evaluation only)"), |r| {
+            r.fault
+        });
+    for (i, c) in channels.iter().enumerate() {
+        let f = field(
             c,
             list_f64_type(),
             false,
@@ -192,19 +208,25 @@ pub fn windows_schema(channels: &[String]) -> SchemaRef {
             &format!(
                 "z-scored `{c}` samples, scaled with `scalers` fold = this window's fold (raw = value·std + mean)"
             ),
-        ));
+        );
+        t = t.column(f, move |rows| list_f64(rows.iter().map(|r| r.data[i].as_slice())));
     }
-    Arc::new(Schema::new(fields))
+    t
 }
 
-/// Schema of `scalers`.
-pub fn scalers_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("channel", DataType::Utf8, "window channel"),
-        plain_field("mean", DataType::Float64, "training mean, in the channel's own unit"),
-        plain_field("std", DataType::Float64, "training population std (1 if constant), in the channel's own unit"),
-        plain_field("constant", DataType::Boolean, "channel was constant in training (std replaced by 1)"),
-    ]))
+/// The column table of `scalers`.
+pub fn scalers_table() -> Table<[ScalerRow]> {
+    Table::<[ScalerRow]>::new()
+        .add_str(plain_field("channel", DataType::Utf8, "window channel"), |r| &r.channel)
+        .add_f64(plain_field("mean", DataType::Float64, "training mean, in the channel's own unit"), |r| r.mean)
+        .add_f64(
+            plain_field("std", DataType::Float64, "training population std (1 if constant), in the channel's own unit"),
+            |r| r.std,
+        )
+        .add_bool(
+            plain_field("constant", DataType::Boolean, "channel was constant in training (std replaced by 1)"),
+            |r| r.constant,
+        )
 }
 
 /// A run of the surface dataset: its label and channel samples.
@@ -275,10 +297,12 @@ impl FeaturesStage {
         Ok(runs)
     }
 
-    fn cut_run(&self, run_id: &str, run: &Run) -> Result<Vec<Cut>, StageError> {
+    /// The run's windows with the rate and window length (samples) they were cut at; no windows
+    /// and no rate for a run of fewer than 2 samples.
+    fn cut_run(&self, run_id: &str, run: &Run) -> Result<(Option<(f64, usize)>, Vec<Cut>), StageError> {
         let n = run.t.len();
         if n < 2 {
-            return Ok(Vec::new());
+            return Ok((None, Vec::new()));
         }
         let duration = run.t[n - 1] - run.t[0];
         if duration.is_nan() || duration <= 0.0 {
@@ -307,7 +331,8 @@ impl FeaturesStage {
                 self.window.resample(signals, factor, None).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
         }
         let set = self.window.cut(&signals).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
-        Ok(set
+        let cut_at = Some((set.sample_rate_hz, set.length));
+        let cuts = set
             .windows
             .into_iter()
             .map(|w| Cut {
@@ -316,7 +341,8 @@ impl FeaturesStage {
                 t_start_s: run.t[w.start * factor],
                 window: w,
             })
-            .collect())
+            .collect();
+        Ok((cut_at, cuts))
     }
 }
 
@@ -336,7 +362,8 @@ impl Stage for FeaturesStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let runs = self.read_runs(ctx)?;
         let runs_vec: Vec<(&String, &Run)> = runs.iter().collect();
-        let per_run = runs_vec.par_iter().map(|(id, r)| self.cut_run(id, r)).collect::<Result<Vec<_>, _>>()?;
+        let (cut_at, per_run): (Vec<_>, Vec<_>) =
+            runs_vec.par_iter().map(|(id, r)| self.cut_run(id, r)).collect::<Result<Vec<_>, _>>()?.into_iter().unzip();
         let short: Vec<&str> =
             runs_vec.iter().zip(&per_run).filter(|(_, c)| c.is_empty()).map(|((id, _), _)| id.as_str()).collect();
         if !short.is_empty() {
@@ -352,6 +379,7 @@ impl Stage for FeaturesStage {
             )
             .into());
         }
+        let spec = self.window_spec(&runs_vec, &cut_at)?;
         cuts.sort_by(|a, b| {
             (label_key(&a.label), &a.run_id, a.window.index).cmp(&(label_key(&b.label), &b.run_id, b.window.index))
         });
@@ -376,34 +404,25 @@ impl Stage for FeaturesStage {
         }
         scalers.push((FOLD_ALL.to_string(), StandardScaler::fit(&channels, cuts.iter().map(|c| &c.window))?));
         scalers.sort_by(|a, b| a.0.cmp(&b.0));
-        let schema = scalers_schema();
-        let mut w = ctx.writer("scalers", schema.clone(), &["fold"])?;
+        let table = scalers_table();
+        let mut w = ctx.writer("scalers", table.schema(), &["fold"])?;
         for (fold, s) in &scalers {
-            let rows = s.rows();
-            let b = arrow::array::RecordBatch::try_new(
-                schema.clone(),
-                vec![
-                    strings(rows.iter().map(|r| r.channel.as_str())),
-                    floats(rows.iter().map(|r| r.mean)),
-                    floats(rows.iter().map(|r| r.std)),
-                    bools(rows.iter().map(|r| r.constant)),
-                ],
-            )?;
-            w.write(&[fold], &b)?;
+            w.write(&[fold], &table.batch(s.rows())?)?;
         }
+        w.set_window_spec(Some(spec.clone()));
         ctx.commit(w)?;
 
         let by_fold: BTreeMap<usize, &StandardScaler> =
             scalers.iter().filter_map(|(f, s)| f.parse().ok().map(|f: usize| (f, s))).collect();
         let seeds: Vec<u64> = cuts.iter().map(|c| run_noise_seed(self.seed, &c.run_id)).collect();
-        let schema = windows_schema(&channels);
-        let mut w = ctx.writer("windows", schema.clone(), &["noise", "fold"])?;
+        let table = windows_table(&channels);
+        let mut w = ctx.writer("windows", table.schema(), &["noise", "fold"])?;
         let levels: Vec<(&ValidNoiseSpec, bool)> =
             self.noise.iter().map(|n| (n, false)).chain(self.faults.iter().map(|n| (n, true))).collect();
         let bar = crate::progress::bar(levels.len() as u64, "features");
         for (spec, fault) in levels {
             let level = spec.spec().level_name();
-            let noisy: Vec<Vec<Vec<f64>>> = (0..cuts.len())
+            let mut noisy: Vec<Vec<Vec<f64>>> = (0..cuts.len())
                 .into_par_iter()
                 .map(|i| -> Result<Vec<Vec<f64>>, StageError> {
                     let mut win = cuts[i].window.clone();
@@ -413,50 +432,53 @@ impl Stage for FeaturesStage {
                 })
                 .collect::<Result<_, _>>()?;
             for f in 0..k {
-                let idx: Vec<usize> = (0..cuts.len()).filter(|&i| fold_of[i] == f).collect();
-                let mut cols = vec![
-                    strings(idx.iter().map(|&i| format!("{}/w{:06}", cuts[i].run_id, cuts[i].window.index))),
-                    strings(idx.iter().map(|&i| cuts[i].run_id.as_str())),
-                    strings(idx.iter().map(|&i| cuts[i].label.as_str())),
-                    ints(idx.iter().map(|&i| cuts[i].window.index as i64)),
-                    floats(idx.iter().map(|&i| cuts[i].t_start_s)),
-                    bools(vec![fault; idx.len()]),
-                ];
-                cols.extend((0..channels.len()).map(|c| list_f64(idx.iter().map(|&i| noisy[i][c].as_slice()))));
-                let b = arrow::array::RecordBatch::try_new(schema.clone(), cols)?;
-                w.write(&[&level, &f.to_string()], &b)?;
+                let rows: Vec<WindowRow> = (0..cuts.len())
+                    .filter(|&i| fold_of[i] == f)
+                    .map(|i| WindowRow {
+                        window_id: format!("{}/w{:06}", cuts[i].run_id, cuts[i].window.index),
+                        run_id: cuts[i].run_id.clone(),
+                        label: cuts[i].label.clone(),
+                        window: cuts[i].window.index as i64,
+                        t_start_s: cuts[i].t_start_s,
+                        fault,
+                        data: std::mem::take(&mut noisy[i]),
+                    })
+                    .collect();
+                w.write(&[&level, &f.to_string()], &table.batch(&rows)?)?;
             }
             bar.inc(1);
         }
         bar.finish_and_clear();
+        w.set_window_spec(Some(spec));
         ctx.commit(w)?;
         Ok(())
     }
 }
 
-/// Integer block-averaging factor from `input_hz` down to `target_hz`; an error unless it divides exactly.
-pub fn decimation_factor(input_hz: f64, target_hz: f64) -> Result<usize, String> {
-    if !(target_hz.is_finite() && target_hz > 0.0) {
-        return Err(format!("must be a positive rate in Hz, got {target_hz}"));
-    }
-    let ratio = input_hz / target_hz;
-    let factor = ratio.round();
-    if factor < 1.0 || (ratio - factor).abs() > 1e-6 * factor {
-        return Err(format!(
-            "{target_hz} Hz does not divide the recorded rate {input_hz} Hz (need {input_hz}/k for an integer k >= 1)"
-        ));
-    }
-    Ok(factor as usize)
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn decimation_factor_must_divide_the_rate() {
-        assert_eq!(super::decimation_factor(1000.0, 100.0).unwrap(), 10);
-        assert_eq!(super::decimation_factor(1000.0, 1000.0).unwrap(), 1);
-        assert!(super::decimation_factor(1000.0, 300.0).unwrap_err().contains("does not divide"));
-        assert!(super::decimation_factor(100.0, 1000.0).is_err());
-        assert!(super::decimation_factor(1000.0, 0.0).is_err());
+impl FeaturesStage {
+    /// The window contract of this run: the configured `sample_rate_hz` (block-averaged), else
+    /// the rate of the first run with samples. Every run must give windows of one length.
+    fn window_spec(&self, runs: &[(&String, &Run)], cut_at: &[Option<(f64, usize)>]) -> Result<WindowSpec, StageError> {
+        let at: Vec<(&str, f64, usize)> =
+            runs.iter().zip(cut_at).filter_map(|((id, _), c)| c.map(|(r, n)| (id.as_str(), r, n))).collect();
+        let &(first, first_rate, _) =
+            at.first().ok_or("surface: no run has 2 samples; run the simulate stage first")?;
+        let spec = WindowSpec::new(
+            &self.window,
+            self.config.sample_rate_hz.unwrap_or(first_rate),
+            self.config.sample_rate_hz.is_some(),
+            self.config.noise.clone(),
+            self.config.faults.clone(),
+        )?;
+        if let Some((id, rate, length)) = at.iter().find(|a| a.2 != spec.length()) {
+            return Err(format!(
+                "surface run `{id}` is at {rate} Hz, so a {} s window has {length} samples, but the window contract \
+                 (run `{first}`) has {}: training windows must share one length; set `stages.features.sample_rate_hz`",
+                spec.length_s(),
+                spec.length()
+            )
+            .into());
+        }
+        Ok(spec)
     }
 }

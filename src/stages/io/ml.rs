@@ -11,14 +11,16 @@
 use arrow::array::{ArrayRef, AsArray, ListArray};
 use arrow::datatypes::{DataType, Field};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 use super::columns::{
     bools, col_bool, col_f64, col_i64, col_list, col_str, floats, list_f64, list_f64_type, list_row_f64, list_utf8,
     partition_value, strings, utf8_item,
 };
+use super::table::Table;
 use crate::dataset::units::plain_field;
 use crate::dataset::{Dataset, read_file};
-use crate::features::{NoiseSpec, ScalerRow, StandardScaler};
+use crate::features::{ScalerRow, StandardScaler, WindowSpec};
 use crate::hmm::{Classification, CovarianceType, GmmHmm, GmmHmmParts};
 use crate::pipeline::StageError;
 use crate::scenario::Label;
@@ -28,34 +30,70 @@ pub const FOLD_ALL: &str = "all";
 /// Fold key of the rows summed over all test folds in `confusion` and `metrics`.
 pub const FOLD_POOLED: &str = "pooled";
 
+/// Builds one [`classification_fields`] column from the windows' classifications.
+type ClassificationValues = fn(&[String], &[&Classification]) -> ArrayRef;
+
+fn label_name(labels: &[String], i: Option<usize>) -> &str {
+    i.map_or(crate::evaluate::UNKNOWN, |i| labels[i].as_str())
+}
+
+/// The per-window classification columns shared by classify's `recording_windows` and
+/// evaluate's `predictions`, in schema order, each with its value builder.
+fn classification_table() -> Vec<(Field, ClassificationValues)> {
+    vec![
+        (plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"), |l, cs| {
+            strings(cs.iter().map(|c| label_name(l, c.label)))
+        }),
+        (plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"), |l, cs| {
+            strings(cs.iter().map(|c| label_name(l, Some(c.best))))
+        }),
+        (plain_field("posterior", DataType::Float64, "posterior probability of best_label"), |_, cs| {
+            floats(cs.iter().map(|c| c.probabilities[c.best]))
+        }),
+        (plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"), |_, cs| {
+            bools(cs.iter().map(|c| c.label.is_none()))
+        }),
+        (plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"), |_, cs| {
+            floats(cs.iter().map(|c| c.mean_log_likelihoods[c.best]))
+        }),
+        (
+            plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
+            |l, cs| list_utf8(&vec![l.to_vec(); cs.len()]),
+        ),
+        (plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"), |_, cs| {
+            list_f64(cs.iter().map(|c| c.log_likelihoods.as_slice()))
+        }),
+        (plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"), |_, cs| {
+            list_f64(cs.iter().map(|c| c.probabilities.as_slice()))
+        }),
+    ]
+}
+
 /// The per-window classification columns shared by classify's `recording_windows` and
 /// evaluate's `predictions`, in schema order.
 pub fn classification_fields() -> Vec<Field> {
-    vec![
-        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
-        plain_field("best_label", DataType::Utf8, "label with the highest score (also when unknown)"),
-        plain_field("posterior", DataType::Float64, "posterior probability of best_label"),
-        plain_field("unknown", DataType::Boolean, "best score below best_label's calibrated threshold"),
-        plain_field("best_mean_log_likelihood", DataType::Float64, "best label's score, nats per sample"),
-        plain_field("labels", DataType::List(utf8_item()), "model labels, the order of the list columns below"),
-        plain_field("log_likelihood", list_f64_type(), "ln P(window | model) per label, nats"),
-        plain_field("posteriors", list_f64_type(), "P(label | window) per label (softmax, equal priors)"),
-    ]
+    classification_table().into_iter().map(|(f, _)| f).collect()
 }
 
 /// The [`classification_fields`] columns of windows classified by a classifier with `labels`.
 pub fn classification_columns(labels: &[String], cs: &[&Classification]) -> Vec<ArrayRef> {
-    let name = |i: Option<usize>| i.map_or(crate::evaluate::UNKNOWN, |i| labels[i].as_str());
-    vec![
-        strings(cs.iter().map(|c| name(c.label))),
-        strings(cs.iter().map(|c| name(Some(c.best)))),
-        floats(cs.iter().map(|c| c.probabilities[c.best])),
-        bools(cs.iter().map(|c| c.label.is_none())),
-        floats(cs.iter().map(|c| c.mean_log_likelihoods[c.best])),
-        list_utf8(&vec![labels.to_vec(); cs.len()]),
-        list_f64(cs.iter().map(|c| c.log_likelihoods.as_slice())),
-        list_f64(cs.iter().map(|c| c.probabilities.as_slice())),
-    ]
+    classification_table().iter().map(|(_, values)| values(labels, cs)).collect()
+}
+
+/// Appends the [`classification_fields`] columns to `table`, for a classifier with `labels`;
+/// `get` gives the classifications of the windows a batch is built from.
+pub fn add_classification_columns<R: ?Sized + 'static>(
+    mut table: Table<R>,
+    labels: Vec<String>,
+    get: impl for<'a> Fn(&'a R) -> Vec<&'a Classification> + Send + Sync + 'static,
+) -> Table<R> {
+    let labels = Arc::new(labels);
+    let get = Arc::new(get);
+    for (field, values) in classification_table() {
+        let (labels, get) = (labels.clone(), get.clone());
+        table = table.column(field, move |r| values(&labels, &get(r)));
+    }
+    table
 }
 
 /// Sort key of a label: the drilltwin labels in [`Label::ALL`] order, then any other label by name.
@@ -121,18 +159,33 @@ impl WindowsTable {
 /// Fixed (non-channel) columns of `windows`.
 pub const WINDOW_META_COLUMNS: [&str; 6] = ["window_id", "run_id", "label", "window", "t_start_s", "fault"];
 
-/// Reads `windows` (partitioned by noise, fold).
+/// The window contract recorded by the features stage in the manifest of `ds` (`windows` or
+/// `scalers`): the one way every stage learns how the training windows were cut. Errors, naming
+/// the dataset, if the manifest is missing, records no contract (written by an older drilltwin or
+/// by another stage) or records an inconsistent one.
+pub fn read_window_spec(ds: &Dataset) -> Result<WindowSpec, StageError> {
+    let what = ds.root.display();
+    let manifest = ds.manifest.as_ref().ok_or_else(|| {
+        format!("{what}: no _manifest.json, so the window contract of training is unknown; rerun the features stage")
+    })?;
+    let spec = manifest.window_spec.clone().ok_or_else(|| {
+        format!(
+            "{what}: the manifest (stage `{}`) records no window_spec, the window contract of training; it was \
+             written before drilltwin recorded it, or not by the features stage: rerun features (and train)",
+            manifest.stage
+        )
+    })?;
+    spec.check().map_err(|e| format!("{what}: manifest window_spec: {e}; rerun features"))?;
+    Ok(spec)
+}
+
+/// Reads `windows` (partitioned by noise, fold). Its level order and channels come from the
+/// manifest's window contract ([`read_window_spec`]); every row must have the contract's
+/// channels and window length.
 pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
-    let mut table = WindowsTable::default();
-    if let Some(m) = &ds.manifest {
-        for key in ["noise", "faults"] {
-            if let Some(list) = m.config.get(key) {
-                let specs: Vec<NoiseSpec> = serde_json::from_value(list.clone())
-                    .map_err(|e| format!("windows manifest: config `{key}` is not a noise list: {e}"))?;
-                table.order.extend(specs.iter().map(NoiseSpec::level_name));
-            }
-        }
-    }
+    let spec = read_window_spec(ds)?;
+    let mut table =
+        WindowsTable { channels: spec.output_channels().to_vec(), order: spec.level_names(), ..Default::default() };
     for f in &ds.files {
         let what = f.path.display().to_string();
         let noise = partition_value(f, "noise")?.to_string();
@@ -147,10 +200,12 @@ pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
                 .filter(|fl| matches!(fl.data_type(), DataType::List(_)))
                 .map(|fl| fl.name().clone())
                 .collect();
-            if table.channels.is_empty() {
-                table.channels = channels.clone();
-            } else if table.channels != channels {
-                return Err(format!("{what}: channels {channels:?} differ from {:?}", table.channels).into());
+            if table.channels != channels {
+                return Err(format!(
+                    "{what}: channels {channels:?} differ from the window contract's {:?}",
+                    table.channels
+                )
+                .into());
             }
             let ids = col_str(&b, "window_id", &what)?;
             let runs = col_str(&b, "run_id", &what)?;
@@ -167,7 +222,7 @@ pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
                     .zip(&lists)
                     .map(|(c, l)| list_row_f64(l, i, &what, c))
                     .collect::<Result<Vec<_>, _>>()?;
-                let t = rows[0].len();
+                let t = spec.length();
                 if let Some(c) = rows.iter().position(|r| r.len() != t) {
                     return Err(format!(
                         "{what}: row {i}: channel `{}` has {} samples, expected {t}",

@@ -127,7 +127,7 @@ mod tests {
     }
 
     fn table() -> Table<[Row]> {
-        Table::new()
+        Table::<[Row]>::new()
             .add_str(Field::new("name", DataType::Utf8, false), |r| &r.name)
             .add_f64(Field::new("x", DataType::Float64, false), |r| r.x)
             .add_opt_i64(Field::new("n", DataType::Int64, true), |r| r.n)
