@@ -686,3 +686,17 @@ fn shipped_post_trip_pipeline_loads_from_any_directory() {
     assert!(!err.contains("inventory") && !err.contains("mapping"), "{err}");
     assert!(err.contains("recordings directory"), "{err}");
 }
+
+#[test]
+fn scalers_without_the_window_contract_ask_to_rerun_features() {
+    // Datasets written before the features stage recorded its window contract have no
+    // `window_spec` in their manifests: classify must say so, naming the dataset, not guess.
+    let st = setup();
+    let manifest = st.wd.join("train/scalers/_manifest.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    let spec = m.as_object_mut().unwrap().remove("window_spec").expect("features records the window contract");
+    assert_eq!(spec["output_channels"][0], "motor_current_a");
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let e = run(&st.wd.join("post"), &st.post).unwrap_err();
+    assert!(e.contains("train/scalers") && e.contains("window_spec") && e.contains("rerun features"), "{e}");
+}
