@@ -27,7 +27,9 @@
 //! - [`recordings`]: MCAP recordings: summary, decoding (JSON, ROS 2 CDR),
 //!   mapping to surface channels, alignment onto a common clock.
 //! - [`features`]: windows, derived channels, z-score scaling, noise and
-//!   sensor-fault injection, grouped stratified folds (domain code, no I/O).
+//!   sensor-fault injection, grouped stratified folds, the window contract
+//!   ([`features::WindowSpec`]) and the classification of one recording with
+//!   it ([`features::RecordingClassifier`]) (domain code, no I/O).
 //! - [`evaluate`]: confusion matrices, metrics, heatmaps, regression checks
 //!   (domain code; renders images into memory).
 //! - [`life`]: damage and remaining life from classified windows and the

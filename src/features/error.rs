@@ -74,6 +74,19 @@ pub enum FeatureError {
         /// What is wrong.
         reason: String,
     },
+    /// Sample times do not increase over the signal.
+    #[error("t_s does not increase")]
+    TimeNotIncreasing,
+    /// A step between sample times is more than 0.1 % off the mean step (or not positive).
+    #[error("t_s is not uniform (step {step} s at row {row}, expected {expected} s); rows must be in time order")]
+    NonUniformTime {
+        /// Row of the later sample of the step.
+        row: usize,
+        /// The step, s.
+        step: f64,
+        /// The mean step, s.
+        expected: f64,
+    },
     /// A scaler was fitted on no data.
     #[error("cannot fit the scaler on zero samples; the training split has no windows")]
     EmptyFit,

@@ -31,6 +31,6 @@ pub use scaler::{ScalerRow, StandardScaler};
 pub use window::{
     AXIAL_ACCEL, AXIAL_ACCEL_LOW_BAND_RMS, AXIAL_ACCEL_RMS, DerivedChannel, GappedWindowSet, HOOK_LOAD,
     HOOK_LOAD_DETRENDED, MOTOR_CURRENT, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE,
-    Signals, Window, WindowSet,
+    Signals, Window, WindowSet, uniform_rate_hz,
 };
 pub use window_spec::{WindowSpec, decimation_factor};

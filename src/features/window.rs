@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{FeatureError, Result};
 use super::params::{WindowValidParams, seconds_to_samples};
+use super::window_spec::decimation_factor;
 
 /// Motor current, A.
 pub const MOTOR_CURRENT: &str = "motor_current_a";
@@ -376,6 +377,55 @@ impl WindowValidParams {
     }
 }
 
+/// Sample rate of uniformly sampled times `t_s` (at least 2): `(n − 1) / (t_last − t_first)`.
+///
+/// Errors: the times do not increase overall, or a step is not positive or more than 0.1 % off
+/// the mean step (naming the row).
+pub fn uniform_rate_hz(t_s: &[f64]) -> Result<f64> {
+    let n = t_s.len();
+    if n < 2 {
+        return Err(FeatureError::ShapeMismatch { what: "t_s (at least 2 samples)".into(), expected: 2, found: n });
+    }
+    let duration = t_s[n - 1] - t_s[0];
+    if duration.is_nan() || duration <= 0.0 {
+        return Err(FeatureError::TimeNotIncreasing);
+    }
+    let dt = duration / (n - 1) as f64;
+    for i in 1..n {
+        let step = t_s[i] - t_s[i - 1];
+        if step.is_nan() || step <= 0.0 || (step - dt).abs() > 1e-3 * dt {
+            return Err(FeatureError::NonUniformTime { row: i, step, expected: dt });
+        }
+    }
+    Ok(1.0 / dt)
+}
+
+impl WindowValidParams {
+    /// Cuts one training run: `data` (one row per channel in `names`) sampled at the uniform times
+    /// `t_s`, block-averaged down to `resample_hz` first when given (see
+    /// [`resample`](Self::resample); the rate must be an integer multiple of it). Returns the
+    /// windows and the block factor: window `w` starts at source sample `w.start · factor`.
+    pub fn cut_run(
+        &self,
+        t_s: &[f64],
+        names: Vec<String>,
+        data: Vec<Vec<f64>>,
+        resample_hz: Option<f64>,
+    ) -> Result<(WindowSet, usize)> {
+        let rate = uniform_rate_hz(t_s)?;
+        let mut signals = Signals::new(names, data, rate)?;
+        let factor = match resample_hz {
+            Some(target) => decimation_factor(rate, target)
+                .map_err(|reason| FeatureError::InvalidParam { param: "sample_rate_hz", reason })?,
+            None => 1,
+        };
+        if factor > 1 {
+            signals = self.resample(signals, factor, None)?;
+        }
+        Ok((self.cut(&signals)?, factor))
+    }
+}
+
 /// Half-open `[a, b)` ranges of samples not flagged in `in_gap`, in order.
 fn gap_free_stretches(in_gap: &[bool]) -> Vec<(usize, usize)> {
     let mut stretches = Vec::new();
@@ -615,6 +665,31 @@ mod tests {
         assert_eq!(p.resample(s.clone(), 10, Some(&gaps)).unwrap(), p.resample(s.clone(), 10, None).unwrap());
         assert_eq!(p.resample(s.clone(), 1, None).unwrap(), s);
         assert!(p.resample(s, 10, Some(&gaps[..10])).is_err());
+    }
+
+    #[test]
+    fn a_training_run_is_checked_resampled_and_cut() {
+        // 40 samples at 20 Hz, resampled to 10 Hz: 20 samples; 1 s windows every 0.5 s are 10
+        // samples every 5, so (20 − 10) / 5 + 1 = 3 windows, starting at source samples 0, 10, 20.
+        let t: Vec<f64> = (0..40).map(|i| i as f64 / 20.0).collect();
+        let x: Vec<f64> = (0..40).map(|i| i as f64).collect();
+        let p = WindowParams::new().channels([HOOK_LOAD]).length_s(1.0).hop_s(0.5).check().unwrap();
+        let (set, factor) = p.cut_run(&t, vec![HOOK_LOAD.into()], vec![x.clone()], Some(10.0)).unwrap();
+        assert_eq!((set.windows.len(), factor, set.length, set.hop), (3, 2, 10, 5));
+        assert_eq!(set.windows.iter().map(|w| w.start * factor).collect::<Vec<_>>(), [0, 10, 20]);
+        // Block means of (0, 1), (2, 3), ...: 0.5, 2.5, ...; window 1 starts at block 5 = 10.5.
+        assert_abs_diff_eq!(set.windows[1].data[0][0], 10.5, epsilon = 1e-12);
+        // Without resampling: 40 samples, 20-sample windows every 10: 3 windows.
+        let (set, factor) = p.cut_run(&t, vec![HOOK_LOAD.into()], vec![x.clone()], None).unwrap();
+        assert_eq!((set.windows.len(), factor, set.length), (3, 1, 20));
+        let e = p.cut_run(&t, vec![HOOK_LOAD.into()], vec![x.clone()], Some(15.0)).unwrap_err();
+        assert!(e.to_string().contains("sample_rate_hz") && e.to_string().contains("does not divide"), "{e}");
+        let mut bad = t.clone();
+        bad[7] += 0.01;
+        let e = p.cut_run(&bad, vec![HOOK_LOAD.into()], vec![x.clone()], None).unwrap_err();
+        assert!(matches!(e, FeatureError::NonUniformTime { row: 7, .. }), "{e}");
+        let e = p.cut_run(&[1.0, 1.0], vec![HOOK_LOAD.into()], vec![vec![0.0; 2]], None).unwrap_err();
+        assert_eq!(e, FeatureError::TimeNotIncreasing);
     }
 
     #[test]

@@ -323,6 +323,8 @@ impl Stage for ClassifyStage {
             StageInput::Dataset("recording_surface".into()),
             self.model_input("models"),
             self.model_input("scalers"),
+            // Not read (the contract is in the `scalers` manifest), but a rerun of features must
+            // invalidate the cached outputs, and the inputs recorded in the manifests stay as before.
             self.model_input("windows"),
         ]
     }

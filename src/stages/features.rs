@@ -15,8 +15,8 @@ use super::io::{Table, col_f64, col_str, list_f64, list_f64_type, partition_valu
 use crate::dataset::read_file;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::features::{
-    DerivedChannel, FeatureError, FoldParams, NoiseSpec, STANDARD_CHANNELS, ScalerRow, Signals, StandardScaler,
-    ValidNoiseSpec, Window, WindowParams, WindowSpec, WindowValidParams, decimation_factor,
+    DerivedChannel, FeatureError, FoldParams, NoiseSpec, STANDARD_CHANNELS, ScalerRow, StandardScaler, ValidNoiseSpec,
+    Window, WindowParams, WindowSpec, WindowValidParams,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -244,6 +244,19 @@ struct Cut {
     window: Window,
 }
 
+/// The rate and window length (samples) a run was cut at.
+#[derive(Debug, Clone, Copy)]
+struct CutAt {
+    rate_hz: f64,
+    length: usize,
+}
+
+/// The windows of one run and what they were cut at (`None`: fewer than 2 samples).
+struct RunCuts {
+    cut_at: Option<CutAt>,
+    cuts: Vec<Cut>,
+}
+
 /// Seed of the noise of one run: SHA-256 of `(pipeline seed, run_id)`; window `i` then uses
 /// stream `i`. Independent of processing order and thread count, and common to all noise
 /// levels (common random numbers: 10 % noise is exactly twice the 5 % draw).
@@ -299,39 +312,17 @@ impl FeaturesStage {
 
     /// The run's windows with the rate and window length (samples) they were cut at; no windows
     /// and no rate for a run of fewer than 2 samples.
-    fn cut_run(&self, run_id: &str, run: &Run) -> Result<(Option<(f64, usize)>, Vec<Cut>), StageError> {
-        let n = run.t.len();
-        if n < 2 {
-            return Ok((None, Vec::new()));
-        }
-        let duration = run.t[n - 1] - run.t[0];
-        if duration.is_nan() || duration <= 0.0 {
-            return Err(format!("surface run `{run_id}`: t_s does not increase").into());
-        }
-        let dt = duration / (n - 1) as f64;
-        for i in 1..n {
-            let step = run.t[i] - run.t[i - 1];
-            if step.is_nan() || step <= 0.0 || (step - dt).abs() > 1e-3 * dt {
-                return Err(format!(
-                    "surface run `{run_id}`: t_s is not uniform (step {step} s at row {i}, expected {dt} s); rows must be in time order"
-                )
-                .into());
-            }
+    fn cut_run(&self, run_id: &str, run: &Run) -> Result<RunCuts, StageError> {
+        if run.t.len() < 2 {
+            return Ok(RunCuts { cut_at: None, cuts: Vec::new() });
         }
         let names: Vec<String> = run.data.keys().cloned().collect();
         let data: Vec<Vec<f64>> = run.data.values().cloned().collect();
-        let mut signals = Signals::new(names, data, 1.0 / dt).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
-        let factor = match self.config.sample_rate_hz {
-            Some(target) => decimation_factor(signals.sample_rate_hz(), target)
-                .map_err(|e| format!("surface run `{run_id}`: sample_rate_hz: {e}"))?,
-            None => 1,
-        };
-        if factor > 1 {
-            signals =
-                self.window.resample(signals, factor, None).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
-        }
-        let set = self.window.cut(&signals).map_err(|e| format!("surface run `{run_id}`: {e}"))?;
-        let cut_at = Some((set.sample_rate_hz, set.length));
+        let (set, factor) = self
+            .window
+            .cut_run(&run.t, names, data, self.config.sample_rate_hz)
+            .map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+        let cut_at = Some(CutAt { rate_hz: set.sample_rate_hz, length: set.length });
         let cuts = set
             .windows
             .into_iter()
@@ -342,7 +333,7 @@ impl FeaturesStage {
                 window: w,
             })
             .collect();
-        Ok((cut_at, cuts))
+        Ok(RunCuts { cut_at, cuts })
     }
 }
 
@@ -362,8 +353,13 @@ impl Stage for FeaturesStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let runs = self.read_runs(ctx)?;
         let runs_vec: Vec<(&String, &Run)> = runs.iter().collect();
-        let (cut_at, per_run): (Vec<_>, Vec<_>) =
-            runs_vec.par_iter().map(|(id, r)| self.cut_run(id, r)).collect::<Result<Vec<_>, _>>()?.into_iter().unzip();
+        let (cut_at, per_run): (Vec<Option<CutAt>>, Vec<Vec<Cut>>) = runs_vec
+            .par_iter()
+            .map(|(id, r)| self.cut_run(id, r))
+            .collect::<Result<Vec<_>, _>>()?
+            .into_iter()
+            .map(|r| (r.cut_at, r.cuts))
+            .unzip();
         let short: Vec<&str> =
             runs_vec.iter().zip(&per_run).filter(|(_, c)| c.is_empty()).map(|((id, _), _)| id.as_str()).collect();
         if !short.is_empty() {
@@ -458,9 +454,9 @@ impl Stage for FeaturesStage {
 impl FeaturesStage {
     /// The window contract of this run: the configured `sample_rate_hz` (block-averaged), else
     /// the rate of the first run with samples. Every run must give windows of one length.
-    fn window_spec(&self, runs: &[(&String, &Run)], cut_at: &[Option<(f64, usize)>]) -> Result<WindowSpec, StageError> {
+    fn window_spec(&self, runs: &[(&String, &Run)], cut_at: &[Option<CutAt>]) -> Result<WindowSpec, StageError> {
         let at: Vec<(&str, f64, usize)> =
-            runs.iter().zip(cut_at).filter_map(|((id, _), c)| c.map(|(r, n)| (id.as_str(), r, n))).collect();
+            runs.iter().zip(cut_at).filter_map(|((id, _), c)| c.map(|c| (id.as_str(), c.rate_hz, c.length))).collect();
         let &(first, first_rate, _) =
             at.first().ok_or("surface: no run has 2 samples; run the simulate stage first")?;
         let spec = WindowSpec::new(
