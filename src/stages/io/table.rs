@@ -14,7 +14,7 @@
 //! struct Run { id: String, duration_s: f64 }
 //! let table = Table::<[Run]>::new()
 //!     .add_str(plain_field("run_id", DataType::Utf8, "run identity"), |r| &r.id)
-//!     .add_f64(si_field("duration_s", "s", "simulated time"), |r| r.duration_s);
+//!     .add_f64(si_field("duration_s", DataType::Float64, "simulated time"), |r| r.duration_s);
 //! let runs = [Run { id: "a".into(), duration_s: 2.0 }];
 //! let batch = table.batch(&runs).unwrap();
 //! assert_eq!(batch.schema(), table.schema());
