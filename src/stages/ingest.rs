@@ -17,10 +17,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{
-    ArrayRef, BooleanArray, Float64Array, Int64Array, ListBuilder, RecordBatch, StringArray, StringBuilder,
-};
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use arrow::array::{ArrayRef, Float64Array, ListBuilder, RecordBatch, StringArray, StringBuilder};
+use arrow::datatypes::{DataType, Field, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -28,8 +26,11 @@ use crate::dataset::InputRef;
 use crate::dataset::hash::file_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
-use crate::recordings::{MappingSpec, McapFile, Recording, SurfaceChannel, ValidMapping, align, read_mcap};
+use crate::recordings::{
+    AlignedFrame, MappingSpec, McapFile, Recording, SurfaceChannel, ValidMapping, align, read_mcap,
+};
 use crate::stages::ingest_reuse::{PreviousIngest, PreviousRow, matching_previous};
+use crate::stages::io::{Table, bools, floats, repeated};
 
 /// Where the recordings are: a directory scanned recursively for `*.mcap`, explicit
 /// files, or the file list of a dataset written by an upstream stage.
@@ -303,96 +304,208 @@ pub fn surface_column(c: SurfaceChannel) -> &'static str {
     }
 }
 
+/// A `List<Utf8>` column with nullable items (`channels_found`, `warnings`).
+fn string_lists<R>(rows: &[R], get: impl Fn(&R) -> &[String]) -> ArrayRef {
+    let mut b = ListBuilder::new(StringBuilder::new());
+    for r in rows {
+        for v in get(r) {
+            b.values().append_value(v);
+        }
+        b.append(true);
+    }
+    Arc::new(b.finish())
+}
+
+/// `List<Utf8>` with nullable items, as [`string_lists`] builds it.
+fn string_list_type() -> DataType {
+    DataType::List(Arc::new(Field::new("item", DataType::Utf8, true)))
+}
+
+/// The `recordings` columns, one row per file.
+fn recordings_table() -> Table<[Outcome]> {
+    let mut t = Table::<[Outcome]>::new()
+        .add_opt_str(
+            field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file content (null if unreadable)"),
+            |r| r.recording_id.as_deref(),
+        )
+        .add_str(
+            plain_field(
+                "path",
+                DataType::Utf8,
+                "file path relative to the batch root (the manifest's config.recordings; the output root for a \
+                 dataset source)",
+            ),
+            |r| &r.path,
+        )
+        .add_str(plain_field("trip_id", DataType::Utf8, "trip the recording belongs to"), |r| &r.trip_id)
+        .add_str(plain_field("status", DataType::Utf8, "ok | partial | recovered | failed | duplicate"), |r| {
+            r.status.as_str()
+        })
+        .add_opt_str(
+            field("error_kind", DataType::Utf8, true, None, "failure category (docs/stages/ingest.md); null when ok"),
+            |r| r.error_kind,
+        )
+        .add_opt_str(
+            field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
+            |r| r.error.as_deref(),
+        )
+        .add_opt_str(
+            field("duplicate_of", DataType::Utf8, true, None, "status duplicate: the path whose row holds this content"),
+            |r| r.duplicate_of.as_deref(),
+        )
+        .add_opt_i64(
+            field("start_time_ns", DataType::Int64, true, Some("ns"), "earliest message log time, ns since the Unix epoch"),
+            |r| r.start_ns,
+        )
+        .add_opt_i64(
+            field("end_time_ns", DataType::Int64, true, Some("ns"), "latest message log time, ns since the Unix epoch"),
+            |r| r.end_ns,
+        )
+        .add_opt_f64(field("duration_s", DataType::Float64, true, Some("s"), "end - start"), |r| {
+            Some((r.end_ns? - r.start_ns?) as f64 * 1e-9)
+        })
+        .add_opt_i64(
+            field("aligned_start_time_ns", DataType::Int64, true, Some("ns"), "log time of t_s = 0 in recording_surface"),
+            |r| r.aligned_start_ns,
+        )
+        .column(field("channels_found", string_list_type(), false, None, "surface channels with samples"), |rows| {
+            string_lists(rows, |r| &r.channels)
+        });
+    for (k, c) in SurfaceChannel::ALL.into_iter().enumerate() {
+        t = t.add_opt_f64(
+            field(&format!("{}_rate_hz", c.name()), DataType::Float64, true, Some("Hz"), "mean sample rate"),
+            move |r| r.rates[k],
+        );
+    }
+    t.add_opt_i64(field("messages", DataType::Int64, true, None, "messages in the file (all topics)"), |r| r.messages)
+        .add_i64(plain_field("decoded_messages", DataType::Int64, "mapped messages decoded into samples"), |r| {
+            r.decoded
+        })
+        .add_i64(plain_field("decode_failures", DataType::Int64, "mapped messages that did not decode"), |r| {
+            r.decode_failures
+        })
+        .add_i64(plain_field("samples", DataType::Int64, "rows written to recording_surface"), |r| r.samples)
+        .add_i64(plain_field("gaps", DataType::Int64, "gap records over all channels"), |r| r.gaps.len() as i64)
+        // fold from +0.0: an empty f64 sum is -0.0
+        .add_f64(si_field("gap_s", DataType::Float64, "total gap duration over all channels"), |r| {
+            r.gaps.iter().fold(0.0, |a, g| a + (g.2 - g.1))
+        })
+        .column(
+            field(
+                "warnings",
+                string_list_type(),
+                false,
+                None,
+                "MCAP spec deviations that were tolerated (docs/stages/ingest.md)",
+            ),
+            |rows| string_lists(rows, |r| &r.warnings),
+        )
+        .add_opt_i64(
+            field(
+                "statistics_messages",
+                DataType::Int64,
+                true,
+                None,
+                "message count the file's Statistics record claims (null without one); `messages` is what was read",
+            ),
+            |r| r.statistics_messages,
+        )
+        .add_opt_i64(
+            field(
+                "recovered_to_byte",
+                DataType::Int64,
+                true,
+                None,
+                "status recovered: byte offset where reading stopped (end of the last complete record)",
+            ),
+            |r| r.recovered_to_byte,
+        )
+}
+
 /// Schema of `recordings`.
 pub fn recordings_schema() -> SchemaRef {
-    let mut f = vec![
-        field("recording_id", DataType::Utf8, true, None, "SHA-256 hex of the file content (null if unreadable)"),
-        plain_field(
-            "path",
-            DataType::Utf8,
-            "file path relative to the batch root (the manifest's config.recordings; the output root for a dataset \
-             source)",
-        ),
-        plain_field("trip_id", DataType::Utf8, "trip the recording belongs to"),
-        plain_field("status", DataType::Utf8, "ok | partial | recovered | failed | duplicate"),
-        field("error_kind", DataType::Utf8, true, None, "failure category (docs/stages/ingest.md); null when ok"),
-        field("error", DataType::Utf8, true, None, "why the file failed, or what is missing for partial"),
-        field("duplicate_of", DataType::Utf8, true, None, "status duplicate: the path whose row holds this content"),
-        field("start_time_ns", DataType::Int64, true, Some("ns"), "earliest message log time, ns since the Unix epoch"),
-        field("end_time_ns", DataType::Int64, true, Some("ns"), "latest message log time, ns since the Unix epoch"),
-        field("duration_s", DataType::Float64, true, Some("s"), "end - start"),
-        field("aligned_start_time_ns", DataType::Int64, true, Some("ns"), "log time of t_s = 0 in recording_surface"),
-        field(
-            "channels_found",
-            DataType::List(Arc::new(Field::new("item", DataType::Utf8, true))),
-            false,
-            None,
-            "surface channels with samples",
-        ),
-    ];
-    for c in SurfaceChannel::ALL {
-        f.push(field(&format!("{}_rate_hz", c.name()), DataType::Float64, true, Some("Hz"), "mean sample rate"));
+    recordings_table().schema()
+}
+
+/// One recording's aligned surface: the rows of `recording_surface`.
+struct AlignedSurface<'a> {
+    recording_id: &'a str,
+    frame: &'a AlignedFrame,
+    /// Grid time of the first row (`t_s` = 0).
+    origin: f64,
+}
+
+impl AlignedSurface<'_> {
+    /// Whether row `i` of a present channel is inside a gap (NaN).
+    fn in_gap(&self, i: usize) -> bool {
+        SurfaceChannel::ALL.iter().filter_map(|&c| self.frame.column(c)).any(|v| v[i].is_nan())
     }
-    f.extend([
-        field("messages", DataType::Int64, true, None, "messages in the file (all topics)"),
-        plain_field("decoded_messages", DataType::Int64, "mapped messages decoded into samples"),
-        plain_field("decode_failures", DataType::Int64, "mapped messages that did not decode"),
-        plain_field("samples", DataType::Int64, "rows written to recording_surface"),
-        plain_field("gaps", DataType::Int64, "gap records over all channels"),
-        si_field("gap_s", DataType::Float64, "total gap duration over all channels"),
-        field(
-            "warnings",
-            DataType::List(Arc::new(Field::new("item", DataType::Utf8, true))),
-            false,
-            None,
-            "MCAP spec deviations that were tolerated (docs/stages/ingest.md)",
-        ),
-        field(
-            "statistics_messages",
-            DataType::Int64,
-            true,
-            None,
-            "message count the file's Statistics record claims (null without one); `messages` is what was read",
-        ),
-        field(
-            "recovered_to_byte",
-            DataType::Int64,
-            true,
-            None,
-            "status recovered: byte offset where reading stopped (end of the last complete record)",
-        ),
-    ]);
-    Arc::new(Schema::new(f))
+}
+
+/// The `recording_surface` columns (partitioned by `trip_id`).
+fn surface_table<'a>() -> Table<AlignedSurface<'a>> {
+    type R<'a> = AlignedSurface<'a>;
+    let mut t = Table::<R<'a>>::new()
+        .column(plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the file content"), |r: &R<'a>| {
+            repeated(r.frame.t_s.len(), r.recording_id)
+        })
+        .column(si_field("t_s", DataType::Float64, "time since the recording's aligned start"), |r: &R<'a>| {
+            floats(r.frame.t_s.iter().map(|t| t - r.origin))
+        });
+    for c in SurfaceChannel::ALL {
+        t = t.column(
+            field(
+                surface_column(c),
+                DataType::Float64,
+                true,
+                Some(c.si_unit()),
+                "null where the channel is missing or inside a gap",
+            ),
+            move |r: &R<'a>| -> ArrayRef {
+                Arc::new(match r.frame.column(c) {
+                    Some(v) => v.iter().map(|&x| (!x.is_nan()).then_some(x)).collect::<Float64Array>(),
+                    None => Float64Array::new_null(r.frame.t_s.len()),
+                })
+            },
+        );
+    }
+    t.column(plain_field("in_gap", DataType::Boolean, "some present channel is inside a gap"), |r: &R<'a>| {
+        bools((0..r.frame.t_s.len()).map(|i| r.in_gap(i)))
+    })
 }
 
 /// Schema of `recording_surface` (partitioned by `trip_id`).
 pub fn surface_schema() -> SchemaRef {
-    let mut f = vec![
-        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the file content"),
-        si_field("t_s", DataType::Float64, "time since the recording's aligned start"),
-    ];
-    for c in SurfaceChannel::ALL {
-        f.push(field(
-            surface_column(c),
-            DataType::Float64,
-            true,
-            Some(c.si_unit()),
-            "null where the channel is missing or inside a gap",
-        ));
-    }
-    f.push(plain_field("in_gap", DataType::Boolean, "some present channel is inside a gap"));
-    Arc::new(Schema::new(f))
+    surface_table().schema()
+}
+
+/// One row of `recording_gaps`.
+struct GapRow<'a> {
+    recording_id: &'a str,
+    channel: &'static str,
+    start_s: f64,
+    end_s: f64,
+    nominal_period_s: f64,
+}
+
+/// The `recording_gaps` columns, one row per gap.
+fn gaps_table<'a>() -> Table<[GapRow<'a>]> {
+    Table::<[GapRow<'a>]>::new()
+        .add_str(plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the file content"), |r| r.recording_id)
+        .add_str(plain_field("channel", DataType::Utf8, "surface channel"), |r| r.channel)
+        .add_f64(
+            si_field("start_s", DataType::Float64, "last sample before the gap, same clock as recording_surface.t_s"),
+            |r| r.start_s,
+        )
+        .add_f64(si_field("end_s", DataType::Float64, "first sample after the gap"), |r| r.end_s)
+        .add_f64(si_field("nominal_period_s", DataType::Float64, "nominal sample period used for the test"), |r| {
+            r.nominal_period_s
+        })
 }
 
 /// Schema of `recording_gaps`.
 pub fn gaps_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the file content"),
-        plain_field("channel", DataType::Utf8, "surface channel"),
-        si_field("start_s", DataType::Float64, "last sample before the gap, same clock as recording_surface.t_s"),
-        si_field("end_s", DataType::Float64, "first sample after the gap"),
-        si_field("nominal_period_s", DataType::Float64, "nominal sample period used for the test"),
-    ]))
+    gaps_table().schema()
 }
 
 /// The `recordings.status` of a file: the one contract `classify` and the notebooks read.
@@ -510,7 +623,7 @@ fn ns(v: u64) -> i64 {
 }
 
 /// Ingests one file; never panics on its content, every problem becomes a `failed` outcome.
-fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outcome {
+fn ingest_one(src: &Source, mapping: &ValidMapping) -> Outcome {
     let file = match open_named(src) {
         Ok(f) => f,
         Err(e) => return Outcome::failed(src, file_sha256(&src.path).ok(), e.kind(), e.to_string()),
@@ -539,7 +652,7 @@ fn ingest_one(src: &Source, mapping: &ValidMapping, schema: &SchemaRef) -> Outco
     out.warnings = rec.summary.warnings.clone();
     out.recovered_to_byte = rec.summary.recovery.as_ref().and_then(|r| r.offset).map(ns);
     out.decode_failures = rec.failures.len() as i64;
-    match surface(&rec, mapping, &id, schema, &mut out) {
+    match surface(&rec, mapping, &id, &mut out) {
         Ok(()) => out,
         Err((kind, e)) => {
             // A recording cut short with nothing usable before the cut failed because of the cut.
@@ -588,7 +701,6 @@ fn surface(
     rec: &Recording,
     mapping: &ValidMapping,
     id: &str,
-    schema: &SchemaRef,
     out: &mut Outcome,
 ) -> Result<(), (&'static str, String)> {
     let series: Vec<_> = rec.series.iter().filter(|s| !s.t_s.is_empty()).cloned().collect();
@@ -622,31 +734,8 @@ fn surface(
     out.gaps =
         frame.gaps.iter().map(|g| (g.channel, g.start_s - origin, g.end_s - origin, g.nominal_period_s)).collect();
     let n = frame.t_s.len();
-    let mut in_gap = vec![false; n];
-    let mut columns: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from(vec![id; n])),
-        Arc::new(Float64Array::from(frame.t_s.iter().map(|t| t - origin).collect::<Vec<_>>())),
-    ];
-    for c in SurfaceChannel::ALL {
-        let col: Vec<Option<f64>> = match frame.column(c) {
-            Some(v) => v
-                .iter()
-                .zip(in_gap.iter_mut())
-                .map(|(&x, g)| {
-                    if x.is_nan() {
-                        *g = true;
-                        None
-                    } else {
-                        Some(x)
-                    }
-                })
-                .collect(),
-            None => vec![None; n],
-        };
-        columns.push(Arc::new(Float64Array::from(col)));
-    }
-    columns.push(Arc::new(BooleanArray::from(in_gap)));
-    out.surface = Some(RecordBatch::try_new(schema.clone(), columns).map_err(|e| ("internal", e.to_string()))?);
+    let rows = AlignedSurface { recording_id: id, frame: &frame, origin };
+    out.surface = Some(surface_table().batch(&rows).map_err(|e| ("internal", e.to_string()))?);
     out.samples = n as i64;
 
     // (kind, message); the first kind names the row's error_kind.
@@ -703,83 +792,23 @@ fn surface(
 }
 
 fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
-    let s = |f: fn(&Outcome) -> Option<&str>| -> ArrayRef {
-        Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>()))
-    };
-    let i = |f: fn(&Outcome) -> Option<i64>| -> ArrayRef {
-        Arc::new(Int64Array::from(rows.iter().map(f).collect::<Vec<_>>()))
-    };
-    let mut channels = ListBuilder::new(StringBuilder::new());
-    for r in rows {
-        for c in &r.channels {
-            channels.values().append_value(c);
-        }
-        channels.append(true);
-    }
-    let mut cols: Vec<ArrayRef> = vec![
-        s(|r| r.recording_id.as_deref()),
-        s(|r| Some(&r.path)),
-        s(|r| Some(&r.trip_id)),
-        s(|r| Some(r.status.as_str())),
-        s(|r| r.error_kind),
-        s(|r| r.error.as_deref()),
-        s(|r| r.duplicate_of.as_deref()),
-        i(|r| r.start_ns),
-        i(|r| r.end_ns),
-        Arc::new(Float64Array::from(
-            rows.iter().map(|r| Some((r.end_ns? - r.start_ns?) as f64 * 1e-9)).collect::<Vec<_>>(),
-        )),
-        i(|r| r.aligned_start_ns),
-        Arc::new(channels.finish()),
-    ];
-    for k in 0..SurfaceChannel::ALL.len() {
-        cols.push(Arc::new(Float64Array::from(rows.iter().map(|r| r.rates[k]).collect::<Vec<_>>())));
-    }
-    cols.extend([
-        i(|r| r.messages),
-        i(|r| Some(r.decoded)),
-        i(|r| Some(r.decode_failures)),
-        i(|r| Some(r.samples)),
-        i(|r| Some(r.gaps.len() as i64)),
-        Arc::new(Float64Array::from(
-            // fold from +0.0: an empty f64 sum is -0.0
-            rows.iter().map(|r| r.gaps.iter().fold(0.0, |a, g| a + (g.2 - g.1))).collect::<Vec<_>>(),
-        )) as ArrayRef,
-    ]);
-    let mut warnings = ListBuilder::new(StringBuilder::new());
-    for r in rows {
-        for w in &r.warnings {
-            warnings.values().append_value(w);
-        }
-        warnings.append(true);
-    }
-    cols.extend([Arc::new(warnings.finish()) as ArrayRef, i(|r| r.statistics_messages), i(|r| r.recovered_to_byte)]);
-    Ok(RecordBatch::try_new(recordings_schema(), cols)?)
+    Ok(recordings_table().batch(rows)?)
 }
 
 fn gaps_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
-    let (mut id, mut ch, mut a, mut b, mut p) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut gaps: Vec<GapRow> = Vec::new();
     for r in rows {
-        let mut gaps = r.gaps.clone();
-        gaps.sort_by(|x, y| x.0.name().cmp(y.0.name()).then(x.1.total_cmp(&y.1)));
-        for (c, s, e, per) in gaps {
-            id.push(r.recording_id.clone().unwrap_or_default());
-            ch.push(c.name());
-            a.push(s);
-            b.push(e);
-            p.push(per);
-        }
+        let mut own = r.gaps.clone();
+        own.sort_by(|x, y| x.0.name().cmp(y.0.name()).then(x.1.total_cmp(&y.1)));
+        gaps.extend(own.into_iter().map(|(c, start_s, end_s, nominal_period_s)| GapRow {
+            recording_id: r.recording_id.as_deref().unwrap_or_default(),
+            channel: c.name(),
+            start_s,
+            end_s,
+            nominal_period_s,
+        }));
     }
-    Ok(RecordBatch::try_new(
-        gaps_schema(),
-        vec![
-            Arc::new(StringArray::from(id)),
-            Arc::new(StringArray::from(ch)),
-            Arc::new(Float64Array::from(a)),
-            Arc::new(Float64Array::from(b)),
-            Arc::new(Float64Array::from(p)),
-        ],
-    )?)
+    Ok(gaps_table().batch(&gaps)?)
 }
 
 /// What to do with one file.
@@ -905,8 +934,8 @@ impl IngestStage {
 
     /// Ingests a planned file; a file whose content no longer has the planned hash changed
     /// while the run read it and fails (its rows would otherwise be out of order).
-    fn ingest_planned(&self, src: &Source, p: &Planned, schema: &SchemaRef) -> Outcome {
-        let o = ingest_one(src, &self.mapping, schema);
+    fn ingest_planned(&self, src: &Source, p: &Planned) -> Outcome {
+        let o = ingest_one(src, &self.mapping);
         match (&p.recording_id, &o.recording_id) {
             (Some(planned), Some(read)) if planned != read => Outcome::failed(
                 src,
@@ -956,11 +985,10 @@ impl Stage for IngestStage {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let files = in_shard(self.files(Some(ctx.out()))?, ctx.shard());
-        let schema = surface_schema();
         let mut previous = self.previous(ctx.out())?;
         let plan = plan(&files, previous.as_ref());
         let bar = crate::progress::bar(plan.len() as u64, "ingest");
-        let mut surface_w = ctx.writer("recording_surface", schema.clone(), &["trip_id"])?;
+        let mut surface_w = ctx.writer("recording_surface", surface_schema(), &["trip_id"])?;
         let mut rows: Vec<Rows> = Vec::with_capacity(plan.len());
         let (mut processed, mut reused, mut duplicates, mut n_failed) = (0u64, 0u64, 0u64, 0u64);
         // Chunks in recording-id order keep memory to a few recordings per thread while the
@@ -969,7 +997,7 @@ impl Stage for IngestStage {
         for part in plan.chunks(chunk) {
             let fresh: Vec<Option<Outcome>> = part
                 .par_iter()
-                .map(|p| matches!(p.action, Action::Process).then(|| self.ingest_planned(&files[p.file], p, &schema)))
+                .map(|p| matches!(p.action, Action::Process).then(|| self.ingest_planned(&files[p.file], p)))
                 .collect();
             for (p, o) in part.iter().zip(fresh) {
                 let src = &files[p.file];
@@ -999,7 +1027,7 @@ impl Stage for IngestStage {
                                     );
                                 }
                                 processed += 1;
-                                Rows::from_outcome(self.ingest_planned(src, p, &schema))?
+                                Rows::from_outcome(self.ingest_planned(src, p))?
                             }
                         }
                     }
