@@ -350,11 +350,23 @@ fn recordings_table() -> Table<[Outcome]> {
             |r| r.error.as_deref(),
         )
         .add_opt_str(
-            field("duplicate_of", DataType::Utf8, true, None, "status duplicate: the path whose row holds this content"),
+            field(
+                "duplicate_of",
+                DataType::Utf8,
+                true,
+                None,
+                "status duplicate: the path whose row holds this content",
+            ),
             |r| r.duplicate_of.as_deref(),
         )
         .add_opt_i64(
-            field("start_time_ns", DataType::Int64, true, Some("ns"), "earliest message log time, ns since the Unix epoch"),
+            field(
+                "start_time_ns",
+                DataType::Int64,
+                true,
+                Some("ns"),
+                "earliest message log time, ns since the Unix epoch",
+            ),
             |r| r.start_ns,
         )
         .add_opt_i64(
@@ -365,7 +377,13 @@ fn recordings_table() -> Table<[Outcome]> {
             Some((r.end_ns? - r.start_ns?) as f64 * 1e-9)
         })
         .add_opt_i64(
-            field("aligned_start_time_ns", DataType::Int64, true, Some("ns"), "log time of t_s = 0 in recording_surface"),
+            field(
+                "aligned_start_time_ns",
+                DataType::Int64,
+                true,
+                Some("ns"),
+                "log time of t_s = 0 in recording_surface",
+            ),
             |r| r.aligned_start_ns,
         )
         .column(field("channels_found", string_list_type(), false, None, "surface channels with samples"), |rows| {
@@ -697,12 +715,7 @@ fn open_named(src: &Source) -> Result<McapFile, crate::recordings::RecordingErro
 }
 
 /// Aligns a decoded recording and fills the outcome's surface rows and stats.
-fn surface(
-    rec: &Recording,
-    mapping: &ValidMapping,
-    id: &str,
-    out: &mut Outcome,
-) -> Result<(), (&'static str, String)> {
+fn surface(rec: &Recording, mapping: &ValidMapping, id: &str, out: &mut Outcome) -> Result<(), (&'static str, String)> {
     let series: Vec<_> = rec.series.iter().filter(|s| !s.t_s.is_empty()).cloned().collect();
     if series.is_empty() {
         let topics: Vec<&str> = mapping.channels.iter().map(|c| c.topic.as_str()).collect();
