@@ -11,10 +11,9 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Component, Path, PathBuf};
-use std::sync::Arc;
 
-use arrow::array::{Array, AsArray, RecordBatch};
-use arrow::datatypes::{DataType, Schema, SchemaRef, UInt64Type};
+use arrow::array::{Array, AsArray};
+use arrow::datatypes::{DataType, SchemaRef, UInt64Type};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -24,7 +23,7 @@ use crate::dataset::{Dataset, read_file};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::export::DEFAULT_EPOCH_NS;
 use crate::recordings::{ExportOptions, ExportSeries, SurfaceChannel, write_run};
-use crate::stages::io::{col_bool, col_f64, col_str, ints, partition_value, strings, write_atomic};
+use crate::stages::io::{Table, col_bool, col_f64, col_str, partition_value, strings, write_atomic};
 
 /// `[stages.export_mcap]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -349,21 +348,42 @@ fn check_component(key: &str, v: &str) -> Result<(), String> {
     }
 }
 
+/// One row of `exported_recordings`: a written file and where the stage put it.
+struct ExportedRow<'a> {
+    /// The stage's directory under the output root.
+    dir: &'a str,
+    /// The trip (sub-directory) the file was written to.
+    trip: &'a str,
+    file: &'a ExportedFile,
+}
+
+/// The `exported_recordings` columns, one row per file.
+fn exported_table<'a>() -> Table<[ExportedRow<'a>]> {
+    Table::<[ExportedRow<'a>]>::new()
+        .column(plain_field("path", DataType::Utf8, "MCAP file, relative to the output root"), |rows| {
+            strings(rows.iter().map(|r| format!("{}/{}", r.dir, r.file.rel_path)))
+        })
+        .add_str(plain_field("run_id", DataType::Utf8, "simulation run"), |r| &r.file.run_id)
+        .add_str(plain_field("label", DataType::Utf8, "measured label of the run"), |r| &r.file.label)
+        .add_str(plain_field("intended_label", DataType::Utf8, "label the scenario was designed to produce"), |r| {
+            &r.file.intended_label
+        })
+        .add_str(plain_field("scenario", DataType::Utf8, "scenario name"), |r| &r.file.scenario)
+        .add_str(plain_field("trip_id", DataType::Utf8, "trip (sub-directory) the file was written to"), |r| r.trip)
+        .add_str(plain_field("sha256", DataType::Utf8, "SHA-256 hex of the file = ingest's recording_id"), |r| {
+            &r.file.sha256
+        })
+        .add_i64(plain_field("messages", DataType::Int64, "messages in the file"), |r| r.file.messages as i64)
+        .add_i64(field("bytes", DataType::Int64, false, Some("B"), "file size"), |r| r.file.bytes as i64)
+        .add_i64(plain_field("samples", DataType::Int64, "samples per channel"), |r| r.file.samples as i64)
+        .add_f64(si_field("duration_s", DataType::Float64, "last sample time - first sample time"), |r| {
+            r.file.duration_s
+        })
+}
+
 /// Schema of `exported_recordings`.
 pub fn exported_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("path", DataType::Utf8, "MCAP file, relative to the output root"),
-        plain_field("run_id", DataType::Utf8, "simulation run"),
-        plain_field("label", DataType::Utf8, "measured label of the run"),
-        plain_field("intended_label", DataType::Utf8, "label the scenario was designed to produce"),
-        plain_field("scenario", DataType::Utf8, "scenario name"),
-        plain_field("trip_id", DataType::Utf8, "trip (sub-directory) the file was written to"),
-        plain_field("sha256", DataType::Utf8, "SHA-256 hex of the file = ingest's recording_id"),
-        plain_field("messages", DataType::Int64, "messages in the file"),
-        field("bytes", DataType::Int64, false, Some("B"), "file size"),
-        plain_field("samples", DataType::Int64, "samples per channel"),
-        si_field("duration_s", DataType::Float64, "last sample time - first sample time"),
-    ]))
+    exported_table().schema()
 }
 
 /// The stage.
@@ -431,23 +451,9 @@ impl Stage for ExportMcapStage {
             }
         };
         swap_dir(&staging, &target)?;
-        let prefix = |f: &ExportedFile| format!("{}/{}", self.config.dir, f.rel_path);
-        let batch = RecordBatch::try_new(
-            exported_schema(),
-            vec![
-                strings(files.iter().map(prefix)),
-                strings(files.iter().map(|f| &f.run_id)),
-                strings(files.iter().map(|f| &f.label)),
-                strings(files.iter().map(|f| &f.intended_label)),
-                strings(files.iter().map(|f| &f.scenario)),
-                strings(files.iter().map(|_| &self.config.trip)),
-                strings(files.iter().map(|f| &f.sha256)),
-                ints(files.iter().map(|f| f.messages as i64)),
-                ints(files.iter().map(|f| f.bytes as i64)),
-                ints(files.iter().map(|f| f.samples as i64)),
-                crate::stages::io::floats(files.iter().map(|f| f.duration_s)),
-            ],
-        )?;
+        let rows: Vec<ExportedRow> =
+            files.iter().map(|file| ExportedRow { dir: &self.config.dir, trip: &self.config.trip, file }).collect();
+        let batch = exported_table().batch(&rows)?;
         let mut w = ctx.writer("exported_recordings", exported_schema(), &[])?;
         w.write(&[], &batch)?;
         ctx.commit(w)?;
