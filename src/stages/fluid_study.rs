@@ -10,14 +10,12 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use arrow::array::{Float64Array, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::datatypes::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::io::write_atomic;
+use super::io::{Table, write_atomic};
 use super::study::{StudyBase, StudySim, run_point};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::doe::LinePlot;
@@ -193,22 +191,48 @@ fn metrics(run: &super::study::PointRun) -> FluidMetrics {
     }
 }
 
-fn schema() -> SchemaRef {
+/// One row of `fluid_study`: one (variant, rpm) run.
+struct FluidRow<'a> {
+    variant: &'a str,
+    rpm: f64,
+    location: &'a str,
+    m: &'a FluidMetrics,
+}
+
+/// The `fluid_study` columns, one row per (variant, rpm) run.
+fn fluid_study_table<'a>() -> Table<[FluidRow<'a>]> {
     let f = DataType::Float64;
-    Arc::new(Schema::new(vec![
-        plain_field("variant", DataType::Utf8, "fluid-model variant name"),
-        field("rpm", f.clone(), false, Some("1/min"), "top-drive speed setpoint (rpm)"),
-        plain_field("location", DataType::Utf8, "interface whose bending moment is reported"),
-        si_field("bending_fluctuation_nm", f.clone(), "sqrt(var Mx + var My): RMS fluctuation of the bending moment"),
-        si_field("bending_half_range_nm", f.clone(), "half peak-to-peak of the x-z bending moment"),
-        si_field("bending_mean_nm", f.clone(), "mean resultant bending moment"),
-        si_field("wob_mean_n", f.clone(), "mean weight on bit"),
-        si_field("wob_std_n", f.clone(), "standard deviation of the WOB (apparent-weight fluctuation)"),
-        si_field("wob_half_range_n", f.clone(), "half peak-to-peak of the WOB"),
-        plain_field("contact_fraction", f.clone(), "fraction of samples with any segment in wall contact"),
-        field("contacts_per_second", f.clone(), false, Some("1/s"), "wall-contact events per second"),
-        si_field("max_lateral_m", f, "largest lateral displacement of the whirl segment"),
-    ]))
+    Table::<[FluidRow<'a>]>::new()
+        .add_str(plain_field("variant", DataType::Utf8, "fluid-model variant name"), |r| r.variant)
+        .add_f64(field("rpm", f.clone(), false, Some("1/min"), "top-drive speed setpoint (rpm)"), |r| r.rpm)
+        .add_str(plain_field("location", DataType::Utf8, "interface whose bending moment is reported"), |r| r.location)
+        .add_f64(
+            si_field(
+                "bending_fluctuation_nm",
+                f.clone(),
+                "sqrt(var Mx + var My): RMS fluctuation of the bending moment",
+            ),
+            |r| r.m.bending_fluctuation_nm,
+        )
+        .add_f64(si_field("bending_half_range_nm", f.clone(), "half peak-to-peak of the x-z bending moment"), |r| {
+            r.m.bending_half_range_nm
+        })
+        .add_f64(si_field("bending_mean_nm", f.clone(), "mean resultant bending moment"), |r| r.m.bending_mean_nm)
+        .add_f64(si_field("wob_mean_n", f.clone(), "mean weight on bit"), |r| r.m.wob_mean_n)
+        .add_f64(si_field("wob_std_n", f.clone(), "standard deviation of the WOB (apparent-weight fluctuation)"), |r| {
+            r.m.wob_std_n
+        })
+        .add_f64(si_field("wob_half_range_n", f.clone(), "half peak-to-peak of the WOB"), |r| r.m.wob_half_range_n)
+        .add_f64(
+            plain_field("contact_fraction", f.clone(), "fraction of samples with any segment in wall contact"),
+            |r| r.m.contact_fraction,
+        )
+        .add_f64(field("contacts_per_second", f.clone(), false, Some("1/s"), "wall-contact events per second"), |r| {
+            r.m.contacts_per_second
+        })
+        .add_f64(si_field("max_lateral_m", f, "largest lateral displacement of the whirl segment"), |r| {
+            r.m.max_lateral_m
+        })
 }
 
 impl Stage for FluidStudyStage {
@@ -245,26 +269,19 @@ impl Stage for FluidStudyStage {
                 wob_std = m.wob_std_n, contact = m.contact_fraction, "fluid study run");
             ms.push(m);
         }
-        let col = |f: fn(&FluidMetrics) -> f64| Arc::new(Float64Array::from_iter_values(ms.iter().map(f)));
-        let batch = RecordBatch::try_new(
-            schema(),
-            vec![
-                Arc::new(StringArray::from_iter_values(runs.iter().map(|(v, _)| self.cfg.variants[*v].name.as_str()))),
-                Arc::new(Float64Array::from_iter_values(runs.iter().map(|r| r.1))),
-                Arc::new(StringArray::from(vec![self.cfg.location.as_str(); runs.len()])),
-                col(|m| m.bending_fluctuation_nm),
-                col(|m| m.bending_half_range_nm),
-                col(|m| m.bending_mean_nm),
-                col(|m| m.wob_mean_n),
-                col(|m| m.wob_std_n),
-                col(|m| m.wob_half_range_n),
-                col(|m| m.contact_fraction),
-                col(|m| m.contacts_per_second),
-                col(|m| m.max_lateral_m),
-            ],
-        )?;
-        let mut w = ctx.writer("fluid_study", schema(), &[])?;
-        w.write(&[], &batch)?;
+        let rows: Vec<FluidRow> = runs
+            .iter()
+            .zip(&ms)
+            .map(|(&(v, rpm), m)| FluidRow {
+                variant: &self.cfg.variants[v].name,
+                rpm,
+                location: &self.cfg.location,
+                m,
+            })
+            .collect();
+        let table = fluid_study_table();
+        let mut w = ctx.writer("fluid_study", table.schema(), &[])?;
+        w.write(&[], &table.batch(&rows)?)?;
         ctx.commit(w)?;
         if self.cfg.figures {
             let dir = ctx.out().join("figures");
