@@ -11,15 +11,13 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::datatypes::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::fatigue::{Location, LocationSet, RunResult, run_series};
-use super::io::write_atomic;
+use super::io::{Table, write_atomic};
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{
     ContourPlot, Design, DesignSpec, Factor, Goal, ModelSpec, Monomial, Optimum, ResponseSurface, optimise, to_natural,
@@ -507,100 +505,117 @@ fn untransform(t: Transform, v: f64) -> f64 {
     }
 }
 
-fn points_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("point", DataType::UInt32, "design point index (run order)"),
-        plain_field("point_kind", DataType::Utf8, "grid, factorial, axial, edge, centre or sample"),
-        plain_field("design", DataType::Utf8, "design type"),
-        plain_field("factor_index", DataType::UInt32, "1-based factor index i (x_i of the model terms)"),
-        plain_field("factor", DataType::Utf8, "factor name: dotted parameter path"),
-        plain_field("coded", DataType::Float64, "coded level (-1 = low, +1 = high)"),
-        plain_field("natural", DataType::Float64, "natural value, in the SI unit of the parameter"),
-    ]))
+/// One row of `doe_points`: one factor at one design point.
+struct PointRow<'a> {
+    point: u32,
+    point_kind: &'a str,
+    design: &'a str,
+    factor_index: u32,
+    factor: &'a str,
+    coded: f64,
+    natural: f64,
 }
 
-fn responses_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("point", DataType::UInt32, "design point index"),
-        plain_field("response", DataType::Utf8, "response name"),
-        plain_field("kind", DataType::Utf8, "max_damage_rate or rms_bending_moment"),
-        plain_field("unit", DataType::Utf8, "unit of value: 1/h (damage rate) or N*m"),
-        plain_field("value", DataType::Float64, "response value (max over the matching locations)"),
-        plain_field("location", DataType::Utf8, "location that gave the maximum"),
-        plain_field("label", DataType::Utf8, "vibration label measured from the run's downhole truth"),
-    ]))
-}
-
-/// Schema of `doe_model` (shared with the docs).
-fn model_schema() -> SchemaRef {
-    let f = |n: &str, d: &str| field(n, DataType::Float64, true, None, d);
-    Arc::new(Schema::new(vec![
-        plain_field("response", DataType::Utf8, "response name"),
-        plain_field("section", DataType::Utf8, "coefficient, anova, statistic, optimum or worst"),
-        plain_field("name", DataType::Utf8, "term (x1..xk, coded), ANOVA source, statistic or factor name"),
-        f("value", "coefficient; statistic value; optimum natural value (row `response`: predicted response)"),
-        f("coded", "optimum/worst rows: coded factor level"),
-        f("std_error", "coefficient standard error"),
-        field("df", DataType::Int64, true, None, "ANOVA degrees of freedom"),
-        f("sum_sq", "ANOVA sum of squares (partial SS for terms), in (transformed response units)^2"),
-        f("mean_sq", "ANOVA mean square"),
-        f("f_value", "ANOVA F statistic"),
-        f("p_value", "upper-tail p-value (coefficient: t test = partial F)"),
-    ]))
-}
-
-#[derive(Default)]
-struct ModelRows {
-    response: Vec<String>,
-    section: Vec<&'static str>,
-    name: Vec<String>,
-    value: Vec<Option<f64>>,
-    coded: Vec<Option<f64>>,
-    std_error: Vec<Option<f64>>,
-    df: Vec<Option<i64>>,
-    sum_sq: Vec<Option<f64>>,
-    mean_sq: Vec<Option<f64>>,
-    f_value: Vec<Option<f64>>,
-    p_value: Vec<Option<f64>>,
-}
-
-impl ModelRows {
-    fn push(&mut self, response: &str, section: &'static str, name: impl Into<String>) -> &mut Self {
-        self.response.push(response.to_string());
-        self.section.push(section);
-        self.name.push(name.into());
-        self.value.push(None);
-        self.coded.push(None);
-        self.std_error.push(None);
-        self.df.push(None);
-        self.sum_sq.push(None);
-        self.mean_sq.push(None);
-        self.f_value.push(None);
-        self.p_value.push(None);
-        self
-    }
-    fn set(v: &mut [Option<f64>], x: f64) {
-        *v.last_mut().expect("row pushed") = x.is_finite().then_some(x);
-    }
-    fn batch(self) -> Result<RecordBatch, arrow::error::ArrowError> {
-        let fl = |v: Vec<Option<f64>>| -> ArrayRef { Arc::new(Float64Array::from(v)) };
-        RecordBatch::try_new(
-            model_schema(),
-            vec![
-                Arc::new(StringArray::from(self.response)),
-                Arc::new(StringArray::from(self.section)),
-                Arc::new(StringArray::from(self.name)),
-                fl(self.value),
-                fl(self.coded),
-                fl(self.std_error),
-                Arc::new(Int64Array::from(self.df)),
-                fl(self.sum_sq),
-                fl(self.mean_sq),
-                fl(self.f_value),
-                fl(self.p_value),
-            ],
+/// The `doe_points` columns, one row per design point and factor.
+fn points_table<'a>() -> Table<[PointRow<'a>]> {
+    Table::<[PointRow<'a>]>::new()
+        .add_u32(plain_field("point", DataType::UInt32, "design point index (run order)"), |r| r.point)
+        .add_str(plain_field("point_kind", DataType::Utf8, "grid, factorial, axial, edge, centre or sample"), |r| {
+            r.point_kind
+        })
+        .add_str(plain_field("design", DataType::Utf8, "design type"), |r| r.design)
+        .add_u32(
+            plain_field("factor_index", DataType::UInt32, "1-based factor index i (x_i of the model terms)"),
+            |r| r.factor_index,
         )
+        .add_str(plain_field("factor", DataType::Utf8, "factor name: dotted parameter path"), |r| r.factor)
+        .add_f64(plain_field("coded", DataType::Float64, "coded level (-1 = low, +1 = high)"), |r| r.coded)
+        .add_f64(plain_field("natural", DataType::Float64, "natural value, in the SI unit of the parameter"), |r| {
+            r.natural
+        })
+}
+
+/// One row of `doe_responses`: one response at one design point.
+struct ResponseRow<'a> {
+    point: u32,
+    response: &'a str,
+    kind: &'static str,
+    unit: &'static str,
+    value: f64,
+    location: &'a str,
+    label: &'a str,
+}
+
+/// The `doe_responses` columns, one row per design point and response.
+fn responses_table<'a>() -> Table<[ResponseRow<'a>]> {
+    Table::<[ResponseRow<'a>]>::new()
+        .add_u32(plain_field("point", DataType::UInt32, "design point index"), |r| r.point)
+        .add_str(plain_field("response", DataType::Utf8, "response name"), |r| r.response)
+        .add_str(plain_field("kind", DataType::Utf8, "max_damage_rate or rms_bending_moment"), |r| r.kind)
+        .add_str(plain_field("unit", DataType::Utf8, "unit of value: 1/h (damage rate) or N*m"), |r| r.unit)
+        .add_f64(plain_field("value", DataType::Float64, "response value (max over the matching locations)"), |r| {
+            r.value
+        })
+        .add_str(plain_field("location", DataType::Utf8, "location that gave the maximum"), |r| r.location)
+        .add_str(plain_field("label", DataType::Utf8, "vibration label measured from the run's downhole truth"), |r| {
+            r.label
+        })
+}
+
+/// One row of `doe_model`; a value not set is null.
+#[derive(Default)]
+struct ModelRow {
+    response: String,
+    section: &'static str,
+    name: String,
+    value: Option<f64>,
+    coded: Option<f64>,
+    std_error: Option<f64>,
+    df: Option<i64>,
+    sum_sq: Option<f64>,
+    mean_sq: Option<f64>,
+    f_value: Option<f64>,
+    p_value: Option<f64>,
+}
+
+impl ModelRow {
+    /// A row of `response` in `section` with every value null.
+    fn new(response: &str, section: &'static str, name: impl Into<String>) -> Self {
+        ModelRow { response: response.to_string(), section, name: name.into(), ..Default::default() }
     }
+}
+
+/// `x` where it is finite, else null.
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// The `doe_model` columns (shared with the docs).
+fn model_table() -> Table<[ModelRow]> {
+    let f = |n: &str, d: &str| field(n, DataType::Float64, true, None, d);
+    Table::<[ModelRow]>::new()
+        .add_str(plain_field("response", DataType::Utf8, "response name"), |r| &r.response)
+        .add_str(plain_field("section", DataType::Utf8, "coefficient, anova, statistic, optimum or worst"), |r| {
+            r.section
+        })
+        .add_str(
+            plain_field("name", DataType::Utf8, "term (x1..xk, coded), ANOVA source, statistic or factor name"),
+            |r| &r.name,
+        )
+        .add_opt_f64(
+            f("value", "coefficient; statistic value; optimum natural value (row `response`: predicted response)"),
+            |r| r.value,
+        )
+        .add_opt_f64(f("coded", "optimum/worst rows: coded factor level"), |r| r.coded)
+        .add_opt_f64(f("std_error", "coefficient standard error"), |r| r.std_error)
+        .add_opt_i64(field("df", DataType::Int64, true, None, "ANOVA degrees of freedom"), |r| r.df)
+        .add_opt_f64(
+            f("sum_sq", "ANOVA sum of squares (partial SS for terms), in (transformed response units)^2"),
+            |r| r.sum_sq,
+        )
+        .add_opt_f64(f("mean_sq", "ANOVA mean square"), |r| r.mean_sq)
+        .add_opt_f64(f("f_value", "ANOVA F statistic"), |r| r.f_value)
+        .add_opt_f64(f("p_value", "upper-tail p-value (coefficient: t test = partial F)"), |r| r.p_value)
 }
 
 impl Stage for StudyStage {
@@ -687,7 +702,6 @@ impl StudyStage {
         Ok(out)
     }
 
-    #[allow(clippy::type_complexity)] // column builders, one Vec per column
     fn write(
         &self,
         ctx: &mut StageContext,
@@ -697,86 +711,71 @@ impl StudyStage {
         let k = self.cfg.factors.len();
         let n = self.design.len();
         let design_name = self.cfg.design.name();
-        let mut cols: (Vec<u32>, Vec<&str>, Vec<u32>, Vec<&str>, Vec<f64>, Vec<f64>) = Default::default();
+        let mut points: Vec<PointRow> = Vec::with_capacity(n * k);
         for p in 0..n {
             let nat = self.natural(p);
             for (i, f) in self.cfg.factors.iter().enumerate() {
-                cols.0.push(p as u32);
-                cols.1.push(self.design.kinds[p].name());
-                cols.2.push(i as u32 + 1);
-                cols.3.push(&f.name);
-                cols.4.push(self.design.points[p][i]);
-                cols.5.push(nat[i]);
+                points.push(PointRow {
+                    point: p as u32,
+                    point_kind: self.design.kinds[p].name(),
+                    design: design_name,
+                    factor_index: i as u32 + 1,
+                    factor: &f.name,
+                    coded: self.design.points[p][i],
+                    natural: nat[i],
+                });
             }
         }
-        let schema = points_schema();
-        let batch = RecordBatch::try_new(
-            schema.clone(),
-            vec![
-                Arc::new(UInt32Array::from(cols.0)),
-                Arc::new(StringArray::from(cols.1)),
-                Arc::new(StringArray::from(vec![design_name; n * k])),
-                Arc::new(UInt32Array::from(cols.2)),
-                Arc::new(StringArray::from(cols.3)),
-                Arc::new(Float64Array::from(cols.4)),
-                Arc::new(Float64Array::from(cols.5)),
-            ],
-        )?;
-        let mut w = ctx.writer("doe_points", schema, &[])?;
-        w.write(&[], &batch)?;
+        let table = points_table();
+        let mut w = ctx.writer("doe_points", table.schema(), &[])?;
+        w.write(&[], &table.batch(&points)?)?;
         ctx.commit(w)?;
 
-        let mut r: (Vec<u32>, Vec<&str>, Vec<&str>, Vec<&str>, Vec<f64>, Vec<&str>, Vec<&str>) = Default::default();
+        let mut responses: Vec<ResponseRow> = Vec::new();
         for (p, (vals, label)) in results.iter().enumerate() {
             for ((v, loc), rc) in vals.iter().zip(&self.cfg.responses) {
-                r.0.push(p as u32);
-                r.1.push(&rc.name);
-                r.2.push(match rc.kind {
-                    ResponseKind::MaxDamageRate => "max_damage_rate",
-                    ResponseKind::RmsBendingMoment => "rms_bending_moment",
+                responses.push(ResponseRow {
+                    point: p as u32,
+                    response: &rc.name,
+                    kind: match rc.kind {
+                        ResponseKind::MaxDamageRate => "max_damage_rate",
+                        ResponseKind::RmsBendingMoment => "rms_bending_moment",
+                    },
+                    unit: rc.kind.unit(),
+                    value: *v,
+                    location: loc,
+                    label,
                 });
-                r.3.push(rc.kind.unit());
-                r.4.push(*v);
-                r.5.push(loc);
-                r.6.push(label);
             }
         }
-        let schema = responses_schema();
-        let batch = RecordBatch::try_new(
-            schema.clone(),
-            vec![
-                Arc::new(UInt32Array::from(r.0)),
-                Arc::new(StringArray::from(r.1)),
-                Arc::new(StringArray::from(r.2)),
-                Arc::new(StringArray::from(r.3)),
-                Arc::new(Float64Array::from(r.4)),
-                Arc::new(StringArray::from(r.5)),
-                Arc::new(StringArray::from(r.6)),
-            ],
-        )?;
-        let mut w = ctx.writer("doe_responses", schema, &[])?;
-        w.write(&[], &batch)?;
+        let table = responses_table();
+        let mut w = ctx.writer("doe_responses", table.schema(), &[])?;
+        w.write(&[], &table.batch(&responses)?)?;
         ctx.commit(w)?;
 
-        let mut rows = ModelRows::default();
+        let mut rows: Vec<ModelRow> = Vec::new();
         for (j, (rc, m)) in self.cfg.responses.iter().zip(models).enumerate() {
             let name = rc.name.as_str();
             let fit = &m.fit;
             for (t, ((b, se), pv)) in
                 fit.terms.iter().zip(fit.coefficients.iter().zip(&fit.std_errors).zip(&fit.p_values))
             {
-                rows.push(name, "coefficient", t.to_string());
-                ModelRows::set(&mut rows.value, *b);
-                ModelRows::set(&mut rows.std_error, *se);
-                *rows.p_value.last_mut().expect("row") = *pv;
+                rows.push(ModelRow {
+                    value: finite(*b),
+                    std_error: finite(*se),
+                    p_value: *pv,
+                    ..ModelRow::new(name, "coefficient", t.to_string())
+                });
             }
             for a in &fit.anova {
-                rows.push(name, "anova", a.source.clone());
-                *rows.df.last_mut().expect("row") = Some(a.df as i64);
-                ModelRows::set(&mut rows.sum_sq, a.sum_sq);
-                ModelRows::set(&mut rows.mean_sq, a.mean_sq);
-                *rows.f_value.last_mut().expect("row") = a.f;
-                *rows.p_value.last_mut().expect("row") = a.p;
+                rows.push(ModelRow {
+                    df: Some(a.df as i64),
+                    sum_sq: finite(a.sum_sq),
+                    mean_sq: finite(a.mean_sq),
+                    f_value: a.f,
+                    p_value: a.p,
+                    ..ModelRow::new(name, "anova", a.source.clone())
+                });
             }
             let s = fit.stats;
             let observed: Vec<f64> = results.iter().map(|r| r.0[j].0).collect();
@@ -800,23 +799,23 @@ impl StudyStage {
                 ("predicted_worst", worst),
                 ("predicted_max_min_ratio", hi / lo),
             ] {
-                rows.push(name, "statistic", stat);
-                ModelRows::set(&mut rows.value, v);
+                rows.push(ModelRow { value: finite(v), ..ModelRow::new(name, "statistic", stat) });
             }
             for (section, o, v) in [("optimum", &m.best, best), ("worst", &m.worst, worst)] {
                 let nat = to_natural(&self.cfg.factors, &o.x);
                 for (i, f) in self.cfg.factors.iter().enumerate() {
-                    rows.push(name, section, f.name.clone());
-                    ModelRows::set(&mut rows.value, nat[i]);
-                    ModelRows::set(&mut rows.coded, o.x[i]);
+                    rows.push(ModelRow {
+                        value: finite(nat[i]),
+                        coded: finite(o.x[i]),
+                        ..ModelRow::new(name, section, f.name.clone())
+                    });
                 }
-                rows.push(name, section, "response");
-                ModelRows::set(&mut rows.value, v);
+                rows.push(ModelRow { value: finite(v), ..ModelRow::new(name, section, "response") });
             }
         }
-        let schema = model_schema();
-        let mut w = ctx.writer("doe_model", schema, &[])?;
-        w.write(&[], &rows.batch()?)?;
+        let table = model_table();
+        let mut w = ctx.writer("doe_model", table.schema(), &[])?;
+        w.write(&[], &table.batch(&rows)?)?;
         ctx.commit(w)?;
         Ok(())
     }
