@@ -8,7 +8,7 @@
 //! datasets are committed so the failure repeats on every rerun. See docs/stages/ml.md.
 
 use arrow::array::RecordBatch;
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::datatypes::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -16,14 +16,14 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use super::io::ml::{
-    FOLD_POOLED, LevelWindows, ModelRecord, WindowsTable, classification_columns, classification_fields, label_key,
+    FOLD_POOLED, LevelWindows, ModelRecord, WindowRecord, WindowsTable, add_classification_columns, label_key,
     read_models, read_windows,
 };
-use super::io::{floats, ints, strings, write_atomic};
+use super::io::{Table, strings, write_atomic};
 use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
-    BaselineSummary, ConfusionMatrix, CrossValReport, HeatmapParams, MetricsSummary, NoiseLevelMetrics,
-    check_regression, metrics_rows, render_png, render_svg,
+    BaselineSummary, ConfusionMatrix, ConfusionRow, CrossValReport, HeatmapParams, MetricsRow, MetricsSummary,
+    NoiseLevelMetrics, check_regression, metrics_rows, render_png, render_svg,
 };
 use crate::features::NoiseSpec;
 use crate::hmm::{Classification, GmmHmmClassifier, Sequence, UnknownRule};
@@ -72,46 +72,81 @@ impl EvaluateStage {
     }
 }
 
+/// The `confusion` columns: one row per (fold, true label, predicted label).
+fn confusion_table() -> Table<[ConfusionRow]> {
+    Table::<[ConfusionRow]>::new()
+        .column(plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"), |rows| {
+            strings(rows.iter().map(|r| fold_name(r.fold)))
+        })
+        .add_str(plain_field("true_label", DataType::Utf8, "label of the run the window was cut from"), |r| {
+            &r.true_label
+        })
+        .add_str(plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"), |r| &r.predicted_label)
+        .add_i64(plain_field("count", DataType::Int64, "windows"), |r| r.count as i64)
+}
+
 /// Schema of `confusion`.
 pub fn confusion_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"),
-        plain_field("true_label", DataType::Utf8, "label of the run the window was cut from"),
-        plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"),
-        plain_field("count", DataType::Int64, "windows"),
-    ]))
+    confusion_table().schema()
+}
+
+/// One `metrics` row: a label's (or the macro average's) metrics and its matrix's macro-F1.
+struct MetricsTableRow {
+    row: MetricsRow,
+    macro_f1: f64,
+}
+
+/// The `metrics` columns.
+fn metrics_table() -> Table<[MetricsTableRow]> {
+    Table::<[MetricsTableRow]>::new()
+        .column(plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"), |rows| {
+            strings(rows.iter().map(|r| fold_name(r.row.fold)))
+        })
+        .add_str(plain_field("label", DataType::Utf8, "label, or `macro_avg`"), |r| &r.row.label)
+        .add_f64(plain_field("precision", DataType::Float64, "TP / predicted (macro mean on macro_avg)"), |r| {
+            r.row.precision
+        })
+        .add_f64(plain_field("recall", DataType::Float64, "TP / support, unknown counts as a miss"), |r| r.row.recall)
+        .add_f64(plain_field("f1", DataType::Float64, "harmonic mean of precision and recall"), |r| r.row.f1)
+        .add_i64(plain_field("support", DataType::Int64, "windows with this true label (all on macro_avg)"), |r| {
+            r.row.support as i64
+        })
+        .add_f64(plain_field("accuracy", DataType::Float64, "accuracy of the fold's matrix (unknown = wrong)"), |r| {
+            r.row.accuracy
+        })
+        .add_f64(plain_field("macro_f1", DataType::Float64, "macro-F1 of the fold's matrix over present labels"), |r| {
+            r.macro_f1
+        })
 }
 
 /// Schema of `metrics`.
 pub fn metrics_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"),
-        plain_field("label", DataType::Utf8, "label, or `macro_avg`"),
-        plain_field("precision", DataType::Float64, "TP / predicted (macro mean on macro_avg)"),
-        plain_field("recall", DataType::Float64, "TP / support, unknown counts as a miss"),
-        plain_field("f1", DataType::Float64, "harmonic mean of precision and recall"),
-        plain_field("support", DataType::Int64, "windows with this true label (all on macro_avg)"),
-        plain_field("accuracy", DataType::Float64, "accuracy of the fold's matrix (unknown = wrong)"),
-        plain_field("macro_f1", DataType::Float64, "macro-F1 of the fold's matrix over present labels"),
-    ]))
+    metrics_table().schema()
 }
 
-/// Schema of `predictions`: one row per test window and noise level, the
-/// per-window outcome the confusion counts are summed from (columns as in
-/// classify's `recording_windows`).
+/// One `predictions` row: a test window and its outcome.
+struct PredictionRow<'a> {
+    fold: usize,
+    window: &'a WindowRecord,
+    classification: &'a Classification,
+}
+
+/// The `predictions` columns: one row per test window and noise level, the per-window outcome
+/// the confusion counts are summed from (columns as in classify's `recording_windows`), for a
+/// classifier with `labels`.
+fn predictions_table<'a>(labels: Vec<String>) -> Table<[PredictionRow<'a>]> {
+    let t = Table::<[PredictionRow<'a>]>::new()
+        .add_i64(plain_field("fold", DataType::Int64, "test fold of the window's run"), |r| r.fold as i64)
+        .add_str(plain_field("window_id", DataType::Utf8, "window id, as in `windows`"), |r| &r.window.window_id)
+        .add_str(plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"), |r| &r.window.run_id)
+        .add_f64(si_field("t_start_s", DataType::Float64, "window start in the run"), |r| r.window.t_start_s)
+        .add_str(plain_field("true_label", DataType::Utf8, "label of the run"), |r| &r.window.label);
+    add_classification_columns(t, labels, |rows: &[PredictionRow<'a>]| rows.iter().map(|r| r.classification).collect())
+}
+
+/// Schema of `predictions`.
 pub fn predictions_schema() -> SchemaRef {
-    Arc::new(Schema::new(
-        [
-            plain_field("fold", DataType::Int64, "test fold of the window's run"),
-            plain_field("window_id", DataType::Utf8, "window id, as in `windows`"),
-            plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"),
-            si_field("t_start_s", DataType::Float64, "window start in the run"),
-            plain_field("true_label", DataType::Utf8, "label of the run"),
-        ]
-        .into_iter()
-        .chain(classification_fields())
-        .collect::<Vec<_>>(),
-    ))
+    predictions_table(Vec::new()).schema()
 }
 
 /// The outcome of one test window.
@@ -175,18 +210,17 @@ fn evaluate_level(
 }
 
 /// The `predictions` rows of one level and fold (one classifier, so one label list).
-fn predictions_batch(schema: &SchemaRef, level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBatch, StageError> {
-    let win = |p: &Prediction| &level.folds[&p.fold][p.window];
-    let mut columns = vec![
-        ints(ps.iter().map(|p| p.fold as i64)),
-        strings(ps.iter().map(|p| win(p).window_id.as_str())),
-        strings(ps.iter().map(|p| win(p).run_id.as_str())),
-        floats(ps.iter().map(|p| win(p).t_start_s)),
-        strings(ps.iter().map(|p| win(p).label.as_str())),
-    ];
-    let cs: Vec<&Classification> = ps.iter().map(|p| &p.classification).collect();
-    columns.extend(classification_columns(ps.first().map_or(&[][..], |p| p.labels.as_slice()), &cs));
-    Ok(RecordBatch::try_new(schema.clone(), columns)?)
+fn predictions_batch(level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBatch, StageError> {
+    let rows: Vec<PredictionRow> = ps
+        .iter()
+        .map(|p| PredictionRow {
+            fold: p.fold,
+            window: &level.folds[&p.fold][p.window],
+            classification: &p.classification,
+        })
+        .collect();
+    let labels = ps.first().map_or_else(Vec::new, |p| p.labels.as_ref().clone());
+    Ok(predictions_table(labels).batch(&rows)?)
 }
 
 fn fold_name(fold: Option<usize>) -> String {
@@ -282,52 +316,27 @@ impl Stage for EvaluateStage {
             report.into_result()?;
         }
 
-        let cs = confusion_schema();
-        let ms = metrics_schema();
-        let mut cw = ctx.writer("confusion", cs.clone(), &["noise"])?;
-        let mut mw = ctx.writer("metrics", ms.clone(), &["noise"])?;
-        let ps = predictions_schema();
-        let mut pw = ctx.writer("predictions", ps.clone(), &["noise"])?;
+        let (confusion, metrics) = (confusion_table(), metrics_table());
+        let mut cw = ctx.writer("confusion", confusion.schema(), &["noise"])?;
+        let mut mw = ctx.writer("metrics", metrics.schema(), &["noise"])?;
+        let mut pw = ctx.writer("predictions", predictions_schema(), &["noise"])?;
         for ((level, _, _), preds) in reports.iter().zip(&predictions) {
             for fold in preds.chunk_by(|a, b| a.fold == b.fold) {
-                pw.write(&[level], &predictions_batch(&ps, &windows.levels[level], fold)?)?;
+                pw.write(&[level], &predictions_batch(&windows.levels[level], fold)?)?;
             }
         }
         for (level, _, r) in &reports {
-            let rows = r.confusion_rows();
-            let b = RecordBatch::try_new(
-                cs.clone(),
-                vec![
-                    strings(rows.iter().map(|r| fold_name(r.fold))),
-                    strings(rows.iter().map(|r| r.true_label.as_str())),
-                    strings(rows.iter().map(|r| r.predicted_label.as_str())),
-                    ints(rows.iter().map(|r| r.count as i64)),
-                ],
-            )?;
-            cw.write(&[level], &b)?;
+            cw.write(&[level], &confusion.batch(&r.confusion_rows())?)?;
             let mats: Vec<(Option<usize>, &ConfusionMatrix)> =
                 r.folds().iter().enumerate().map(|(i, m)| (Some(i), m)).chain([(None, r.pooled())]).collect();
-            let mut rows = Vec::new();
-            let mut macro_f1 = Vec::new();
-            for (fold, m) in mats {
-                let rs = metrics_rows(m, fold);
-                macro_f1.extend(std::iter::repeat_n(m.macro_f1(), rs.len()));
-                rows.extend(rs);
-            }
-            let b = RecordBatch::try_new(
-                ms.clone(),
-                vec![
-                    strings(rows.iter().map(|r| fold_name(r.fold))),
-                    strings(rows.iter().map(|r| r.label.as_str())),
-                    floats(rows.iter().map(|r| r.precision)),
-                    floats(rows.iter().map(|r| r.recall)),
-                    floats(rows.iter().map(|r| r.f1)),
-                    ints(rows.iter().map(|r| r.support as i64)),
-                    floats(rows.iter().map(|r| r.accuracy)),
-                    floats(macro_f1),
-                ],
-            )?;
-            mw.write(&[level], &b)?;
+            let rows: Vec<MetricsTableRow> = mats
+                .into_iter()
+                .flat_map(|(fold, m)| {
+                    let macro_f1 = m.macro_f1();
+                    metrics_rows(m, fold).into_iter().map(move |row| MetricsTableRow { row, macro_f1 })
+                })
+                .collect();
+            mw.write(&[level], &metrics.batch(&rows)?)?;
         }
         ctx.commit(cw)?;
         ctx.commit(mw)?;

@@ -82,7 +82,7 @@ pub fn classification_columns(labels: &[String], cs: &[&Classification]) -> Vec<
 
 /// Appends the [`classification_fields`] columns to `table`, for a classifier with `labels`;
 /// `get` gives the classifications of the windows a batch is built from.
-pub fn add_classification_columns<R: ?Sized + 'static>(
+pub fn add_classification_columns<R: ?Sized>(
     mut table: Table<R>,
     labels: Vec<String>,
     get: impl for<'a> Fn(&'a R) -> Vec<&'a Classification> + Send + Sync + 'static,
