@@ -328,24 +328,8 @@ impl RecordingClassifier {
 mod tests {
     use super::*;
     use crate::features::{HOOK_LOAD, NoiseSpec, ScalerRow, WindowParams};
-    use crate::hmm::{CovarianceType, GmmHmm, GmmHmmParts};
+    use crate::hmm::testing::gauss;
     use approx::assert_abs_diff_eq;
-
-    /// A 1-state, 1-component, 1-feature model N(mu, 1): ln P(x) = Σ −½ ln 2π − ½ (x − μ)².
-    fn gauss(mu: f64) -> GmmHmm {
-        GmmHmm::from_parts(GmmHmmParts {
-            n_states: 1,
-            n_mix: 1,
-            n_features: 1,
-            covariance_type: CovarianceType::Diagonal,
-            start: vec![1.0],
-            transitions: vec![1.0],
-            weights: vec![1.0],
-            means: vec![mu],
-            covariances: vec![1.0],
-        })
-        .unwrap()
-    }
 
     /// Hook load only, 1 s windows with a 0.5 s hop at 10 Hz (10 and 5 samples), an identity
     /// scaler, labels `low` = N(0, 1) and `high` = N(10, 1).

@@ -236,24 +236,9 @@ impl<L> GmmHmmClassifier<L> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hmm::testing::gauss;
     use crate::hmm::{CovarianceType, GmmHmmParts};
     use approx::assert_abs_diff_eq;
-
-    /// A 1-state, 1-component, 1-feature model N(mu, 1): its log-likelihood is closed form.
-    fn gauss(mu: f64) -> GmmHmm {
-        GmmHmm::from_parts(GmmHmmParts {
-            n_states: 1,
-            n_mix: 1,
-            n_features: 1,
-            covariance_type: CovarianceType::Diagonal,
-            start: vec![1.0],
-            transitions: vec![1.0],
-            weights: vec![1.0],
-            means: vec![mu],
-            covariances: vec![1.0],
-        })
-        .unwrap()
-    }
 
     fn clf() -> GmmHmmClassifier<&'static str> {
         GmmHmmClassifier::new(vec!["low", "mid", "high"], vec![gauss(0.0), gauss(5.0), gauss(10.0)]).unwrap()

@@ -39,3 +39,25 @@ pub use model::{FitReport, GmmHmm, GmmHmmParts, RestartReport};
 pub use params::{CovarianceFloor, CovarianceType, GmmHmmParams, GmmHmmValidParams};
 pub use sequence::Sequence;
 pub use viterbi::{ViterbiPath, viterbi};
+
+/// Models with closed-form likelihoods, for the tests of the classifiers built on them.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::{CovarianceType, GmmHmm, GmmHmmParts};
+
+    /// A 1-state, 1-component, 1-feature model N(mu, 1): ln P(x) = Σ −½ ln 2π − ½ (x − μ)².
+    pub(crate) fn gauss(mu: f64) -> GmmHmm {
+        GmmHmm::from_parts(GmmHmmParts {
+            n_states: 1,
+            n_mix: 1,
+            n_features: 1,
+            covariance_type: CovarianceType::Diagonal,
+            start: vec![1.0],
+            transitions: vec![1.0],
+            weights: vec![1.0],
+            means: vec![mu],
+            covariances: vec![1.0],
+        })
+        .unwrap()
+    }
+}
