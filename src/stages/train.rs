@@ -5,16 +5,17 @@
 //! and calibrates its `unknown` threshold. Fits run in parallel; rows are written sorted by
 //! (noise, fold, label). See docs/stages/ml.md.
 
-use arrow::array::RecordBatch;
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow::datatypes::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
 use super::io::ml::{FOLD_ALL, Rescale, fold_key, label_key, read_scalers, read_windows};
-use super::io::{bools, floats, ints, list_f64, list_f64_type, list_utf8, strings, utf8_item};
+use super::io::{Table, list_f64, list_f64_type, list_utf8, utf8_item};
 use crate::dataset::units::plain_field;
-use crate::hmm::{CovarianceType, GmmHmm, GmmHmmParams, GmmHmmValidParams, HmmError, Sequence, calibrate_threshold};
+use crate::hmm::{
+    CovarianceType, FitReport, GmmHmm, GmmHmmParams, GmmHmmParts, GmmHmmValidParams, HmmError, RestartReport, Sequence,
+    calibrate_threshold,
+};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
 /// Configuration of `[stages.train]`.
@@ -98,38 +99,116 @@ impl TrainStage {
     }
 }
 
+/// One `models` row: a trained label model with its fit report.
+struct ModelRow<'a> {
+    label: &'a str,
+    channels: &'a [String],
+    parts: GmmHmmParts,
+    report: FitReport,
+    trained: &'a Trained,
+}
+
+impl ModelRow<'_> {
+    /// The kept restart, if the fit recorded one.
+    fn best(&self) -> Option<&RestartReport> {
+        self.report.restarts.get(self.report.best_restart)
+    }
+}
+
+/// The `models` columns: one row per (noise level, fold, label) model.
+fn models_table<'a>() -> Table<[ModelRow<'a>]> {
+    let list = |f: fn(&GmmHmmParts) -> &Vec<f64>| {
+        move |rows: &[ModelRow<'a>]| list_f64(rows.iter().map(|r| f(&r.parts).as_slice()))
+    };
+    Table::<[ModelRow<'a>]>::new()
+        .add_str(plain_field("label", DataType::Utf8, "label the model was trained on"), |r| r.label)
+        .add_i64(plain_field("n_states", DataType::Int64, "hidden states Q"), |r| r.parts.n_states as i64)
+        .add_i64(plain_field("n_mix", DataType::Int64, "Gaussian components per state M"), |r| r.parts.n_mix as i64)
+        .add_i64(plain_field("n_features", DataType::Int64, "features D (= length of channels)"), |r| {
+            r.parts.n_features as i64
+        })
+        .column(plain_field("channels", DataType::List(utf8_item()), "feature channels in frame order"), |rows| {
+            list_utf8(&rows.iter().map(|r| r.channels.to_vec()).collect::<Vec<_>>())
+        })
+        .add_str(plain_field("covariance_type", DataType::Utf8, "`full` or `diagonal`"), |r| {
+            match r.parts.covariance_type {
+                CovarianceType::Full => "full",
+                CovarianceType::Diagonal => "diagonal",
+            }
+        })
+        .column(plain_field("startprob", list_f64_type(), "initial state probabilities, shape Q"), list(|p| &p.start))
+        .column(
+            plain_field("transmat", list_f64_type(), "transition matrix, row-major Q×Q: [i·Q + j] = P(j | i)"),
+            list(|p| &p.transitions),
+        )
+        .column(
+            plain_field("weights", list_f64_type(), "mixture weights, row-major Q×M: [i·M + k]"),
+            list(|p| &p.weights),
+        )
+        .column(
+            plain_field("means", list_f64_type(), "component means, row-major Q×M×D: [(i·M + k)·D + d]"),
+            list(|p| &p.means),
+        )
+        .column(
+            plain_field(
+                "covars",
+                list_f64_type(),
+                "covariances, full Q×M×D×D [((i·M + k)·D + r)·D + c]; diagonal Q×M×D",
+            ),
+            list(|p| &p.covariances),
+        )
+        .add_f64(
+            plain_field(
+                "train_loglik",
+                DataType::Float64,
+                "log-likelihood of the training windows under the model, nats",
+            ),
+            |r| r.best().map_or(f64::NAN, |b| b.final_log_likelihood),
+        )
+        .add_i64(plain_field("iterations", DataType::Int64, "EM iterations of the kept restart"), |r| {
+            r.best().map_or(0, |b| b.log_likelihoods.len() as i64)
+        })
+        .add_bool(plain_field("converged", DataType::Boolean, "kept restart stopped on the relative tolerance"), |r| {
+            r.best().is_some_and(|b| b.converged)
+        })
+        .add_i64(plain_field("best_restart", DataType::Int64, "index of the kept restart"), |r| {
+            r.report.best_restart as i64
+        })
+        .add_i64(plain_field("n_windows", DataType::Int64, "training windows"), |r| r.trained.n_windows as i64)
+        .add_f64(
+            plain_field("unknown_threshold", DataType::Float64, "calibrated unknown threshold, nats per sample"),
+            |r| r.trained.threshold,
+        )
+}
+
 /// Schema of `models`.
 pub fn models_schema() -> SchemaRef {
-    let l = list_f64_type;
-    Arc::new(Schema::new(vec![
-        plain_field("label", DataType::Utf8, "label the model was trained on"),
-        plain_field("n_states", DataType::Int64, "hidden states Q"),
-        plain_field("n_mix", DataType::Int64, "Gaussian components per state M"),
-        plain_field("n_features", DataType::Int64, "features D (= length of channels)"),
-        plain_field("channels", DataType::List(utf8_item()), "feature channels in frame order"),
-        plain_field("covariance_type", DataType::Utf8, "`full` or `diagonal`"),
-        plain_field("startprob", l(), "initial state probabilities, shape Q"),
-        plain_field("transmat", l(), "transition matrix, row-major Q×Q: [i·Q + j] = P(j | i)"),
-        plain_field("weights", l(), "mixture weights, row-major Q×M: [i·M + k]"),
-        plain_field("means", l(), "component means, row-major Q×M×D: [(i·M + k)·D + d]"),
-        plain_field("covars", l(), "covariances, full Q×M×D×D [((i·M + k)·D + r)·D + c]; diagonal Q×M×D"),
-        plain_field("train_loglik", DataType::Float64, "log-likelihood of the training windows under the model, nats"),
-        plain_field("iterations", DataType::Int64, "EM iterations of the kept restart"),
-        plain_field("converged", DataType::Boolean, "kept restart stopped on the relative tolerance"),
-        plain_field("best_restart", DataType::Int64, "index of the kept restart"),
-        plain_field("n_windows", DataType::Int64, "training windows"),
-        plain_field("unknown_threshold", DataType::Float64, "calibrated unknown threshold, nats per sample"),
-    ]))
+    models_table().schema()
+}
+
+/// One `training_curves` row: the log-likelihood of one EM iteration of one restart.
+struct CurveRow<'a> {
+    label: &'a str,
+    restart: usize,
+    iteration: usize,
+    loglik: f64,
+}
+
+/// The `training_curves` columns.
+fn curves_table<'a>() -> Table<[CurveRow<'a>]> {
+    Table::<[CurveRow<'a>]>::new()
+        .add_str(plain_field("label", DataType::Utf8, "label of the model"), |r| r.label)
+        .add_i64(plain_field("restart", DataType::Int64, "restart index"), |r| r.restart as i64)
+        .add_i64(plain_field("iteration", DataType::Int64, "EM iteration (0-based)"), |r| r.iteration as i64)
+        .add_f64(
+            plain_field("loglik", DataType::Float64, "training log-likelihood before that iteration's M-step, nats"),
+            |r| r.loglik,
+        )
 }
 
 /// Schema of `training_curves`.
 pub fn curves_schema() -> SchemaRef {
-    Arc::new(Schema::new(vec![
-        plain_field("label", DataType::Utf8, "label of the model"),
-        plain_field("restart", DataType::Int64, "restart index"),
-        plain_field("iteration", DataType::Int64, "EM iteration (0-based)"),
-        plain_field("loglik", DataType::Float64, "training log-likelihood before that iteration's M-step, nats"),
-    ]))
+    curves_table().schema()
 }
 
 /// A label's training windows (each one's frames, flattened) and the run each came from.
@@ -237,66 +316,41 @@ impl Stage for TrainStage {
             .collect::<Result<_, _>>()?;
         bar.finish_and_clear();
 
-        let ms = models_schema();
-        let cs = curves_schema();
-        let mut mw = ctx.writer("models", ms.clone(), &["noise", "fold"])?;
-        let mut cw = ctx.writer("training_curves", cs.clone(), &["noise", "fold"])?;
+        let (models, curves) = (models_table(), curves_table());
+        let mut mw = ctx.writer("models", models.schema(), &["noise", "fold"])?;
+        let mut cw = ctx.writer("training_curves", curves.schema(), &["noise", "fold"])?;
         let mut i = 0;
         while i < tasks.len() {
             let j = (i..tasks.len())
                 .find(|&j| tasks[j].noise != tasks[i].noise || tasks[j].fold != tasks[i].fold)
                 .unwrap_or(tasks.len());
             let (ts, rs) = (&tasks[i..j], &trained[i..j]);
-            let parts: Vec<_> = rs.iter().map(|r| r.model.to_parts()).collect();
-            let reports: Vec<_> = rs.iter().map(|r| r.model.fit_report().cloned().unwrap_or_default()).collect();
-            let cov = |c: CovarianceType| match c {
-                CovarianceType::Full => "full",
-                CovarianceType::Diagonal => "diagonal",
-            };
-            let b = RecordBatch::try_new(
-                ms.clone(),
-                vec![
-                    strings(ts.iter().map(|t| t.label.as_str())),
-                    ints(parts.iter().map(|p| p.n_states as i64)),
-                    ints(parts.iter().map(|p| p.n_mix as i64)),
-                    ints(parts.iter().map(|p| p.n_features as i64)),
-                    list_utf8(&vec![channels.clone(); ts.len()]),
-                    strings(parts.iter().map(|p| cov(p.covariance_type))),
-                    list_f64(parts.iter().map(|p| p.start.as_slice())),
-                    list_f64(parts.iter().map(|p| p.transitions.as_slice())),
-                    list_f64(parts.iter().map(|p| p.weights.as_slice())),
-                    list_f64(parts.iter().map(|p| p.means.as_slice())),
-                    list_f64(parts.iter().map(|p| p.covariances.as_slice())),
-                    floats(
-                        reports
-                            .iter()
-                            .map(|r| r.restarts.get(r.best_restart).map_or(f64::NAN, |b| b.final_log_likelihood)),
-                    ),
-                    ints(
-                        reports
-                            .iter()
-                            .map(|r| r.restarts.get(r.best_restart).map_or(0, |b| b.log_likelihoods.len() as i64)),
-                    ),
-                    bools(reports.iter().map(|r| r.restarts.get(r.best_restart).is_some_and(|b| b.converged))),
-                    ints(reports.iter().map(|r| r.best_restart as i64)),
-                    ints(rs.iter().map(|r| r.n_windows as i64)),
-                    floats(rs.iter().map(|r| r.threshold)),
-                ],
-            )?;
-            mw.write(&[&ts[0].noise, &ts[0].fold], &b)?;
-            let (mut label, mut restart, mut iter, mut ll) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            for (t, rep) in ts.iter().zip(&reports) {
-                for r in &rep.restarts {
-                    for (it, v) in r.log_likelihoods.iter().enumerate() {
-                        label.push(t.label.as_str());
-                        restart.push(r.restart as i64);
-                        iter.push(it as i64);
-                        ll.push(*v);
-                    }
-                }
-            }
-            let b = RecordBatch::try_new(cs.clone(), vec![strings(label), ints(restart), ints(iter), floats(ll)])?;
-            cw.write(&[&ts[0].noise, &ts[0].fold], &b)?;
+            let rows: Vec<ModelRow> = ts
+                .iter()
+                .zip(rs)
+                .map(|(t, r)| ModelRow {
+                    label: &t.label,
+                    channels: &channels,
+                    parts: r.model.to_parts(),
+                    report: r.model.fit_report().cloned().unwrap_or_default(),
+                    trained: r,
+                })
+                .collect();
+            mw.write(&[&ts[0].noise, &ts[0].fold], &models.batch(&rows)?)?;
+            let curve: Vec<CurveRow> = rows
+                .iter()
+                .flat_map(|m| {
+                    m.report.restarts.iter().flat_map(move |r| {
+                        r.log_likelihoods.iter().enumerate().map(move |(iteration, v)| CurveRow {
+                            label: m.label,
+                            restart: r.restart,
+                            iteration,
+                            loglik: *v,
+                        })
+                    })
+                })
+                .collect();
+            cw.write(&[&ts[0].noise, &ts[0].fold], &curves.batch(&curve)?)?;
             i = j;
         }
         ctx.commit(mw)?;
