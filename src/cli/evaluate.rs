@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use drilltwin::evaluate::EvaluateError;
+use drilltwin::pipeline::StageError;
 
 use super::Global;
 use super::stage::{PipelineArg, run_stage};
@@ -36,8 +37,13 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
     }
     match run_stage(global, source, "evaluate") {
         Err(e)
-            if e.chain()
-                .any(|c| matches!(c.downcast_ref::<EvaluateError>(), Some(EvaluateError::Regression { .. }))) =>
+            if e.chain().any(|c| {
+                matches!(c.downcast_ref::<EvaluateError>(), Some(EvaluateError::Regression { .. }))
+                    || matches!(
+                        c.downcast_ref::<StageError>(),
+                        Some(StageError::Domain(drilltwin::Error::Evaluate(EvaluateError::Regression { .. })))
+                    )
+            }) =>
         {
             eprintln!("error: {e:#}");
             Ok(ExitCode::from(1))

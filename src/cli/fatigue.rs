@@ -359,7 +359,7 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         None => loc.plausibility(&result.assessment.sigma_eq, result.assessment.max_range(), display_unit),
     };
     // Every output is built before anything is written: a failure leaves no partial dataset.
-    let matrix = matrix_rows(&result, &loc).map_err(anyhow::Error::from_boxed)?;
+    let matrix = matrix_rows(&result, &loc)?;
     let settings = [SettingsRow { location: loc.clone(), history_unit, equivalent_method: result.equivalent_method }];
     let batches = [
         cycles_table().batch(&result)?,

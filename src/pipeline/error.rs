@@ -89,6 +89,6 @@ pub enum PipelineError {
         stage: String,
         /// What went wrong inside it.
         #[source]
-        source: Box<dyn std::error::Error + Send + Sync>,
+        source: Box<crate::pipeline::StageError>,
     },
 }

@@ -24,6 +24,7 @@ mod merge;
 mod runner;
 mod spec;
 mod stage;
+mod stage_error;
 mod toml_source;
 
 pub use crate::dataset::Shard;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use super::PipelineError;
 use super::spec::ValidPipeline;
-use super::stage::{StageContext, StageInput, input_ref};
+use super::stage::{StageContext, StageError, StageInput, input_ref};
 use crate::dataset::{DatasetError, Manifest, Provenance, Shard};
 
 /// How to run a pipeline.
@@ -271,17 +271,21 @@ pub fn run(pipeline: &ValidPipeline, opts: &RunOptions) -> Result<RunSummary, Pi
             None => {
                 tracing::info!(stage = %name, "running");
                 let mut ctx = StageContext::new(&opts.out, provenance, outputs.clone());
-                stage.run(&mut ctx).map_err(|source| PipelineError::Stage { stage: name.clone(), source })?;
+                stage
+                    .run(&mut ctx)
+                    .map_err(|source| PipelineError::Stage { stage: name.clone(), source: Box::new(source) })?;
                 let notes = ctx.take_notes();
                 let (manifests, failed_items) = ctx.finish();
                 if let Some(m) = manifests.iter().find(|m| m.failed_items != failed_items) {
                     return Err(PipelineError::Stage {
-                        stage: name,
-                        source: format!(
-                            "internal: {failed_items} failed items recorded after `{}` was committed with {}",
-                            m.dataset, m.failed_items
-                        )
-                        .into(),
+                        stage: name.clone(),
+                        source: Box::new(StageError::Contract {
+                            stage: name.clone(),
+                            reason: format!(
+                                "{failed_items} failed items recorded after `{}` was committed with {}",
+                                m.dataset, m.failed_items
+                            ),
+                        }),
                     });
                 }
                 for o in &outputs {

@@ -49,8 +49,7 @@ impl StageInput {
     }
 }
 
-/// Boxed error type stages return; the runner wraps it with the stage name.
-pub type StageError = Box<dyn std::error::Error + Send + Sync>;
+pub use super::stage_error::StageError;
 
 /// One step of a pipeline: reads datasets or files, writes datasets.
 ///
@@ -136,7 +135,10 @@ impl StageContext {
         partition_keys: &[&str],
     ) -> Result<DatasetWriter, StageError> {
         if !self.outputs.iter().any(|o| o == dataset) {
-            return Err(format!("stage `{}` did not declare output `{dataset}`", self.provenance.stage).into());
+            return Err(StageError::Contract {
+                stage: self.provenance.stage.clone(),
+                reason: format!("did not declare output `{dataset}`"),
+            });
         }
         Ok(DatasetWriter::create(&self.out, dataset, schema, partition_keys, self.provenance.clone())?)
     }
