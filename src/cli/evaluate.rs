@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use drilltwin::evaluate::EvaluateError;
-use drilltwin::pipeline::StageError;
+use drilltwin::pipeline::PipelineError;
 
 use super::Global;
 use super::stage::{PipelineArg, run_stage};
@@ -40,8 +40,9 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
             if e.chain().any(|c| {
                 matches!(c.downcast_ref::<EvaluateError>(), Some(EvaluateError::Regression { .. }))
                     || matches!(
-                        c.downcast_ref::<StageError>(),
-                        Some(StageError::Domain(drilltwin::Error::Evaluate(EvaluateError::Regression { .. })))
+                        c.downcast_ref::<PipelineError>(),
+                        Some(PipelineError::Stage { source, .. })
+                            if matches!(source.domain(), Some(drilltwin::Error::Evaluate(EvaluateError::Regression { .. })))
                     )
             }) =>
         {

@@ -102,6 +102,15 @@ impl StageError {
     pub fn item(item: impl Into<String>, source: impl Into<StageError>) -> Self {
         Self::Item { item: item.into(), source: Box::new(source.into()) }
     }
+
+    /// The domain error at the root of this failure, through any [`StageError::Item`] context.
+    pub fn domain(&self) -> Option<&crate::Error> {
+        match self {
+            Self::Domain(e) => Some(e),
+            Self::Item { source, .. } => source.domain(),
+            _ => None,
+        }
+    }
 }
 
 /// Every module error of the crate is a [`StageError::Domain`].
