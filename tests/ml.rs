@@ -72,6 +72,38 @@ fn write_surface(out: &Path, runs: usize) {
         }
     }
     w.commit().unwrap();
+    write_runs(out, runs);
+}
+
+/// Writes `<out>/runs` with the setpoint columns `evaluate` reads. Every label's run `r` has
+/// the same setpoints (60 + 10 r rpm, 100 + 5 r N): a shared operating envelope, so the
+/// operating-point baseline cannot beat chance.
+fn write_runs(out: &Path, runs: usize) {
+    let schema = Arc::new(Schema::new(vec![
+        plain_field("run_id", DataType::Utf8, "run"),
+        plain_field("rpm_setpoint", DataType::Float64, "rpm"),
+        si_field("wob_n", DataType::Float64, "wob"),
+    ]));
+    let mut w = DatasetWriter::create(
+        out,
+        "runs",
+        schema.clone(),
+        &["label"],
+        Provenance::new("simulate", serde_json::json!({}), vec![]),
+    )
+    .unwrap();
+    for label in VIBRATION_LABELS {
+        let ids: Vec<String> = (0..runs).map(|r| format!("{label}-{r:02}")).collect();
+        let rpm: Vec<f64> = (0..runs).map(|r| 60.0 + 10.0 * r as f64).collect();
+        let wob: Vec<f64> = (0..runs).map(|r| 100.0 + 5.0 * r as f64).collect();
+        let arrays: Vec<arrow::array::ArrayRef> = vec![
+            Arc::new(arrow::array::StringArray::from(ids)),
+            Arc::new(arrow::array::Float64Array::from(rpm)),
+            Arc::new(arrow::array::Float64Array::from(wob)),
+        ];
+        w.write(&[label], &RecordBatch::try_new(schema.clone(), arrays).unwrap()).unwrap();
+    }
+    w.commit().unwrap();
 }
 
 const PIPELINE: &str = r#"
@@ -83,6 +115,7 @@ seed = 7
 length_s = 2.0
 hop_s = 2.0
 k = 3
+levels = "absolute"   # the synthetic labels differ by their channel offsets only
 noise = [{ kind = "none" }, { kind = "uniform", percent = 1 }]
 faults = [{ kind = "spikes", count = 3, k_std = 5.0 }]
 
@@ -133,6 +166,12 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     for l in &m.levels {
         assert_eq!(l.n_windows, 240, "{}", l.noise_level);
     }
+    // Shared setpoints: the operating point says nothing about the label, so the baseline is at
+    // or below chance (0.1 for ten balanced labels; grouped folds put a run's setpoint only in
+    // the other labels' training runs, which pushes it below).
+    let op = m.operating_point_baseline.as_ref().expect("evaluate writes the baseline");
+    assert_eq!(op.n_windows, 240);
+    assert!(op.macro_f1 <= 0.1, "baseline macro-F1 {}", op.macro_f1);
     // Offsets 3 apart against ±1 sines: the classes barely overlap, so a working pipeline is near-perfect.
     let none = m.level("none").unwrap();
     assert!(
@@ -163,9 +202,10 @@ fn end_to_end_classifies_separated_synthetic_labels() {
         let svg = std::fs::read_to_string(out.join(format!("figures/confusion_{l}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") || svg.contains("<svg"));
     }
-    // Confusion rows: per level 3 folds + pooled, 10 × 11 cells each; pooled counts = windows.
+    // Confusion rows: per level (and the operating-point baseline) 3 folds + pooled, 10 × 11
+    // cells each; pooled counts = windows.
     let conf = Dataset::open(&out.join("confusion")).unwrap().read_table().unwrap();
-    assert_eq!(conf.num_rows(), 3 * 4 * 110);
+    assert_eq!(conf.num_rows(), (3 + 1) * 4 * 110);
     // Predictions: one row per test window and level; grouped by fold they give the confusion counts.
     let pred = Dataset::open(&out.join("predictions")).unwrap().read_table().unwrap();
     assert_eq!(pred.num_rows(), 3 * 240);
@@ -181,7 +221,7 @@ fn end_to_end_classifies_separated_synthetic_labels() {
         (col(&conf, "noise"), col(&conf, "fold"), col(&conf, "true_label"), col(&conf, "predicted_label"));
     let cc = conf.column_by_name("count").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
     let from_confusion: BTreeMap<(String, String, String, String), i64> = (0..conf.num_rows())
-        .filter(|&i| cf.value(i) != "pooled" && cc.value(i) > 0)
+        .filter(|&i| cf.value(i) != "pooled" && cc.value(i) > 0 && cn.value(i) != "operating_point_baseline")
         .map(|i| ((cn.value(i).into(), cf.value(i).into(), ct.value(i).into(), cp.value(i).into()), cc.value(i)))
         .collect();
     assert_eq!(from_predictions, from_confusion);

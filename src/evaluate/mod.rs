@@ -5,12 +5,14 @@
 //! Labels are plain strings so this module does not depend on the label enum
 //! of the dataset layer; [`VIBRATION_LABELS`] lists the ten drilltwin labels.
 
+mod baseline;
 mod confusion;
 mod error;
 mod heatmap;
 mod regression;
 mod report;
 
+pub use baseline::{GaussianNb, OPERATING_POINT_BASELINE, VAR_SMOOTHING, operating_point_cv};
 pub use confusion::{ConfusionMatrix, UNKNOWN, VIBRATION_LABELS};
 pub use error::{EvaluateError, Result};
 pub(crate) use heatmap::FAMILY as FONT_FAMILY;

@@ -160,11 +160,16 @@ pub struct MetricsSummary {
     pub schema_version: u32,
     /// One entry per noise level, in evaluation order.
     pub levels: Vec<NoiseLevelMetrics>,
+    /// The operating-point baseline (a classifier on the runs' rpm and WOB setpoints alone, same
+    /// folds; `noise_level` = `operating_point_baseline`), if evaluated. Not part of the
+    /// regression check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub operating_point_baseline: Option<NoiseLevelMetrics>,
 }
 
 impl Default for MetricsSummary {
     fn default() -> Self {
-        Self { schema_version: SUMMARY_SCHEMA_VERSION, levels: Vec::new() }
+        Self { schema_version: SUMMARY_SCHEMA_VERSION, levels: Vec::new(), operating_point_baseline: None }
     }
 }
 
@@ -180,7 +185,7 @@ impl MetricsSummary {
                 });
             }
         }
-        Ok(Self { schema_version: SUMMARY_SCHEMA_VERSION, levels })
+        Ok(Self { schema_version: SUMMARY_SCHEMA_VERSION, levels, operating_point_baseline: None })
     }
     /// The entry for a noise level.
     pub fn level(&self, name: &str) -> Option<&NoiseLevelMetrics> {

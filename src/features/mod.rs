@@ -14,6 +14,7 @@
 mod error;
 mod faults;
 mod folds;
+mod levels;
 mod noise;
 mod params;
 mod recording_classifier;
@@ -24,7 +25,8 @@ mod window_spec;
 pub use error::{FeatureError, Result};
 pub use faults::{apply_drift, apply_dropout, apply_spikes};
 pub use folds::FoldAssignment;
-pub use noise::{NoiseSpec, ValidNoiseSpec, noise_rng, noise_stream};
+pub use levels::{LevelMode, SPEED_FLOOR_RAD_S};
+pub use noise::{NoiseScale, NoiseSpec, ValidNoiseSpec, noise_rng, noise_stream};
 pub use params::{FoldParams, FoldValidParams, WindowParams, WindowValidParams, seconds_to_samples};
 pub use recording_classifier::{RecordingClassifier, RecordingOutcome, RecordingStatus, ScoredWindow, SurfaceSeries};
 pub use scaler::{ScalerRow, StandardScaler};

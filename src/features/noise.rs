@@ -48,12 +48,20 @@ pub enum NoiseSpec {
     /// Mean *absolute* value because several channels (axial acceleration,
     /// detrended hook load) have a mean near zero. The thesis's MATLAB `rand`
     /// is one-sided `U(0, a)`; set `one_sided = true` to reproduce that bias.
+    ///
+    /// With `scale = "global"` the mean absolute value is the channel's over every clean
+    /// training window instead of the window's own: the thesis's per-window scale makes the
+    /// noise spread proportional to the window's level, so at the noisy levels the noise itself
+    /// tells the operating point apart (docs/stages/ml.md, "Noise").
     Uniform {
         /// Maximum amplitude, % of the channel's mean absolute value (0–100).
         percent: f64,
         /// Draw from `U(0, a)` instead of `U(−a, a)` (default false).
         #[serde(default)]
         one_sided: bool,
+        /// Whose mean absolute value `percent` is of (default: the window's, as in the thesis).
+        #[serde(default, skip_serializing_if = "NoiseScale::is_window")]
+        scale: NoiseScale,
     },
     /// White Gaussian noise at a signal-to-noise ratio: per channel the noise
     /// variance is `P / 10^(snr_db/10)` where `P` is the channel's variance
@@ -89,6 +97,24 @@ pub enum NoiseSpec {
         #[serde(default)]
         channel: Option<String>,
     },
+}
+
+/// What a [`NoiseSpec::Uniform`] amplitude is a percentage of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseScale {
+    /// The mean |x| of the samples the noise is added to (a window): the thesis's convention.
+    #[default]
+    Window,
+    /// The channel's mean |x| over every clean training window, one figure per channel.
+    Global,
+}
+
+impl NoiseScale {
+    /// True for the default, [`NoiseScale::Window`].
+    pub fn is_window(&self) -> bool {
+        matches!(self, Self::Window)
+    }
 }
 
 impl NoiseSpec {
@@ -138,9 +164,11 @@ impl NoiseSpec {
         let ch = |c: &Option<String>| c.as_ref().map(|c| format!("_{c}")).unwrap_or_default();
         match self {
             Self::None => "none".into(),
-            Self::Uniform { percent, one_sided } => {
-                format!("uniform_{percent}pct{}", if *one_sided { "_onesided" } else { "" })
-            }
+            Self::Uniform { percent, one_sided, scale } => format!(
+                "uniform_{percent}pct{}{}",
+                if *one_sided { "_onesided" } else { "" },
+                if scale.is_window() { "" } else { "_global" }
+            ),
             Self::Gaussian { snr_db } => format!("gaussian_{snr_db}db"),
             Self::Dropout { max_fraction, channel } => format!("dropout_{max_fraction}{}", ch(channel)),
             Self::Spikes { count, k_std, channel } => format!("spikes_{count}x{k_std}std{}", ch(channel)),
@@ -166,6 +194,20 @@ impl ValidNoiseSpec {
     ///
     /// Errors only if a fault names a channel that is not in `names`.
     pub fn apply(&self, names: &[String], data: &mut [Vec<f64>], seed: u64, stream: u64) -> Result<()> {
+        self.apply_scaled(names, data, seed, stream, None)
+    }
+
+    /// As [`ValidNoiseSpec::apply`], with each channel's global mean |x| (one per name) for
+    /// [`NoiseScale::Global`]. Errors if the spec needs them and `global_mean_abs` is `None` or
+    /// of another length than `names`.
+    pub fn apply_scaled(
+        &self,
+        names: &[String],
+        data: &mut [Vec<f64>],
+        seed: u64,
+        stream: u64,
+        global_mean_abs: Option<&[f64]>,
+    ) -> Result<()> {
         let mut rng = noise_rng(seed, stream);
         let rows = |channel: &Option<String>| -> Result<Vec<usize>> {
             match channel {
@@ -179,12 +221,29 @@ impl ValidNoiseSpec {
         };
         match &self.0 {
             NoiseSpec::None => {}
-            NoiseSpec::Uniform { percent, one_sided } => {
-                for row in data.iter_mut() {
+            NoiseSpec::Uniform { percent, one_sided, scale } => {
+                let global = match (scale, global_mean_abs) {
+                    (NoiseScale::Window, _) => None,
+                    (NoiseScale::Global, Some(g)) if g.len() == names.len() => Some(g),
+                    (NoiseScale::Global, _) => {
+                        return Err(FeatureError::InvalidParam {
+                            param: "scale",
+                            reason: format!(
+                                "`global` noise needs the global mean |x| of each of the {} channels",
+                                names.len()
+                            ),
+                        });
+                    }
+                };
+                for (c, row) in data.iter_mut().enumerate() {
                     if row.is_empty() {
                         continue;
                     }
-                    let a = percent / 100.0 * row.iter().map(|v| v.abs()).sum::<f64>() / row.len() as f64;
+                    let level = match global {
+                        Some(g) => g[c],
+                        None => row.iter().map(|v| v.abs()).sum::<f64>() / row.len() as f64,
+                    };
+                    let a = percent / 100.0 * level;
                     for v in row.iter_mut() {
                         let u: f64 = rng.random();
                         *v += if *one_sided { a * u } else { a * (2.0 * u - 1.0) };
@@ -258,7 +317,7 @@ mod tests {
 
     #[test]
     fn uniform_bounded_by_percent_of_mean_abs() {
-        let spec = NoiseSpec::Uniform { percent: 10.0, one_sided: false }.check().unwrap();
+        let spec = NoiseSpec::Uniform { percent: 10.0, one_sided: false, scale: NoiseScale::Window }.check().unwrap();
         let orig = data();
         let mut d = orig.clone();
         spec.apply(&names(), &mut d, 42, 0).unwrap();
@@ -270,7 +329,7 @@ mod tests {
             let min = diffs.iter().cloned().fold(f64::MAX, f64::min);
             assert!(max > 0.95 * a && min < -0.95 * a);
         }
-        let one = NoiseSpec::Uniform { percent: 10.0, one_sided: true }.check().unwrap();
+        let one = NoiseSpec::Uniform { percent: 10.0, one_sided: true, scale: NoiseScale::Window }.check().unwrap();
         let mut d = orig.clone();
         one.apply(&names(), &mut d, 42, 0).unwrap();
         assert!(orig[0].iter().zip(&d[0]).all(|(x, y)| y >= x));
@@ -317,7 +376,7 @@ mod tests {
         let p = WindowParams::new().channels(["a", "b"]).length_s(2.0).check().unwrap();
         let mut set = p.cut(&s).unwrap();
         let clean = set.clone();
-        let spec = NoiseSpec::Uniform { percent: 5.0, one_sided: false }.check().unwrap();
+        let spec = NoiseSpec::Uniform { percent: 5.0, one_sided: false, scale: NoiseScale::Window }.check().unwrap();
         spec.apply_to_set(&mut set, 11, 3).unwrap();
         let mut w = clean.windows[7].clone();
         spec.apply(&clean.channels, &mut w.data, 11, noise_stream(3, 7)).unwrap();
@@ -349,7 +408,7 @@ mod tests {
             Err(FeatureError::InvalidParam { param, .. }) => param,
             other => panic!("{other:?}"),
         };
-        assert_eq!(p(NoiseSpec::Uniform { percent: -1.0, one_sided: false }), "percent");
+        assert_eq!(p(NoiseSpec::Uniform { percent: -1.0, one_sided: false, scale: NoiseScale::Window }), "percent");
         assert_eq!(p(NoiseSpec::Gaussian { snr_db: f64::NAN }), "snr_db");
         assert_eq!(p(NoiseSpec::Dropout { max_fraction: 0.0, channel: None }), "max_fraction");
         assert_eq!(p(NoiseSpec::Spikes { count: 1, k_std: -2.0, channel: None }), "k_std");
@@ -359,7 +418,7 @@ mod tests {
     #[test]
     fn serde_and_names() {
         let s: NoiseSpec = serde_json::from_str(r#"{"kind":"uniform","percent":10.0}"#).unwrap();
-        assert_eq!(s, NoiseSpec::Uniform { percent: 10.0, one_sided: false });
+        assert_eq!(s, NoiseSpec::Uniform { percent: 10.0, one_sided: false, scale: NoiseScale::Window });
         assert_eq!(s.level_name(), "uniform_10pct");
         assert!(!s.is_fault());
         let s: NoiseSpec = serde_json::from_str(r#"{"kind":"none"}"#).unwrap();
@@ -370,5 +429,25 @@ mod tests {
         assert_eq!(d.level_name(), "drift_2std");
         let back: NoiseSpec = serde_json::from_str(&serde_json::to_string(&d).unwrap()).unwrap();
         assert_eq!(back, d);
+    }
+
+    #[test]
+    fn global_scale_noise_has_one_spread_per_channel_whatever_the_window_level() {
+        // Two windows of one channel at levels 1 and 100, noise 10 % of a global mean |x| of 50:
+        // both get draws within ±5, the same draws (same seed and stream).
+        let spec = NoiseSpec::Uniform { percent: 10.0, one_sided: false, scale: NoiseScale::Global }.check().unwrap();
+        let names = vec!["x".to_string()];
+        let mut lo = vec![vec![1.0; 64]];
+        let mut hi = vec![vec![100.0; 64]];
+        spec.apply_scaled(&names, &mut lo, 7, 3, Some(&[50.0])).unwrap();
+        spec.apply_scaled(&names, &mut hi, 7, 3, Some(&[50.0])).unwrap();
+        let dl: Vec<f64> = lo[0].iter().map(|v| v - 1.0).collect();
+        let dh: Vec<f64> = hi[0].iter().map(|v| v - 100.0).collect();
+        assert!(dl.iter().all(|d| d.abs() <= 5.0) && dl.iter().any(|d| d.abs() > 2.5));
+        for (a, b) in dl.iter().zip(&dh) {
+            assert!((a - b).abs() < 1e-9);
+        }
+        assert!(spec.apply(&names, &mut lo, 7, 3).is_err(), "global noise without global scales is refused");
+        assert_eq!(spec.spec().level_name(), "uniform_10pct_global");
     }
 }

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::{FeatureError, Result};
+use super::levels::LevelMode;
 use super::window::{DerivedChannel, STANDARD_CHANNELS};
 
 /// Converts a duration in seconds to a whole number of samples.
@@ -25,6 +26,8 @@ pub struct WindowValidParams {
     hop_s: f64,
     channels: Vec<String>,
     derived: Vec<DerivedChannel>,
+    #[serde(skip_serializing_if = "LevelMode::is_absolute")]
+    levels: LevelMode,
 }
 
 impl Default for WindowValidParams {
@@ -34,6 +37,7 @@ impl Default for WindowValidParams {
             hop_s: 1.0,
             channels: STANDARD_CHANNELS.iter().map(|s| s.to_string()).collect(),
             derived: Vec::new(),
+            levels: LevelMode::Absolute,
         }
     }
 }
@@ -54,6 +58,10 @@ impl WindowValidParams {
     /// Derived channels, appended after the raw channels in this order (default none).
     pub fn derived(&self) -> &[DerivedChannel] {
         &self.derived
+    }
+    /// Whether each window keeps its channels' levels (default [`LevelMode::Absolute`]).
+    pub fn levels(&self) -> LevelMode {
+        self.levels
     }
     /// Window length and hop in samples at `sample_rate_hz` (see [`seconds_to_samples`]).
     ///
@@ -113,6 +121,11 @@ impl WindowParams {
         self.0.derived = derived;
         self
     }
+    /// Sets whether windows keep their levels ([`LevelMode`]).
+    pub fn levels(mut self, levels: LevelMode) -> Self {
+        self.0.levels = levels;
+        self
+    }
     /// Validates each field and returns the checked parameters.
     pub fn check(self) -> Result<WindowValidParams> {
         let p = &self.0;
@@ -146,6 +159,7 @@ impl WindowParams {
         for d in &p.derived {
             d.check()?;
         }
+        p.levels.check(&names)?;
         Ok(self.0)
     }
 }

@@ -311,6 +311,7 @@ impl RecordingClassifier {
     /// Z-scores one raw window and classifies it.
     fn score(&self, w: &Window) -> std::result::Result<Classification, String> {
         let mut w = w.clone();
+        self.window.levels().apply(self.spec.output_channels(), &mut w.data);
         self.scaler.transform(&mut w).map_err(|e| e.to_string())?;
         let d = w.n_channels();
         let mut frames = vec![0.0; w.len() * d];

@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::{FeatureError, Result};
+use super::levels::LevelMode;
 use super::noise::NoiseSpec;
 use super::params::{WindowParams, WindowValidParams};
 use super::window::DerivedChannel;
@@ -60,6 +61,9 @@ pub struct WindowSpec {
     channels: Vec<String>,
     /// Derived channels, appended after `channels` in this order.
     derived: Vec<DerivedChannel>,
+    /// Whether each window kept its channels' levels (absent: absolute, as before the mode existed).
+    #[serde(default, skip_serializing_if = "LevelMode::is_absolute")]
+    levels: LevelMode,
     /// Output channel order: `channels`, then the derived channels' names (the `D` of a frame).
     output_channels: Vec<String>,
     /// Noise levels the windows were written at (trained and tested on), in configured order.
@@ -90,6 +94,7 @@ impl WindowSpec {
             hop,
             channels: window.channels().to_vec(),
             derived: window.derived().to_vec(),
+            levels: window.levels(),
             output_channels: window.output_channels(),
             noise,
             faults,
@@ -137,6 +142,7 @@ impl WindowSpec {
             .hop_s(self.hop_s)
             .channels(self.channels.clone())
             .derived(self.derived.clone())
+            .levels(self.levels)
             .check()
     }
 

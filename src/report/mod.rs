@@ -214,6 +214,16 @@ fn classifier_section(out: &Path) -> Result<String> {
         })
         .collect();
     s.push_str(&table(&["noise level", "windows", "accuracy", "macro-F1", "unknown rate", "fault accuracy"], &rows));
+    if let Some(b) = &summary.operating_point_baseline {
+        s.push_str(&format!(
+            "<p>Operating-point baseline (Gaussian naive Bayes on the runs' rpm and WOB setpoints alone, same \
+             folds): macro-F1 {}, accuracy {} over {} windows. Near chance (1/labels) the scenario set does \
+             not give the label away by its operating point; near the models' macro-F1 it does.</p>\n",
+            num(b.macro_f1),
+            num(b.accuracy),
+            b.n_windows
+        ));
+    }
     let mut labels: Vec<&String> = summary.levels.iter().flat_map(|l| l.per_label_f1.keys()).collect();
     labels.sort_by_key(|l| label_key(l));
     labels.dedup();

@@ -19,11 +19,12 @@ use super::io::ml::{
     FOLD_POOLED, LevelWindows, ModelRecord, WindowRecord, WindowsTable, add_classification_columns, label_key,
     read_models, read_windows,
 };
-use super::io::{Table, strings, write_atomic};
+use super::io::{Table, col_f64, col_str, strings, write_atomic};
 use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
     BaselineSummary, ConfusionMatrix, ConfusionRow, CrossValReport, HeatmapParams, MetricsRow, MetricsSummary,
-    NoiseLevelMetrics, check_regression, metrics_rows, render_png, render_svg,
+    NoiseLevelMetrics, OPERATING_POINT_BASELINE, check_regression, metrics_rows, operating_point_cv, render_png,
+    render_svg,
 };
 use crate::features::NoiseSpec;
 use crate::hmm::{Classification, GmmHmmClassifier, Sequence, UnknownRule};
@@ -223,6 +224,51 @@ fn predictions_batch(level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBa
     Ok(predictions_table(labels).batch(&rows)?)
 }
 
+/// Operating-point features (rpm setpoint, WOB setpoint) of every run in `runs`.
+fn read_setpoints(ctx: &StageContext) -> Result<BTreeMap<String, Vec<f64>>, StageError> {
+    let mut out = BTreeMap::new();
+    for f in &ctx.open("runs")?.files {
+        let what = format!("runs {}", f.rel_path);
+        for b in crate::dataset::read_file(f)? {
+            let (ids, rpm, wob) =
+                (col_str(&b, "run_id", &what)?, col_f64(&b, "rpm_setpoint", &what)?, col_f64(&b, "wob_n", &what)?);
+            for i in 0..b.num_rows() {
+                out.insert(ids.value(i).to_string(), vec![rpm.value(i), wob.value(i)]);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The operating-point baseline on the folds of the first level's windows (every level holds
+/// the same windows in the same folds; the setpoints do not depend on the noise).
+fn operating_point_baseline(
+    windows: &WindowsTable,
+    setpoints: &BTreeMap<String, Vec<f64>>,
+    labels: &[String],
+) -> Result<CrossValReport, StageError> {
+    let (mut points, mut truth, mut fold) = (Vec::new(), Vec::new(), Vec::new());
+    if let Some(level) = windows.level_order().first() {
+        for (f, ws) in &windows.levels[level].folds {
+            for w in ws {
+                let p = setpoints.get(&w.run_id).ok_or_else(|| {
+                    StageError::data(
+                        "runs",
+                        Some("run_id"),
+                        None,
+                        format!("no row for run `{}` of `windows`", w.run_id),
+                    )
+                })?;
+                let t = labels.iter().position(|l| *l == w.label).expect("labels come from the windows");
+                points.push(p.clone());
+                truth.push(t);
+                fold.push(*f);
+            }
+        }
+    }
+    Ok(operating_point_cv(&points, &truth, &fold, windows.k(), labels)?)
+}
+
 fn fold_name(fold: Option<usize>) -> String {
     fold.map_or(FOLD_POOLED.to_string(), |f| f.to_string())
 }
@@ -232,7 +278,11 @@ impl Stage for EvaluateStage {
         "evaluate"
     }
     fn inputs(&self) -> Vec<StageInput> {
-        let mut v = vec![StageInput::Dataset("windows".into()), StageInput::Dataset("models".into())];
+        let mut v = vec![
+            StageInput::Dataset("windows".into()),
+            StageInput::Dataset("models".into()),
+            StageInput::Dataset("runs".into()),
+        ];
         if let Some(b) = &self.config.baseline {
             v.push(StageInput::File(b.clone()));
         }
@@ -280,7 +330,10 @@ impl Stage for EvaluateStage {
                 NoiseLevelMetrics::from_confusion(level.clone(), r.pooled(), faults)
             })
             .collect();
-        let summary = MetricsSummary::new(levels)?;
+        let mut summary = MetricsSummary::new(levels)?;
+        let baseline = operating_point_baseline(&windows, &read_setpoints(ctx)?, &labels)?;
+        summary.operating_point_baseline =
+            Some(NoiseLevelMetrics::from_confusion(OPERATING_POINT_BASELINE, baseline.pooled(), None));
         for l in &summary.levels {
             tracing::info!(noise = %l.noise_level, macro_f1 = l.macro_f1, accuracy = l.accuracy, unknown_rate = l.unknown_rate, "evaluated");
         }
@@ -325,7 +378,8 @@ impl Stage for EvaluateStage {
                 pw.write(&[level], &predictions_batch(&windows.levels[level], fold)?)?;
             }
         }
-        for (level, _, r) in &reports {
+        let baseline_report = (OPERATING_POINT_BASELINE.to_string(), false, baseline);
+        for (level, _, r) in reports.iter().chain([&baseline_report]) {
             cw.write(&[level], &confusion.batch(&r.confusion_rows())?)?;
             let mats: Vec<(Option<usize>, &ConfusionMatrix)> =
                 r.folds().iter().enumerate().map(|(i, m)| (Some(i), m)).chain([(None, r.pooled())]).collect();

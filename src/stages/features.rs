@@ -15,8 +15,8 @@ use super::io::{Table, col_f64, col_str, list_f64, list_f64_type, partition_valu
 use crate::dataset::read_file;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::features::{
-    DerivedChannel, FeatureError, FoldParams, NoiseSpec, STANDARD_CHANNELS, ScalerRow, StandardScaler, ValidNoiseSpec,
-    Window, WindowParams, WindowSpec, WindowValidParams,
+    DerivedChannel, FeatureError, FoldParams, LevelMode, NoiseScale, NoiseSpec, STANDARD_CHANNELS, ScalerRow,
+    StandardScaler, ValidNoiseSpec, Window, WindowParams, WindowSpec, WindowValidParams,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -36,6 +36,11 @@ pub struct FeaturesConfig {
     /// Derived channels appended after `channels` (default none).
     #[serde(default)]
     pub derived: Vec<DerivedChannel>,
+    /// Whether windows describe only the vibration (`relative`, the default: window means
+    /// removed, speed divided by its mean; see [`LevelMode`]) or keep the channels' levels, the
+    /// operating point included (`absolute`, the thesis's features).
+    #[serde(default = "default_levels")]
+    pub levels: LevelMode,
     /// Number of cross-validation folds, ≥ 2 (default 5).
     #[serde(default = "default_k")]
     pub k: usize,
@@ -66,12 +71,19 @@ fn default_hop_s() -> f64 {
 fn default_channels() -> Vec<String> {
     STANDARD_CHANNELS.iter().map(|s| s.to_string()).collect()
 }
+fn default_levels() -> LevelMode {
+    LevelMode::Relative
+}
 fn default_k() -> usize {
     5
 }
 fn default_noise() -> Vec<NoiseSpec> {
     std::iter::once(NoiseSpec::None)
-        .chain([5.0, 10.0, 20.0].map(|percent| NoiseSpec::Uniform { percent, one_sided: false }))
+        .chain([5.0, 10.0, 20.0].map(|percent| NoiseSpec::Uniform {
+            percent,
+            one_sided: false,
+            scale: NoiseScale::Window,
+        }))
         .collect()
 }
 
@@ -111,6 +123,7 @@ impl FeaturesStage {
             .hop_s(config.hop_s)
             .channels(config.channels.clone())
             .derived(config.derived.clone())
+            .levels(config.levels)
             .check()
             .map_err(|e| feature_problem(spec, e))?;
         FoldParams::new().k(config.k).check().map_err(|e| feature_problem(spec, e))?;
@@ -257,6 +270,20 @@ struct RunCuts {
     cuts: Vec<Cut>,
 }
 
+/// Each channel's mean |x| over `windows` (the scale of [`NoiseScale::Global`] noise), summed in
+/// window order so the figure does not depend on the thread count.
+fn global_mean_abs<'a>(channels: &[String], windows: impl Iterator<Item = &'a Window>) -> Vec<f64> {
+    let mut sum = vec![0.0; channels.len()];
+    let mut n = 0usize;
+    for w in windows {
+        for (s, row) in sum.iter_mut().zip(&w.data) {
+            *s += row.iter().map(|v| v.abs()).sum::<f64>();
+        }
+        n += w.len();
+    }
+    sum.into_iter().map(|s| if n == 0 { 0.0 } else { s / n as f64 }).collect()
+}
+
 /// Seed of the noise of one run: SHA-256 of `(pipeline seed, run_id)`; window `i` then uses
 /// stream `i`. Independent of processing order and thread count, and common to all noise
 /// levels (common random numbers: 10 % noise is exactly twice the 5 % draw).
@@ -392,13 +419,25 @@ impl Stage for FeaturesStage {
         let k = self.config.k;
         let channels = self.window.output_channels();
 
+        // Every window passes noise (on the recorded levels), then the level mode, then its scaler.
+        let level_mode = self.window.levels();
+        let global_mean_abs = global_mean_abs(&channels, cuts.iter().map(|c| &c.window));
+        let clean: Vec<Window> = cuts
+            .iter()
+            .map(|c| {
+                let mut w = c.window.clone();
+                level_mode.apply(&channels, &mut w.data);
+                w
+            })
+            .collect();
         // Scalers: fold f on the clean windows of the other folds; `all` on every window.
         let mut scalers: Vec<(String, StandardScaler)> = Vec::new();
         for f in 0..k {
-            let train = (0..cuts.len()).filter(|&i| fold_of[i] != f).map(|i| &cuts[i].window);
+            let train = (0..cuts.len()).filter(|&i| fold_of[i] != f).map(|i| &clean[i]);
             scalers.push((f.to_string(), StandardScaler::fit(&channels, train)?));
         }
-        scalers.push((FOLD_ALL.to_string(), StandardScaler::fit(&channels, cuts.iter().map(|c| &c.window))?));
+        scalers.push((FOLD_ALL.to_string(), StandardScaler::fit(&channels, clean.iter())?));
+        drop(clean);
         scalers.sort_by(|a, b| a.0.cmp(&b.0));
         let table = scalers_table();
         let mut w = ctx.writer("scalers", table.schema(), &["fold"])?;
@@ -422,7 +461,14 @@ impl Stage for FeaturesStage {
                 .into_par_iter()
                 .map(|i| -> Result<Vec<Vec<f64>>, StageError> {
                     let mut win = cuts[i].window.clone();
-                    spec.apply(&channels, &mut win.data, seeds[i], cuts[i].window.index as u64)?;
+                    spec.apply_scaled(
+                        &channels,
+                        &mut win.data,
+                        seeds[i],
+                        cuts[i].window.index as u64,
+                        Some(&global_mean_abs),
+                    )?;
+                    level_mode.apply(&channels, &mut win.data);
                     by_fold[&fold_of[i]].transform(&mut win)?;
                     Ok(win.data)
                 })
