@@ -60,6 +60,25 @@ pub enum StageError {
         #[source]
         source: Box<StageError>,
     },
+    /// A stage setting the inputs cannot satisfy, found only once the data is read (e.g. a
+    /// window longer than every run); `source` says what in the data conflicts with it.
+    #[error("`{key}`: {source}")]
+    Setting {
+        /// The setting, as a dotted pipeline key (`stages.features.length_s`).
+        key: String,
+        /// Why the data does not allow it.
+        #[source]
+        source: Box<StageError>,
+    },
+    /// An option of the stage's request (a pipeline setting or a command-line flag) is not
+    /// valid on its own.
+    #[error("`{key}` {reason}")]
+    Invalid {
+        /// The option, as the user gave it.
+        key: String,
+        /// What is wrong with its value.
+        reason: String,
+    },
     /// The stage broke its own contract with the runner (e.g. wrote an undeclared output).
     #[error("stage `{stage}`: {reason}")]
     Contract {
@@ -68,6 +87,9 @@ pub enum StageError {
         /// What it did wrong.
         reason: String,
     },
+    /// Writing an MCAP recording failed.
+    #[error(transparent)]
+    Export(#[from] crate::recordings::ExportError),
     /// Building an Arrow batch failed.
     #[error(transparent)]
     Arrow(#[from] arrow::error::ArrowError),
@@ -103,11 +125,16 @@ impl StageError {
         Self::Item { item: item.into(), source: Box::new(source.into()) }
     }
 
+    /// [`StageError::Setting`]: the data conflicts with the stage setting `key`.
+    pub fn setting(key: impl Into<String>, source: impl Into<StageError>) -> Self {
+        Self::Setting { key: key.into(), source: Box::new(source.into()) }
+    }
+
     /// The domain error at the root of this failure, through any [`StageError::Item`] context.
     pub fn domain(&self) -> Option<&crate::Error> {
         match self {
             Self::Domain(e) => Some(e),
-            Self::Item { source, .. } => source.domain(),
+            Self::Item { source, .. } | Self::Setting { source, .. } => source.domain(),
             _ => None,
         }
     }
@@ -170,6 +197,21 @@ mod tests {
         assert_eq!(e.to_string(), "run `ab12`: dataset `runs`: one row per run");
         let e = StageError::io("reading", "x.json", std::io::Error::from(std::io::ErrorKind::NotFound));
         assert!(e.to_string().starts_with("reading x.json: "), "{e}");
+    }
+
+    #[test]
+    fn a_setting_error_names_the_key_then_the_data() {
+        let e = StageError::setting(
+            "stages.features.length_s",
+            StageError::data("surface", None, None, "60 s is longer than every run"),
+        );
+        assert_eq!(e.to_string(), "`stages.features.length_s`: dataset `surface`: 60 s is longer than every run");
+        let e = StageError::setting(
+            "stages.features.k",
+            crate::features::FeatureError::InvalidParam { param: "k", reason: "2 folds".into() },
+        );
+        assert!(e.domain().is_some());
+        assert!(e.to_string().starts_with("`stages.features.k`: "), "{e}");
     }
 
     #[test]

@@ -62,11 +62,11 @@ pub fn repeated(n: usize, s: &str) -> ArrayRef {
 }
 
 fn column<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a ArrayRef, StageError> {
-    batch.column_by_name(name).ok_or_else(|| format!("{what}: missing column `{name}`").into())
+    batch.column_by_name(name).ok_or_else(|| StageError::data(what, Some(name), None, "missing"))
 }
 
 fn bad_type(what: &str, name: &str, expected: &str, found: &DataType) -> StageError {
-    format!("{what}: column `{name}` must be {expected}, found {found}").into()
+    StageError::data(what, Some(name), None, format!("must be {expected}, found {found}"))
 }
 
 /// A `Float64` column, or an error naming `what` (dataset/file) and the column.
@@ -99,7 +99,7 @@ pub fn list_row_f64(list: &ListArray, i: usize, what: &str, name: &str) -> Resul
     let v = list.value(i);
     let a = v.as_primitive_opt::<Float64Type>().ok_or_else(|| bad_type(what, name, "List<Float64>", v.data_type()))?;
     if a.null_count() > 0 {
-        return Err(format!("{what}: column `{name}` row {i} holds nulls").into());
+        return Err(StageError::data(what, Some(name), Some(i), "holds nulls"));
     }
     Ok(a.values().to_vec())
 }
@@ -110,17 +110,17 @@ pub fn partition_value<'a>(f: &'a DatasetFile, key: &str) -> Result<&'a str, Sta
         .iter()
         .find(|(k, _)| k == key)
         .map(|(_, v)| v.as_str())
-        .ok_or_else(|| format!("{}: file is not under a `{key}=` partition", f.path.display()).into())
+        .ok_or_else(|| StageError::file(&f.path, None, format!("the file is not under a `{key}=` partition")))
 }
 
 /// Writes `bytes` to `path` atomically: a hidden temp file in the same directory, then rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
-    let dir = path.parent().ok_or_else(|| format!("{}: no parent directory", path.display()))?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    let dir = path.parent().ok_or_else(|| StageError::file(path, None, "no parent directory"))?;
+    std::fs::create_dir_all(dir).map_err(|e| StageError::io("creating", dir, e))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("renaming {} to {}: {e}", tmp.display(), path.display()))?;
+    std::fs::write(&tmp, bytes).map_err(|e| StageError::io("writing", &tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| StageError::io(format!("renaming {} to", tmp.display()), path, e))?;
     Ok(())
 }
 
@@ -129,7 +129,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
 pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64>, StageError> {
     let col = batch.column_by_name(name).ok_or_else(|| missing_listing(batch, name, what))?;
     let cast = arrow::compute::cast(col, &DataType::Float64)
-        .map_err(|e| format!("{what}: column `{name}` ({}) is not numeric: {e}", col.data_type()))?;
+        .map_err(|e| StageError::data(what, Some(name), None, format!("{} is not numeric: {e}", col.data_type())))?;
     let a = cast.as_primitive::<Float64Type>();
     Ok((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }).collect())
 }
@@ -138,12 +138,57 @@ pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64
 pub fn str_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<String>, StageError> {
     let col = batch.column_by_name(name).ok_or_else(|| missing_listing(batch, name, what))?;
     let cast = arrow::compute::cast(col, &DataType::Utf8)
-        .map_err(|e| format!("{what}: column `{name}` ({}) is not text: {e}", col.data_type()))?;
+        .map_err(|e| StageError::data(what, Some(name), None, format!("{} is not text: {e}", col.data_type())))?;
     let a = cast.as_string::<i32>();
     Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
 }
 
 fn missing_listing(batch: &RecordBatch, name: &str, what: &str) -> StageError {
     let names: Vec<&str> = batch.schema_ref().fields().iter().map(|f| f.name().as_str()).collect();
-    format!("{what}: no column `{name}`; available columns: {names:?}").into()
+    StageError::data(what, Some(name), None, format!("missing; available columns: {names:?}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arrow::datatypes::Schema;
+
+    fn batch() -> RecordBatch {
+        let schema =
+            Schema::new(vec![Field::new("t_s", DataType::Float64, false), Field::new("label", DataType::Utf8, false)]);
+        RecordBatch::try_new(Arc::new(schema), vec![floats([0.0, 1.0]), strings(["a", "b"])]).unwrap()
+    }
+
+    #[test]
+    fn column_errors_name_dataset_and_column() {
+        let b = batch();
+        let e = col_f64(&b, "x_m", "runs label=a/part-00000.parquet").unwrap_err();
+        assert_eq!(e.to_string(), "dataset `runs label=a/part-00000.parquet`, column `x_m`: missing");
+        let e = col_f64(&b, "label", "runs").unwrap_err();
+        assert_eq!(e.to_string(), "dataset `runs`, column `label`: must be Float64, found Utf8");
+        let e = f64_column(&b, "strain", "loads label=a").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "dataset `loads label=a`, column `strain`: missing; available columns: [\"t_s\", \"label\"]"
+        );
+        assert!(matches!(e, StageError::Data { row: None, .. }));
+    }
+
+    #[test]
+    fn a_null_in_a_list_row_names_the_row() {
+        let list = ListArray::from_iter_primitive::<Float64Type, _, _>([Some(vec![Some(1.0)]), Some(vec![None])]);
+        let e = list_row_f64(&list, 1, "windows", "x_m").unwrap_err();
+        assert_eq!(e.to_string(), "dataset `windows`, column `x_m`, row 1: holds nulls");
+    }
+
+    #[test]
+    fn a_file_outside_its_partition_is_named() {
+        let f = DatasetFile {
+            path: "out/runs/part-00000.parquet".into(),
+            rel_path: "part-00000.parquet".into(),
+            partition: Vec::new(),
+        };
+        let e = partition_value(&f, "label").unwrap_err();
+        assert_eq!(e.to_string(), "out/runs/part-00000.parquet: the file is not under a `label=` partition");
+    }
 }

@@ -164,18 +164,29 @@ pub const WINDOW_META_COLUMNS: [&str; 6] = ["window_id", "run_id", "label", "win
 /// the dataset, if the manifest is missing, records no contract (written by an older drilltwin or
 /// by another stage) or records an inconsistent one.
 pub fn read_window_spec(ds: &Dataset) -> Result<WindowSpec, StageError> {
-    let what = ds.root.display();
+    let what = ds.root.display().to_string();
     let manifest = ds.manifest.as_ref().ok_or_else(|| {
-        format!("{what}: no _manifest.json, so the window contract of training is unknown; rerun the features stage")
-    })?;
-    let spec = manifest.window_spec.clone().ok_or_else(|| {
-        format!(
-            "{what}: the manifest (stage `{}`) records no window_spec, the window contract of training; it was \
-             written before drilltwin recorded it, or not by the features stage: rerun features (and train)",
-            manifest.stage
+        StageError::data(
+            &what,
+            None,
+            None,
+            "no _manifest.json, so the window contract of training is unknown; rerun the features stage",
         )
     })?;
-    spec.check().map_err(|e| format!("{what}: manifest window_spec: {e}; rerun features"))?;
+    let spec = manifest.window_spec.clone().ok_or_else(|| {
+        StageError::data(
+            &what,
+            None,
+            None,
+            format!(
+                "the manifest (stage `{}`) records no window_spec, the window contract of training; it was \
+                 written before drilltwin recorded it, or not by the features stage: rerun features (and train)",
+                manifest.stage
+            ),
+        )
+    })?;
+    spec.check()
+        .map_err(|e| StageError::data(&what, None, None, format!("manifest window_spec: {e}; rerun features")))?;
     Ok(spec)
 }
 
@@ -190,8 +201,9 @@ pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
         let what = f.path.display().to_string();
         let noise = partition_value(f, "noise")?.to_string();
         let fold_s = partition_value(f, "fold")?;
-        let fold: usize =
-            fold_s.parse().map_err(|_| format!("{what}: fold partition `{fold_s}` is not a fold number"))?;
+        let fold: usize = fold_s.parse().map_err(|_| {
+            StageError::data(&what, None, None, format!("fold partition `{fold_s}` is not a fold number"))
+        })?;
         for b in read_file(f)? {
             let channels: Vec<String> = b
                 .schema()
@@ -201,11 +213,12 @@ pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
                 .map(|fl| fl.name().clone())
                 .collect();
             if table.channels != channels {
-                return Err(format!(
-                    "{what}: channels {channels:?} differ from the window contract's {:?}",
-                    table.channels
-                )
-                .into());
+                return Err(StageError::data(
+                    &what,
+                    None,
+                    None,
+                    format!("channels {channels:?} differ from the window contract's {:?}", table.channels),
+                ));
             }
             let ids = col_str(&b, "window_id", &what)?;
             let runs = col_str(&b, "run_id", &what)?;
@@ -224,12 +237,12 @@ pub fn read_windows(ds: &Dataset) -> Result<WindowsTable, StageError> {
                     .collect::<Result<Vec<_>, _>>()?;
                 let t = spec.length();
                 if let Some(c) = rows.iter().position(|r| r.len() != t) {
-                    return Err(format!(
-                        "{what}: row {i}: channel `{}` has {} samples, expected {t}",
-                        channels[c],
-                        rows[c].len()
-                    )
-                    .into());
+                    return Err(StageError::data(
+                        &what,
+                        Some(&channels[c]),
+                        Some(i),
+                        format!("has {} samples, expected {t}", rows[c].len()),
+                    ));
                 }
                 let d = rows.len();
                 let mut frames = vec![0.0; t * d];
@@ -277,7 +290,7 @@ pub fn read_scalers(ds: &Dataset) -> Result<BTreeMap<String, StandardScaler>, St
         .map(|(fold, r)| {
             StandardScaler::from_rows(r)
                 .map(|s| (fold.clone(), s))
-                .map_err(|e| format!("scalers fold={fold}: {e}").into())
+                .map_err(|e| StageError::item(format!("scalers fold={fold}"), e))
         })
         .collect()
 }
@@ -296,7 +309,12 @@ impl Rescale {
         for s in [from, to] {
             let names: Vec<&str> = s.rows().iter().map(|r| r.channel.as_str()).collect();
             if names != channels.iter().map(String::as_str).collect::<Vec<_>>() {
-                return Err(format!("scaler channels {names:?} do not match window channels {channels:?}").into());
+                return Err(StageError::data(
+                    "scalers",
+                    Some("channel"),
+                    None,
+                    format!("scaler channels {names:?} do not match window channels {channels:?}"),
+                ));
             }
         }
         let (scale, shift) =
@@ -342,16 +360,27 @@ pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelR
             let thr = col_f64(&b, "unknown_threshold", &what)?;
             for i in 0..b.num_rows() {
                 let row = |j: usize, name: &str| list_row_f64(lists[j], i, &what, name);
+                let count = |v: i64, name: &str| {
+                    usize::try_from(v)
+                        .map_err(|_| StageError::data(&what, Some(name), Some(i), format!("bad {name}: {v}")))
+                };
                 let channels: Vec<String> =
                     chans.value(i).as_string::<i32>().iter().map(|s| s.unwrap_or_default().to_string()).collect();
                 let covariance_type = match ct.value(i) {
                     "full" => CovarianceType::Full,
                     "diagonal" => CovarianceType::Diagonal,
-                    other => return Err(format!("{what}: row {i}: unknown covariance_type `{other}`").into()),
+                    other => {
+                        return Err(StageError::data(
+                            &what,
+                            Some("covariance_type"),
+                            Some(i),
+                            format!("unknown covariance_type `{other}`"),
+                        ));
+                    }
                 };
                 let parts = GmmHmmParts {
-                    n_states: usize::try_from(q.value(i)).map_err(|_| format!("{what}: row {i}: bad n_states"))?,
-                    n_mix: usize::try_from(m.value(i)).map_err(|_| format!("{what}: row {i}: bad n_mix"))?,
+                    n_states: count(q.value(i), "n_states")?,
+                    n_mix: count(m.value(i), "n_mix")?,
                     n_features: channels.len(),
                     covariance_type,
                     start: row(0, "startprob")?,
@@ -361,7 +390,7 @@ pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelR
                     covariances: row(4, "covars")?,
                 };
                 let model = GmmHmm::from_parts(parts)
-                    .map_err(|e| format!("{what}: row {i} (label `{}`): {e}", label.value(i)))?;
+                    .map_err(|e| StageError::item(format!("{what}: row {i} (label `{}`)", label.value(i)), e))?;
                 out.entry(key.clone()).or_default().push(ModelRecord {
                     label: label.value(i).to_string(),
                     channels,
