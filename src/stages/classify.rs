@@ -179,34 +179,40 @@ fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<RecordingCl
     let what = scalers_ds.root.display().to_string();
     let spec = read_window_spec(&scalers_ds)?;
     let channels = spec.output_channels().to_vec();
-    let scaler = read_scalers(&scalers_ds)?
-        .remove(FOLD_ALL)
-        .ok_or_else(|| format!("{what}: no scaler for fold `{FOLD_ALL}`; rerun features"))?;
+    let scaler = read_scalers(&scalers_ds)?.remove(FOLD_ALL).ok_or_else(|| {
+        StageError::data(&what, None, None, format!("no scaler for fold `{FOLD_ALL}`; rerun features"))
+    })?;
 
     let models_ds = ctx.open_input(&stage.model_input("models"))?;
     let key = (stage.config.noise.clone(), FOLD_ALL.to_string());
     let mut all = read_models(&models_ds)?;
     let available: Vec<String> = all.keys().filter(|k| k.1 == FOLD_ALL).map(|k| k.0.clone()).collect();
     let models: Vec<ModelRecord> = all.remove(&key).ok_or_else(|| {
-        format!(
-            "{}: no models for noise={} fold={FOLD_ALL} (trained levels: {available:?}); set `stages.classify.noise` \
-             or rerun train",
-            models_ds.root.display(),
-            stage.config.noise
+        StageError::data(
+            &models_ds.root.display().to_string(),
+            None,
+            None,
+            format!(
+                "no models for noise={} fold={FOLD_ALL} (trained levels: {available:?}); set \
+                 `stages.classify.noise` or rerun train",
+                stage.config.noise
+            ),
         )
     })?;
     if let Some(m) = models.iter().find(|m| m.channels != channels) {
-        return Err(format!(
-            "models label {}: channels {:?} differ from the training windows' {channels:?}",
-            m.label, m.channels
-        )
-        .into());
+        return Err(StageError::data(
+            "models",
+            Some("channels"),
+            None,
+            format!("label {}: channels {:?} differ from the training windows' {channels:?}", m.label, m.channels),
+        ));
     }
     let labels = models.iter().map(|m| m.label.clone()).collect();
     let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
     let classifier = GmmHmmClassifier::new(labels, models.into_iter().map(|m| m.model).collect())?
         .with_unknown_rule(UnknownRule::PerLabel { thresholds })?;
-    Ok(RecordingClassifier::new(spec, scaler, classifier).map_err(|e| format!("{what}: {e}; rerun features"))?)
+    RecordingClassifier::new(spec, scaler, classifier)
+        .map_err(|e| StageError::data(&what, None, None, format!("{e}; rerun features")))
 }
 
 fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
@@ -281,15 +287,18 @@ fn read_surface(
 }
 
 /// The `recording_surface` columns of the contract's input channels.
-fn needed_columns(spec: &WindowSpec) -> Result<Vec<&'static str>, String> {
+fn needed_columns(spec: &WindowSpec) -> Result<Vec<&'static str>, StageError> {
     spec.input_channels()
         .iter()
         .map(|n| {
-            SurfaceChannel::ALL
-                .iter()
-                .map(|&c| surface_column(c))
-                .find(|c| c == n)
-                .ok_or_else(|| format!("training channel `{n}` is not a recording_surface column"))
+            SurfaceChannel::ALL.iter().map(|&c| surface_column(c)).find(|c| c == n).ok_or_else(|| {
+                StageError::data(
+                    "recording_surface",
+                    None,
+                    None,
+                    format!("training channel `{n}` is not a recording_surface column"),
+                )
+            })
         })
         .collect()
 }

@@ -182,15 +182,24 @@ fn evaluate_level(
         let mut cm = ConfusionMatrix::new(labels.to_vec())?;
         let ws = lw.folds.get(&f).map(Vec::as_slice).unwrap_or(&[]);
         if !ws.is_empty() {
-            let ms = models
-                .get(&(model_level.to_string(), f.to_string()))
-                .ok_or_else(|| format!("models: no models for noise={model_level} fold={f}; rerun train"))?;
-            if let Some(m) = ms.iter().find(|m| m.channels != windows.channels) {
-                return Err(format!(
-                    "models noise={model_level} fold={f} label={}: channels {:?} differ from windows {:?}",
-                    m.label, m.channels, windows.channels
+            let ms = models.get(&(model_level.to_string(), f.to_string())).ok_or_else(|| {
+                StageError::data(
+                    "models",
+                    None,
+                    None,
+                    format!("no models for noise={model_level} fold={f}; rerun train"),
                 )
-                .into());
+            })?;
+            if let Some(m) = ms.iter().find(|m| m.channels != windows.channels) {
+                return Err(StageError::data(
+                    "models",
+                    Some("channels"),
+                    None,
+                    format!(
+                        "noise={model_level} fold={f} label={}: channels {:?} differ from windows {:?}",
+                        m.label, m.channels, windows.channels
+                    ),
+                ));
             }
             let clf = classifier(ms)?;
             let model_labels = Arc::new(clf.labels().to_vec());
@@ -298,14 +307,14 @@ impl Stage for EvaluateStage {
             }
         }
         if let Some(path) = &self.config.baseline {
-            let text =
-                std::fs::read_to_string(path).map_err(|e| format!("reading baseline {}: {e}", path.display()))?;
+            let text = std::fs::read_to_string(path).map_err(|e| StageError::io("reading baseline", path, e))?;
             let baseline = match serde_json::from_str::<MetricsSummary>(&text) {
                 Ok(s) => BaselineSummary::from(&s),
                 Err(_) => serde_json::from_str::<BaselineSummary>(&text).map_err(|e| {
-                    format!(
-                        "baseline {}: neither a metrics.json nor {{\"macro_f1\": {{level: value}}}}: {e}",
-                        path.display()
+                    StageError::file(
+                        path,
+                        None,
+                        format!("the baseline is neither a metrics.json nor {{\"macro_f1\": {{level: value}}}}: {e}"),
                     )
                 })?,
             };

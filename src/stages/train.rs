@@ -230,7 +230,8 @@ struct Trained {
 }
 
 fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, cfg: &TrainConfig) -> Result<Trained, StageError> {
-    let ctx = |e: HmmError| format!("training noise={} fold={} label={}: {e}", t.noise, t.fold, t.label);
+    let ctx =
+        |e: HmmError| StageError::item(format!("training noise={} fold={} label={}", t.noise, t.fold, t.label), e);
     let seqs = t.windows.iter().map(|w| Sequence::new(w, d)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
     let model = params.fit(&seqs).map_err(ctx)?;
     let score =
@@ -283,13 +284,17 @@ impl Stage for TrainStage {
                 continue;
             }
             for fold in &fold_keys {
-                let to = scalers.get(fold).ok_or_else(|| format!("scalers: no fold `{fold}`; rerun features"))?;
+                let to = scalers.get(fold).ok_or_else(|| {
+                    StageError::data("scalers", None, None, format!("no fold `{fold}`; rerun features"))
+                })?;
                 let mut by_label: std::collections::BTreeMap<(usize, String), LabelWindows> = Default::default();
                 for (f, ws) in &level.folds {
                     if f.to_string() == *fold {
                         continue;
                     }
-                    let from = scalers.get(&f.to_string()).ok_or_else(|| format!("scalers: no fold `{f}`"))?;
+                    let from = scalers
+                        .get(&f.to_string())
+                        .ok_or_else(|| StageError::data("scalers", None, None, format!("no fold `{f}`")))?;
                     let map = Rescale::new(from, to, &channels)?;
                     for w in ws {
                         let e = by_label.entry(label_key(&w.label)).or_default();
@@ -303,7 +308,12 @@ impl Stage for TrainStage {
             }
         }
         if tasks.is_empty() {
-            return Err("windows: no clean or noisy training windows (only sensor faults?)".into());
+            return Err(StageError::data(
+                "windows",
+                None,
+                None,
+                "no clean or noisy training windows (only sensor faults?)",
+            ));
         }
         let bar = crate::progress::bar(tasks.len() as u64, "train");
         let trained: Vec<Trained> = tasks

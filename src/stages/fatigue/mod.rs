@@ -68,7 +68,7 @@ pub fn run_series(
     what: &str,
 ) -> Result<RunResult, StageError> {
     crate::fatigue::run_series(loc, run_id, t, loads)
-        .map_err(|e: FatigueError| StageError::from(format!("{what}: run `{run_id}`, location `{}`: {e}", loc.name)))
+        .map_err(|e: FatigueError| StageError::item(format!("{what}: run `{run_id}`, location `{}`", loc.name), e))
 }
 
 /// The `fatigue` stage.
@@ -116,9 +116,14 @@ impl Stage for FatigueStage {
         let mut labels = BTreeSet::new();
         for f in &ds.files {
             labels.insert(label_of(f).ok_or_else(|| {
-                format!(
-                    "{what}: file {} is not in a `label=` partition; the loads dataset is partitioned by label",
-                    f.rel_path
+                StageError::data(
+                    what,
+                    None,
+                    None,
+                    format!(
+                        "file {} is not in a `label=` partition; the loads dataset is partitioned by label",
+                        f.rel_path
+                    ),
                 )
             })?);
         }
@@ -173,13 +178,13 @@ impl Stage for FatigueStage {
         bar.finish_and_clear();
         let configured: BTreeSet<String> = self.set.locations.keys().cloned().collect();
         if used == 0 && !seen_locations.is_empty() {
-            return Err(format!(
-                "no location of {what} is configured in {}: {what} has {:?}, the file defines {:?}",
-                self.set.file.display(),
-                seen_locations,
-                configured
-            )
-            .into());
+            return Err(StageError::file(
+                &self.set.file,
+                None,
+                format!(
+                    "no location of {what} is configured in this file: {what} has {seen_locations:?}, the file defines {configured:?}"
+                ),
+            ));
         }
         for skipped in seen_locations.difference(&configured) {
             tracing::warn!(

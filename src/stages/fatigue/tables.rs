@@ -209,7 +209,7 @@ pub struct MatrixRow {
 pub fn matrix_rows(r: &RunResult, loc: &Location) -> Result<Vec<MatrixRow>, StageError> {
     let cells = loc
         .matrix_damage(&r.assessment.cycles)
-        .map_err(|e| format!("run `{}`, location `{}`: {e}", r.run_id, loc.name))?;
+        .map_err(|e| StageError::item(format!("run `{}`, location `{}`", r.run_id, loc.name), e))?;
     let Some(g) = loc.classes else {
         return Ok(Vec::new());
     };
