@@ -208,14 +208,20 @@ fn read_series(
                     cols: columns.iter().map(|c| (c.to_string(), Vec::new())).collect(),
                 });
                 if s.label != label {
-                    return Err(format!("{what}: run `{id}` appears under labels `{}` and `{label}`", s.label).into());
+                    return Err(StageError::data(
+                        &what,
+                        Some("label"),
+                        None,
+                        format!("run `{id}` appears under labels `{}` and `{label}`", s.label),
+                    ));
                 }
                 if t.is_null(i) {
-                    return Err(format!("{what}: row {i} (run `{id}`): t_s is null").into());
+                    return Err(StageError::data(&what, Some("t_s"), Some(i), format!("null (run `{id}`)")));
                 }
                 s.t.push(t.value(i));
                 for (c, v) in columns.iter().zip(&cols) {
-                    let x = v[i].ok_or_else(|| format!("{what}: row {i} (run `{id}`): `{c}` is null"))?;
+                    let x =
+                        v[i].ok_or_else(|| StageError::data(&what, Some(c), Some(i), format!("null (run `{id}`)")))?;
                     s.cols.get_mut(*c).expect("inserted").push(x);
                 }
             }
@@ -248,7 +254,10 @@ pub fn export_runs(
         let unknown: Vec<&&str> =
             wanted.iter().filter(|w| !selected.contains_key(**w) && !labels.contains(**w)).collect();
         if !unknown.is_empty() {
-            return Err(format!("runs filter: {unknown:?} match no run id or label of the surface dataset").into());
+            return Err(StageError::setting(
+                "runs",
+                StageError::data("surface", None, None, format!("{unknown:?} match no run id or label")),
+            ));
         }
     }
     if let Some(n) = req.per_label {
@@ -260,11 +269,21 @@ pub fn export_runs(
         });
     }
     if selected.is_empty() {
-        return Err("surface: no runs to export (the dataset is empty or the filter removed every run)".into());
+        return Err(StageError::data(
+            "surface",
+            None,
+            None,
+            "no runs to export (the dataset is empty or the filter removed every run)",
+        ));
     }
     let dh = match (req.downhole, downhole) {
         (false, _) => BTreeMap::new(),
-        (true, None) => return Err("downhole export asked for, but there is no downhole dataset".into()),
+        (true, None) => {
+            return Err(StageError::Invalid {
+                key: "downhole".into(),
+                reason: "export asked for, but there is no downhole dataset".into(),
+            });
+        }
         (true, Some(d)) => {
             let cols: Vec<&str> = DOWNHOLE.iter().map(|d| d.0).collect();
             read_series(d, "downhole", &cols, &|id, _| selected.contains_key(id))?
@@ -322,7 +341,7 @@ fn export_one(
     if let Some(r) = info.sample_rate_hz {
         meta.insert("sample_rate_hz".to_string(), format!("{r}"));
     }
-    let bytes = write_run(&series, &meta, &req.options).map_err(|e| format!("run `{run_id}`: {e}"))?;
+    let bytes = write_run(&series, &meta, &req.options).map_err(|e| StageError::item(format!("run `{run_id}`"), e))?;
     let name = format!("{}-{run_id}.mcap", s.label);
     write_atomic(&dir.join(&name), &bytes)?;
     Ok(ExportedFile {
@@ -340,11 +359,14 @@ fn export_one(
 }
 
 /// A single plain path component: no separators, no `.`/`..`, not hidden.
-fn check_component(key: &str, v: &str) -> Result<(), String> {
+fn check_component(key: &str, v: &str) -> Result<(), StageError> {
     let mut c = Path::new(v).components();
     match (c.next(), c.next()) {
         (Some(Component::Normal(_)), None) if !v.starts_with('.') && !v.contains(['/', '\\']) => Ok(()),
-        _ => Err(format!("`{key}` must be one plain directory name (no `/`, `..` or leading `.`), got `{v}`")),
+        _ => Err(StageError::Invalid {
+            key: key.to_string(),
+            reason: format!("must be one plain directory name (no `/`, `..` or leading `.`), got `{v}`"),
+        }),
     }
 }
 
@@ -395,8 +417,8 @@ impl ExportMcapStage {
     /// Factory for the registry.
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let config: ExportMcapConfig = spec.config()?;
-        check_component("dir", &config.dir).map_err(|m| spec.problem(&["dir"], m))?;
-        check_component("trip", &config.trip).map_err(|m| spec.problem(&["trip"], m))?;
+        check_component("dir", &config.dir).map_err(|e| spec.problem(&["dir"], e.to_string()))?;
+        check_component("trip", &config.trip).map_err(|e| spec.problem(&["trip"], e.to_string()))?;
         if config.per_label == Some(0) {
             return Err(spec.problem(&["per_label"], "must be at least 1 (omit it to export every run)"));
         }
@@ -425,11 +447,10 @@ impl Stage for ExportMcapStage {
         let out = ctx.out().to_path_buf();
         let target = out.join(&self.config.dir);
         if target.join(crate::dataset::MANIFEST_FILE).exists() {
-            return Err(format!(
-                "export_mcap.dir `{}` is a dataset of the output root; choose another directory",
-                self.config.dir
-            )
-            .into());
+            return Err(StageError::setting(
+                "stages.export_mcap.dir",
+                StageError::file(&target, None, "is a dataset of the output root; choose another directory"),
+            ));
         }
         let surface = ctx.open("surface")?;
         let runs = ctx.open("runs")?;
@@ -465,7 +486,7 @@ impl Stage for ExportMcapStage {
 /// after the new one is in place, so `target` is never half-written.
 fn swap_dir(staging: &Path, target: &Path) -> Result<(), StageError> {
     if !staging.exists() {
-        std::fs::create_dir_all(staging).map_err(|e| format!("creating {}: {e}", staging.display()))?;
+        std::fs::create_dir_all(staging).map_err(|e| StageError::io("creating", staging, e))?;
     }
     let old: Option<PathBuf> = target.exists().then(|| {
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -474,12 +495,12 @@ fn swap_dir(staging: &Path, target: &Path) -> Result<(), StageError> {
     if let Some(old) = &old {
         let _ = std::fs::remove_dir_all(old);
         std::fs::rename(target, old)
-            .map_err(|e| format!("moving {} aside to {}: {e}", target.display(), old.display()))?;
+            .map_err(|e| StageError::io(format!("moving {} aside to", target.display()), old, e))?;
     }
     std::fs::rename(staging, target)
-        .map_err(|e| format!("moving {} to {}: {e}", staging.display(), target.display()))?;
+        .map_err(|e| StageError::io(format!("moving {} to", staging.display()), target, e))?;
     if let Some(old) = old {
-        std::fs::remove_dir_all(&old).map_err(|e| format!("removing {}: {e}", old.display()))?;
+        std::fs::remove_dir_all(&old).map_err(|e| StageError::io("removing", &old, e))?;
     }
     Ok(())
 }

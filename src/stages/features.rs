@@ -293,9 +293,12 @@ impl FeaturesStage {
                         data: needed.iter().map(|c| (c.clone(), Vec::new())).collect(),
                     });
                     if run.label != label {
-                        return Err(
-                            format!("{what}: run `{id}` appears under labels `{}` and `{label}`", run.label).into()
-                        );
+                        return Err(StageError::data(
+                            &what,
+                            Some("label"),
+                            None,
+                            format!("run `{id}` appears under labels `{}` and `{label}`", run.label),
+                        ));
                     }
                     run.t.push(t.value(i));
                     for (c, col) in needed.iter().zip(&cols) {
@@ -305,7 +308,12 @@ impl FeaturesStage {
             }
         }
         if runs.is_empty() {
-            return Err("surface: the dataset has no rows; run the simulate stage first".into());
+            return Err(StageError::data(
+                "surface",
+                None,
+                None,
+                "the dataset has no rows; run the simulate stage first",
+            ));
         }
         Ok(runs)
     }
@@ -321,7 +329,7 @@ impl FeaturesStage {
         let (set, factor) = self
             .window
             .cut_run(&run.t, names, data, self.config.sample_rate_hz)
-            .map_err(|e| format!("surface run `{run_id}`: {e}"))?;
+            .map_err(|e| StageError::item(format!("surface run `{run_id}`"), e))?;
         let cut_at = Some(CutAt { rate_hz: set.sample_rate_hz, length: set.length });
         let cuts = set
             .windows
@@ -369,11 +377,18 @@ impl Stage for FeaturesStage {
         if cuts.is_empty() {
             let longest =
                 runs.values().map(|r| r.t.last().unwrap_or(&0.0) - r.t.first().unwrap_or(&0.0)).fold(0.0, f64::max);
-            return Err(format!(
-                "`stages.features.length_s` = {} s is longer than every run (longest {longest:.3} s): zero windows; shorten length_s",
-                self.config.length_s
-            )
-            .into());
+            return Err(StageError::setting(
+                "stages.features.length_s",
+                StageError::data(
+                    "surface",
+                    None,
+                    None,
+                    format!(
+                        "{} s is longer than every run (longest {longest:.3} s): zero windows; shorten length_s",
+                        self.config.length_s
+                    ),
+                ),
+            ));
         }
         let spec = self.window_spec(&runs_vec, &cut_at)?;
         cuts.sort_by(|a, b| {
@@ -387,7 +402,7 @@ impl Stage for FeaturesStage {
             .check()?;
         let labels: Vec<&str> = cuts.iter().map(|c| c.label.as_str()).collect();
         let groups: Vec<&str> = cuts.iter().map(|c| c.run_id.as_str()).collect();
-        let assignment = folds.split(&labels, &groups).map_err(|e| format!("`stages.features.k`: {e}"))?;
+        let assignment = folds.split(&labels, &groups).map_err(|e| StageError::setting("stages.features.k", e))?;
         let fold_of = assignment.fold_of_window();
         let k = self.config.k;
         let channels = self.window.output_channels();
@@ -457,8 +472,9 @@ impl FeaturesStage {
     fn window_spec(&self, runs: &[(&String, &Run)], cut_at: &[Option<CutAt>]) -> Result<WindowSpec, StageError> {
         let at: Vec<(&str, f64, usize)> =
             runs.iter().zip(cut_at).filter_map(|((id, _), c)| c.map(|c| (id.as_str(), c.rate_hz, c.length))).collect();
-        let &(first, first_rate, _) =
-            at.first().ok_or("surface: no run has 2 samples; run the simulate stage first")?;
+        let &(first, first_rate, _) = at.first().ok_or_else(|| {
+            StageError::data("surface", None, None, "no run has 2 samples; run the simulate stage first")
+        })?;
         let spec = WindowSpec::new(
             &self.window,
             self.config.sample_rate_hz.unwrap_or(first_rate),
@@ -467,13 +483,18 @@ impl FeaturesStage {
             self.config.faults.clone(),
         )?;
         if let Some((id, rate, length)) = at.iter().find(|a| a.2 != spec.length()) {
-            return Err(format!(
-                "surface run `{id}` is at {rate} Hz, so a {} s window has {length} samples, but the window contract \
-                 (run `{first}`) has {}: training windows must share one length; set `stages.features.sample_rate_hz`",
-                spec.length_s(),
-                spec.length()
-            )
-            .into());
+            return Err(StageError::data(
+                "surface",
+                None,
+                None,
+                format!(
+                    "run `{id}` is at {rate} Hz, so a {} s window has {length} samples, but the window contract \
+                     (run `{first}`) has {}: training windows must share one length; set \
+                     `stages.features.sample_rate_hz`",
+                    spec.length_s(),
+                    spec.length()
+                ),
+            ));
         }
         Ok(spec)
     }

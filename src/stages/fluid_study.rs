@@ -154,8 +154,9 @@ impl FluidStudyStage {
         (0..self.cfg.variants.len()).flat_map(|v| self.cfg.rpm.iter().map(move |r| (v, *r))).collect()
     }
 
-    /// Simulates one (variant, rpm) pair.
-    fn measure(&self, v: usize, rpm: f64) -> Result<FluidMetrics, String> {
+    /// Simulates one (variant, rpm) pair. (The study helpers' errors convert with `?`, whichever
+    /// error type they return.)
+    fn measure(&self, v: usize, rpm: f64) -> Result<FluidMetrics, StageError> {
         let (s, sc) = self.base.patched(&patches(&self.cfg.variants[v], rpm))?;
         let what = format!("fluid study `{}` at {rpm} rpm", self.cfg.variants[v].name);
         let run = run_point(&s, &sc, &self.sim, &[(self.cfg.location.clone(), None)], &what)?;
@@ -253,7 +254,7 @@ impl Stage for FluidStudyStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let runs = self.runs();
         let bar = crate::progress::bar(runs.len() as u64, "fluid_study");
-        let results: Vec<Result<FluidMetrics, String>> = runs
+        let results: Vec<Result<FluidMetrics, StageError>> = runs
             .par_iter()
             .map(|&(v, rpm)| {
                 let r = self.measure(v, rpm);
@@ -264,7 +265,8 @@ impl Stage for FluidStudyStage {
         bar.finish_and_clear();
         let mut ms = Vec::with_capacity(runs.len());
         for (&(v, rpm), r) in runs.iter().zip(results) {
-            let m = r.map_err(|e| format!("variant `{}` at {rpm} rpm: {e}", self.cfg.variants[v].name))?;
+            let m =
+                r.map_err(|e| StageError::item(format!("variant `{}` at {rpm} rpm", self.cfg.variants[v].name), e))?;
             tracing::info!(variant = %self.cfg.variants[v].name, rpm, bending = m.bending_fluctuation_nm,
                 wob_std = m.wob_std_n, contact = m.contact_fraction, "fluid study run");
             ms.push(m);
