@@ -504,3 +504,24 @@ fn swap_dir(staging: &Path, target: &Path) -> Result<(), StageError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trip_or_dir_that_is_not_one_plain_name_is_an_invalid_option() {
+        assert!(check_component("trip", "trip1").is_ok());
+        let e = check_component("trip", "../up").unwrap_err();
+        assert!(matches!(&e, StageError::Invalid { key, .. } if key == "trip"), "{e:?}");
+        assert_eq!(e.to_string(), "`trip` must be one plain directory name (no `/`, `..` or leading `.`), got `../up`");
+        assert!(check_component("dir", ".hidden").is_err());
+    }
+
+    #[test]
+    fn a_run_that_cannot_be_written_names_the_run() {
+        let e = StageError::item("run `ab12`", crate::recordings::ExportError::BadRun("no series to export".into()));
+        assert!(matches!(&e, StageError::Item { source, .. } if matches!(**source, StageError::Export(_))));
+        assert_eq!(e.to_string(), "run `ab12`: no series to export");
+    }
+}
