@@ -142,6 +142,15 @@ impl RecordingOutcome {
     }
 }
 
+/// Why a recording without some of the models' channels is not classified, naming every one.
+fn missing_channels_message(missing: &[&String]) -> String {
+    let names: Vec<String> = missing.iter().map(|c| format!("`{c}`")).collect();
+    match names.as_slice() {
+        [one] => format!("channel {one} is missing (null in every row); the models need it"),
+        many => format!("channels {} are missing (null in every row); the models need them", many.join(", ")),
+    }
+}
+
 /// The trained window contract, scaler and label models, ready to classify recordings.
 #[derive(Debug, Clone)]
 pub struct RecordingClassifier {
@@ -242,15 +251,15 @@ impl RecordingClassifier {
         }
         // A channel null outside a recorded gap (e.g. missing from the file) also makes its samples unusable.
         let needed = self.spec.input_channels();
+        let present = |c: &String| s.channels.get(c).filter(|col| col.iter().any(Option::is_some));
+        let missing: Vec<&String> = needed.iter().filter(|c| present(c).is_none()).collect();
+        if !missing.is_empty() {
+            return RecordingOutcome::failed(missing_channels_message(&missing), Some(rate));
+        }
         let mut in_gap = s.in_gap.clone();
         let mut data = Vec::with_capacity(needed.len());
         for c in &needed {
-            let Some(col) = s.channels.get(c).filter(|col| col.iter().any(Option::is_some)) else {
-                return RecordingOutcome::failed(
-                    format!("channel `{c}` is missing (null in every row); the models need it"),
-                    Some(rate),
-                );
-            };
+            let col = present(c).expect("checked above");
             for (g, v) in in_gap.iter_mut().zip(col) {
                 *g |= v.is_none_or(|x| !x.is_finite());
             }
@@ -459,6 +468,16 @@ mod tests {
         s.channels.clear();
         let o = classifier(true).classify(&s);
         assert_eq!((o.status, o.error.as_deref()), (RecordingStatus::Failed, Some(expected)));
+    }
+
+    #[test]
+    fn every_missing_channel_is_named() {
+        let a = "rotary_speed_rad_s".to_string();
+        let b = "motor_current_a".to_string();
+        assert_eq!(
+            missing_channels_message(&[&a, &b]),
+            "channels `rotary_speed_rad_s`, `motor_current_a` are missing (null in every row); the models need them"
+        );
     }
 
     #[test]
