@@ -661,9 +661,8 @@ fn shipped_post_trip_pipeline_loads() {
     // Both shipped inventories parse and name locations of their location files.
     for (inv, locs) in [("lab_rig", "lab_rig"), ("field_string", "field_string")] {
         let root = env!("CARGO_MANIFEST_DIR");
-        let i =
-            drilltwin::stages::life::Inventory::from_path(Path::new(&format!("{root}/datasets/inventory/{inv}.toml")))
-                .unwrap();
+        let i = drilltwin::stages::life::read_inventory(Path::new(&format!("{root}/datasets/inventory/{inv}.toml")))
+            .unwrap();
         let set = drilltwin::stages::fatigue::LocationSet::from_path(Path::new(&format!(
             "{root}/datasets/locations/{locs}.toml"
         )))

@@ -32,6 +32,42 @@ pub enum LifeError {
         /// Labels in the table.
         expected: usize,
     },
+    /// An inventory file's text is not an inventory (TOML syntax, unknown or missing keys).
+    #[error("{0}")]
+    InventorySyntax(String),
+    /// An inventory holds no component.
+    #[error("no [[components]]; list at least one")]
+    NoComponents,
+    /// An inventory entry is invalid; `key` names it (`components[2].prior_damage`).
+    #[error("{key}: {reason}")]
+    InvalidInventory {
+        /// Dotted key of the entry.
+        key: String,
+        /// What is expected, and what was found.
+        reason: String,
+    },
+    /// The sequence-aware count needs the S–N model of a location the location file lacks.
+    #[error("location `{location}` is not in {source_name} (needed for sequence_aware)")]
+    MissingSequenceLocation {
+        /// Location.
+        location: String,
+        /// Where the models come from (the location file).
+        source_name: String,
+    },
+    /// The sequence-aware count needs a label's stress history that the database lacks.
+    #[error("no stress history of label `{label}` at `{location}` in stress_history")]
+    MissingHistory {
+        /// Label.
+        label: String,
+        /// Location.
+        location: String,
+    },
+    /// A stress history's times do not give a sample rate.
+    #[error("needs at least 2 increasing times")]
+    HistoryTimes {
+        /// Samples in the history.
+        samples: usize,
+    },
     /// Counting the concatenated history failed.
     #[error(transparent)]
     Fatigue(#[from] crate::fatigue::FatigueError),

@@ -17,16 +17,26 @@
 //!   cycles spanning state changes are not lost.
 //! - [`remaining_life_h`]: remaining life of a component from its cumulative
 //!   damage and recent damage rate.
+//! - [`GroupDamage`]: all of the above for one group of [`RecordedWindow`]s (a
+//!   recording, a trip, the batch) at one location, over a [`DamageDb`].
+//! - [`Inventory`]: the components of a string, parsed from an inventory file's text.
 //!
 //! Damage is Palmgren–Miner damage (dimensionless, failure at 1); durations in
 //! seconds, rates per hour, life in hours.
 
 mod error;
+mod group;
+mod inventory;
 mod prognosis;
 mod rates;
 mod sequence;
 
 pub use error::{LifeError, Result};
+pub use group::{
+    DamageDb, GroupDamage, Histories, RecordedWindow, SequenceInputs, history_rate_hz, representative_runs,
+    unclassified_s,
+};
+pub use inventory::{Component, Inventory, InventoryMeta};
 pub use prognosis::{
     ClassifiedWindow, ComponentPrognosis, DamagePercentiles, LifeParams, UNKNOWN_LABEL, UnknownPolicy,
     component_prognosis, damage_by_label, damage_percentiles, expected_damage, remaining_life_h,

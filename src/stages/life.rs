@@ -29,8 +29,8 @@ use super::io::{
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
 use crate::life::{
-    ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeParams, RateStats, UnknownPolicy,
-    component_prognosis, damage_by_label, damage_percentiles, expected_damage, sequence_damage, sequence_segments,
+    DamageDb, DamageRateTable, GroupDamage, Histories, LifeError, LifeParams, RateStats, RecordedWindow,
+    SequenceInputs, UnknownPolicy, component_prognosis, history_rate_hz, representative_runs, unclassified_s,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -91,84 +91,15 @@ fn default_scatter() -> f64 {
     0.2
 }
 
-/// The `[inventory]` table of an inventory file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InventoryMeta {
-    /// Name of the string.
-    pub name: String,
-    /// What the string is.
-    #[serde(default)]
-    pub description: String,
-    /// The location file whose location names the components use.
-    #[serde(default)]
-    pub locations: Option<PathBuf>,
-}
+pub use crate::life::{Component, Inventory, InventoryMeta};
 
-/// One `[[components]]` entry.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Component {
-    /// Unique component id.
-    pub id: String,
-    /// Component type (bit sub, drill collar, drill pipe, ...).
-    #[serde(rename = "type")]
-    pub kind: String,
-    /// Monitored location (a `[locations.<name>]` of the location file) whose damage it takes.
-    pub location: String,
-    /// Where the component sits in the string (free text, e.g. "joint 3 above the bit").
-    #[serde(default)]
-    pub position: Option<String>,
-    /// Serial number.
-    #[serde(default)]
-    pub serial: Option<String>,
-    /// Miner damage accumulated before this batch (default 0; failure at 1).
-    #[serde(default)]
-    pub prior_damage: f64,
-}
-
-/// An inventory file: `datasets/inventory/*.toml`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Inventory {
-    /// `[inventory]`.
-    pub inventory: InventoryMeta,
-    /// `[[components]]`.
-    pub components: Vec<Component>,
-}
-
-impl Inventory {
-    /// Reads and checks an inventory file; errors name the file and the key.
-    pub fn from_path(path: &Path) -> Result<Inventory, String> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("cannot read inventory {}: {e}", path.display()))?;
-        let inv: Inventory = toml::from_str(&text).map_err(|e| format!("inventory {}: {e}", path.display()))?;
-        let bad =
-            |i: usize, key: &str, msg: String| format!("inventory {}: components[{i}].{key}: {msg}", path.display());
-        if inv.components.is_empty() {
-            return Err(format!("inventory {}: no [[components]]; list at least one", path.display()));
-        }
-        let mut ids = BTreeSet::new();
-        for (i, c) in inv.components.iter().enumerate() {
-            if c.id.is_empty() {
-                return Err(bad(i, "id", "must not be empty".into()));
-            }
-            if !ids.insert(c.id.as_str()) {
-                return Err(bad(i, "id", format!("`{}` is listed twice; component ids must be unique", c.id)));
-            }
-            if c.location.is_empty() {
-                return Err(bad(i, "location", "must name a monitored location".into()));
-            }
-            if !(c.prior_damage.is_finite() && c.prior_damage >= 0.0) {
-                return Err(bad(
-                    i,
-                    "prior_damage",
-                    format!("must be a Miner damage >= 0 (failure at 1), got {}", c.prior_damage),
-                ));
-            }
-        }
-        Ok(inv)
-    }
+/// Reads and checks an inventory file; errors name the file and the key.
+pub fn read_inventory(path: &Path) -> Result<Inventory, StageError> {
+    let text = std::fs::read_to_string(path).map_err(|e| StageError::io("cannot read inventory", path, e))?;
+    Inventory::parse(&text).map_err(|e| match e {
+        LifeError::InvalidInventory { key, reason } => StageError::file(path, Some(&key), reason),
+        other => StageError::file(path, None, other.to_string()),
+    })
 }
 
 /// The life stage.
@@ -188,7 +119,8 @@ impl LifeStage {
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let mut config: LifeConfig = spec.config()?;
         let inventory_path = spec.input_file(&["inventory"], &config.inventory)?;
-        let inventory = Inventory::from_path(&inventory_path).map_err(|m| spec.problem(&["inventory"], m))?;
+        let inventory =
+            read_inventory(&inventory_path).map_err(|e| spec.problem(&["inventory"], format!("inventory {e}")))?;
         if config.samples == 0 {
             return Err(spec.problem(&["samples"], "at least one Monte Carlo sample is needed"));
         }
@@ -541,19 +473,9 @@ struct RecordingInfo {
 }
 
 /// Windows by recording id, and the model labels (posterior order).
-type WindowsByRecording = (BTreeMap<String, Vec<WindowRow>>, Vec<String>);
+type WindowsByRecording = (BTreeMap<String, Vec<RecordedWindow>>, Vec<String>);
 /// Per (label, location): the runs' (run id, damage per hour), sorted by run id.
 type RunRates = BTreeMap<(String, String), Vec<(String, f64)>>;
-/// Per (label, location): a representative equivalent-stress history and its sample rate.
-type Histories = BTreeMap<(String, String), (Vec<f64>, f64)>;
-
-/// One row of `recording_windows`, as the life arithmetic needs it.
-struct WindowRow {
-    window: i64,
-    weight_s: f64,
-    label: Option<String>,
-    posteriors: Vec<f64>,
-}
 
 fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
     let mut out = Vec::new();
@@ -586,7 +508,7 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
 
 /// Windows by recording id (sorted by window index) and the model labels (posterior order).
 fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
-    let mut out: BTreeMap<String, Vec<WindowRow>> = BTreeMap::new();
+    let mut out: BTreeMap<String, Vec<RecordedWindow>> = BTreeMap::new();
     let mut labels: Option<Vec<String>> = None;
     for f in &ds.files {
         let what = format!("recording_windows {}", f.rel_path);
@@ -605,16 +527,20 @@ fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
                 match &labels {
                     None => labels = Some(row_labels),
                     Some(l) if *l != row_labels => {
-                        return Err(format!(
-                            "{what}: row {i}: labels {row_labels:?} differ from {l:?}; were the windows classified \
-                             by different models?"
-                        )
-                        .into());
+                        return Err(StageError::data(
+                            &what,
+                            Some("labels"),
+                            Some(i),
+                            format!(
+                                "labels {row_labels:?} differ from {l:?}; were the windows classified by different \
+                                 models?"
+                            ),
+                        ));
                     }
                     Some(_) => {}
                 }
                 let posteriors = super::io::list_row_f64(ps, i, &what, "posteriors")?;
-                out.entry(id.value(i).to_string()).or_default().push(WindowRow {
+                out.entry(id.value(i).to_string()).or_default().push(RecordedWindow {
                     window: win.value(i),
                     weight_s: weight.value(i),
                     label: (!unknown.value(i)).then(|| pred.value(i).to_string()),
@@ -667,7 +593,12 @@ fn read_rates(
         }
     }
     if means.is_empty() {
-        return Err(format!("{}: no damage rates; run the fatigue stage first", rates.root.display()).into());
+        return Err(StageError::data(
+            &rates.root.display().to_string(),
+            None,
+            None,
+            "no damage rates; run the fatigue stage first",
+        ));
     }
     let mut table = DamageRateTable::new(model_labels.to_vec());
     let mut keys: Vec<&(String, String)> = means.keys().collect();
@@ -677,8 +608,10 @@ fn read_rates(
             Some(r) if !r.is_empty() => RateStats::from_runs(r.iter().map(|x| x.1).collect()),
             _ => Ok(RateStats { mean_per_h: means[key], runs_per_h: Vec::new() }),
         }
-        .map_err(|e| format!("damage rates of label `{}` at `{}`: {e}", key.0, key.1))?;
-        table.insert(&key.0, &key.1, stats).map_err(|e| format!("damage rates of `{}` at `{}`: {e}", key.0, key.1))?;
+        .map_err(|e| StageError::item(format!("damage rates of label `{}` at `{}`", key.0, key.1), e))?;
+        table
+            .insert(&key.0, &key.1, stats)
+            .map_err(|e| StageError::item(format!("damage rates of `{}` at `{}`", key.0, key.1), e))?;
     }
     Ok((table, per_run))
 }
@@ -686,16 +619,7 @@ fn read_rates(
 /// Representative stress histories: per (label, location) the run whose damage rate is closest
 /// to the label's mean rate there (ties: smallest run id), with its sample rate.
 fn read_histories(ds: &Dataset, table: &DamageRateTable, per_run: &RunRates) -> Result<Histories, StageError> {
-    let mut chosen: BTreeMap<(String, String), String> = BTreeMap::new();
-    for ((label, loc), runs) in per_run {
-        let Ok(stats) = table.get(label, loc) else { continue };
-        let best = runs.iter().min_by(|a, b| {
-            (a.1 - stats.mean_per_h).abs().total_cmp(&(b.1 - stats.mean_per_h).abs()).then(a.0.cmp(&b.0))
-        });
-        if let Some((run, _)) = best {
-            chosen.insert((label.clone(), loc.clone()), run.clone());
-        }
-    }
+    let chosen = representative_runs(table, per_run);
     let mut series: BTreeMap<(String, String), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for f in &ds.files {
         let what = format!("stress_history {}", f.rel_path);
@@ -720,117 +644,27 @@ fn read_histories(ds: &Dataset, table: &DamageRateTable, per_run: &RunRates) -> 
     }
     let mut out = BTreeMap::new();
     for (key, (t, s)) in series {
-        if t.len() < 2 || t[t.len() - 1] <= t[0] || t.iter().any(|x| !x.is_finite()) {
-            return Err(format!(
-                "stress_history label={} location={}: needs at least 2 increasing times",
-                key.0, key.1
-            )
-            .into());
-        }
-        let rate = (t.len() - 1) as f64 / (t[t.len() - 1] - t[0]);
+        let rate = history_rate_hz(&t).map_err(|e| {
+            StageError::data("stress_history", None, None, format!("label={} location={}: {e}", key.0, key.1))
+        })?;
         out.insert(key, (s, rate));
     }
     Ok(out)
 }
 
-/// Everything computed for one group of windows (recording, trip or batch) at one location.
-struct GroupDamage {
-    classified_s: f64,
-    windows: usize,
-    unknown: usize,
-    damage: f64,
-    pct: DamagePercentiles,
-    by_label: Vec<(String, f64)>,
-    sequence: Option<f64>,
-}
-
-impl GroupDamage {
-    /// Whether any window was classified: without one the damage is unknown, never zero.
-    fn is_classified(&self) -> bool {
-        self.windows > 0
-    }
-
-    fn rate_per_h(&self) -> f64 {
-        if self.classified_s > 0.0 { self.damage / (self.classified_s / 3600.0) } else { 0.0 }
-    }
-}
-
-/// `duration - classified` (not below 0), when the duration is known.
-fn unclassified_s(duration_s: Option<f64>, classified_s: f64) -> Option<f64> {
-    duration_s.map(|d| (d - classified_s).max(0.0))
-}
-
-/// Shared read-only inputs of the per-group computations.
-struct Db<'a> {
-    table: &'a DamageRateTable,
-    /// Posterior order of `recording_windows` (the model labels).
-    model_labels: &'a [String],
-    histories: &'a Histories,
-    locations: Option<&'a LocationSet>,
-}
-
 impl LifeStage {
+    /// [`GroupDamage::compute`] with this stage's parameters, the Monte Carlo seeded per group
+    /// (`seed_key`: "recording <id>", "trip <id>", "batch").
     fn group(
         &self,
-        db: &Db,
-        windows: &[&WindowRow],
+        db: &DamageDb,
+        windows: &[&RecordedWindow],
         location: &str,
         seed_key: &str,
     ) -> Result<GroupDamage, StageError> {
-        let ctx = |e: crate::life::LifeError| format!("{seed_key} at location `{location}`: {e}");
-        // Posteriors are in model-label order; the table's labels start with the model labels.
-        let n_table = db.table.labels().len();
-        let cw: Vec<ClassifiedWindow> = windows
-            .iter()
-            .map(|w| {
-                let mut posterior = w.posteriors.clone();
-                posterior.resize(n_table, 0.0);
-                ClassifiedWindow { duration_s: w.weight_s, label: w.label.clone(), posterior }
-            })
-            .collect();
         let params = LifeParams { seed: run_noise_seed(self.params.seed, seed_key), ..self.params.clone() };
-        let damage = expected_damage(&cw, db.table, location, &params).map_err(ctx)?;
-        let pct = damage_percentiles(&cw, db.table, location, &params).map_err(ctx)?;
-        let by_label = damage_by_label(&cw, db.table, location, &params).map_err(ctx)?;
-        let sequence = match db.locations {
-            None => None,
-            Some(set) => Some(self.sequence(db, set, windows, location).map_err(|e| format!("{seed_key}: {e}"))?),
-        };
-        Ok(GroupDamage {
-            classified_s: windows.iter().map(|w| w.weight_s).sum(),
-            windows: windows.len(),
-            unknown: windows.iter().filter(|w| w.label.is_none()).count(),
-            damage,
-            pct,
-            by_label,
-            sequence,
-        })
-    }
-
-    /// Sequence-aware damage: the windows' labels in order, unknown windows resolved by the policy.
-    fn sequence(&self, db: &Db, set: &LocationSet, windows: &[&WindowRow], location: &str) -> Result<f64, String> {
-        let loc = set.locations.get(location).ok_or_else(|| {
-            format!("location `{location}` is not in {} (needed for sequence_aware)", set.file.display())
-        })?;
-        let cw: Vec<ClassifiedWindow> = windows
-            .iter()
-            .map(|w| ClassifiedWindow {
-                duration_s: w.weight_s,
-                label: w.label.clone(),
-                posterior: w.posteriors.clone(),
-            })
-            .collect();
-        let segments = sequence_segments(&cw, &self.params.unknown, db.model_labels, db.table, location)
-            .map_err(|e| e.to_string())?;
-        let mut hist = BTreeMap::new();
-        for (label, _) in &segments {
-            let (s, rate) = db
-                .histories
-                .get(&(label.clone(), location.to_string()))
-                .ok_or_else(|| format!("no stress history of label `{label}` at `{location}` in stress_history"))?;
-            hist.insert(label.clone(), LabelHistory { stress_pa: s, sample_rate_hz: *rate });
-        }
-        sequence_damage(&segments, &hist, &loc.model).map_err(|e| e.to_string())
+        GroupDamage::compute(db, windows, location, &params)
+            .map_err(|e| StageError::item(format!("{seed_key} at location `{location}`"), e))
     }
 }
 
@@ -881,7 +715,12 @@ impl Stage for LifeStage {
             Some(_) => read_histories(&ctx.open_input(&self.db_input("stress_history"))?, &table, &per_run)?,
             None => BTreeMap::new(),
         };
-        let db = Db { table: &table, model_labels: &model_labels, histories: &histories, locations: set.as_ref() };
+        let sequence = set.as_ref().map(|set| SequenceInputs {
+            models: set.locations.iter().map(|(name, loc)| (name.as_str(), &loc.model)).collect(),
+            histories: &histories,
+            source: set.file.display().to_string(),
+        });
+        let db = DamageDb { table: &table, model_labels: &model_labels, sequence };
 
         // Locations: those the inventory uses, each checked against the database.
         let db_locations = table.locations();
@@ -889,14 +728,14 @@ impl Stage for LifeStage {
         let mut locations: Vec<String> = Vec::new();
         for (i, c) in self.inventory.components.iter().enumerate() {
             if !db_locations.contains(&c.location) {
-                return Err(format!(
-                    "inventory {}: components[{i}].location = `{}` (component `{}`) has no damage rates; \
-                     damage_rates has locations {db_locations:?}",
-                    inv.display(),
-                    c.location,
-                    c.id
-                )
-                .into());
+                return Err(StageError::file(
+                    inv,
+                    Some(&format!("components[{i}].location")),
+                    format!(
+                        "`{}` (component `{}`) has no damage rates; damage_rates has locations {db_locations:?}",
+                        c.location, c.id
+                    ),
+                ));
             }
             if !locations.contains(&c.location) {
                 locations.push(c.location.clone());
@@ -904,7 +743,7 @@ impl Stage for LifeStage {
         }
         locations.sort();
 
-        let empty: Vec<WindowRow> = Vec::new();
+        let empty: Vec<RecordedWindow> = Vec::new();
         let of = |id: &str| windows.get(id).unwrap_or(&empty);
         let tasks: Vec<(&RecordingInfo, &String)> =
             recordings.iter().flat_map(|r| locations.iter().map(move |l| (r, l))).collect();
@@ -918,7 +757,7 @@ impl Stage for LifeStage {
         let per_recording: Vec<GroupDamage> = tasks
             .par_iter()
             .map(|(r, loc)| {
-                let ws: Vec<&WindowRow> = of(&r.id).iter().collect();
+                let ws: Vec<&RecordedWindow> = of(&r.id).iter().collect();
                 let g = self.group(&db, &ws, loc, &format!("recording {}", r.id));
                 bar.inc(1);
                 g
@@ -927,14 +766,14 @@ impl Stage for LifeStage {
         let per_trip: Vec<GroupDamage> = trip_tasks
             .par_iter()
             .map(|(t, loc)| {
-                let ws: Vec<&WindowRow> = trips[t].iter().flat_map(|r| of(&r.id).iter()).collect();
+                let ws: Vec<&RecordedWindow> = trips[t].iter().flat_map(|r| of(&r.id).iter()).collect();
                 let g = self.group(&db, &ws, loc, &format!("trip {t}"));
                 bar.inc(1);
                 g
             })
             .collect::<Result<_, _>>()?;
         // The batch in time order: trips by id, recordings by start time within a trip.
-        let batch: Vec<&WindowRow> = trips.values().flatten().flat_map(|r| of(&r.id).iter()).collect();
+        let batch: Vec<&RecordedWindow> = trips.values().flatten().flat_map(|r| of(&r.id).iter()).collect();
         let per_location: Vec<GroupDamage> = locations
             .par_iter()
             .map(|loc| {
@@ -986,20 +825,11 @@ impl Stage for LifeStage {
         for (i, c) in comps.iter().enumerate() {
             let g = &per_location[locations.iter().position(|l| *l == c.location).expect("checked above")];
             let hours = g.classified_s / 3600.0;
-            let p = component_prognosis(c.prior_damage, g.damage, &g.pct, hours)
-                .map_err(|e| format!("inventory {}: components[{i}] (`{}`): {e}", inv.display(), c.id))?;
-            let dominant = g
-                .by_label
-                .iter()
-                .enumerate()
-                .filter(|(_, x)| x.1 > 0.0)
-                .max_by(|a, b| a.1.1.total_cmp(&b.1.1).then(b.0.cmp(&a.0)))
-                .map(|(_, x)| x.0.clone())
-                .unwrap_or_else(|| "none".into());
-            let dominant = g.is_classified().then_some(dominant);
-            let seq_life = g
-                .sequence
-                .map(|d| crate::life::remaining_life_h(c.prior_damage + d, if hours > 0.0 { d / hours } else { 0.0 }));
+            let p = component_prognosis(c.prior_damage, g.damage, &g.pct, hours).map_err(|e| {
+                StageError::item(format!("inventory {}: components[{i}] (`{}`)", inv.display(), c.id), e)
+            })?;
+            let dominant = g.dominant_label();
+            let seq_life = g.sequence_remaining_life_h(c.prior_damage);
             rows.push(ComponentLifeRow {
                 component: c,
                 inventory: &self.inventory.inventory.name,
