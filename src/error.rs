@@ -10,6 +10,7 @@ use crate::pipeline::PipelineError;
 use crate::recordings::RecordingError;
 use crate::report::ReportError;
 use crate::scenario::ScenarioError;
+use crate::study::StudyError;
 
 /// The crate's error: one variant per fallible module.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +49,9 @@ pub enum Error {
     /// Designs of experiments and response surfaces.
     #[error(transparent)]
     Doe(#[from] DoeError),
+    /// Parameter studies (patching, per-point runs, responses).
+    #[error(transparent)]
+    Study(#[from] StudyError),
     /// The run report.
     #[error(transparent)]
     Report(#[from] ReportError),

@@ -33,8 +33,8 @@
 //! - [`evaluate`]: confusion matrices, metrics, heatmaps, regression checks
 //!   (domain code; renders images into memory).
 //! - [`life`]: damage and remaining life from classified windows and the
-//!   damage-rate database, with percentiles and a sequence-aware option
-//!   (domain code, no I/O).
+//!   damage-rate database, with percentiles and a sequence-aware option,
+//!   per recording, trip and inventory component (domain code, no I/O).
 //! - [`hmm`]: Gaussian-mixture hidden Markov models and the per-label
 //!   classifier (domain code, no I/O).
 //! - [`doe`]: design of experiments (factorial, central composite,
@@ -42,6 +42,9 @@
 //!   predicted R², and the optimum in a box (domain code; figures rendered
 //!   into memory). The `study` and `fluid_study` stages run designs through
 //!   the twin.
+//! - [`study`]: design points as patches of the string and scenario files,
+//!   one simulated and fatigue-assessed run per point, and the responses
+//!   measured from it (domain code, no I/O).
 //!
 //! - [`report`]: the self-contained HTML run report over an output root
 //!   (reads datasets, writes `report/index.html`).
@@ -66,5 +69,6 @@ pub mod recordings;
 pub mod report;
 pub mod scenario;
 pub mod stages;
+pub mod study;
 
 pub use error::{Error, Result};

@@ -137,6 +137,7 @@ domain_from!(
     crate::recordings::RecordingError,
     crate::report::ReportError,
     crate::scenario::ScenarioError,
+    crate::study::StudyError,
 );
 
 impl From<String> for StageError {

@@ -16,11 +16,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::io::{Table, write_atomic};
-use super::study::{StudyBase, StudySim, run_point};
+use super::study::{check_sim, read_base};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::doe::LinePlot;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::RunTiming;
+use crate::study::{PointRun, StudyBase, StudyError, StudySim, run_point};
 
 /// One model variant: a name and the string parameters it sets.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -125,14 +126,14 @@ impl FluidStudyStage {
             RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
         let mut sim = StudySim::new(timing, None, seed, 0);
         sim.options.settings.imbalance_segment = cfg.imbalance_segment;
-        sim.check(spec)?;
+        check_sim(spec, &sim)?;
         if cfg.rpm.is_empty() || cfg.rpm.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
             return Err(spec.problem(&["rpm"], format!("must list positive speeds in rpm, got {:?}", cfg.rpm)));
         }
         if cfg.variants.is_empty() {
             return Err(spec.problem(&["variants"], "list at least one variant ([[stages.<name>.variants]])"));
         }
-        let base = StudyBase::read(spec, &files[0], &files[1], &cfg.scenario)?;
+        let base = read_base(spec, &files[0], &files[1], &cfg.scenario)?;
         for (i, v) in cfg.variants.iter().enumerate() {
             if cfg.variants[..i].iter().any(|o| o.name == v.name) {
                 return Err(spec.problem(&["variants"], format!("variant `{}` is listed twice", v.name)));
@@ -155,7 +156,7 @@ impl FluidStudyStage {
     }
 
     /// Simulates one (variant, rpm) pair.
-    fn measure(&self, v: usize, rpm: f64) -> Result<FluidMetrics, String> {
+    fn measure(&self, v: usize, rpm: f64) -> Result<FluidMetrics, StudyError> {
         let (s, sc) = self.base.patched(&patches(&self.cfg.variants[v], rpm))?;
         let what = format!("fluid study `{}` at {rpm} rpm", self.cfg.variants[v].name);
         let run = run_point(&s, &sc, &self.sim, &[(self.cfg.location.clone(), None)], &what)?;
@@ -169,7 +170,7 @@ fn patches(v: &FluidVariant, rpm: f64) -> Vec<(String, toml::Value)> {
     p
 }
 
-fn metrics(run: &super::study::PointRun) -> FluidMetrics {
+fn metrics(run: &PointRun) -> FluidMetrics {
     let loads = &run.data.loads[0];
     let bx: Vec<f64> = loads.iter().map(|l| l.bending_xz).collect();
     let by: Vec<f64> = loads.iter().map(|l| l.bending_yz).collect();
@@ -253,7 +254,7 @@ impl Stage for FluidStudyStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let runs = self.runs();
         let bar = crate::progress::bar(runs.len() as u64, "fluid_study");
-        let results: Vec<Result<FluidMetrics, String>> = runs
+        let results: Vec<Result<FluidMetrics, StudyError>> = runs
             .par_iter()
             .map(|&(v, rpm)| {
                 let r = self.measure(v, rpm);
@@ -264,7 +265,8 @@ impl Stage for FluidStudyStage {
         bar.finish_and_clear();
         let mut ms = Vec::with_capacity(runs.len());
         for (&(v, rpm), r) in runs.iter().zip(results) {
-            let m = r.map_err(|e| format!("variant `{}` at {rpm} rpm: {e}", self.cfg.variants[v].name))?;
+            let m =
+                r.map_err(|e| StageError::item(format!("variant `{}` at {rpm} rpm", self.cfg.variants[v].name), e))?;
             tracing::info!(variant = %self.cfg.variants[v].name, rpm, bending = m.bending_fluctuation_nm,
                 wob_std = m.wob_std_n, contact = m.contact_fraction, "fluid study run");
             ms.push(m);

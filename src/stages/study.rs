@@ -4,61 +4,29 @@
 //!
 //! For every point the stage patches the base string TOML (or, for paths starting `scenario.`, the
 //! chosen scenario), builds the string, simulates one run with the `simulate` stage's code path
-//! ([`simulate_run`]) and assesses the monitored locations with the `fatigue` stage's
-//! ([`run_series`]). Points run in parallel; results are kept in design order, so the bytes do not
+//! and assesses the monitored locations ([`crate::study::run_point`]; the patching is
+//! [`crate::study::StudyBase::patched`]). Points run in parallel; results are kept in design order, so the bytes do not
 //! depend on the thread count. Writes `doe_points`, `doe_responses`, `doe_model` and
 //! `<out>/figures/study_<response>.{png,svg}`. See docs/studies.md.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use arrow::datatypes::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fatigue::{LocationSet, run_series, setting_error};
+use super::fatigue::{LocationSet, setting_error};
 use super::io::{Table, write_atomic};
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{
     ContourPlot, Design, DesignSpec, Factor, Goal, ModelSpec, Monomial, Optimum, ResponseSurface, optimise, to_natural,
 };
-use crate::fatigue::{Location, RunResult, TailRule};
+use crate::fatigue::{Location, TailRule};
 use crate::physics::StringSpec;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
-use crate::scenario::{
-    ChannelNoise, RunData, RunOptions, RunTiming, ScenarioSet, ScenarioSpec, TwinSettings, named_interface,
-    simulate_run,
-};
-
-/// What a response measures at one design point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ResponseKind {
-    /// Largest Miner damage rate (1/h) over the matching locations.
-    MaxDamageRate,
-    /// Largest RMS resultant bending moment √(mean(M_x² + M_y²)) (N·m) over the matching locations.
-    RmsBendingMoment,
-}
-
-impl ResponseKind {
-    fn unit(self) -> &'static str {
-        match self {
-            ResponseKind::MaxDamageRate => "1/h",
-            ResponseKind::RmsBendingMoment => "N*m",
-        }
-    }
-}
-
-/// Transform applied to a response before fitting (predictions are transformed back).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Transform {
-    /// Fit the response itself.
-    #[default]
-    None,
-    /// Fit log10 of the response (needs positive values); damage varies over decades.
-    Log10,
-}
+use crate::scenario::{RunTiming, ScenarioSet, ScenarioSpec, named_interface};
+use crate::study::{PointRun, StudyBase, StudyError, StudySim, run_point};
+pub use crate::study::{ResponseKind, Transform, glob_match, patch_value};
 
 /// One `[[stages.study.responses]]` entry.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -132,226 +100,32 @@ fn default_true() -> bool {
     true
 }
 
-/// Matches `name` against a glob with `*` (any run) and `?` (one character).
-pub fn glob_match(glob: &str, name: &str) -> bool {
-    fn go(g: &[char], n: &[char]) -> bool {
-        match (g.first(), n.first()) {
-            (None, None) => true,
-            (Some('*'), _) => go(&g[1..], n) || (!n.is_empty() && go(g, &n[1..])),
-            (Some('?'), Some(_)) => go(&g[1..], &n[1..]),
-            (Some(a), Some(b)) if a == b => go(&g[1..], &n[1..]),
-            _ => false,
-        }
-    }
-    let g: Vec<char> = glob.chars().collect();
-    let n: Vec<char> = name.chars().collect();
-    go(&g, &n)
+/// Checks a study's durations and rates like `simulate` does, naming the key.
+pub(crate) fn check_sim(spec: &StageSpec, sim: &StudySim) -> Result<(), PipelineError> {
+    super::simulate::check_timing(spec, &sim.options.timing)
 }
 
-/// Sets the value at a dotted `path` (table keys, array indices) of `root`. A target that is a
-/// `{ min, max }` range table gets both ends set; an integer target needs an integral value; a
-/// missing last key of an existing table is inserted.
-pub fn patch_value(root: &mut toml::Value, path: &str, value: &toml::Value) -> Result<(), String> {
-    let segs: Vec<&str> = path.split('.').collect();
-    let mut cur = root;
-    let mut walked = String::new();
-    for (depth, seg) in segs.iter().copied().enumerate() {
-        // A missing last key of a table is added (e.g. an optional `fluid.constant_damping_ratio`);
-        // the typed deserialisation afterwards rejects unknown keys, so a typo still fails.
-        if depth + 1 == segs.len()
-            && let toml::Value::Table(t) = cur
-            && !t.contains_key(seg)
-        {
-            t.insert(seg.to_string(), value.clone());
-            return Ok(());
-        }
-        let here = if walked.is_empty() { "the file".to_string() } else { format!("`{walked}`") };
-        cur = match cur {
-            toml::Value::Table(t) => {
-                let keys: Vec<&String> = t.keys().collect();
-                let msg = format!("no key `{seg}` in {here} (keys: {keys:?})");
-                t.get_mut(seg).ok_or(msg)?
-            }
-            toml::Value::Array(a) => {
-                let n = a.len();
-                let i: usize =
-                    seg.parse().map_err(|_| format!("{here} is an array: expected an index 0..{n}, got `{seg}`"))?;
-                a.get_mut(i).ok_or_else(|| format!("index {i} out of range: {here} has {n} entries"))?
-            }
-            _ => return Err(format!("{here} is a value, not a table or array; cannot descend into `{seg}`")),
-        };
-        if !walked.is_empty() {
-            walked.push('.');
-        }
-        walked.push_str(seg);
-    }
-    if let toml::Value::Table(t) = cur
-        && t.contains_key("min")
-        && t.contains_key("max")
-    {
-        let v = coerce(&t["min"], value, path)?;
-        t.insert("min".into(), v.clone());
-        t.insert("max".into(), v);
-        return Ok(());
-    }
-    *cur = coerce(cur, value, path)?;
-    Ok(())
-}
-
-fn coerce(existing: &toml::Value, value: &toml::Value, path: &str) -> Result<toml::Value, String> {
-    match (existing, value) {
-        (toml::Value::Integer(_), toml::Value::Float(f)) => {
-            if f.fract() == 0.0 && f.is_finite() {
-                Ok(toml::Value::Integer(*f as i64))
-            } else {
-                Err(format!("`{path}` is an integer parameter; got {f}"))
-            }
-        }
-        (toml::Value::Float(_), toml::Value::Integer(i)) => Ok(toml::Value::Float(*i as f64)),
-        (toml::Value::Table(_) | toml::Value::Array(_), _) => {
-            Err(format!("`{path}` is a table or array; name one of its values"))
-        }
-        _ => Ok(value.clone()),
-    }
-}
-
-/// The base files of a study: the string TOML as a value, the scenario, the locations.
-pub(crate) struct StudyBase {
-    pub(crate) string: toml::Value,
-    pub(crate) scenario: ScenarioSpec,
-}
-
-/// Simulation settings shared by the study stages: every design point runs the same seeded
-/// scenario sample (common random numbers) with these options.
-#[derive(Debug, Clone)]
-pub(crate) struct StudySim {
-    pub(crate) options: RunOptions,
-    pub(crate) seed: u64,
-    pub(crate) run_index: u64,
-}
-
-impl StudySim {
-    /// Noise-free runs with the default twin settings.
-    pub(crate) fn new(timing: RunTiming, max_energy_j: Option<f64>, seed: u64, run_index: u64) -> Self {
-        let options = RunOptions {
-            timing,
-            max_energy_j,
-            sensor_noise: ChannelNoise::default(),
-            settings: TwinSettings::default(),
-            metric_settings: Default::default(),
-            label_thresholds: Default::default(),
-        };
-        StudySim { options, seed, run_index }
-    }
-
-    /// Checks durations and rates like `simulate` does, naming the key.
-    pub(crate) fn check(&self, spec: &StageSpec) -> Result<(), PipelineError> {
-        super::simulate::check_timing(spec, &self.options.timing)
-    }
-}
-
-impl StudyBase {
-    /// Reads the string file as TOML and picks `scenario` from the scenario set.
-    pub(crate) fn read(
-        spec: &StageSpec,
-        string: &Path,
-        scenarios: &Path,
-        scenario: &str,
-    ) -> Result<Self, PipelineError> {
-        let text = std::fs::read_to_string(string)
-            .map_err(|e| spec.problem(&["string"], format!("cannot read `{}`: {e}", string.display())))?;
-        let value: toml::Value = toml::from_str(&text)
-            .map_err(|e| spec.problem(&["string"], format!("invalid TOML in `{}`: {e}", string.display())))?;
-        let text = std::fs::read_to_string(scenarios)
-            .map_err(|e| spec.problem(&["scenarios"], format!("cannot read `{}`: {e}", scenarios.display())))?;
-        let set: ScenarioSet = toml::from_str(&text)
-            .map_err(|e| spec.problem(&["scenarios"], format!("invalid file `{}`: {e}", scenarios.display())))?;
-        set.check().map_err(|e| spec.problem(&["scenarios"], format!("`{}`: {e}", scenarios.display())))?;
-        let sc = set.get(scenario).cloned().ok_or_else(|| {
-            let names: Vec<&str> = set.scenarios.iter().map(|s| s.name.as_str()).collect();
-            spec.problem(
-                &["scenario"],
-                format!("no scenario `{scenario}` in `{}`; it has {names:?}", scenarios.display()),
-            )
-        })?;
-        Ok(StudyBase { string: value, scenario: sc })
-    }
-
-    /// The string spec and scenario with `patches` (path, value) applied.
-    pub(crate) fn patched(&self, patches: &[(String, toml::Value)]) -> Result<(StringSpec, ScenarioSpec), String> {
-        let mut string = self.string.clone();
-        let mut scenario = toml::Value::try_from(&self.scenario).map_err(|e| format!("scenario to TOML: {e}"))?;
-        for (path, v) in patches {
-            match path.strip_prefix("scenario.") {
-                Some(p) => patch_value(&mut scenario, p, v).map_err(|e| format!("`{path}`: {e}"))?,
-                None => {
-                    let p = path.strip_prefix("string.").unwrap_or(path);
-                    patch_value(&mut string, p, v).map_err(|e| format!("`{path}`: {e}"))?
-                }
-            }
-        }
-        let sspec: StringSpec = string.try_into().map_err(|e| format!("patched string: {e}"))?;
-        sspec.build().map_err(|e| format!("patched string does not build: {e}"))?;
-        let sc: ScenarioSpec = scenario.try_into().map_err(|e| format!("patched scenario: {e}"))?;
-        sc.check().map_err(|e| format!("patched scenario: {e}"))?;
-        Ok((sspec, sc))
-    }
-}
-
-/// One simulated and assessed point.
-pub(crate) struct PointRun {
-    pub(crate) data: RunData,
-    /// Fatigue results by location name (locations that exist on the patched string).
-    pub(crate) fatigue: BTreeMap<String, RunResult>,
-    /// Location names in request order (parallel to `data.loads`).
-    pub(crate) names: Vec<String>,
-}
-
-/// Simulates `scenario` on `string` once and assesses `locations` (name, optional fatigue location).
-pub(crate) fn run_point(
-    string: &StringSpec,
-    scenario: &ScenarioSpec,
-    sim: &StudySim,
-    locations: &[(String, Option<&Location>)],
-    what: &str,
-) -> Result<PointRun, String> {
-    let built = string.build().map_err(|e| e.to_string())?;
-    let mut names = Vec::new();
-    let mut interfaces = Vec::new();
-    for (name, _) in locations {
-        let i = named_interface(&built, name)
-            .ok_or_else(|| format!("location `{name}` is not on string `{}`", string.name))?;
-        names.push(name.clone());
-        interfaces.push(i);
-    }
-    let sample = scenario.sample(sim.seed, sim.run_index).map_err(|e| e.to_string())?;
-    let data = simulate_run(string, &sample, &sim.options, &interfaces)?;
-    let mut fatigue = BTreeMap::new();
-    for ((name, loc), loads) in locations.iter().zip(&data.loads) {
-        let Some(loc) = loc else { continue };
-        let n = loads.len();
-        let t: Vec<f64> = data.downhole.t.iter().copied().take(n).collect();
-        let cols: [Vec<f64>; 6] = [
-            loads.iter().map(|l| l.bending_xz).collect(),
-            loads.iter().map(|l| l.bending_yz).collect(),
-            loads.iter().map(|l| l.shear_x).collect(),
-            loads.iter().map(|l| l.shear_y).collect(),
-            loads.iter().map(|l| l.axial).collect(),
-            loads.iter().map(|l| l.torque).collect(),
-        ];
-        let r = run_series(loc, what, t, &cols, what).map_err(|e| e.to_string())?;
-        fatigue.insert(name.clone(), r);
-    }
-    Ok(PointRun { data, fatigue, names })
-}
-
-/// √(mean(M_x² + M_y²)) of a load series (N·m).
-pub(crate) fn rms_bending(loads: &[crate::physics::InterfaceLoads]) -> f64 {
-    if loads.is_empty() {
-        return f64::NAN;
-    }
-    (loads.iter().map(|l| l.bending_xz * l.bending_xz + l.bending_yz * l.bending_yz).sum::<f64>() / loads.len() as f64)
-        .sqrt()
+/// Reads the string file as TOML and picks `scenario` from the scenario set.
+pub(crate) fn read_base(
+    spec: &StageSpec,
+    string: &Path,
+    scenarios: &Path,
+    scenario: &str,
+) -> Result<StudyBase, PipelineError> {
+    let text = std::fs::read_to_string(string)
+        .map_err(|e| spec.problem(&["string"], format!("cannot read `{}`: {e}", string.display())))?;
+    let value: toml::Value = toml::from_str(&text)
+        .map_err(|e| spec.problem(&["string"], format!("invalid TOML in `{}`: {e}", string.display())))?;
+    let text = std::fs::read_to_string(scenarios)
+        .map_err(|e| spec.problem(&["scenarios"], format!("cannot read `{}`: {e}", scenarios.display())))?;
+    let set: ScenarioSet = toml::from_str(&text)
+        .map_err(|e| spec.problem(&["scenarios"], format!("invalid file `{}`: {e}", scenarios.display())))?;
+    set.check().map_err(|e| spec.problem(&["scenarios"], format!("`{}`: {e}", scenarios.display())))?;
+    let sc = set.get(scenario).cloned().ok_or_else(|| {
+        let names: Vec<&str> = set.scenarios.iter().map(|s| s.name.as_str()).collect();
+        spec.problem(&["scenario"], format!("no scenario `{scenario}` in `{}`; it has {names:?}", scenarios.display()))
+    })?;
+    Ok(StudyBase { string: value, scenario: sc })
 }
 
 /// The stage.
@@ -382,7 +156,7 @@ impl StudyStage {
         let timing =
             RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
         let sim = StudySim::new(timing, cfg.max_energy_j, seed, cfg.run_index);
-        sim.check(spec)?;
+        check_sim(spec, &sim)?;
         if cfg.factors.is_empty() {
             return Err(
                 spec.problem(&["factors"], "list at least one factor ([[stages.<name>.factors]] name/low/high)")
@@ -400,7 +174,7 @@ impl StudyStage {
         if cfg.responses.is_empty() {
             return Err(spec.problem(&["responses"], "list at least one response ([[stages.<name>.responses]])"));
         }
-        let base = StudyBase::read(spec, &files[0], &files[1], &cfg.scenario)?;
+        let base = read_base(spec, &files[0], &files[1], &cfg.scenario)?;
         let mut set = LocationSet::from_path(&files[2])?;
         if let Some(tail) = cfg.tail {
             for loc in set.locations.values_mut() {
@@ -412,7 +186,7 @@ impl StudyStage {
                 })?;
             }
         }
-        let (base_string, _) = base.patched(&[]).map_err(|e| spec.problem(&["string"], e))?;
+        let (base_string, _) = base.patched(&[]).map_err(|e| spec.problem(&["string"], e.to_string()))?;
         let built = base_string.build().map_err(|e| spec.problem(&["string"], e.to_string()))?;
         let mut needed = Vec::new();
         for (i, r) in cfg.responses.iter().enumerate() {
@@ -452,7 +226,7 @@ impl StudyStage {
         to_natural(&self.cfg.factors, &self.design.points[p])
     }
 
-    fn point_specs(&self, p: usize) -> Result<(StringSpec, ScenarioSpec), String> {
+    fn point_specs(&self, p: usize) -> Result<(StringSpec, ScenarioSpec), StudyError> {
         let patches: Vec<(String, toml::Value)> = self
             .cfg
             .factors
@@ -465,28 +239,7 @@ impl StudyStage {
 
     /// Responses of one point: value and the location that gave it, per configured response.
     fn responses(&self, run: &PointRun) -> Vec<(f64, String)> {
-        self.cfg
-            .responses
-            .iter()
-            .map(|r| {
-                let mut best = (f64::NEG_INFINITY, String::new());
-                for (name, loads) in run.names.iter().zip(&run.data.loads) {
-                    if !glob_match(&r.locations, name) {
-                        continue;
-                    }
-                    let v = match r.kind {
-                        ResponseKind::MaxDamageRate => {
-                            run.fatigue.get(name).map(|f| f.damage_per_h()).unwrap_or(f64::NAN)
-                        }
-                        ResponseKind::RmsBendingMoment => rms_bending(loads),
-                    };
-                    if v > best.0 {
-                        best = (v, name.clone());
-                    }
-                }
-                best
-            })
-            .collect()
+        self.cfg.responses.iter().map(|r| r.kind.measure(run, &r.locations)).collect()
     }
 }
 
@@ -499,13 +252,6 @@ struct ResponseModel {
     best: Optimum,
     worst: Optimum,
     bounds: Vec<(f64, f64)>,
-}
-
-fn untransform(t: Transform, v: f64) -> f64 {
-    match t {
-        Transform::None => v,
-        Transform::Log10 => 10f64.powf(v),
-    }
 }
 
 /// One row of `doe_points`: one factor at one design point.
@@ -641,7 +387,7 @@ impl Stage for StudyStage {
         let locs: Vec<(String, Option<&Location>)> =
             self.needed.iter().map(|name| (name.clone(), self.set.locations.get(name))).collect();
         let bar = crate::progress::bar(n as u64, "study");
-        let runs: Vec<Result<PointResult, String>> = (0..n)
+        let runs: Vec<Result<PointResult, StudyError>> = (0..n)
             .into_par_iter()
             .map(|p| {
                 let (s, sc) = self.point_specs(p)?;
@@ -653,10 +399,11 @@ impl Stage for StudyStage {
         bar.finish_and_clear();
         let mut results = Vec::with_capacity(n);
         for (p, r) in runs.into_iter().enumerate() {
-            let r = r.map_err(|e| format!("study point {p} ({:?}): {e}", self.natural(p)))?;
+            let r = r.map_err(|e| StageError::item(format!("study point {p} ({:?})", self.natural(p)), e))?;
             for ((v, loc), rc) in r.0.iter().zip(&self.cfg.responses) {
                 if !v.is_finite() {
-                    return Err(format!("study point {p}: response `{}` is {v} at `{loc}`", rc.name).into());
+                    let e = StudyError::NonFinite { response: rc.name.clone(), value: *v, location: loc.clone() };
+                    return Err(StageError::item(format!("study point {p}"), e));
                 }
             }
             results.push(r);
@@ -680,25 +427,22 @@ impl StudyStage {
                 .iter()
                 .enumerate()
                 .map(|(p, r)| {
-                    let v = r.0[j].0;
-                    match rc.transform {
-                        Transform::None => Ok(v),
-                        Transform::Log10 if v > 0.0 => Ok(v.log10()),
-                        Transform::Log10 => Err(format!(
-                            "response `{}` = {v} at point {p}: log10 needs positive values; use transform = \"none\"",
-                            rc.name
-                        )),
-                    }
+                    let value = r.0[j].0;
+                    rc.transform.forward(value).ok_or_else(|| StudyError::Log10 {
+                        response: rc.name.clone(),
+                        value,
+                        point: p,
+                    })
                 })
                 .collect::<Result<_, _>>()?;
             let fit = ResponseSurface::fit(&self.terms, &self.design.points, &y)
-                .map_err(|e| format!("response `{}`: {e}", rc.name))?;
+                .map_err(|e| StageError::item(format!("response `{}`", rc.name), e))?;
             let best = optimise(&fit, &bounds, rc.goal);
             let worst = optimise(&fit, &bounds, rc.goal.opposite());
             tracing::info!(
                 response = %rc.name, r2 = fit.stats.r2, adj_r2 = fit.stats.adj_r2, pred_r2 = ?fit.stats.pred_r2,
-                optimum = ?to_natural(&self.cfg.factors, &best.x), best = untransform(rc.transform, best.value),
-                worst = untransform(rc.transform, worst.value), "study model"
+                optimum = ?to_natural(&self.cfg.factors, &best.x), best = rc.transform.inverse(best.value),
+                worst = rc.transform.inverse(worst.value), "study model"
             );
             out.push(ResponseModel { fit, best, worst, bounds: bounds.clone() });
         }
@@ -740,10 +484,7 @@ impl StudyStage {
                 responses.push(ResponseRow {
                     point: p as u32,
                     response: &rc.name,
-                    kind: match rc.kind {
-                        ResponseKind::MaxDamageRate => "max_damage_rate",
-                        ResponseKind::RmsBendingMoment => "rms_bending_moment",
-                    },
+                    kind: rc.kind.name(),
                     unit: rc.kind.unit(),
                     value: *v,
                     location: loc,
@@ -784,8 +525,8 @@ impl StudyStage {
             let observed: Vec<f64> = results.iter().map(|r| r.0[j].0).collect();
             let (omin, omax) =
                 observed.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
-            let best = untransform(rc.transform, m.best.value);
-            let worst = untransform(rc.transform, m.worst.value);
+            let best = rc.transform.inverse(m.best.value);
+            let worst = rc.transform.inverse(m.worst.value);
             let (lo, hi) = if best <= worst { (best, worst) } else { (worst, best) };
             for (stat, v) in [
                 ("n_runs", s.n as f64),
@@ -844,7 +585,7 @@ impl StudyStage {
                 let mut c = at.clone();
                 c[0] = fs[0].coded(x);
                 c[1] = fs[1].coded(y);
-                untransform(t, m.fit.predict(&c))
+                t.inverse(m.fit.predict(&c))
             };
             let pts: Vec<(f64, f64)> =
                 self.design.points.iter().map(|p| (fs[0].natural(p[0]), fs[1].natural(p[1]))).collect();
@@ -864,50 +605,5 @@ impl StudyStage {
             write_atomic(&dir.join(format!("study_{}.svg", rc.name)), plot.svg()?.as_bytes())?;
         }
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn globs() {
-        assert!(glob_match("collar_connection*", "collar_connection_1"));
-        assert!(glob_match("collar_connection_?", "collar_connection_5"));
-        assert!(!glob_match("collar_connection_?", "collar_connection_10"));
-        assert!(glob_match("*", "bit_sub"));
-        assert!(!glob_match("collar*", "bit_sub"));
-        assert!(glob_match("bit_sub", "bit_sub"));
-    }
-
-    #[test]
-    fn patch_paths() {
-        let mut v: toml::Value = toml::from_str(
-            "[fluid]\ndensity = 1200.0\n[[stabilizers]]\ndistance_from_bit = 61.4\n[[stabilizers]]\ndistance_from_bit = 23.32\n[r]\nrpm = { min = 1.0, max = 2.0 }\nlobes = 3\n",
-        )
-        .unwrap();
-        patch_value(&mut v, "stabilizers.1.distance_from_bit", &toml::Value::Float(14.0)).unwrap();
-        assert_eq!(v["stabilizers"][1]["distance_from_bit"].as_float(), Some(14.0));
-        patch_value(&mut v, "r.rpm", &toml::Value::Float(50.0)).unwrap();
-        assert_eq!(v["r"]["rpm"]["min"].as_float(), Some(50.0));
-        assert_eq!(v["r"]["rpm"]["max"].as_float(), Some(50.0));
-        patch_value(&mut v, "fluid.density", &toml::Value::Integer(1000)).unwrap();
-        assert_eq!(v["fluid"]["density"].as_float(), Some(1000.0));
-        patch_value(&mut v, "r.lobes", &toml::Value::Float(4.0)).unwrap();
-        assert_eq!(v["r"]["lobes"].as_integer(), Some(4));
-        for (bad, why) in [
-            ("stabilizers.2.distance_from_bit", "out of range"),
-            ("stabilizers.x", "expected an index"),
-            ("nope.x", "no key `nope`"),
-            ("fluid.density.x", "not a table"),
-            ("fluid", "table or array"),
-        ] {
-            let e = patch_value(&mut v, bad, &toml::Value::Float(1.0)).unwrap_err();
-            assert!(e.contains(why), "{bad}: {e}");
-        }
-        assert!(patch_value(&mut v, "r.lobes", &toml::Value::Float(3.5)).unwrap_err().contains("integer"));
-        patch_value(&mut v, "fluid.constant_damping_ratio", &toml::Value::Float(0.1)).unwrap();
-        assert_eq!(v["fluid"]["constant_damping_ratio"].as_float(), Some(0.1));
     }
 }
