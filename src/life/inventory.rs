@@ -131,7 +131,7 @@ mod tests {
         assert_eq!(e.to_string(), "components[0].prior_damage: must be a Miner damage >= 0 (failure at 1), got -1");
         let e = Inventory::parse(&TWO.replace("location = \"bit_sub\"", "location = \"\"")).unwrap_err();
         assert!(matches!(e, LifeError::InvalidInventory { ref key, .. } if key == "components[1].location"), "{e}");
-        let e = Inventory::parse("[inventory]\nname = \"x\"\ncomponents = []\n").unwrap_err();
+        let e = Inventory::parse("components = []\n[inventory]\nname = \"x\"\n").unwrap_err();
         assert!(matches!(e, LifeError::NoComponents), "{e}");
         let e = Inventory::parse(&TWO.replace("prior_damage", "prior_damge")).unwrap_err();
         assert!(matches!(e, LifeError::InventorySyntax(_)), "{e}");

@@ -139,6 +139,19 @@ pub enum RecordingError {
         /// What is wrong and what is accepted.
         reason: String,
     },
+    /// A recording failed and the batch was asked to stop at the first failure (the
+    /// `ingest` stage's `fail_on_error`).
+    #[error("failed (fail_on_error = true; nothing written): {message}")]
+    FailOnError {
+        /// Why the recording failed (its `recordings.error`).
+        message: String,
+    },
+    /// A `recordings.status` value this version does not know.
+    #[error("unknown ingest status `{status}`; expected one of {:?}", super::IngestStatus::ALL.map(|s| s.as_str()))]
+    UnknownStatus {
+        /// The value found.
+        status: String,
+    },
     /// Alignment could not produce a grid.
     #[error("cannot align channels: {reason}")]
     Align {
@@ -173,6 +186,8 @@ impl RecordingError {
             Self::NothingDecoded { .. } => "nothing_decoded",
             Self::Mapping { .. } => "mapping",
             Self::Align { .. } => "align",
+            Self::UnknownStatus { .. } => "status",
+            Self::FailOnError { .. } => "fail_on_error",
         }
     }
 }

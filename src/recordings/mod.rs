@@ -19,6 +19,9 @@
 //! 4. [`read_recording`] / [`read_mcap`] (`reader`): decode (`decode`) into
 //!    [`ChannelSeries`] + [`DecodeFailure`]s.
 //! 5. [`align()`] (`align`): uniform grid + [`GapRecord`]s.
+//! 5b. [`ingest_recording`] (`ingest`): a decoded recording aligned, its channel statistics,
+//!    and its [`IngestStatus`] with the problems found (what one `recordings` row says);
+//!    [`TripRule`] names its trip.
 //!
 //! 6. [`write_run`] (`export`): the other direction, simulated series → an MCAP file.
 //!
@@ -33,6 +36,7 @@ pub mod align;
 pub mod decode;
 pub mod error;
 pub mod export;
+pub mod ingest;
 pub mod mapping;
 pub mod mcap_file;
 pub mod plan;
@@ -43,6 +47,7 @@ pub use align::{AlignedFrame, GapRecord, align};
 pub use decode::{DecodeError, Decoder, Sample};
 pub use error::{RecordingError, Result};
 pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
+pub use ingest::{IngestFailure, IngestStatus, IngestedSurface, TripRule, ingest_recording};
 pub use mapping::{
     AlignMethod, AlignParams, ChannelSpec, MappingSpec, SurfaceChannel, TimeSource, UnitConversion, ValidMapping,
 };

@@ -26,9 +26,11 @@ use crate::dataset::InputRef;
 use crate::dataset::hash::file_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use crate::recordings::ingest::ns;
 use crate::recordings::{
-    AlignedFrame, MappingSpec, McapFile, Recording, SurfaceChannel, ValidMapping, align, read_mcap,
+    AlignedFrame, MappingSpec, McapFile, RecordingError, SurfaceChannel, ValidMapping, ingest_recording, read_mcap,
 };
+pub use crate::recordings::{IngestStatus, TripRule};
 use crate::stages::ingest_reuse::{PreviousIngest, PreviousRow, matching_previous};
 use crate::stages::io::{Table, bools, floats, repeated};
 
@@ -66,22 +68,6 @@ struct Source {
     expected_sha256: Option<String>,
 }
 
-/// How a recording's trip id is derived.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum TripRule {
-    /// The parent directory relative to the recordings root (`root/T1/a.mcap` →
-    /// `T1`, `root/T1/day2/a.mcap` → `T1/day2`); files directly in the root get
-    /// the root directory's name; with an explicit file list, the parent
-    /// directory's name.
-    #[default]
-    ParentDir,
-    /// The file name without its extension (one trip per recording).
-    FileStem,
-    /// The same trip id for every recording.
-    Constant(String),
-}
-
 /// `[stages.ingest]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -110,10 +96,11 @@ pub struct IngestStage {
 }
 
 /// Reads and checks a mapping file.
-pub fn load_mapping(path: &Path) -> Result<ValidMapping, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read mapping {}: {e}", path.display()))?;
-    let spec: MappingSpec = toml::from_str(&text).map_err(|e| format!("mapping {}: {e}", path.display()))?;
-    spec.check().map_err(|e| format!("mapping {}: {e}", path.display()))
+pub fn load_mapping(path: &Path) -> Result<ValidMapping, StageError> {
+    let text = std::fs::read_to_string(path).map_err(|e| StageError::io("cannot read mapping", path, e))?;
+    let spec: MappingSpec =
+        toml::from_str(&text).map_err(|e| StageError::file(path, None, format!("not a mapping: {e}")))?;
+    spec.check().map_err(|e| StageError::item(format!("mapping {}", path.display()), e))
 }
 
 impl IngestStage {
@@ -131,7 +118,7 @@ impl IngestStage {
             return Err(spec.problem(&["recordings"], "empty list; give a directory or at least one file"));
         }
         let mapping_path = spec.input_file(&["mapping"], &config.mapping)?;
-        let mapping = load_mapping(&mapping_path).map_err(|m| spec.problem(&["mapping"], m))?;
+        let mapping = load_mapping(&mapping_path).map_err(|e| spec.problem(&["mapping"], e.to_string()))?;
         if mapping.channels.is_empty() {
             return Err(spec.problem(&["mapping"], "the mapping has no [[channels]]; nothing would be ingested"));
         }
@@ -140,16 +127,17 @@ impl IngestStage {
 
     /// The recordings to ingest, sorted by path, each with its trip id; `out` (the
     /// output root) is needed for a dataset source only.
-    fn files(&self, out: Option<&Path>) -> Result<Vec<Source>, String> {
+    fn files(&self, out: Option<&Path>) -> Result<Vec<Source>, StageError> {
         let plain = |v: Vec<(PathBuf, String, String)>| {
             v.into_iter().map(|(path, name, trip_id)| Source { path, name, trip_id, expected_sha256: None }).collect()
         };
         match &self.config.recordings {
             RecordingsSource::Dir(root) => {
                 if !root.is_dir() {
-                    return Err(format!(
-                        "recordings directory {} does not exist or is not a directory",
-                        root.display()
+                    return Err(StageError::file(
+                        root,
+                        None,
+                        "the recordings directory does not exist or is not a directory",
                     ));
                 }
                 let mut files = Vec::new();
@@ -182,7 +170,10 @@ impl IngestStage {
                 ))
             }
             RecordingsSource::Dataset { dataset } => {
-                let out = out.ok_or("a dataset source is listed at run time only")?;
+                let out = out.ok_or_else(|| StageError::Contract {
+                    stage: "ingest".into(),
+                    reason: "a dataset source is listed at run time only".into(),
+                })?;
                 let mut files = listed_files(out, dataset)?;
                 files.sort_by(|a, b| a.path.cmp(&b.path));
                 files.dedup_by(|a, b| a.path == b.path);
@@ -195,24 +186,7 @@ impl IngestStage {
     }
 
     fn trip(&self, root: Option<&Path>, path: &Path) -> String {
-        let name = |p: &Path| {
-            std::path::absolute(p).ok().and_then(|a| a.file_name().map(|n| n.to_string_lossy().into_owned()))
-        };
-        match &self.config.trip_id {
-            TripRule::Constant(c) => c.clone(),
-            TripRule::FileStem => path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-            TripRule::ParentDir => {
-                let parent = path.parent().unwrap_or(Path::new(""));
-                let rel = root.and_then(|r| parent.strip_prefix(r).ok()).filter(|r| !r.as_os_str().is_empty());
-                match (rel, root) {
-                    (Some(rel), _) => {
-                        rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
-                    }
-                    (None, Some(r)) => name(r).unwrap_or_default(),
-                    (None, None) => name(parent).unwrap_or_default(),
-                }
-            }
-        }
+        self.config.trip_id.trip_id(root, path)
     }
 }
 
@@ -241,21 +215,20 @@ fn in_shard(files: Vec<Source>, shard: Option<crate::dataset::Shard>) -> Vec<Sou
 
 /// The files a dataset lists: `path` (relative to the output root) and, when present,
 /// `sha256` of the content the listing stage wrote.
-fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, String> {
+fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, StageError> {
     use crate::stages::io::col_str;
     use arrow::array::Array;
     let ds = crate::dataset::Dataset::open(&out.join(dataset))
-        .map_err(|e| format!("recordings dataset `{dataset}`: {e}"))?;
+        .map_err(|e| StageError::item(format!("recordings dataset `{dataset}`"), e))?;
     let mut files = Vec::new();
     for f in &ds.files {
         let what = format!("{dataset} {}", f.rel_path);
-        for b in crate::dataset::read_file(f).map_err(|e| format!("{what}: {e}"))? {
-            let paths = col_str(&b, "path", &what).map_err(|e| e.to_string())?;
-            let sha = b.schema().index_of("sha256").is_ok().then(|| col_str(&b, "sha256", &what)).transpose();
-            let sha = sha.map_err(|e| e.to_string())?;
+        for b in crate::dataset::read_file(f).map_err(|e| StageError::item(what.clone(), e))? {
+            let paths = col_str(&b, "path", &what)?;
+            let sha = b.schema().index_of("sha256").is_ok().then(|| col_str(&b, "sha256", &what)).transpose()?;
             for i in 0..b.num_rows() {
                 if paths.is_null(i) {
-                    return Err(format!("{what}: row {i}: `path` is null"));
+                    return Err(StageError::data(&what, Some("path"), Some(i), "a file path, found null"));
                 }
                 files.push(Source {
                     path: out.join(paths.value(i)),
@@ -276,10 +249,10 @@ fn relative_name(root: &Path, path: &Path) -> String {
 }
 
 /// Recursive `*.mcap` listing; hidden entries (`.name`) are skipped.
-fn scan(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), String> {
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+fn scan(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), StageError> {
+    let entries = std::fs::read_dir(dir).map_err(|e| StageError::io("cannot list", dir, e))?;
     for e in entries {
-        let e = e.map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+        let e = e.map_err(|e| StageError::io("cannot list", dir, e))?;
         if e.file_name().to_string_lossy().starts_with('.') {
             continue;
         }
@@ -526,52 +499,6 @@ pub fn gaps_schema() -> SchemaRef {
     gaps_table().schema()
 }
 
-/// The `recordings.status` of a file: the one contract `classify` and the notebooks read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum IngestStatus {
-    /// Every mapped channel read, nothing wrong.
-    Ok,
-    /// Read, but something is missing or was repaired (a channel, some messages, time order).
-    Partial,
-    /// The file's end was damaged or cut short; what precedes it was read by a linear scan.
-    Recovered,
-    /// Nothing usable; `error_kind` and `error` say why.
-    Failed,
-    /// The same content as an earlier path (sorted), which holds the rows.
-    Duplicate,
-}
-
-impl IngestStatus {
-    /// Every status, in the order of the column's documentation.
-    pub const ALL: [IngestStatus; 5] = [Self::Ok, Self::Partial, Self::Recovered, Self::Failed, Self::Duplicate];
-
-    /// The value of the `status` column.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Ok => "ok",
-            Self::Partial => "partial",
-            Self::Recovered => "recovered",
-            Self::Failed => "failed",
-            Self::Duplicate => "duplicate",
-        }
-    }
-
-    /// Whether the recording has surface rows to classify.
-    pub fn has_surface(self) -> bool {
-        matches!(self, Self::Ok | Self::Partial | Self::Recovered)
-    }
-}
-
-impl std::str::FromStr for IngestStatus {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL.into_iter().find(|v| v.as_str() == s).ok_or_else(|| {
-            let known: Vec<&str> = Self::ALL.iter().map(|v| v.as_str()).collect();
-            format!("unknown ingest status `{s}`; expected one of {known:?}")
-        })
-    }
-}
-
 /// What ingesting one file produced.
 struct Outcome {
     path: String,
@@ -636,10 +563,6 @@ impl Outcome {
     }
 }
 
-fn ns(v: u64) -> i64 {
-    i64::try_from(v).unwrap_or(i64::MAX)
-}
-
 /// Ingests one file; never panics on its content, every problem becomes a `failed` outcome.
 fn ingest_one(src: &Source, mapping: &ValidMapping) -> Outcome {
     let file = match open_named(src) {
@@ -670,35 +593,39 @@ fn ingest_one(src: &Source, mapping: &ValidMapping) -> Outcome {
     out.warnings = rec.summary.warnings.clone();
     out.recovered_to_byte = rec.summary.recovery.as_ref().and_then(|r| r.offset).map(ns);
     out.decode_failures = rec.failures.len() as i64;
-    match surface(&rec, mapping, &id, &mut out) {
-        Ok(()) => out,
-        Err((kind, e)) => {
-            // A recording cut short with nothing usable before the cut failed because of the cut.
-            // A cut with nothing usable before it failed because of the cut; a damaged end
-            // over a whole data section did not cause the failure but is still reported.
-            let (kind, e) = match &rec.summary.recovery {
-                Some(r) if r.offset.is_some() => (r.cause.error_kind(), format!("{}; {e}", r.reason)),
-                Some(r) => (kind, format!("{e}; also: {}", r.reason)),
-                None => (kind, e),
-            };
-            out.error_kind = Some(kind);
+    let ingested = match ingest_recording(&rec, mapping) {
+        Ok(s) => s,
+        Err(f) => {
+            out.error_kind = Some(f.kind);
+            out.error = Some(format!("{}: {}", src.name, f.message));
+            return out;
+        }
+    };
+    let rows = AlignedSurface { recording_id: &id, frame: &ingested.frame, origin: ingested.origin };
+    match surface_table().batch(&rows) {
+        Ok(b) => out.surface = Some(b),
+        Err(e) => {
+            out.error_kind = Some("internal");
             out.error = Some(format!("{}: {e}", src.name));
-            out.surface = None;
-            out.samples = 0;
-            out.decoded = 0;
-            out.aligned_start_ns = None;
-            out.channels.clear();
-            out.rates = [None; 5];
-            out.gaps.clear();
-            out
+            return out;
         }
     }
+    out.samples = ingested.frame.t_s.len() as i64;
+    out.aligned_start_ns = Some(ingested.aligned_start_ns);
+    out.channels = ingested.channels;
+    out.rates = ingested.rates;
+    out.decoded = ingested.decoded;
+    out.gaps = ingested.gaps;
+    out.status = ingested.status;
+    out.error_kind = ingested.error_kind;
+    out.error = ingested.error;
+    out
 }
 
 /// Opens the file of `src`, labelled with its batch-relative name so that messages (which
 /// land in the `error` column) do not depend on where the batch is.
 fn open_named(src: &Source) -> Result<McapFile, crate::recordings::RecordingError> {
-    use crate::recordings::{RecordingError, mcap_file::MAX_FILE_BYTES};
+    use crate::recordings::mcap_file::MAX_FILE_BYTES;
     let name = PathBuf::from(&src.name);
     let io = |source| RecordingError::Io { path: name.clone(), source };
     let len = std::fs::metadata(&src.path).map_err(io)?.len();
@@ -712,96 +639,6 @@ fn open_named(src: &Source) -> Result<McapFile, crate::recordings::RecordingErro
     }
     let bytes = std::fs::read(&src.path).map_err(io)?;
     McapFile::from_bytes(name, bytes)
-}
-
-/// Aligns a decoded recording and fills the outcome's surface rows and stats.
-fn surface(rec: &Recording, mapping: &ValidMapping, id: &str, out: &mut Outcome) -> Result<(), (&'static str, String)> {
-    let series: Vec<_> = rec.series.iter().filter(|s| !s.t_s.is_empty()).cloned().collect();
-    if series.is_empty() {
-        let topics: Vec<&str> = mapping.channels.iter().map(|c| c.topic.as_str()).collect();
-        return Err(if rec.plan.assignments.is_empty() {
-            let file_topics: Vec<&str> = rec.summary.topics.iter().map(|t| t.topic.as_str()).collect();
-            let kind = if rec.summary.message_count == 0 { "empty" } else { "no_mapped_topics" };
-            (
-                kind,
-                format!(
-                    "no mapped topics: none of the mapping's topics {topics:?} is in the file (file topics: \
-                     {file_topics:?}, {} messages)",
-                    rec.summary.message_count
-                ),
-            )
-        } else {
-            ("empty", format!("mapped topics {topics:?} are present but have no messages"))
-        });
-    }
-    let frame = align(&series, &mapping.alignment).map_err(|e| (e.kind(), e.to_string()))?;
-    let origin = frame.t_s.first().copied().unwrap_or(0.0);
-    out.aligned_start_ns = Some(ns(rec.t0_ns).saturating_add((origin * 1e9).round() as i64));
-    for s in &series {
-        out.channels.push(s.channel.name().to_string());
-        if let Some(i) = SurfaceChannel::ALL.iter().position(|&c| c == s.channel) {
-            out.rates[i] = s.stats.mean_rate_hz;
-        }
-        out.decoded += s.stats.count as i64;
-    }
-    out.gaps =
-        frame.gaps.iter().map(|g| (g.channel, g.start_s - origin, g.end_s - origin, g.nominal_period_s)).collect();
-    let n = frame.t_s.len();
-    let rows = AlignedSurface { recording_id: id, frame: &frame, origin };
-    out.surface = Some(surface_table().batch(&rows).map_err(|e| ("internal", e.to_string()))?);
-    out.samples = n as i64;
-
-    // (kind, message); the first kind names the row's error_kind.
-    let mut problems: Vec<(&'static str, String)> = Vec::new();
-    for (c, topic) in &rec.plan.missing {
-        problems.push(("missing_channel", format!("channel {c} missing (topic {topic} not in file)")));
-    }
-    for s in rec.series.iter().filter(|s| s.t_s.is_empty()) {
-        problems
-            .push(("missing_channel", format!("channel {} missing (topic {} has no messages)", s.channel, s.topic)));
-    }
-    if let Some(f) = rec.failures.first() {
-        let kind = if rec.failures.iter().all(|f| f.reason.starts_with("non-finite")) {
-            "non_finite_values"
-        } else {
-            "decode_failures"
-        };
-        problems.push((
-            kind,
-            format!(
-                "{} mapped messages did not decode; first: topic {} sequence {} log time {} ns: {}",
-                rec.failures.len(),
-                f.topic,
-                f.sequence,
-                f.log_time_ns,
-                f.reason
-            ),
-        ));
-    }
-    for b in &rec.backwards {
-        problems.push((
-            "time_backwards",
-            format!(
-                "time runs backwards on topic {} ({} samples earlier than their predecessor; first at message {}: \
-                 {:.9} s after {:.9} s); samples were sorted by time",
-                b.topic, b.steps, b.first_message_index, b.first_to_s, b.first_from_s
-            ),
-        ));
-    }
-    if let Some(r) = &rec.summary.recovery {
-        // First: the reason the recording is not whole outranks what is missing from it.
-        problems.insert(0, (r.cause.error_kind(), r.reason.clone()));
-    }
-    if problems.is_empty() {
-        out.status = IngestStatus::Ok;
-        out.error_kind = None;
-        out.error = None;
-    } else {
-        out.status = if rec.summary.recovery.is_some() { IngestStatus::Recovered } else { IngestStatus::Partial };
-        out.error_kind = Some(problems[0].0);
-        out.error = Some(problems.into_iter().map(|p| p.1).collect::<Vec<_>>().join("; "));
-    }
-    Ok(())
 }
 
 fn recordings_batch(rows: &[Outcome]) -> Result<RecordBatch, StageError> {
@@ -1051,12 +888,8 @@ impl Stage for IngestStage {
                     n_failed += 1;
                     tracing::warn!("{}: failed: {}", done.path, done.error.as_deref().unwrap_or(""));
                     if self.config.fail_on_error {
-                        return Err(format!(
-                            "recording {} failed (fail_on_error = true; nothing written): {}",
-                            done.path,
-                            done.error.as_deref().unwrap_or("")
-                        )
-                        .into());
+                        let e = RecordingError::FailOnError { message: done.error.clone().unwrap_or_default() };
+                        return Err(StageError::item(format!("recording {}", done.path), e));
                     }
                 }
                 if let Some(b) = &done.surface {

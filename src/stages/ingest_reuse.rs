@@ -21,7 +21,8 @@ use arrow::datatypes::SchemaRef;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
 use crate::dataset::{Dataset, InputRef, Manifest, Provenance};
-use crate::stages::ingest::IngestStatus;
+use crate::pipeline::StageError;
+use crate::recordings::IngestStatus;
 
 /// Previous outputs usable for per-item reuse: every one of `outputs` exists, was produced by
 /// `stage` with this `config` (same config hash), all record the same inputs (one run wrote
@@ -89,9 +90,11 @@ impl PreviousIngest {
         recordings_schema: SchemaRef,
         surface_schema: SchemaRef,
         gaps_schema: SchemaRef,
-    ) -> Result<Option<PreviousIngest>, String> {
-        let [recordings, surface, gaps]: [Dataset; 3] =
-            sets.try_into().map_err(|_| "previous ingest outputs: expected three datasets".to_string())?;
+    ) -> Result<Option<PreviousIngest>, StageError> {
+        let [recordings, surface, gaps]: [Dataset; 3] = sets.try_into().map_err(|_| StageError::Contract {
+            stage: "ingest".into(),
+            reason: "previous ingest outputs: expected three datasets".into(),
+        })?;
         let Some(recordings) = read_as(&recordings, &recordings_schema)? else { return Ok(None) };
         let Some(gaps) = read_as(&gaps, &gaps_schema)? else { return Ok(None) };
         let s = |c: &str| recordings.column_by_name(c).and_then(|a| a.as_any().downcast_ref::<StringArray>());
@@ -103,7 +106,7 @@ impl PreviousIngest {
         let samples = recordings
             .column_by_name("samples")
             .and_then(|a| a.as_any().downcast_ref::<arrow::array::Int64Array>())
-            .ok_or("previous recordings: no samples column")?;
+            .ok_or_else(|| StageError::data("recordings", Some("samples"), None, "previous output without it"))?;
         let mut rows = HashMap::new();
         for i in 0..recordings.num_rows() {
             if id.is_null(i) || path.is_null(i) || trip.is_null(i) || status.is_null(i) {
@@ -121,10 +124,10 @@ impl PreviousIngest {
             rows.insert((path.value(i).to_string(), id.value(i).to_string()), row);
         }
         let mut gap_rows: HashMap<String, Vec<u32>> = HashMap::new();
-        let gid = gaps
-            .column_by_name("recording_id")
-            .and_then(|a| a.as_any().downcast_ref::<StringArray>())
-            .ok_or("previous recording_gaps: no recording_id column")?;
+        let gid =
+            gaps.column_by_name("recording_id").and_then(|a| a.as_any().downcast_ref::<StringArray>()).ok_or_else(
+                || StageError::data("recording_gaps", Some("recording_id"), None, "previous output without it"),
+            )?;
         for i in 0..gaps.num_rows() {
             gap_rows.entry(gid.value(i).to_string()).or_default().push(i as u32);
         }
@@ -153,10 +156,10 @@ impl PreviousIngest {
         &mut self,
         row: &PreviousRow,
         id: &str,
-    ) -> Result<Option<(RecordBatch, RecordBatch, Option<RecordBatch>)>, String> {
+    ) -> Result<Option<(RecordBatch, RecordBatch, Option<RecordBatch>)>, StageError> {
         let record = self.recordings.slice(row.index, 1);
         let indices = UInt32Array::from(self.gap_rows.get(id).cloned().unwrap_or_default());
-        let gaps = arrow::compute::take_record_batch(&self.gaps, &indices).map_err(|e| e.to_string())?;
+        let gaps = arrow::compute::take_record_batch(&self.gaps, &indices)?;
         if row.samples == 0 {
             return Ok(Some((record, gaps, None)));
         }
@@ -167,8 +170,8 @@ impl PreviousIngest {
 }
 
 /// A whole dataset read as one batch with `schema`; `None` when its columns differ.
-fn read_as(ds: &Dataset, schema: &SchemaRef) -> Result<Option<RecordBatch>, String> {
-    let t = ds.read_table().map_err(|e| e.to_string())?;
+fn read_as(ds: &Dataset, schema: &SchemaRef) -> Result<Option<RecordBatch>, StageError> {
+    let t = ds.read_table()?;
     if t.num_rows() == 0 {
         return Ok(Some(RecordBatch::new_empty(schema.clone())));
     }
@@ -181,7 +184,7 @@ fn read_as(ds: &Dataset, schema: &SchemaRef) -> Result<Option<RecordBatch>, Stri
     {
         return Ok(None);
     }
-    RecordBatch::try_new(schema.clone(), t.columns().to_vec()).map(Some).map_err(|e| e.to_string())
+    Ok(Some(RecordBatch::try_new(schema.clone(), t.columns().to_vec())?))
 }
 
 /// Reads one trip partition of the previous `recording_surface` forward, recording by
@@ -199,7 +202,7 @@ impl SurfaceCursor {
     }
 
     /// Loads the next batch when the current one is used up; false at the end.
-    fn advance(&mut self) -> Result<bool, String> {
+    fn advance(&mut self) -> Result<bool, StageError> {
         loop {
             if self.batch.as_ref().is_some_and(|b| self.pos < b.num_rows()) {
                 return Ok(true);
@@ -209,28 +212,28 @@ impl SurfaceCursor {
             if let Some(r) = &mut self.reader {
                 match r.next() {
                     Some(b) => {
-                        self.batch = Some(b.map_err(|e| format!("previous recording_surface: {e}"))?);
+                        self.batch = Some(b.map_err(|e| StageError::item("previous recording_surface", e))?);
                         continue;
                     }
                     None => self.reader = None,
                 }
             }
             let Some(path) = self.files.pop_front() else { return Ok(false) };
-            let file = File::open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let file = File::open(&path).map_err(|e| StageError::io("opening", &path, e))?;
             let reader = ParquetRecordBatchReaderBuilder::try_new(file)
                 .and_then(|b| b.with_batch_size(64 * 1024).build())
-                .map_err(|e| format!("{}: {e}", path.display()))?;
+                .map_err(|e| StageError::file(&path, None, format!("not readable as Parquet: {e}")))?;
             self.reader = Some(reader);
         }
     }
 
     /// The rows of recording `id`, skipping earlier recordings; `None` when the next recording
     /// in the partition is a later one.
-    fn take(&mut self, id: &str, schema: &SchemaRef) -> Result<Option<RecordBatch>, String> {
-        let ids = |b: &RecordBatch| -> Result<StringArray, String> {
-            b.column_by_name("recording_id")
-                .and_then(|a| a.as_any().downcast_ref::<StringArray>().cloned())
-                .ok_or_else(|| "previous recording_surface: no recording_id column".to_string())
+    fn take(&mut self, id: &str, schema: &SchemaRef) -> Result<Option<RecordBatch>, StageError> {
+        let ids = |b: &RecordBatch| -> Result<StringArray, StageError> {
+            b.column_by_name("recording_id").and_then(|a| a.as_any().downcast_ref::<StringArray>().cloned()).ok_or_else(
+                || StageError::data("recording_surface", Some("recording_id"), None, "previous output without it"),
+            )
         };
         let mut parts: Vec<RecordBatch> = Vec::new();
         while self.advance()? {
@@ -257,7 +260,7 @@ impl SurfaceCursor {
         if parts.is_empty() {
             return Ok(None);
         }
-        let joined = arrow::compute::concat_batches(&parts[0].schema(), &parts).map_err(|e| e.to_string())?;
-        RecordBatch::try_new(schema.clone(), joined.columns().to_vec()).map(Some).map_err(|e| e.to_string())
+        let joined = arrow::compute::concat_batches(&parts[0].schema(), &parts)?;
+        Ok(Some(RecordBatch::try_new(schema.clone(), joined.columns().to_vec())?))
     }
 }
