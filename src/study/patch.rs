@@ -64,29 +64,30 @@ pub fn patch_value(root: &mut toml::Value, path: &str, value: &toml::Value) -> R
         && t.contains_key("min")
         && t.contains_key("max")
     {
-        let v = coerce(&t["min"], value, path).map_err(fail)?;
+        let v = coerce(&t["min"], value, path)?;
         t.insert("min".into(), v.clone());
         t.insert("max".into(), v);
         return Ok(());
     }
-    *cur = coerce(cur, value, path).map_err(fail)?;
+    *cur = coerce(cur, value, path)?;
     Ok(())
 }
 
 /// `value` in the type of `existing`: a float becomes an integer when integral, an integer a
 /// float; a table or array cannot be set as a whole.
-fn coerce(existing: &toml::Value, value: &toml::Value, path: &str) -> Result<toml::Value, String> {
+fn coerce(existing: &toml::Value, value: &toml::Value, path: &str) -> Result<toml::Value, StudyError> {
+    let fail = |reason: String| StudyError::Patch { path: path.to_string(), reason };
     match (existing, value) {
         (toml::Value::Integer(_), toml::Value::Float(f)) => {
             if f.fract() == 0.0 && f.is_finite() {
                 Ok(toml::Value::Integer(*f as i64))
             } else {
-                Err(format!("`{path}` is an integer parameter; got {f}"))
+                Err(fail(format!("`{path}` is an integer parameter; got {f}")))
             }
         }
         (toml::Value::Float(_), toml::Value::Integer(i)) => Ok(toml::Value::Float(*i as f64)),
         (toml::Value::Table(_) | toml::Value::Array(_), _) => {
-            Err(format!("`{path}` is a table or array; name one of its values"))
+            Err(fail(format!("`{path}` is a table or array; name one of its values")))
         }
         _ => Ok(value.clone()),
     }
