@@ -19,11 +19,11 @@
 //! 4. [`read_recording`] / [`read_mcap`] (`reader`): decode (`decode`) into
 //!    [`ChannelSeries`] + [`DecodeFailure`]s.
 //! 5. [`align()`] (`align`): uniform grid + [`GapRecord`]s.
-//! 5b. [`ingest_recording`] (`ingest`): a decoded recording aligned, its channel statistics,
+//! 6. [`ingest_recording`] (`ingest`): a decoded recording aligned, its channel statistics,
 //!    and its [`IngestStatus`] with the problems found (what one `recordings` row says);
 //!    [`TripRule`] names its trip.
 //!
-//! 6. [`write_run`] (`export`): the other direction, simulated series → an MCAP file.
+//! 7. [`write_run`] (`export`): the other direction, simulated series → an MCAP file.
 //!
 //! Only step 1 touches a path; decoders and alignment work on slices.
 //!

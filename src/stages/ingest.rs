@@ -779,7 +779,7 @@ impl IngestStage {
         let Some(sets) = matching_previous(out, self.name(), &self.config(), &outputs, &[mapping]) else {
             return Ok(None);
         };
-        Ok(PreviousIngest::open(sets, recordings_schema(), surface_schema(), gaps_schema())?)
+        PreviousIngest::open(sets, recordings_schema(), surface_schema(), gaps_schema())
     }
 
     /// Ingests a planned file; a file whose content no longer has the planned hash changed

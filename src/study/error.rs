@@ -4,7 +4,8 @@ use crate::fatigue::FatigueError;
 use crate::physics::PhysicsError;
 use crate::scenario::ScenarioError;
 
-/// Why a design point could not be patched, simulated or assessed.
+/// Why a design point could not be patched, simulated or assessed. Large causes are boxed so
+/// that the crate's `Error` stays small.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum StudyError {
@@ -18,19 +19,19 @@ pub enum StudyError {
     },
     /// The scenario could not be turned into a TOML value to patch.
     #[error("scenario to TOML: {0}")]
-    ScenarioToToml(#[source] toml::ser::Error),
+    ScenarioToToml(#[source] Box<toml::ser::Error>),
     /// The patched string file is no longer a string definition.
     #[error("patched string: {0}")]
-    PatchedString(#[source] toml::de::Error),
+    PatchedString(#[source] Box<toml::de::Error>),
     /// The patched string definition does not build.
     #[error("patched string does not build: {0}")]
-    StringBuild(#[source] PhysicsError),
+    StringBuild(#[source] Box<PhysicsError>),
     /// The patched scenario is no longer a scenario.
     #[error("patched scenario: {0}")]
-    PatchedScenario(#[source] toml::de::Error),
+    PatchedScenario(#[source] Box<toml::de::Error>),
     /// The patched scenario fails its checks.
     #[error("patched scenario: {0}")]
-    ScenarioCheck(#[source] ScenarioError),
+    ScenarioCheck(#[source] Box<ScenarioError>),
     /// A monitored location is not on the (patched) string.
     #[error("location `{location}` is not on string `{string}`")]
     NotOnString {
@@ -40,11 +41,11 @@ pub enum StudyError {
         string: String,
     },
     /// The string does not build, or its mechanics failed.
-    #[error(transparent)]
-    Physics(#[from] PhysicsError),
+    #[error("{0}")]
+    Physics(#[source] Box<PhysicsError>),
     /// The scenario could not be sampled.
-    #[error(transparent)]
-    Scenario(#[from] ScenarioError),
+    #[error("{0}")]
+    Scenario(#[source] Box<ScenarioError>),
     /// The simulation of a point failed (diverged, bad settings).
     #[error("{0}")]
     Simulation(String),
@@ -59,7 +60,7 @@ pub enum StudyError {
         location: String,
         /// Why.
         #[source]
-        source: FatigueError,
+        source: Box<FatigueError>,
     },
     /// A response is not finite at a point.
     #[error("response `{response}` is {value} at `{location}`")]
@@ -81,6 +82,18 @@ pub enum StudyError {
         /// Design point.
         point: usize,
     },
+}
+
+impl From<PhysicsError> for StudyError {
+    fn from(e: PhysicsError) -> Self {
+        StudyError::Physics(Box::new(e))
+    }
+}
+
+impl From<ScenarioError> for StudyError {
+    fn from(e: ScenarioError) -> Self {
+        StudyError::Scenario(Box::new(e))
+    }
 }
 
 impl StudyError {

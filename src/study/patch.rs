@@ -108,7 +108,8 @@ impl StudyBase {
     /// The patched string must build and the patched scenario pass its checks.
     pub fn patched(&self, patches: &[(String, toml::Value)]) -> Result<(StringSpec, ScenarioSpec), StudyError> {
         let mut string = self.string.clone();
-        let mut scenario = toml::Value::try_from(&self.scenario).map_err(StudyError::ScenarioToToml)?;
+        let mut scenario =
+            toml::Value::try_from(&self.scenario).map_err(|e| StudyError::ScenarioToToml(Box::new(e)))?;
         for (path, v) in patches {
             match path.strip_prefix("scenario.") {
                 Some(p) => patch_value(&mut scenario, p, v).map_err(|e| e.at(path))?,
@@ -118,10 +119,10 @@ impl StudyBase {
                 }
             }
         }
-        let sspec: StringSpec = string.try_into().map_err(StudyError::PatchedString)?;
-        sspec.build().map_err(StudyError::StringBuild)?;
-        let sc: ScenarioSpec = scenario.try_into().map_err(StudyError::PatchedScenario)?;
-        sc.check().map_err(StudyError::ScenarioCheck)?;
+        let sspec: StringSpec = string.try_into().map_err(|e| StudyError::PatchedString(Box::new(e)))?;
+        sspec.build().map_err(|e| StudyError::StringBuild(Box::new(e)))?;
+        let sc: ScenarioSpec = scenario.try_into().map_err(|e| StudyError::PatchedScenario(Box::new(e)))?;
+        sc.check().map_err(|e| StudyError::ScenarioCheck(Box::new(e)))?;
         Ok((sspec, sc))
     }
 }

@@ -86,7 +86,7 @@ pub fn run_point(
             what: what.to_string(),
             run_id: what.to_string(),
             location: loc.name.clone(),
-            source,
+            source: Box::new(source),
         })?;
         fatigue.insert(name.clone(), r);
     }
@@ -194,6 +194,11 @@ mod tests {
         assert_eq!(rms_bending(&loads(&[(3.0, 4.0), (0.0, 0.0)])), 12.5f64.sqrt());
         assert_eq!(rms_bending(&loads(&[(-6.0, 8.0)])), 10.0);
         assert!(rms_bending(&[]).is_nan());
+    }
+
+    #[test]
+    fn the_error_stays_small() {
+        assert!(std::mem::size_of::<StudyError>() <= 88, "{}", std::mem::size_of::<StudyError>());
     }
 
     #[test]
