@@ -133,21 +133,28 @@ impl ResponseKind {
     /// location that gave it (`-inf` and an empty name when none matches). A location without a
     /// fatigue result has a NaN damage rate.
     pub fn measure(self, run: &PointRun, glob: &str) -> (f64, String) {
-        let mut best = (f64::NEG_INFINITY, String::new());
-        for (name, loads) in run.names.iter().zip(&run.data.loads) {
-            if !glob_match(glob, name) {
-                continue;
-            }
-            let v = match self {
-                ResponseKind::MaxDamageRate => run.fatigue.get(name).map(|f| f.damage_per_h()).unwrap_or(f64::NAN),
-                ResponseKind::RmsBendingMoment => rms_bending(loads),
-            };
-            if v > best.0 {
-                best = (v, name.clone());
-            }
-        }
-        best
+        max_over_matching(&run.names, glob, |i, name| match self {
+            ResponseKind::MaxDamageRate => run.fatigue.get(name).map(|f| f.damage_per_h()).unwrap_or(f64::NAN),
+            ResponseKind::RmsBendingMoment => rms_bending(&run.data.loads[i]),
+        })
     }
+}
+
+/// The largest `value(i, name)` over the `names` matching `glob`, and the name that gave it; the
+/// first one wins a tie, NaN values are passed over, and `(-inf, "")` is returned when nothing
+/// matches (or every value is NaN).
+fn max_over_matching(names: &[String], glob: &str, value: impl Fn(usize, &str) -> f64) -> (f64, String) {
+    let mut best = (f64::NEG_INFINITY, String::new());
+    for (i, name) in names.iter().enumerate() {
+        if !glob_match(glob, name) {
+            continue;
+        }
+        let v = value(i, name);
+        if v > best.0 {
+            best = (v, name.clone());
+        }
+    }
+    best
 }
 
 /// Transform applied to a response before fitting (predictions are transformed back).
@@ -194,6 +201,19 @@ mod tests {
         assert_eq!(rms_bending(&loads(&[(3.0, 4.0), (0.0, 0.0)])), 12.5f64.sqrt());
         assert_eq!(rms_bending(&loads(&[(-6.0, 8.0)])), 10.0);
         assert!(rms_bending(&[]).is_nan());
+    }
+
+    #[test]
+    fn the_maximum_over_matching_locations() {
+        let names: Vec<String> = ["collar_1", "collar_2", "bit_sub", "collar_3"].map(String::from).to_vec();
+        let v = [1.0, 3.0, 10.0, 3.0];
+        // bit_sub (10) does not match; collar_2 and collar_3 tie at 3, the first wins.
+        assert_eq!(max_over_matching(&names, "collar_*", |i, _| v[i]), (3.0, "collar_2".to_string()));
+        assert_eq!(max_over_matching(&names, "*", |i, _| v[i]), (10.0, "bit_sub".to_string()));
+        let nan_first = |i: usize, _: &str| if i == 0 { f64::NAN } else { v[i] };
+        assert_eq!(max_over_matching(&names, "collar_?", nan_first), (3.0, "collar_2".to_string()));
+        assert_eq!(max_over_matching(&names, "pipe*", |i, _| v[i]), (f64::NEG_INFINITY, String::new()));
+        assert_eq!(max_over_matching(&names, "collar_1", |_, _| f64::NAN), (f64::NEG_INFINITY, String::new()));
     }
 
     #[test]
