@@ -99,9 +99,6 @@ pub enum StageError {
     /// Domain code (physics, features, HMM, fatigue, life, …) or the dataset layer refused.
     #[error(transparent)]
     Domain(#[from] crate::Error),
-    /// Transitional: a message not yet given a typed variant. Being removed.
-    #[error("{0}")]
-    Message(String),
 }
 
 impl StageError {
@@ -164,19 +161,8 @@ domain_from!(
     crate::recordings::RecordingError,
     crate::report::ReportError,
     crate::scenario::ScenarioError,
+    crate::study::StudyError,
 );
-
-impl From<String> for StageError {
-    fn from(m: String) -> Self {
-        Self::Message(m)
-    }
-}
-
-impl From<&str> for StageError {
-    fn from(m: &str) -> Self {
-        Self::Message(m.to_string())
-    }
-}
 
 #[cfg(test)]
 mod tests {

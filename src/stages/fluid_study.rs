@@ -16,11 +16,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::io::{Table, write_atomic};
-use super::study::{StudyBase, StudySim, run_point};
+use super::study::{check_sim, read_base};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::doe::LinePlot;
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::RunTiming;
+use crate::study::{PointRun, StudyBase, StudySim, run_point};
 
 /// One model variant: a name and the string parameters it sets.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -125,14 +126,14 @@ impl FluidStudyStage {
             RunTiming { duration_s: cfg.duration_s, warmup_s: cfg.warmup_s, sample_rate_hz: cfg.sample_rate_hz };
         let mut sim = StudySim::new(timing, None, seed, 0);
         sim.options.settings.imbalance_segment = cfg.imbalance_segment;
-        sim.check(spec)?;
+        check_sim(spec, &sim)?;
         if cfg.rpm.is_empty() || cfg.rpm.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
             return Err(spec.problem(&["rpm"], format!("must list positive speeds in rpm, got {:?}", cfg.rpm)));
         }
         if cfg.variants.is_empty() {
             return Err(spec.problem(&["variants"], "list at least one variant ([[stages.<name>.variants]])"));
         }
-        let base = StudyBase::read(spec, &files[0], &files[1], &cfg.scenario)?;
+        let base = read_base(spec, &files[0], &files[1], &cfg.scenario)?;
         for (i, v) in cfg.variants.iter().enumerate() {
             if cfg.variants[..i].iter().any(|o| o.name == v.name) {
                 return Err(spec.problem(&["variants"], format!("variant `{}` is listed twice", v.name)));
@@ -170,7 +171,7 @@ fn patches(v: &FluidVariant, rpm: f64) -> Vec<(String, toml::Value)> {
     p
 }
 
-fn metrics(run: &super::study::PointRun) -> FluidMetrics {
+fn metrics(run: &PointRun) -> FluidMetrics {
     let loads = &run.data.loads[0];
     let bx: Vec<f64> = loads.iter().map(|l| l.bending_xz).collect();
     let by: Vec<f64> = loads.iter().map(|l| l.bending_yz).collect();
