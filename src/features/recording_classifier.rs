@@ -14,6 +14,7 @@ use rayon::prelude::*;
 use super::error::{FeatureError, Result};
 use super::params::{WindowValidParams, seconds_to_samples};
 use super::scaler::StandardScaler;
+use super::window::fractional_gap_flags;
 use super::window::{Signals, Window};
 use super::window_spec::{WindowSpec, decimation_factor};
 use crate::hmm::{Classification, GmmHmmClassifier, Sequence};
@@ -142,6 +143,15 @@ impl RecordingOutcome {
     }
 }
 
+/// How a recording's samples reach the models' rate.
+#[derive(Debug, Clone, Copy)]
+enum Resampling {
+    /// Block means of a whole number of samples (1: none), as the features stage resampled.
+    Block(usize),
+    /// The same boxcar over a fractional number of samples.
+    Fractional(f64),
+}
+
 /// Why a recording without some of the models' channels is not classified, naming every one.
 fn missing_channels_message(missing: &[&String]) -> String {
     let names: Vec<String> = missing.iter().map(|c| format!("`{c}`")).collect();
@@ -218,22 +228,33 @@ impl RecordingClassifier {
                 Some(rate_in),
             );
         }
-        // Resample exactly as the features stage did in training (block averages of `factor` samples).
+        // Resample exactly as the features stage did in training (block averages of `factor`
+        // samples); a rate that is no whole multiple of the training rate gets the same boxcar
+        // with fractional sample weights; a slower one cannot supply the windows' samples.
         let target = self.spec.sample_rate_hz();
-        let factor = if self.spec.block_averaged() && rate_in > target * (1.0 + 1e-6) {
+        let resampling = if self.spec.block_averaged() && rate_in > target * (1.0 + 1e-6) {
             match decimation_factor(rate_in, target) {
-                Ok(f) => f,
-                Err(e) => {
-                    return RecordingOutcome::failed(
-                        format!("recording_surface rate vs training sample_rate_hz: {e}"),
-                        Some(rate_in),
-                    );
-                }
+                Ok(f) => Resampling::Block(f),
+                Err(_) => Resampling::Fractional(rate_in / target),
             }
+        } else if self.spec.block_averaged() && rate_in < target * (1.0 - 1e-6) {
+            return RecordingOutcome::failed(
+                format!(
+                    "recording_surface is at {rate_in:.6} Hz, below the models' {target} Hz: a {} s window needs {} \
+                     samples at {target} Hz and the recording cannot supply them; record (or align, the mapping's \
+                     alignment.rate_hz) at {target} Hz or faster, or train at or below {rate_in:.6} Hz",
+                    self.spec.length_s(),
+                    self.spec.length()
+                ),
+                Some(rate_in),
+            );
         } else {
-            1
+            Resampling::Block(1)
         };
-        let dt = dt_in * factor as f64;
+        let dt = match resampling {
+            Resampling::Block(f) => dt_in * f as f64,
+            Resampling::Fractional(r) => dt_in * r,
+        };
         let rate = 1.0 / dt;
         let length_s = self.spec.length_s();
         let length = seconds_to_samples(length_s, rate);
@@ -265,18 +286,28 @@ impl RecordingClassifier {
             }
             data.push(col.iter().map(|v| v.filter(|x| x.is_finite()).unwrap_or(0.0)).collect::<Vec<f64>>());
         }
-        let mut signals = match Signals::new(needed, data, rate_in) {
+        let signals = match Signals::new(needed, data, rate_in) {
             Ok(s) => s,
             Err(e) => return RecordingOutcome::failed(e.to_string(), Some(rate)),
         };
-        if factor > 1 {
-            signals = match self.window.resample(signals, factor, Some(&in_gap)) {
-                Ok(s) => s,
-                Err(e) => return RecordingOutcome::failed(e.to_string(), Some(rate)),
-            };
-            // A block touching a gap sample is a gap sample at the resampled rate.
-            in_gap = in_gap.chunks_exact(factor).map(|c| c.iter().any(|g| *g)).collect();
-        }
+        let resampled = match resampling {
+            Resampling::Block(1) => Ok(signals),
+            Resampling::Block(factor) => {
+                let r = self.window.resample(signals, factor, Some(&in_gap));
+                // A block touching a gap sample is a gap sample at the resampled rate.
+                in_gap = in_gap.chunks_exact(factor).map(|c| c.iter().any(|g| *g)).collect();
+                r
+            }
+            Resampling::Fractional(ratio) => {
+                let r = self.window.resample_fractional(signals, ratio, Some(&in_gap));
+                in_gap = fractional_gap_flags(&in_gap, ratio);
+                r
+            }
+        };
+        let signals = match resampled {
+            Ok(s) => s,
+            Err(e) => return RecordingOutcome::failed(e.to_string(), Some(rate)),
+        };
         let cut = match self.window.cut_gapped(&signals, &in_gap) {
             Ok(c) => c,
             Err(e) => return RecordingOutcome::failed(e.to_string(), Some(rate)),
@@ -288,7 +319,10 @@ impl RecordingClassifier {
             .par_iter()
             .map(|w| {
                 let classification = self.score(w)?;
-                let t_start_s = s.t_s[w.start * factor];
+                let t_start_s = match resampling {
+                    Resampling::Block(factor) => s.t_s[w.start * factor],
+                    Resampling::Fractional(_) => s.t_s[0] + w.start as f64 * dt,
+                };
                 Ok(ScoredWindow {
                     index: w.index,
                     t_start_s,
@@ -426,11 +460,31 @@ mod tests {
     }
 
     #[test]
-    fn a_rate_that_is_not_a_multiple_or_not_resampled_fails() {
-        // 15 Hz over a 10 Hz training rate: factor 1.5 is no integer.
-        let o = classifier(true).classify(&series(15.0, vec![Some(0.0); 90]));
+    fn classify_resamples_recordings_at_other_rates() {
+        // 25 Hz over a 10 Hz contract: ratio 2.5, fractional boxcar. 150 samples (6 s) give 60
+        // samples at 10 Hz, so 11 windows as at 10 Hz. Samples are 0 up to 3 s (75 samples) and
+        // 10 after: output k covers input [2.5k, 2.5k+2.5), all-zero up to k = 29 and all-ten
+        // from k = 30 on, so the windows match the 10 Hz case cut at sample 30: windows whose
+        // 10 samples hold more zeros than tens (starts 0..=20) are `low`.
+        let v = (0..150).map(|i| Some(if i < 75 { 0.0 } else { 10.0 })).collect();
+        let o = classifier(true).classify(&series(25.0, v));
+        assert_eq!(o.status, RecordingStatus::Ok, "{:?}", o.error);
+        assert_abs_diff_eq!(o.sample_rate_hz.unwrap(), 10.0, epsilon = 1e-9);
+        assert_eq!(indices(&o), (0..11).collect::<Vec<_>>());
+        let labels: Vec<Option<usize>> = o.windows.iter().map(|w| w.classification.label).collect();
+        assert_eq!(labels[..5], [Some(0); 5]);
+        assert_eq!(labels[6..], [Some(1); 5]);
+        // Window 3 starts at 10 Hz sample 15: t = 1.5 s.
+        assert_abs_diff_eq!(o.windows[3].t_start_s, 1.5, epsilon = 1e-12);
+        // 5 Hz cannot supply a 10 Hz window's 10 samples: refused, naming both rates.
+        let o = classifier(true).classify(&series(5.0, vec![Some(0.0); 30]));
         assert_eq!(o.status, RecordingStatus::Failed);
-        assert!(o.error.as_deref().unwrap().contains("does not divide"), "{:?}", o.error);
+        let e = o.error.unwrap();
+        assert!(e.contains("is at 5.000000 Hz, below the models' 10 Hz") && e.contains("needs 10 samples"), "{e}");
+    }
+
+    #[test]
+    fn a_rate_that_is_not_resampled_fails() {
         // Training did not block-average: a 20 Hz recording has 20 samples per 1 s window, not 10.
         let o = classifier(false).classify(&series(20.0, vec![Some(0.0); 120]));
         assert_eq!(o.status, RecordingStatus::Failed);

@@ -245,6 +245,25 @@ impl Signals {
             .collect();
         Ok(Self { names: self.names.clone(), data, sample_rate_hz: self.sample_rate_hz / factor as f64 })
     }
+    /// Averages over output intervals of `ratio` input samples, `ratio` > 1 and not necessarily
+    /// whole: output `k` is the mean of the sample-and-hold signal over input samples
+    /// `[k·ratio, (k+1)·ratio)`, each input sample weighted by its overlap with the interval. For
+    /// a whole `ratio` this is [`block_mean`](Self::block_mean) (up to rounding); it lets a
+    /// recording at, say, 250 Hz meet models trained on 1 kHz signals block-averaged to 100 Hz
+    /// with the same boxcar (10 ms) instead of being refused. A tail shorter than one interval is
+    /// dropped.
+    pub fn fractional_block_mean(&self, ratio: f64) -> Result<Signals> {
+        if !(ratio.is_finite() && ratio > 1.0) {
+            return Err(FeatureError::InvalidParam { param: "ratio", reason: format!("must be > 1, got {ratio}") });
+        }
+        let spans = fractional_spans(self.len(), ratio);
+        let data = self
+            .data
+            .iter()
+            .map(|row| spans.iter().map(|span| span.iter().map(|&(i, w)| row[i] * w).sum::<f64>() / ratio).collect())
+            .collect();
+        Ok(Self { names: self.names.clone(), data, sample_rate_hz: self.sample_rate_hz / ratio })
+    }
     /// Mutable channel rows, e.g. to inject run-level noise before windowing.
     /// Callers must keep values finite; windowing does not re-check.
     pub fn data_mut(&mut self) -> &mut [Vec<f64>] {
@@ -349,10 +368,21 @@ impl WindowValidParams {
     /// sample) those channels are computed over each gap-free stretch, as `cut_gapped` does.
     /// `factor` 1 returns the signals unchanged. Takes them by value: the run's source-rate samples
     /// are not needed afterwards, and the derived rows are appended to them in place.
-    pub fn resample(&self, mut signals: Signals, factor: usize, in_gap: Option<&[bool]>) -> Result<Signals> {
+    pub fn resample(&self, signals: Signals, factor: usize, in_gap: Option<&[bool]>) -> Result<Signals> {
         if factor == 1 {
             return Ok(signals);
         }
+        self.with_source_rate_channels(signals, in_gap)?.block_mean(factor)
+    }
+
+    /// As [`resample`](Self::resample) by a ratio that need not be whole
+    /// ([`Signals::fractional_block_mean`]).
+    pub fn resample_fractional(&self, signals: Signals, ratio: f64, in_gap: Option<&[bool]>) -> Result<Signals> {
+        self.with_source_rate_channels(signals, in_gap)?.fractional_block_mean(ratio)
+    }
+
+    /// `signals` plus the derived channels computed at the source rate, before any block mean.
+    fn with_source_rate_channels(&self, mut signals: Signals, in_gap: Option<&[bool]>) -> Result<Signals> {
         let t = signals.len();
         if let Some(g) = in_gap
             && g.len() != t
@@ -373,7 +403,7 @@ impl WindowValidParams {
             signals.names.push(d.name().to_string());
             signals.data.push(row);
         }
-        signals.block_mean(factor)
+        Ok(signals)
     }
 }
 
@@ -424,6 +454,30 @@ impl WindowValidParams {
         }
         Ok((self.cut(&signals)?, factor))
     }
+}
+
+/// For each whole output interval `[k·ratio, (k+1)·ratio)` over `n` input samples, the input
+/// samples it overlaps and their overlap (in samples, summing to `ratio`).
+pub(crate) fn fractional_spans(n: usize, ratio: f64) -> Vec<Vec<(usize, f64)>> {
+    let m = ((n as f64) / ratio + 1e-9).floor() as usize;
+    (0..m)
+        .map(|k| {
+            let (a, b) = (k as f64 * ratio, ((k + 1) as f64 * ratio).min(n as f64));
+            let (first, last) = (a.floor() as usize, (b.ceil() as usize).min(n));
+            (first..last)
+                .filter_map(|i| {
+                    let w = b.min(i as f64 + 1.0) - a.max(i as f64);
+                    (w > 1e-12).then_some((i, w))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Gap flags after [`Signals::fractional_block_mean`]: an output sample is in a gap when any
+/// input sample it overlaps is.
+pub fn fractional_gap_flags(in_gap: &[bool], ratio: f64) -> Vec<bool> {
+    fractional_spans(in_gap.len(), ratio).iter().map(|span| span.iter().any(|&(i, _)| in_gap[i])).collect()
 }
 
 /// Half-open `[a, b)` ranges of samples not flagged in `in_gap`, in order.
@@ -700,6 +754,25 @@ mod tests {
         assert_eq!(d.sample_rate_hz(), 500.0);
         assert_eq!(s.block_mean(1).unwrap(), s);
         assert!(s.block_mean(0).is_err());
+    }
+
+    #[test]
+    fn fractional_block_mean_weights_samples_by_overlap() {
+        // Ratio 2.5 over 1, 3, 5, 7, 9, 11 (hand): [0, 2.5) = 1 + 3 + 0.5·5 = 6.5 → 2.6;
+        // [2.5, 5) = 0.5·5 + 7 + 9 = 18.5 → 7.4; the 1-sample tail is dropped.
+        let s = Signals::new(vec!["a".into()], vec![vec![1.0, 3.0, 5.0, 7.0, 9.0, 11.0]], 250.0).unwrap();
+        let d = s.fractional_block_mean(2.5).unwrap();
+        let got = d.channel("a").unwrap();
+        assert_eq!(got.len(), 2);
+        assert!((got[0] - 2.6).abs() < 1e-12 && (got[1] - 7.4).abs() < 1e-12, "{got:?}");
+        assert_eq!(d.sample_rate_hz(), 100.0);
+        // A whole ratio gives the block mean.
+        let b = s.fractional_block_mean(2.0).unwrap();
+        assert_eq!(b.channel("a").unwrap(), s.block_mean(2).unwrap().channel("a").unwrap());
+        assert!(s.fractional_block_mean(1.0).is_err());
+        // Sample 2 (shared by both intervals) in a gap flags both outputs; sample 5 (tail) none.
+        assert_eq!(fractional_gap_flags(&[false, false, true, false, false, false], 2.5), [true, true]);
+        assert_eq!(fractional_gap_flags(&[false, false, false, false, true, false], 2.5), [false, true]);
     }
 
     #[test]
