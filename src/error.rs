@@ -7,9 +7,11 @@ use crate::hmm::HmmError;
 use crate::life::LifeError;
 use crate::physics::PhysicsError;
 use crate::pipeline::PipelineError;
+use crate::recordings::ExportError;
 use crate::recordings::RecordingError;
 use crate::report::ReportError;
 use crate::scenario::ScenarioError;
+use crate::scenario::TwinError;
 use crate::study::StudyError;
 
 /// The crate's error: one variant per fallible module.
@@ -52,6 +54,12 @@ pub enum Error {
     /// Parameter studies (patching, per-point runs, responses).
     #[error(transparent)]
     Study(#[from] StudyError),
+    /// Writing a run as an MCAP recording.
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    /// Stepping the digital twin.
+    #[error(transparent)]
+    Twin(#[from] TwinError),
     /// The run report.
     #[error(transparent)]
     Report(#[from] ReportError),

@@ -87,9 +87,6 @@ pub enum StageError {
         /// What it did wrong.
         reason: String,
     },
-    /// Writing an MCAP recording failed.
-    #[error(transparent)]
-    Export(#[from] crate::recordings::ExportError),
     /// Building an Arrow batch failed.
     #[error(transparent)]
     Arrow(#[from] arrow::error::ArrowError),
@@ -151,6 +148,8 @@ macro_rules! domain_from {
 domain_from!(
     DatasetError,
     crate::doe::DoeError,
+    crate::recordings::ExportError,
+    crate::scenario::TwinError,
     crate::evaluate::EvaluateError,
     crate::fatigue::FatigueError,
     crate::features::FeatureError,

@@ -521,7 +521,9 @@ mod tests {
     #[test]
     fn a_run_that_cannot_be_written_names_the_run() {
         let e = StageError::item("run `ab12`", crate::recordings::ExportError::BadRun("no series to export".into()));
-        assert!(matches!(&e, StageError::Item { source, .. } if matches!(**source, StageError::Export(_))));
+        assert!(
+            matches!(&e, StageError::Item { source, .. } if matches!(**source, StageError::Domain(crate::Error::Export(_))))
+        );
         assert_eq!(e.to_string(), "run `ab12`: no series to export");
     }
 }
