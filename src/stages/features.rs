@@ -219,7 +219,8 @@ pub fn windows_table(channels: &[String]) -> Table<[WindowRow]> {
             false,
             Some("1"),
             &format!(
-                "z-scored `{c}` samples, scaled with `scalers` fold = this window's fold (raw = value·std + mean)"
+                "z-scored `{c}` samples, scaled with `scalers` fold = this window's fold (value·std + mean is the \
+                 sample after the `levels` mode: recorded with `absolute`, level-free with `relative`)"
             ),
         );
         t = t.column(f, move |rows| list_f64(rows.iter().map(|r| r.data[i].as_slice())));
