@@ -2,7 +2,7 @@
 //! needed): ten labels, each a distinct signal family (label-specific offsets, sine frequency
 //! and amplitude, plus seeded noise), several runs per label.
 
-use arrow::array::{AsArray, RecordBatch};
+use arrow::array::{Array, AsArray, RecordBatch};
 use arrow::datatypes::{DataType, Float64Type, Schema};
 use drilltwin::dataset::units::{plain_field, si_field};
 use drilltwin::dataset::{Dataset, DatasetWriter, Provenance};
@@ -381,4 +381,150 @@ fn shipped_pipelines_load() {
     for s in ["simulate", "fatigue", "features", "train", "evaluate"] {
         assert!(q.stage_names().iter().any(|n| n == s), "{s}");
     }
+}
+
+#[test]
+fn every_channel_set_is_trained_and_evaluated_like_a_pipeline_of_its_channels() {
+    // Clean windows are scaled channel by channel and folds depend on labels and runs only, so
+    // the `pair` set's models and clean metrics must be exactly those of a pipeline whose windows
+    // hold only those two channels.
+    let wd = Workdir::new();
+    let (sets_out, pair_out) = (wd.join("sets"), wd.join("pair"));
+    for out in [&sets_out, &pair_out] {
+        write_surface(out, 4);
+    }
+    let with_sets = PIPELINE.replace(
+        "[stages.train.model]",
+        "channel_sets = [\n  { name = \"surface\", channels = [\"motor_current_a\", \"axial_accel_m_s2\", \
+         \"rotary_speed_rad_s\", \"hook_load_n\", \"surface_torque_nm\"] },\n  { name = \"pair\", channels = \
+         [\"hook_load_n\", \"motor_current_a\"] },\n]\n[stages.train.model]",
+    );
+    run_pipeline(&sets_out, &with_sets).unwrap();
+    let only_pair = PIPELINE.replace("k = 3\n", "k = 3\nchannels = [\"motor_current_a\", \"hook_load_n\"]\n");
+    run_pipeline(&pair_out, &only_pair).unwrap();
+
+    let m = summary(&sets_out);
+    let names: Vec<&str> = m.channel_sets.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["surface", "pair"]);
+    assert_eq!(m.channel_sets[0].levels, m.levels, "the first declared set is the headline");
+    // Set channels keep the window order, whatever order the set lists them in.
+    assert_eq!(m.channel_sets[1].channels, ["motor_current_a", "hook_load_n"]);
+    let pair = summary(&pair_out);
+    let clean = |levels: &[drilltwin::evaluate::NoiseLevelMetrics]| {
+        levels.iter().find(|l| l.noise_level == "none").cloned().unwrap()
+    };
+    assert_eq!(clean(&m.channel_sets[1].levels), clean(&pair.levels));
+
+    // Models: 10 labels × (3 folds + all) × 2 trained levels × 2 sets.
+    let models = Dataset::open(&sets_out.join("models")).unwrap().read_table().unwrap();
+    assert_eq!(models.num_rows(), 160);
+    let set = models.column_by_name("channel_set").unwrap().as_string::<i32>();
+    let nf = models.column_by_name("n_features").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
+    for i in 0..models.num_rows() {
+        assert_eq!(nf.value(i), if set.value(i) == "pair" { 2 } else { 5 });
+    }
+    // Metrics and predictions: every set at every level, the baseline once.
+    let metrics = Dataset::open(&sets_out.join("metrics")).unwrap().read_table().unwrap();
+    let ms = metrics.column_by_name("channel_set").unwrap().as_string::<i32>();
+    let distinct: BTreeSet<&str> = ms.iter().map(Option::unwrap).collect();
+    assert_eq!(distinct, BTreeSet::from(["pair", "setpoints", "surface"]));
+    let pred = Dataset::open(&sets_out.join("predictions")).unwrap().read_table().unwrap();
+    assert_eq!(pred.num_rows(), 2 * 3 * 240);
+}
+
+#[test]
+fn a_channel_set_outside_the_windows_is_refused_naming_it() {
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 4);
+    let text = PIPELINE.replace(
+        "[stages.train.model]",
+        "channel_sets = [{ name = \"bad\", channels = [\"bit_speed_rad_s\"] }]\n[stages.train.model]",
+    );
+    let e = run_pipeline(&out, &text).unwrap_err();
+    assert!(e.contains("stages.train.channel_sets") && e.contains("`bit_speed_rad_s` is not a window channel"), "{e}");
+    assert!(!out.join("models").exists(), "no partial models dataset");
+    let dup = PIPELINE.replace(
+        "[stages.train.model]",
+        "channel_sets = [{ name = \"a\", channels = [\"hook_load_n\"] }, { name = \"a\", channels = [\"motor_current_a\"] }]\n[stages.train.model]",
+    );
+    assert!(load_error(&dup).contains("channel_sets"));
+}
+
+#[test]
+fn shifted_envelope_folds_train_below_each_labels_median_and_test_above() {
+    // write_runs: every label's run r is at 60 + 10 r rpm and 100 + 5 r N. Four runs per label:
+    // rpm median (70 + 80) / 2 = 75, so runs 0 and 1 are the low side; WOB median 107.5 likewise.
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 4);
+    let text = PIPELINE
+        .replace("[stages.train]", "[stages.features.envelope_shift]\naxes = [\"rpm\", \"wob\"]\n\n[stages.train]");
+    run_pipeline(&out, &text).unwrap();
+
+    let folds = Dataset::open(&out.join("envelope_folds")).unwrap().read_table().unwrap();
+    // 4 folds × 2 noise levels × 40 runs.
+    assert_eq!(folds.num_rows(), 4 * 2 * 40);
+    let st = |c: &str| folds.column_by_name(c).unwrap().as_string::<i32>().clone();
+    let fl = |c: &str| folds.column_by_name(c).unwrap().as_primitive::<Float64Type>().clone();
+    let (fold, role, rpm, wob, mr, mw) =
+        (st("fold"), st("role"), fl("rpm_setpoint"), fl("wob_n"), fl("median_rpm"), fl("median_wob_n"));
+    for i in 0..folds.num_rows() {
+        let (low_rpm, low_wob) = (rpm.value(i) < 75.0, wob.value(i) < 107.5);
+        let want = match fold.value(i) {
+            "shift_rpm_up" => low_rpm,
+            "shift_rpm_down" => !low_rpm,
+            "shift_wob_up" => low_wob,
+            "shift_wob_down" => !low_wob,
+            other => panic!("unexpected fold {other}"),
+        };
+        assert_eq!(role.value(i) == "train", want, "row {i}");
+        if fold.value(i).starts_with("shift_rpm") {
+            assert_eq!((mr.value(i), mw.is_null(i)), (75.0, true));
+        } else {
+            assert_eq!((mw.value(i), mr.is_null(i)), (107.5, true));
+        }
+    }
+    // Models: 10 labels × (3 folds + all + 4 shifted folds) × 2 trained levels.
+    let models = Dataset::open(&out.join("models")).unwrap().read_table().unwrap();
+    assert_eq!(models.num_rows(), 10 * 8 * 2);
+    // Each shifted fold tests the other half: 10 labels × 2 runs × 6 windows = 120 windows per level,
+    // and the synthetic labels differ by offsets, not by operating point, so they transfer.
+    let m = summary(&out);
+    let names: Vec<&str> = m.envelope_shift.iter().map(|s| s.fold.as_str()).collect();
+    assert_eq!(names, ["shift_rpm_down", "shift_rpm_up", "shift_wob_down", "shift_wob_up"]);
+    for s in &m.envelope_shift {
+        assert_eq!(s.levels.len(), 2);
+        assert_eq!(s.tested_on, if s.fold.ends_with("_up") { "high" } else { "low" });
+        for l in &s.levels {
+            assert_eq!(l.n_windows, 120, "{} {}", s.fold, l.noise_level);
+            assert!(l.macro_f1 >= 0.9, "{} {}: {}", s.fold, l.noise_level, l.macro_f1);
+        }
+    }
+    let metrics = Dataset::open(&out.join("metrics")).unwrap().read_table().unwrap();
+    let mf = metrics.column_by_name("fold").unwrap().as_string::<i32>();
+    assert!(mf.iter().any(|f| f == Some("shift_wob_up")));
+}
+
+#[test]
+fn a_shift_without_spread_or_at_an_unknown_level_is_refused() {
+    let wd = Workdir::new();
+    let out = wd.join("out");
+    write_surface(&out, 3);
+    let one = |axes: &str, noise: &str| {
+        PIPELINE.replace(
+            "[stages.train]",
+            &format!("[stages.features.envelope_shift]\naxes = {axes}\nnoise = {noise}\n\n[stages.train]"),
+        )
+    };
+    let e = load_error(&one("[\"rpm\"]", "[\"uniform_7pct\"]"));
+    assert!(e.contains("envelope_shift") && e.contains("uniform_7pct"), "{e}");
+    assert!(load_error(&one("[]", "[]")).contains("axes"));
+    assert!(load_error(&one("[\"rpm\", \"rpm\"]", "[]")).contains("twice"));
+    // Three runs per label at 60, 70, 80 rpm: median 70, low side {60, 70}, high side {80}: valid.
+    run_pipeline(&out, &one("[\"rpm\"]", "[\"none\"]")).unwrap();
+    let m = summary(&out);
+    // Up: test on the 80 rpm run only, 10 labels × 6 windows; down: the two low runs.
+    let n: Vec<u64> = m.envelope_shift.iter().map(|s| s.levels[0].n_windows).collect();
+    assert_eq!(n, [120, 60]);
 }

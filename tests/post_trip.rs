@@ -699,3 +699,98 @@ fn scalers_without_the_window_contract_ask_to_rerun_features() {
     let e = run(&st.wd.join("post"), &st.post).unwrap_err();
     assert!(e.contains("train/scalers") && e.contains("window_spec") && e.contains("rerun features"), "{e}");
 }
+
+/// An MCAP recording of label `l` with only the topics at `channels` (indices into [`TOPICS`]).
+fn recording_of(l: usize, seed: u64, seconds: f64, channels: &[usize]) -> Vec<u8> {
+    let cols = signal(l, seed, seconds);
+    let step = (1e9 / FS_HZ) as u64;
+    let chans: Vec<TestChannel> = channels
+        .iter()
+        .map(|&c| TestChannel {
+            topic: TOPICS[c].into(),
+            kind: "json",
+            messages: cols[c]
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (T0_NS + seed * 1_000_000_000_000 + k as u64 * step, Payload::Json(*v)))
+                .collect(),
+        })
+        .collect();
+    write_mcap(&chans, Layout { comp: Comp::Zstd, summary: true, chunks: true })
+}
+
+#[test]
+fn each_recording_is_classified_by_the_richest_channel_set_it_has() {
+    // Three sets trained on the same windows, declared poorest first: classify still tries the
+    // richest first. The recordings have all five channels, all but the torque, the speed only,
+    // and the hook load only.
+    let st = setup();
+    let train = st.wd.join("train_sets");
+    write_surface(&train, 3);
+    let sets = r#"
+channel_sets = [
+  { name = "speed", channels = ["rotary_speed_rad_s"] },
+  { name = "surface", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm"] },
+  { name = "no_torque", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n"] },
+]
+[stages.train.model]"#;
+    run(&train, &TRAIN.replace("[stages.train.model]", sets)).unwrap();
+    let models = table(&train, "models");
+    let mut per_set: BTreeMap<&str, i64> = BTreeMap::new();
+    for k in 0..models.num_rows() {
+        per_set.insert(s(&models, "channel_set").value(k), i(&models, "n_features").value(k));
+    }
+    assert_eq!(per_set, BTreeMap::from([("no_torque", 4), ("speed", 1), ("surface", 5)]));
+
+    let rec = st.wd.join("rec_sets");
+    let put = |name: &str, bytes: Vec<u8>| {
+        std::fs::create_dir_all(rec.join("T1")).unwrap();
+        std::fs::write(rec.join("T1").join(name), bytes).unwrap();
+    };
+    put("full.mcap", recording_of(1, 3001, 10.0, &[0, 1, 2, 3, 4]));
+    put("no_torque.mcap", recording_of(2, 3002, 10.0, &[0, 1, 2, 3]));
+    put("speed_only.mcap", recording_of(3, 3003, 10.0, &[2]));
+    put("hook_only.mcap", recording_of(0, 3004, 10.0, &[3]));
+    let d = st.wd.path().display().to_string();
+    let post = format!(
+        "[pipeline]\nname = \"sets\"\nseed = 3\n[stages.ingest]\nrecordings = \"{}\"\nmapping = \"{d}/mapping.toml\"\n\
+         [stages.classify]\nmodels_from = \"{}\"\n",
+        rec.display(),
+        train.display()
+    );
+    let out = st.wd.join("post_sets");
+    let summary = run(&out, &post).unwrap();
+    assert_eq!(summary.stages[1].failed_items, 1, "only the hook-load-only recording fits no set");
+    let cls = table(&out, "recording_classification");
+    let by_stem: BTreeMap<String, usize> = (0..cls.num_rows())
+        .map(|k| (Path::new(s(&cls, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string(), k))
+        .collect();
+    let set_of = |stem: &str| {
+        let k = by_stem[stem];
+        let c = s(&cls, "channel_set");
+        (s(&cls, "status").value(k).to_string(), c.is_valid(k).then(|| c.value(k).to_string()))
+    };
+    assert_eq!(set_of("full"), ("ok".into(), Some("surface".into())));
+    assert_eq!(set_of("no_torque"), ("ok".into(), Some("no_torque".into())));
+    assert_eq!(set_of("speed_only"), ("ok".into(), Some("speed".into())));
+    assert_eq!(set_of("hook_only"), ("failed".into(), None));
+    let e = s(&cls, "error").value(by_stem["hook_only"]);
+    for want in [
+        "set `surface` misses `motor_current_a`, `axial_accel_m_s2`, `rotary_speed_rad_s`, `surface_torque_nm`",
+        "set `no_torque` misses `motor_current_a`, `axial_accel_m_s2`, `rotary_speed_rad_s`",
+        "set `speed` misses `rotary_speed_rad_s`",
+    ] {
+        assert!(e.contains(want), "{e}");
+    }
+    // 10 s, 2 s windows, 1 s hop: (10 − 2) / 1 + 1 = 9 windows per classified recording, and
+    // each window row names the set of its recording.
+    let w = table(&out, "recording_windows");
+    let ids: BTreeMap<&str, &str> = (0..cls.num_rows())
+        .filter(|&k| s(&cls, "recording_id").is_valid(k))
+        .map(|k| (s(&cls, "recording_id").value(k), s(&cls, "channel_set").value(k)))
+        .collect();
+    assert_eq!(w.num_rows(), 3 * 9);
+    for k in 0..w.num_rows() {
+        assert_eq!(s(&w, "channel_set").value(k), ids[s(&w, "recording_id").value(k)]);
+    }
+}

@@ -20,6 +20,6 @@ pub(crate) use heatmap::{FAMILY, ensure_font};
 pub use heatmap::{HeatmapParams, render_png, render_svg};
 pub use regression::{BaselineSummary, LevelComparison, LevelStatus, RegressionReport, check_regression};
 pub use report::{
-    ConfusionRow, CrossValReport, MACRO_AVG, MetricsRow, MetricsSummary, NoiseLevelMetrics, SUMMARY_SCHEMA_VERSION,
-    metrics_rows,
+    ChannelSetMetrics, ConfusionRow, CrossValReport, MACRO_AVG, MetricsRow, MetricsSummary, NoiseLevelMetrics,
+    SUMMARY_SCHEMA_VERSION, ShiftMetrics, metrics_rows,
 };

@@ -165,11 +165,51 @@ pub struct MetricsSummary {
     /// regression check.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub operating_point_baseline: Option<NoiseLevelMetrics>,
+    /// Every trained channel set's metrics, in declared order; the first set's levels are
+    /// `levels`. Empty in summaries written before channel sets existed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub channel_sets: Vec<ChannelSetMetrics>,
+    /// The first channel set's shifted-envelope folds (trained on one side of each label's median
+    /// setpoint, tested on the other), if the pipeline declared any. Not part of the regression check.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub envelope_shift: Vec<ShiftMetrics>,
+}
+
+/// One shifted-envelope fold's metrics (an entry of `metrics.json`'s `envelope_shift`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShiftMetrics {
+    /// Fold key, `shift_<axis>_<up|down>`.
+    pub fold: String,
+    /// `rpm` or `wob`.
+    pub axis: String,
+    /// Side of each label's median the models were trained on: `low` or `high`.
+    pub trained_on: String,
+    /// Side they were tested on.
+    pub tested_on: String,
+    /// One entry per noise level the fold ran at (pooled over its test windows).
+    pub levels: Vec<NoiseLevelMetrics>,
+}
+
+/// The metrics of the models of one channel set (an entry of `metrics.json`'s `channel_sets`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelSetMetrics {
+    /// The set's name (`models.channel_set`).
+    pub name: String,
+    /// Its window channels.
+    pub channels: Vec<String>,
+    /// One entry per noise level, as `levels`.
+    pub levels: Vec<NoiseLevelMetrics>,
 }
 
 impl Default for MetricsSummary {
     fn default() -> Self {
-        Self { schema_version: SUMMARY_SCHEMA_VERSION, levels: Vec::new(), operating_point_baseline: None }
+        Self {
+            schema_version: SUMMARY_SCHEMA_VERSION,
+            levels: Vec::new(),
+            operating_point_baseline: None,
+            channel_sets: Vec::new(),
+            envelope_shift: Vec::new(),
+        }
     }
 }
 
@@ -185,7 +225,13 @@ impl MetricsSummary {
                 });
             }
         }
-        Ok(Self { schema_version: SUMMARY_SCHEMA_VERSION, levels, operating_point_baseline: None })
+        Ok(Self {
+            schema_version: SUMMARY_SCHEMA_VERSION,
+            levels,
+            operating_point_baseline: None,
+            channel_sets: Vec::new(),
+            envelope_shift: Vec::new(),
+        })
     }
     /// The entry for a noise level.
     pub fn level(&self, name: &str) -> Option<&NoiseLevelMetrics> {

@@ -11,6 +11,8 @@
 //! it with the trained scaler and label models to cut and classify a field recording's
 //! [`SurfaceSeries`] exactly as the training runs were cut.
 
+mod channel_set;
+mod envelope;
 mod error;
 mod faults;
 mod folds;
@@ -22,6 +24,8 @@ mod scaler;
 mod window;
 mod window_spec;
 
+pub use channel_set::{ChannelSet, ChannelSetClassifier, DEFAULT_CHANNEL_SET, NamedClassifier, select_frames};
+pub use envelope::{EnvelopeAxis, EnvelopeShift, RunSide, ShiftDirection, ShiftFold, split_at_label_medians};
 pub use error::{FeatureError, Result};
 pub use faults::{apply_drift, apply_dropout, apply_spikes};
 pub use folds::FoldAssignment;

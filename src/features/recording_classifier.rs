@@ -107,12 +107,15 @@ pub struct RecordingOutcome {
     pub skipped: usize,
     /// The classified windows, in grid order.
     pub windows: Vec<ScoredWindow>,
+    /// The channel set that classified the windows (set by [`crate::features::ChannelSetClassifier`];
+    /// `None` when no set was chosen).
+    pub channel_set: Option<String>,
 }
 
 impl RecordingOutcome {
     /// An outcome without windows.
     pub fn without_windows(status: RecordingStatus, error: String, sample_rate_hz: Option<f64>) -> Self {
-        Self { status, error: Some(error), sample_rate_hz, skipped: 0, windows: Vec::new() }
+        Self { status, error: Some(error), sample_rate_hz, skipped: 0, windows: Vec::new(), channel_set: None }
     }
 
     fn failed(error: String, sample_rate_hz: Option<f64>) -> Self {
@@ -196,6 +199,11 @@ impl RecordingClassifier {
     /// The label models.
     pub fn classifier(&self) -> &GmmHmmClassifier<String> {
         &self.classifier
+    }
+
+    /// The z-score scaler of the window channels.
+    pub fn scaler(&self) -> &StandardScaler {
+        &self.scaler
     }
 
     /// Classifies one recording. Never fails: what goes wrong is the outcome's status and error.
@@ -340,6 +348,7 @@ impl RecordingClassifier {
                 sample_rate_hz: Some(rate),
                 skipped: cut.skipped,
                 windows,
+                channel_set: None,
             },
             Ok(windows) => RecordingOutcome {
                 status: RecordingStatus::Ok,
@@ -347,6 +356,7 @@ impl RecordingClassifier {
                 sample_rate_hz: Some(rate),
                 skipped: cut.skipped,
                 windows,
+                channel_set: None,
             },
         }
     }

@@ -116,6 +116,20 @@ impl StandardScaler {
         &self.rows
     }
 
+    /// The scaler of `channels` only, in the given order. Errors if one is not a fitted channel.
+    pub fn select(&self, channels: &[String]) -> Result<Self> {
+        let rows = channels
+            .iter()
+            .map(|c| {
+                self.rows.iter().find(|r| r.channel == *c).cloned().ok_or_else(|| FeatureError::UnknownChannel {
+                    channel: c.clone(),
+                    available: self.rows.iter().map(|r| r.channel.clone()).collect(),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self { rows })
+    }
+
     /// Channels that were constant in training (their std was set to 1).
     pub fn constant_channels(&self) -> Vec<&str> {
         self.rows.iter().filter(|r| r.constant).map(|r| r.channel.as_str()).collect()
@@ -204,6 +218,16 @@ mod tests {
         assert_eq!(w.data[1], vec![0.0, 0.0]);
         s.inverse_transform(&mut w).unwrap();
         assert_abs_diff_eq!(w.data[0][1], 2.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_selected_scaler_keeps_the_chosen_rows() {
+        let rows = ["a", "b", "c"].map(|c| ScalerRow { channel: c.into(), mean: 1.0, std: 2.0, constant: false });
+        let s = StandardScaler::from_rows(rows.to_vec()).unwrap();
+        let sel = s.select(&["c".into(), "a".into()]).unwrap();
+        let names: Vec<&str> = sel.rows().iter().map(|r| r.channel.as_str()).collect();
+        assert_eq!(names, ["c", "a"]);
+        assert!(s.select(&["d".into()]).is_err());
     }
 
     #[test]

@@ -146,6 +146,28 @@ impl WindowSpec {
             .check()
     }
 
+    /// The contract of the same windows with only `channels` (window channel names, any order):
+    /// the raw channels and derived channels among them, in this contract's order. Every step up
+    /// to the scaler works channel by channel, so windows cut under the restricted contract are
+    /// the rows of this contract's windows for those channels (a channel set's view).
+    ///
+    /// Errors if a name is not one of [`output_channels`](Self::output_channels) or if the
+    /// levels mode cannot make the subset level-free.
+    pub fn restrict(&self, channels: &[String]) -> Result<WindowSpec> {
+        if let Some(c) = channels.iter().find(|c| !self.output_channels.contains(c)) {
+            return Err(FeatureError::UnknownChannel { channel: c.clone(), available: self.output_channels.clone() });
+        }
+        let keep = |c: &String| channels.contains(c);
+        let output_channels: Vec<String> = self.output_channels.iter().filter(|c| keep(c)).cloned().collect();
+        self.levels.check(&output_channels)?;
+        Ok(WindowSpec {
+            channels: self.channels.iter().filter(|c| keep(c)).cloned().collect(),
+            derived: self.derived.iter().filter(|d| channels.iter().any(|c| c == d.name())).cloned().collect(),
+            output_channels,
+            ..self.clone()
+        })
+    }
+
     /// Rate the windows were cut at, Hz.
     pub fn sample_rate_hz(&self) -> f64 {
         self.sample_rate_hz
@@ -177,6 +199,10 @@ impl WindowSpec {
     /// Derived channels.
     pub fn derived(&self) -> &[DerivedChannel] {
         &self.derived
+    }
+    /// Whether the windows kept their channels' levels.
+    pub fn levels(&self) -> LevelMode {
+        self.levels
     }
     /// Output channel order (the frame layout of windows, scalers and models).
     pub fn output_channels(&self) -> &[String] {
@@ -249,6 +275,22 @@ mod tests {
         let mut bad = json;
         bad["output_channels"] = serde_json::json!(["rotary_speed_rad_s"]);
         assert!(serde_json::from_value::<WindowSpec>(bad).unwrap().check().is_err());
+    }
+
+    #[test]
+    fn a_restricted_contract_keeps_the_chosen_channels_in_order() {
+        let s = spec();
+        let r = s.restrict(&["axial_accel_rms_m_s2".into(), "rotary_speed_rad_s".into()]).unwrap();
+        assert_eq!(r.output_channels(), ["rotary_speed_rad_s", "axial_accel_rms_m_s2"]);
+        assert_eq!(r.channels(), [ROTARY_SPEED]);
+        assert_eq!(r.derived(), [DerivedChannel::AxialAccelRms { window_s: 0.1 }]);
+        assert_eq!(r.input_channels(), [ROTARY_SPEED, AXIAL_ACCEL]);
+        assert_eq!((r.length(), r.hop(), r.sample_rate_hz()), (200, 50, 100.0));
+        assert_eq!(r.check().unwrap().output_channels(), r.output_channels());
+        // Only the RMS: its source is an input but not an output.
+        let r = s.restrict(&["axial_accel_rms_m_s2".into()]).unwrap();
+        assert_eq!((r.channels().len(), r.input_channels()), (0, vec![AXIAL_ACCEL.to_string()]));
+        assert!(s.restrict(&["hook_load_n".into()]).unwrap_err().to_string().contains("unknown channel `hook_load_n`"));
     }
 
     #[test]

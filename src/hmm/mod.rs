@@ -47,16 +47,21 @@ pub(crate) mod testing {
 
     /// A 1-state, 1-component, 1-feature model N(mu, 1): ln P(x) = Σ −½ ln 2π − ½ (x − μ)².
     pub(crate) fn gauss(mu: f64) -> GmmHmm {
+        gauss_d(mu, 1)
+    }
+
+    /// The same in `d` independent features, each N(mu, 1).
+    pub(crate) fn gauss_d(mu: f64, d: usize) -> GmmHmm {
         GmmHmm::from_parts(GmmHmmParts {
             n_states: 1,
             n_mix: 1,
-            n_features: 1,
+            n_features: d,
             covariance_type: CovarianceType::Diagonal,
             start: vec![1.0],
             transitions: vec![1.0],
             weights: vec![1.0],
-            means: vec![mu],
-            covariances: vec![1.0],
+            means: vec![mu; d],
+            covariances: vec![1.0; d],
         })
         .unwrap()
     }

@@ -224,6 +224,32 @@ fn classifier_section(out: &Path) -> Result<String> {
             b.n_windows
         ));
     }
+    if summary.channel_sets.len() > 1 {
+        s.push_str(&format!(
+            "<p>Channel sets: the tables above and the matrices below are the first declared set's (`{}`); \
+             `classify` uses, per recording, the richest set whose channels it has. Macro-F1 of every set:</p>\n",
+            summary.channel_sets[0].name
+        ));
+        let mut header = vec!["channel set".to_string(), "channels".to_string()];
+        header.extend(summary.levels.iter().map(|l| l.noise_level.clone()));
+        let rows: Vec<Vec<String>> = summary
+            .channel_sets
+            .iter()
+            .map(|set| {
+                let mut row = vec![set.name.clone(), set.channels.join(", ")];
+                row.extend(summary.levels.iter().map(|l| {
+                    set.levels
+                        .iter()
+                        .find(|x| x.noise_level == l.noise_level)
+                        .map(|x| num(x.macro_f1))
+                        .unwrap_or_default()
+                }));
+                row
+            })
+            .collect();
+        let header: Vec<&str> = header.iter().map(String::as_str).collect();
+        s.push_str(&table(&header, &rows));
+    }
     let mut labels: Vec<&String> = summary.levels.iter().flat_map(|l| l.per_label_f1.keys()).collect();
     labels.sort_by_key(|l| label_key(l));
     labels.dedup();

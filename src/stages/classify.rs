@@ -22,12 +22,15 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::ingest::{IngestStatus, surface_column};
-use super::io::ml::{FOLD_ALL, ModelRecord, add_classification_columns, read_models, read_scalers, read_window_spec};
+use super::io::ml::{
+    FOLD_ALL, ModelRecord, add_classification_columns, by_channel_set, read_models, read_scalers, read_window_spec,
+};
 use super::io::{Table, col_bool, col_f64, col_i64, col_str, floats, ints, partition_value, strings};
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, DatasetFile, read_file};
 use crate::features::{
-    NoiseSpec, RecordingClassifier, RecordingOutcome, RecordingStatus, ScoredWindow, SurfaceSeries, WindowSpec,
+    ChannelSetClassifier, NamedClassifier, NoiseSpec, RecordingClassifier, RecordingOutcome, RecordingStatus,
+    ScoredWindow, SurfaceSeries,
 };
 use crate::hmm::{GmmHmmClassifier, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
@@ -77,6 +80,8 @@ impl ClassifyStage {
 /// The classified windows of one recording: a batch of `recording_windows`.
 pub struct RecordingWindows {
     recording_id: String,
+    /// The channel set that classified the windows.
+    channel_set: String,
     /// `aligned_start_time_ns` of the recording (0 if unknown): the epoch of `t_s = 0`.
     aligned_start_ns: i64,
     windows: Vec<ScoredWindow>,
@@ -88,6 +93,14 @@ pub fn recording_windows_table(labels: Vec<String>) -> Table<RecordingWindows> {
         .column(plain_field("recording_id", DataType::Utf8, "SHA-256 hex of the recording file"), |r| {
             strings(std::iter::repeat_n(r.recording_id.as_str(), r.windows.len()))
         })
+        .column(
+            plain_field(
+                "channel_set",
+                DataType::Utf8,
+                "trained channel set that classified the window (richest fitting)",
+            ),
+            |r| strings(std::iter::repeat_n(r.channel_set.as_str(), r.windows.len())),
+        )
         .column(
             plain_field("window", DataType::Int64, "index on the recording's regular window grid (gaps leave holes)"),
             |r| ints(r.windows.iter().map(|w| w.index as i64)),
@@ -116,6 +129,7 @@ pub struct ClassificationRow {
     status: RecordingStatus,
     error: Option<String>,
     sample_rate_hz: Option<f64>,
+    channel_set: Option<String>,
     windows: i64,
     skipped: i64,
     unknown: i64,
@@ -148,6 +162,16 @@ pub fn recording_classification_table() -> Table<[ClassificationRow]> {
             ),
             |r| r.sample_rate_hz,
         )
+        .add_opt_str(
+            field(
+                "channel_set",
+                DataType::Utf8,
+                true,
+                None,
+                "trained channel set used: the richest whose channels the recording has (null if none was used)",
+            ),
+            |r| r.channel_set.as_deref(),
+        )
         .add_i64(plain_field("windows", DataType::Int64, "windows classified"), |r| r.windows)
         .add_i64(
             plain_field("windows_skipped_gap", DataType::Int64, "grid windows skipped because they overlap a gap"),
@@ -173,12 +197,12 @@ struct RecordingRow {
     aligned_start_ns: Option<i64>,
 }
 
-/// The window contract, scaler and models of fold `all` of the training run.
-fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<RecordingClassifier, StageError> {
+/// The window contract, scaler and models of fold `all` of the training run, one classifier per
+/// trained channel set.
+fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<ChannelSetClassifier, StageError> {
     let scalers_ds = ctx.open_input(&stage.model_input("scalers"))?;
     let what = scalers_ds.root.display().to_string();
     let spec = read_window_spec(&scalers_ds)?;
-    let channels = spec.output_channels().to_vec();
     let scaler = read_scalers(&scalers_ds)?.remove(FOLD_ALL).ok_or_else(|| {
         StageError::data(&what, None, None, format!("no scaler for fold `{FOLD_ALL}`; rerun features"))
     })?;
@@ -199,20 +223,42 @@ fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<RecordingCl
             ),
         )
     })?;
-    if let Some(m) = models.iter().find(|m| m.channels != channels) {
-        return Err(StageError::data(
-            "models",
-            Some("channels"),
-            None,
-            format!("label {}: channels {:?} differ from the training windows' {channels:?}", m.label, m.channels),
-        ));
+    let mut sets = Vec::new();
+    for (name, models) in by_channel_set(&models) {
+        let channels = models[0].channels.clone();
+        if let Some(m) = models.iter().find(|m| m.channels != channels) {
+            return Err(StageError::data(
+                "models",
+                Some("channels"),
+                None,
+                format!("channel set `{name}`, label {}: channels {:?} differ from {channels:?}", m.label, m.channels),
+            ));
+        }
+        let restricted = |e: crate::features::FeatureError| {
+            StageError::data(
+                "models",
+                Some("channels"),
+                None,
+                format!("channel set `{name}`: {e}; the models do not match the training windows, rerun train"),
+            )
+        };
+        let set_spec = spec.restrict(&channels).map_err(restricted)?;
+        let set_scaler = scaler.select(set_spec.output_channels()).map_err(restricted)?;
+        if set_spec.output_channels() != channels.as_slice() {
+            return Err(restricted(crate::features::FeatureError::InvalidParam {
+                param: "channels",
+                reason: format!("{channels:?} are not in the windows' channel order {:?}", spec.output_channels()),
+            }));
+        }
+        let labels = models.iter().map(|m| m.label.clone()).collect();
+        let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
+        let classifier = GmmHmmClassifier::new(labels, models.iter().map(|m| m.model.clone()).collect())?
+            .with_unknown_rule(UnknownRule::PerLabel { thresholds })?;
+        let classifier = RecordingClassifier::new(set_spec, set_scaler, classifier)
+            .map_err(|e| StageError::data(&what, None, None, format!("{e}; rerun features")))?;
+        sets.push(NamedClassifier { name: name.to_string(), classifier });
     }
-    let labels = models.iter().map(|m| m.label.clone()).collect();
-    let thresholds = models.iter().map(|m| m.unknown_threshold).collect();
-    let classifier = GmmHmmClassifier::new(labels, models.into_iter().map(|m| m.model).collect())?
-        .with_unknown_rule(UnknownRule::PerLabel { thresholds })?;
-    RecordingClassifier::new(spec, scaler, classifier)
-        .map_err(|e| StageError::data(&what, None, None, format!("{e}; rerun features")))
+    ChannelSetClassifier::new(sets).map_err(|e| StageError::data("models", Some("channel_set"), None, e.to_string()))
 }
 
 fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
@@ -286,9 +332,10 @@ fn read_surface(
     Ok(out)
 }
 
-/// The `recording_surface` columns of the contract's input channels.
-fn needed_columns(spec: &WindowSpec) -> Result<Vec<&'static str>, StageError> {
-    spec.input_channels()
+/// The `recording_surface` columns of the input channels of every trained channel set.
+fn needed_columns(trained: &ChannelSetClassifier) -> Result<Vec<&'static str>, StageError> {
+    trained
+        .input_channels()
         .iter()
         .map(|n| {
             SurfaceChannel::ALL.iter().map(|&c| surface_column(c)).find(|c| c == n).ok_or_else(|| {
@@ -355,11 +402,11 @@ impl Stage for ClassifyStage {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let trained = read_trained(ctx, self)?;
-        let needed = needed_columns(trained.spec())?;
+        let needed = needed_columns(&trained)?;
         let mut recordings = read_recordings(&ctx.open("recordings")?)?;
         recordings.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
         let surface_ds = ctx.open("recording_surface")?;
-        let labels: Vec<String> = trained.classifier().labels().to_vec();
+        let labels: Vec<String> = trained.labels().to_vec();
         let bar = crate::progress::bar(recordings.len() as u64, "classify");
         // The first path of a recording id is classified; later copies of the same content are not.
         let mut first_path: BTreeMap<&str, &str> = BTreeMap::new();
@@ -417,6 +464,7 @@ impl Stage for ClassifyStage {
                 status: o.status,
                 error: o.error.clone(),
                 sample_rate_hz: o.sample_rate_hz,
+                channel_set: o.channel_set.clone(),
                 windows: o.windows.len() as i64,
                 skipped: o.skipped as i64,
                 unknown: o.unknown_windows() as i64,
@@ -440,6 +488,7 @@ impl Stage for ClassifyStage {
             {
                 let batch = RecordingWindows {
                     recording_id: id.clone(),
+                    channel_set: o.channel_set.clone().unwrap_or_default(),
                     aligned_start_ns: r.aligned_start_ns.unwrap_or(0),
                     windows: std::mem::take(&mut o.windows),
                 };

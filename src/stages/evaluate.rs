@@ -16,17 +16,18 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use super::io::ml::{
-    FOLD_POOLED, LevelWindows, ModelRecord, WindowRecord, WindowsTable, add_classification_columns, label_key,
-    read_models, read_windows,
+    EnvelopeFoldRow, FOLD_POOLED, LevelWindows, ModelRecord, Rescale, WindowRecord, WindowsTable,
+    add_classification_columns, by_channel_set, envelope_splits, label_key, read_envelope_folds, read_models,
+    read_scalers, read_windows,
 };
 use super::io::{Table, col_f64, col_str, strings, write_atomic};
 use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
-    BaselineSummary, ConfusionMatrix, ConfusionRow, CrossValReport, HeatmapParams, MetricsRow, MetricsSummary,
-    NoiseLevelMetrics, OPERATING_POINT_BASELINE, check_regression, metrics_rows, operating_point_cv, render_png,
-    render_svg,
+    BaselineSummary, ChannelSetMetrics, ConfusionMatrix, ConfusionRow, CrossValReport, HeatmapParams, MetricsRow,
+    MetricsSummary, NoiseLevelMetrics, OPERATING_POINT_BASELINE, ShiftMetrics, check_regression, metrics_rows,
+    operating_point_cv, render_png, render_svg,
 };
-use crate::features::NoiseSpec;
+use crate::features::{NoiseSpec, StandardScaler, select_frames};
 use crate::hmm::{Classification, GmmHmmClassifier, Sequence, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -73,17 +74,42 @@ impl EvaluateStage {
     }
 }
 
-/// The `confusion` columns: one row per (fold, true label, predicted label).
-fn confusion_table() -> Table<[ConfusionRow]> {
-    Table::<[ConfusionRow]>::new()
-        .column(plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"), |rows| {
-            strings(rows.iter().map(|r| fold_name(r.fold)))
-        })
+/// A row of `confusion` or `metrics` with the channel set whose models gave it.
+struct SetRow<'a, R> {
+    channel_set: &'a str,
+    /// The `fold` value when it is not the row's own (a shifted-envelope fold's key).
+    fold: Option<&'a str>,
+    row: R,
+}
+
+/// The `channel_set` column of `confusion`, `metrics` and `predictions`.
+fn channel_set_field() -> arrow::datatypes::Field {
+    plain_field(
+        "channel_set",
+        DataType::Utf8,
+        "channel set of the models (`models.channel_set`); `setpoints` on the operating-point baseline's rows",
+    )
+}
+
+/// The `confusion` columns: one row per (channel set, fold, true label, predicted label).
+fn confusion_table<'a>() -> Table<[SetRow<'a, ConfusionRow>]> {
+    Table::<[SetRow<'a, ConfusionRow>]>::new()
+        .add_str(channel_set_field(), |r| r.channel_set)
+        .column(
+            plain_field(
+                "fold",
+                DataType::Utf8,
+                "test fold, `pooled` for the sum over folds, or a shifted-envelope fold `shift_<axis>_<up|down>`",
+            ),
+            |rows| strings(rows.iter().map(|r| r.fold.map_or_else(|| fold_name(r.row.fold), str::to_string))),
+        )
         .add_str(plain_field("true_label", DataType::Utf8, "label of the run the window was cut from"), |r| {
-            &r.true_label
+            &r.row.true_label
         })
-        .add_str(plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"), |r| &r.predicted_label)
-        .add_i64(plain_field("count", DataType::Int64, "windows"), |r| r.count as i64)
+        .add_str(plain_field("predicted_label", DataType::Utf8, "decided label, or `unknown`"), |r| {
+            &r.row.predicted_label
+        })
+        .add_i64(plain_field("count", DataType::Int64, "windows"), |r| r.row.count as i64)
 }
 
 /// Schema of `confusion`.
@@ -98,25 +124,33 @@ struct MetricsTableRow {
 }
 
 /// The `metrics` columns.
-fn metrics_table() -> Table<[MetricsTableRow]> {
-    Table::<[MetricsTableRow]>::new()
-        .column(plain_field("fold", DataType::Utf8, "test fold, or `pooled` for the sum over folds"), |rows| {
-            strings(rows.iter().map(|r| fold_name(r.row.fold)))
-        })
-        .add_str(plain_field("label", DataType::Utf8, "label, or `macro_avg`"), |r| &r.row.label)
+fn metrics_table<'a>() -> Table<[SetRow<'a, MetricsTableRow>]> {
+    Table::<[SetRow<'a, MetricsTableRow>]>::new()
+        .add_str(channel_set_field(), |r| r.channel_set)
+        .column(
+            plain_field(
+                "fold",
+                DataType::Utf8,
+                "test fold, `pooled` for the sum over folds, or a shifted-envelope fold `shift_<axis>_<up|down>`",
+            ),
+            |rows| strings(rows.iter().map(|r| r.fold.map_or_else(|| fold_name(r.row.row.fold), str::to_string))),
+        )
+        .add_str(plain_field("label", DataType::Utf8, "label, or `macro_avg`"), |r| &r.row.row.label)
         .add_f64(plain_field("precision", DataType::Float64, "TP / predicted (macro mean on macro_avg)"), |r| {
-            r.row.precision
+            r.row.row.precision
         })
-        .add_f64(plain_field("recall", DataType::Float64, "TP / support, unknown counts as a miss"), |r| r.row.recall)
-        .add_f64(plain_field("f1", DataType::Float64, "harmonic mean of precision and recall"), |r| r.row.f1)
+        .add_f64(plain_field("recall", DataType::Float64, "TP / support, unknown counts as a miss"), |r| {
+            r.row.row.recall
+        })
+        .add_f64(plain_field("f1", DataType::Float64, "harmonic mean of precision and recall"), |r| r.row.row.f1)
         .add_i64(plain_field("support", DataType::Int64, "windows with this true label (all on macro_avg)"), |r| {
-            r.row.support as i64
+            r.row.row.support as i64
         })
         .add_f64(plain_field("accuracy", DataType::Float64, "accuracy of the fold's matrix (unknown = wrong)"), |r| {
-            r.row.accuracy
+            r.row.row.accuracy
         })
         .add_f64(plain_field("macro_f1", DataType::Float64, "macro-F1 of the fold's matrix over present labels"), |r| {
-            r.macro_f1
+            r.row.macro_f1
         })
 }
 
@@ -127,6 +161,7 @@ pub fn metrics_schema() -> SchemaRef {
 
 /// One `predictions` row: a test window and its outcome.
 struct PredictionRow<'a> {
+    channel_set: &'a str,
     fold: usize,
     window: &'a WindowRecord,
     classification: &'a Classification,
@@ -137,6 +172,7 @@ struct PredictionRow<'a> {
 /// classifier with `labels`.
 fn predictions_table<'a>(labels: Vec<String>) -> Table<[PredictionRow<'a>]> {
     let t = Table::<[PredictionRow<'a>]>::new()
+        .add_str(channel_set_field(), |r| r.channel_set)
         .add_i64(plain_field("fold", DataType::Int64, "test fold of the window's run"), |r| r.fold as i64)
         .add_str(plain_field("window_id", DataType::Utf8, "window id, as in `windows`"), |r| &r.window.window_id)
         .add_str(plain_field("run_id", DataType::Utf8, "simulation run the window was cut from"), |r| &r.window.run_id)
@@ -152,6 +188,7 @@ pub fn predictions_schema() -> SchemaRef {
 
 /// The outcome of one test window.
 struct Prediction {
+    channel_set: Arc<str>,
     fold: usize,
     /// Index into the level's fold list of windows.
     window: usize,
@@ -174,8 +211,11 @@ fn evaluate_level(
     labels: &[String],
     models: &BTreeMap<(String, String), Vec<ModelRecord>>,
     model_level: &str,
+    set: &EvaluatedSet,
 ) -> Result<(Vec<ConfusionMatrix>, Vec<Prediction>), StageError> {
     let d = windows.channels.len();
+    let set_d = set.channels.len();
+    let set_name: Arc<str> = Arc::from(set.name.as_str());
     let lw = &windows.levels[level];
     let mut out = Vec::new();
     let mut predictions = Vec::new();
@@ -183,22 +223,25 @@ fn evaluate_level(
         let mut cm = ConfusionMatrix::new(labels.to_vec())?;
         let ws = lw.folds.get(&f).map(Vec::as_slice).unwrap_or(&[]);
         if !ws.is_empty() {
-            let ms = models.get(&(model_level.to_string(), f.to_string())).ok_or_else(|| {
-                StageError::data(
-                    "models",
-                    None,
-                    None,
-                    format!("no models for noise={model_level} fold={f}; rerun train"),
-                )
-            })?;
-            if let Some(m) = ms.iter().find(|m| m.channels != windows.channels) {
+            let all = models.get(&(model_level.to_string(), f.to_string())).map(Vec::as_slice).unwrap_or(&[]);
+            let ms = by_channel_set(all).into_iter().find(|(name, _)| *name == set.name).map(|(_, m)| m).ok_or_else(
+                || {
+                    StageError::data(
+                        "models",
+                        None,
+                        None,
+                        format!("no models for noise={model_level} fold={f} channel_set={}; rerun train", set.name),
+                    )
+                },
+            )?;
+            if let Some(m) = ms.iter().find(|m| m.channels != set.channels) {
                 return Err(StageError::data(
                     "models",
                     Some("channels"),
                     None,
                     format!(
-                        "noise={model_level} fold={f} label={}: channels {:?} differ from windows {:?}",
-                        m.label, m.channels, windows.channels
+                        "noise={model_level} fold={f} channel_set={} label={}: channels {:?} differ from {:?}",
+                        set.name, m.label, m.channels, set.channels
                     ),
                 ));
             }
@@ -206,12 +249,21 @@ fn evaluate_level(
             let model_labels = Arc::new(clf.labels().to_vec());
             let preds: Vec<Classification> = ws
                 .par_iter()
-                .map(|w| -> Result<Classification, StageError> { Ok(clf.classify(&Sequence::new(&w.frames, d)?)?) })
+                .map(|w| -> Result<Classification, StageError> {
+                    let frames = select_frames(&w.frames, d, &set.positions);
+                    Ok(clf.classify(&Sequence::new(&frames, set_d)?)?)
+                })
                 .collect::<Result<_, _>>()?;
             for (i, (w, c)) in ws.iter().zip(preds).enumerate() {
                 let predicted = c.label.map_or(crate::evaluate::UNKNOWN, |i| clf.labels()[i].as_str());
                 cm.add(&w.label, predicted)?;
-                predictions.push(Prediction { fold: f, window: i, classification: c, labels: model_labels.clone() });
+                predictions.push(Prediction {
+                    channel_set: set_name.clone(),
+                    fold: f,
+                    window: i,
+                    classification: c,
+                    labels: model_labels.clone(),
+                });
             }
         }
         out.push(cm);
@@ -224,6 +276,7 @@ fn predictions_batch(level: &LevelWindows, ps: &[Prediction]) -> Result<RecordBa
     let rows: Vec<PredictionRow> = ps
         .iter()
         .map(|p| PredictionRow {
+            channel_set: &p.channel_set,
             fold: p.fold,
             window: &level.folds[&p.fold][p.window],
             classification: &p.classification,
@@ -278,6 +331,86 @@ fn operating_point_baseline(
     Ok(operating_point_cv(&points, &truth, &fold, windows.k(), labels)?)
 }
 
+/// Classifies the test runs of a shifted-envelope fold (`fold`, at level `noise`) with that
+/// fold's models of `set`, each window re-expressed in the fold's scaler.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_shift(
+    windows: &WindowsTable,
+    noise: &str,
+    fold: &str,
+    test_runs: &[String],
+    labels: &[String],
+    models: &BTreeMap<(String, String), Vec<ModelRecord>>,
+    scalers: &BTreeMap<String, StandardScaler>,
+    set: &EvaluatedSet,
+) -> Result<ConfusionMatrix, StageError> {
+    let missing = |what: &str| {
+        StageError::data(what, None, None, format!("no fold `{fold}` at noise={noise}; rerun features and train"))
+    };
+    let level = windows.levels.get(noise).ok_or_else(|| missing("windows"))?;
+    let to = scalers.get(fold).ok_or_else(|| missing("scalers"))?;
+    let all = models.get(&(noise.to_string(), fold.to_string())).ok_or_else(|| missing("models"))?;
+    let ms = by_channel_set(all)
+        .into_iter()
+        .find(|(n, _)| *n == set.name)
+        .map(|(_, m)| m)
+        .ok_or_else(|| missing("models"))?;
+    let clf = classifier(ms)?;
+    let (d, set_d) = (windows.channels.len(), set.channels.len());
+    let mut cm = ConfusionMatrix::new(labels.to_vec())?;
+    for (f, ws) in &level.folds {
+        let from = scalers.get(&f.to_string()).ok_or_else(|| missing("scalers"))?;
+        let map = Rescale::new(from, to, &windows.channels)?;
+        let test: Vec<&WindowRecord> = ws.iter().filter(|w| test_runs.binary_search(&w.run_id).is_ok()).collect();
+        let preds: Vec<Classification> = test
+            .par_iter()
+            .map(|w| -> Result<Classification, StageError> {
+                let frames = select_frames(&map.apply(&w.frames), d, &set.positions);
+                Ok(clf.classify(&Sequence::new(&frames, set_d)?)?)
+            })
+            .collect::<Result<_, _>>()?;
+        for (w, c) in test.iter().zip(preds) {
+            cm.add(&w.label, c.label.map_or(crate::evaluate::UNKNOWN, |i| clf.labels()[i].as_str()))?;
+        }
+    }
+    Ok(cm)
+}
+
+/// A trained channel set as evaluated: name, channels and their positions in a window's frames.
+struct EvaluatedSet {
+    name: String,
+    channels: Vec<String>,
+    positions: Vec<usize>,
+}
+
+/// The channel sets of the models, in stored (declared) order, with their frame positions.
+fn evaluated_sets(
+    models: &BTreeMap<(String, String), Vec<ModelRecord>>,
+    channels: &[String],
+) -> Result<Vec<EvaluatedSet>, StageError> {
+    let first = models.values().next().ok_or_else(|| StageError::data("models", None, None, "no models; run train"))?;
+    by_channel_set(first)
+        .into_iter()
+        .map(|(name, ms)| {
+            let set = &ms[0].channels;
+            let positions = set
+                .iter()
+                .map(|c| channels.iter().position(|w| w == c))
+                .collect::<Option<Vec<usize>>>()
+                .filter(|p| p.windows(2).all(|w| w[0] < w[1]))
+                .ok_or_else(|| {
+                    StageError::data(
+                        "models",
+                        Some("channels"),
+                        None,
+                        format!("channel set `{name}`: {set:?} are not window channels {channels:?} in window order"),
+                    )
+                })?;
+            Ok(EvaluatedSet { name: name.to_string(), channels: set.clone(), positions })
+        })
+        .collect()
+}
+
 fn fold_name(fold: Option<usize>) -> String {
     fold.map_or(FOLD_POOLED.to_string(), |f| f.to_string())
 }
@@ -291,6 +424,8 @@ impl Stage for EvaluateStage {
             StageInput::Dataset("windows".into()),
             StageInput::Dataset("models".into()),
             StageInput::Dataset("runs".into()),
+            StageInput::Dataset("scalers".into()),
+            StageInput::Dataset("envelope_folds".into()),
         ];
         if let Some(b) = &self.config.baseline {
             v.push(StageInput::File(b.clone()));
@@ -306,6 +441,7 @@ impl Stage for EvaluateStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let windows = read_windows(&ctx.open("windows")?)?;
         let models = read_models(&ctx.open("models")?)?;
+        let sets = evaluated_sets(&models, &windows.channels)?;
         let mut labels: Vec<String> = windows
             .levels
             .values()
@@ -315,41 +451,57 @@ impl Stage for EvaluateStage {
             .collect();
         labels.sort_by_key(|l| label_key(l));
         let clean = NoiseSpec::None.level_name();
-        let mut reports: Vec<(String, bool, CrossValReport)> = Vec::new();
-        let mut predictions: Vec<Vec<Prediction>> = Vec::new();
-        for level in windows.level_order() {
-            let fault = windows.levels[&level].fault;
-            let model_level = if fault { clean.as_str() } else { level.as_str() };
-            let (folds, ps) = evaluate_level(&windows, &level, &labels, &models, model_level)?;
-            reports.push((level, fault, CrossValReport::from_folds(folds)?));
-            predictions.push(ps);
+        // Per channel set (declared order): one report per level, and the windows' outcomes.
+        let mut per_set: Vec<SetReports> = Vec::new();
+        for set in &sets {
+            let mut reports: Vec<(String, bool, CrossValReport)> = Vec::new();
+            let mut predictions: Vec<Vec<Prediction>> = Vec::new();
+            for level in windows.level_order() {
+                let fault = windows.levels[&level].fault;
+                let model_level = if fault { clean.as_str() } else { level.as_str() };
+                let (folds, ps) = evaluate_level(&windows, &level, &labels, &models, model_level, set)?;
+                reports.push((level, fault, CrossValReport::from_folds(folds)?));
+                predictions.push(ps);
+            }
+            let levels = level_metrics(&reports, &clean)?;
+            per_set.push(SetReports { reports, predictions, levels });
         }
-        let fault_pooled: Vec<&ConfusionMatrix> = reports.iter().filter(|r| r.1).map(|r| r.2.pooled()).collect();
-        let all_faults = if fault_pooled.is_empty() { None } else { Some(ConfusionMatrix::sum(fault_pooled)?) };
-        let levels: Vec<NoiseLevelMetrics> = reports
-            .iter()
-            .map(|(level, fault, r)| {
-                let faults = if *fault {
-                    Some(r.pooled())
-                } else if *level == clean {
-                    all_faults.as_ref()
-                } else {
-                    None
-                };
-                NoiseLevelMetrics::from_confusion(level.clone(), r.pooled(), faults)
-            })
-            .collect();
-        let mut summary = MetricsSummary::new(levels)?;
+        // Shifted-envelope folds, every set: (set, fold, noise, matrix) in fold-key order.
+        let shifts = envelope_splits(&read_envelope_folds(&ctx.open("envelope_folds")?)?);
+        let scalers = if shifts.is_empty() { BTreeMap::new() } else { read_scalers(&ctx.open("scalers")?)? };
+        let mut shifted: Vec<(usize, String, String, ConfusionMatrix)> = Vec::new();
+        for (i, set) in sets.iter().enumerate() {
+            for ((fold, noise), (_, test_runs)) in &shifts {
+                let cm = evaluate_shift(&windows, noise, fold, test_runs, &labels, &models, &scalers, set)?;
+                shifted.push((i, fold.clone(), noise.clone(), cm));
+            }
+        }
+        let primary = &per_set[0];
+        let mut summary = MetricsSummary::new(primary.levels.clone())?;
+        summary.envelope_shift = shift_metrics(&read_envelope_folds(&ctx.open("envelope_folds")?)?, &shifted);
+        if sets.len() > 1 {
+            summary.channel_sets = sets
+                .iter()
+                .zip(&per_set)
+                .map(|(set, r)| ChannelSetMetrics {
+                    name: set.name.clone(),
+                    channels: set.channels.clone(),
+                    levels: r.levels.clone(),
+                })
+                .collect();
+        }
         let baseline = operating_point_baseline(&windows, &read_setpoints(ctx)?, &labels)?;
         summary.operating_point_baseline =
             Some(NoiseLevelMetrics::from_confusion(OPERATING_POINT_BASELINE, baseline.pooled(), None));
-        for l in &summary.levels {
-            tracing::info!(noise = %l.noise_level, macro_f1 = l.macro_f1, accuracy = l.accuracy, unknown_rate = l.unknown_rate, "evaluated");
+        for (set, r) in sets.iter().zip(&per_set) {
+            for l in &r.levels {
+                tracing::info!(channel_set = %set.name, noise = %l.noise_level, macro_f1 = l.macro_f1, accuracy = l.accuracy, unknown_rate = l.unknown_rate, "evaluated");
+            }
         }
         let json = serde_json::to_string_pretty(&summary)?;
         write_atomic(&ctx.out().join("metrics.json"), format!("{json}\n").as_bytes())?;
         if self.config.figures {
-            for (level, _, r) in &reports {
+            for (level, _, r) in &primary.reports {
                 let params = HeatmapParams {
                     title: format!("Confusion matrix, noise {level}, summed over {} folds", r.folds().len()),
                     ..HeatmapParams::default()
@@ -382,28 +534,109 @@ impl Stage for EvaluateStage {
         let mut cw = ctx.writer("confusion", confusion.schema(), &["noise"])?;
         let mut mw = ctx.writer("metrics", metrics.schema(), &["noise"])?;
         let mut pw = ctx.writer("predictions", predictions_schema(), &["noise"])?;
-        for ((level, _, _), preds) in reports.iter().zip(&predictions) {
-            for fold in preds.chunk_by(|a, b| a.fold == b.fold) {
-                pw.write(&[level], &predictions_batch(&windows.levels[level], fold)?)?;
+        // Partitions are by level; within one, rows by channel set in declared order.
+        for (i, level) in windows.level_order().iter().enumerate() {
+            for r in &per_set {
+                for fold in r.predictions[i].chunk_by(|a, b| a.fold == b.fold) {
+                    pw.write(&[level], &predictions_batch(&windows.levels[level], fold)?)?;
+                }
             }
         }
         let baseline_report = (OPERATING_POINT_BASELINE.to_string(), false, baseline);
-        for (level, _, r) in reports.iter().chain([&baseline_report]) {
-            cw.write(&[level], &confusion.batch(&r.confusion_rows())?)?;
+        let mut entries: Vec<(&str, &(String, bool, CrossValReport))> = Vec::new();
+        for i in 0..primary.reports.len() {
+            entries.extend(sets.iter().zip(&per_set).map(|(set, r)| (set.name.as_str(), &r.reports[i])));
+        }
+        entries.push((BASELINE_CHANNEL_SET, &baseline_report));
+        for (set, (level, _, r)) in entries {
+            let rows: Vec<SetRow<ConfusionRow>> =
+                r.confusion_rows().into_iter().map(|row| SetRow { channel_set: set, fold: None, row }).collect();
+            cw.write(&[level], &confusion.batch(&rows)?)?;
             let mats: Vec<(Option<usize>, &ConfusionMatrix)> =
                 r.folds().iter().enumerate().map(|(i, m)| (Some(i), m)).chain([(None, r.pooled())]).collect();
-            let rows: Vec<MetricsTableRow> = mats
+            let rows: Vec<SetRow<MetricsTableRow>> = mats
                 .into_iter()
                 .flat_map(|(fold, m)| {
                     let macro_f1 = m.macro_f1();
-                    metrics_rows(m, fold).into_iter().map(move |row| MetricsTableRow { row, macro_f1 })
+                    metrics_rows(m, fold).into_iter().map(move |row| SetRow {
+                        channel_set: set,
+                        fold: None,
+                        row: MetricsTableRow { row, macro_f1 },
+                    })
                 })
                 .collect();
             mw.write(&[level], &metrics.batch(&rows)?)?;
+        }
+        for (set, fold, noise, cm) in &shifted {
+            let set = sets[*set].name.as_str();
+            let rows: Vec<SetRow<ConfusionRow>> =
+                cm.to_rows(None).into_iter().map(|row| SetRow { channel_set: set, fold: Some(fold), row }).collect();
+            cw.write(&[noise], &confusion.batch(&rows)?)?;
+            let macro_f1 = cm.macro_f1();
+            let rows: Vec<SetRow<MetricsTableRow>> = metrics_rows(cm, None)
+                .into_iter()
+                .map(|row| SetRow { channel_set: set, fold: Some(fold), row: MetricsTableRow { row, macro_f1 } })
+                .collect();
+            mw.write(&[noise], &metrics.batch(&rows)?)?;
         }
         ctx.commit(cw)?;
         ctx.commit(mw)?;
         ctx.commit(pw)?;
         Ok(())
     }
+}
+
+/// The first channel set's shifted-envelope results for `metrics.json`, fold by fold.
+fn shift_metrics(rows: &[EnvelopeFoldRow], shifted: &[(usize, String, String, ConfusionMatrix)]) -> Vec<ShiftMetrics> {
+    let mut out: Vec<ShiftMetrics> = Vec::new();
+    for (_, fold, noise, cm) in shifted.iter().filter(|s| s.0 == 0) {
+        let level = NoiseLevelMetrics::from_confusion(noise.clone(), cm, None);
+        if let Some(m) = out.iter_mut().find(|m| m.fold == *fold) {
+            m.levels.push(level);
+            continue;
+        }
+        let axis = rows.iter().find(|r| r.fold == *fold).map(|r| r.axis.clone()).unwrap_or_default();
+        let trained_on = if fold.ends_with("_up") { "low" } else { "high" };
+        out.push(ShiftMetrics {
+            fold: fold.clone(),
+            axis,
+            trained_on: trained_on.into(),
+            tested_on: if trained_on == "low" { "high" } else { "low" }.into(),
+            levels: vec![level],
+        });
+    }
+    out
+}
+
+/// `channel_set` of the operating-point baseline's rows: it sees the run setpoints only.
+const BASELINE_CHANNEL_SET: &str = "setpoints";
+
+/// One channel set's evaluation: per level (in level order) its report, window outcomes and
+/// headline metrics.
+struct SetReports {
+    reports: Vec<(String, bool, CrossValReport)>,
+    predictions: Vec<Vec<Prediction>>,
+    levels: Vec<NoiseLevelMetrics>,
+}
+
+/// Headline metrics per level; the clean level carries the accuracy under all sensor faults.
+fn level_metrics(
+    reports: &[(String, bool, CrossValReport)],
+    clean: &str,
+) -> Result<Vec<NoiseLevelMetrics>, StageError> {
+    let fault_pooled: Vec<&ConfusionMatrix> = reports.iter().filter(|r| r.1).map(|r| r.2.pooled()).collect();
+    let all_faults = if fault_pooled.is_empty() { None } else { Some(ConfusionMatrix::sum(fault_pooled)?) };
+    Ok(reports
+        .iter()
+        .map(|(level, fault, r)| {
+            let faults = if *fault {
+                Some(r.pooled())
+            } else if level == clean {
+                all_faults.as_ref()
+            } else {
+                None
+            };
+            NoiseLevelMetrics::from_confusion(level.clone(), r.pooled(), faults)
+        })
+        .collect())
 }

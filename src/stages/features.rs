@@ -10,13 +10,14 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 
-use super::io::ml::{FOLD_ALL, label_key};
+use super::io::ml::{EnvelopeFoldRow, FOLD_ALL, envelope_folds_table, label_key};
 use super::io::{Table, col_f64, col_str, list_f64, list_f64_type, partition_value};
 use crate::dataset::read_file;
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::features::{
-    DerivedChannel, FeatureError, FoldParams, LevelMode, NoiseScale, NoiseSpec, STANDARD_CHANNELS, ScalerRow,
-    StandardScaler, ValidNoiseSpec, Window, WindowParams, WindowSpec, WindowValidParams,
+    DerivedChannel, EnvelopeAxis, EnvelopeShift, FeatureError, FoldParams, LevelMode, NoiseScale, NoiseSpec,
+    STANDARD_CHANNELS, ScalerRow, StandardScaler, ValidNoiseSpec, Window, WindowParams, WindowSpec, WindowValidParams,
+    split_at_label_medians,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -60,6 +61,11 @@ pub struct FeaturesConfig {
     /// rate must be an integer multiple of it. Default: keep the recorded rate.
     #[serde(default)]
     pub sample_rate_hz: Option<f64>,
+    /// Shifted-envelope folds (default none): along each axis, each label's runs are split at the
+    /// label's median setpoint (read from `runs`), and the models of `shift_<axis>_up` are trained
+    /// on the low side and tested on the high side (`down` the reverse). See [`EnvelopeShift`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub envelope_shift: Option<EnvelopeShift>,
 }
 
 fn default_length_s() -> f64 {
@@ -178,6 +184,23 @@ impl FeaturesStage {
                 &["faults"],
                 "faults are tested on models trained on clean windows; add { kind = \"none\" } to `noise`",
             ));
+        }
+        if let Some(shift) = &config.envelope_shift {
+            if shift.axes.is_empty() {
+                return Err(spec.problem(&["envelope_shift", "axes"], "list at least one axis: \"rpm\" or \"wob\""));
+            }
+            let trained: Vec<String> = config.noise.iter().map(NoiseSpec::level_name).collect();
+            for (i, a) in shift.axes.iter().enumerate() {
+                if shift.axes[..i].contains(a) {
+                    return Err(spec.problem(&["envelope_shift", "axes"], format!("axis `{a}` is listed twice")));
+                }
+            }
+            if let Some(n) = shift.noise.iter().find(|n| !trained.contains(n)) {
+                return Err(spec.problem(
+                    &["envelope_shift", "noise"],
+                    format!("`{n}` is not one of the noise levels {trained:?}"),
+                ));
+            }
         }
         let seed = config.seed.unwrap_or(spec.meta.seed);
         config.seed = Some(seed);
@@ -378,10 +401,14 @@ impl Stage for FeaturesStage {
         "features"
     }
     fn inputs(&self) -> Vec<StageInput> {
-        vec![StageInput::Dataset("surface".into())]
+        let mut v = vec![StageInput::Dataset("surface".into())];
+        if self.config.envelope_shift.is_some() {
+            v.push(StageInput::Dataset("runs".into()));
+        }
+        v
     }
     fn outputs(&self) -> Vec<String> {
-        vec!["windows".into(), "scalers".into()]
+        vec!["windows".into(), "scalers".into(), "envelope_folds".into()]
     }
     fn config(&self) -> serde_json::Value {
         serde_json::to_value(&self.config).expect("config serialises")
@@ -453,6 +480,16 @@ impl Stage for FeaturesStage {
             scalers.push((f.to_string(), StandardScaler::fit(&channels, train)?));
         }
         scalers.push((FOLD_ALL.to_string(), StandardScaler::fit(&channels, clean.iter())?));
+        // Shifted-envelope folds: each one's scaler on the clean windows of its training runs.
+        let envelope = self.envelope_folds(ctx, &cuts)?;
+        let mut shift_keys: Vec<&str> = envelope.iter().map(|r| r.fold.as_str()).collect();
+        shift_keys.dedup();
+        for key in shift_keys {
+            let train: std::collections::BTreeSet<&str> =
+                envelope.iter().filter(|r| r.fold == key && r.train).map(|r| r.run_id.as_str()).collect();
+            let windows = (0..cuts.len()).filter(|&i| train.contains(cuts[i].run_id.as_str())).map(|i| &clean[i]);
+            scalers.push((key.to_string(), StandardScaler::fit(&channels, windows)?));
+        }
         drop(clean);
         scalers.sort_by(|a, b| a.0.cmp(&b.0));
         let table = scalers_table();
@@ -509,11 +546,76 @@ impl Stage for FeaturesStage {
         bar.finish_and_clear();
         w.set_window_spec(Some(spec));
         ctx.commit(w)?;
+
+        let table = envelope_folds_table();
+        let mut w = ctx.writer("envelope_folds", table.schema(), &[])?;
+        w.write(&[], &table.batch(&envelope)?)?;
+        ctx.commit(w)?;
         Ok(())
     }
 }
 
 impl FeaturesStage {
+    /// The rows of `envelope_folds`: for every shifted fold and noise level it runs at, each run's
+    /// role, from the label medians of the runs' setpoints. Empty without `envelope_shift`.
+    fn envelope_folds(&self, ctx: &StageContext, cuts: &[Cut]) -> Result<Vec<EnvelopeFoldRow>, StageError> {
+        let Some(shift) = &self.config.envelope_shift else { return Ok(Vec::new()) };
+        let mut setpoints: BTreeMap<String, (f64, f64)> = BTreeMap::new();
+        for f in &ctx.open("runs")?.files {
+            let what = format!("runs {}", f.rel_path);
+            for b in read_file(f)? {
+                let (ids, rpm, wob) =
+                    (col_str(&b, "run_id", &what)?, col_f64(&b, "rpm_setpoint", &what)?, col_f64(&b, "wob_n", &what)?);
+                for i in 0..b.num_rows() {
+                    setpoints.insert(ids.value(i).to_string(), (rpm.value(i), wob.value(i)));
+                }
+            }
+        }
+        // One entry per run with windows, in run order.
+        let mut runs: Vec<(String, String)> = cuts.iter().map(|c| (c.run_id.clone(), c.label.clone())).collect();
+        runs.sort();
+        runs.dedup();
+        let mut point = Vec::with_capacity(runs.len());
+        for (run, _) in &runs {
+            point.push(*setpoints.get(run).ok_or_else(|| {
+                StageError::data("runs", Some("run_id"), None, format!("no row for run `{run}` of `surface`"))
+            })?);
+        }
+        let noise: Vec<String> = if shift.noise.is_empty() {
+            self.config.noise.iter().map(NoiseSpec::level_name).collect()
+        } else {
+            shift.noise.clone()
+        };
+        let mut rows = Vec::new();
+        for fold in shift.folds() {
+            let along: Vec<(String, String, f64)> = runs
+                .iter()
+                .zip(&point)
+                .map(|((run, label), p)| {
+                    (run.clone(), label.clone(), if fold.axis == EnvelopeAxis::Rpm { p.0 } else { p.1 })
+                })
+                .collect();
+            let sides = split_at_label_medians(fold.axis, &along)
+                .map_err(|e| StageError::setting("stages.features.envelope_shift", e))?;
+            for level in &noise {
+                for (side, p) in sides.iter().zip(&point) {
+                    rows.push(EnvelopeFoldRow {
+                        fold: fold.key(),
+                        axis: fold.axis.as_str().to_string(),
+                        noise: level.clone(),
+                        run_id: side.run_id.clone(),
+                        label: side.label.clone(),
+                        train: fold.trains_on(side.high),
+                        rpm_setpoint: p.0,
+                        wob_n: p.1,
+                        median: side.median,
+                    });
+                }
+            }
+        }
+        Ok(rows)
+    }
+
     /// The window contract of this run: the configured `sample_rate_hz` (block-averaged), else
     /// the rate of the first run with samples. Every run must give windows of one length.
     fn window_spec(&self, runs: &[(&String, &Run)], cut_at: &[Option<CutAt>]) -> Result<WindowSpec, StageError> {

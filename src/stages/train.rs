@@ -1,17 +1,22 @@
 //! `train` stage: `windows`, `scalers` → `models`, `training_curves`.
 //!
-//! For every clean-or-noisy level × fold (0..k and `all`) × label, fits one GMM-HMM on that
-//! label's training windows (all folds but the test fold, re-expressed in the fold's scaler)
-//! and calibrates its `unknown` threshold. Fits run in parallel; rows are written sorted by
-//! (noise, fold, label). See docs/stages/ml.md.
+//! For every clean-or-noisy level × fold (0..k and `all`) × channel set × label, fits one GMM-HMM
+//! on the set's channels of that label's training windows (all folds but the test fold,
+//! re-expressed in the fold's scaler) and calibrates its `unknown` threshold. Fits run in
+//! parallel; rows are written sorted by (noise, fold, channel set in declared order, label).
+//! See docs/stages/ml.md.
 
 use arrow::datatypes::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::io::ml::{FOLD_ALL, Rescale, fold_key, label_key, read_scalers, read_windows};
+use super::io::ml::{
+    FOLD_ALL, Rescale, envelope_splits, fold_key, label_key, read_envelope_folds, read_scalers, read_window_spec,
+    read_windows,
+};
 use super::io::{Table, list_f64, list_f64_type, list_utf8, utf8_item};
 use crate::dataset::units::plain_field;
+use crate::features::{ChannelSet, WindowSpec, select_frames};
 use crate::hmm::{
     CovarianceType, FitReport, GmmHmm, GmmHmmParams, GmmHmmParts, GmmHmmValidParams, HmmError, RestartReport, Sequence,
     calibrate_threshold,
@@ -37,6 +42,11 @@ pub struct TrainConfig {
     /// Which scores calibrate the threshold (default `held_out`).
     #[serde(default)]
     pub unknown_calibration: UnknownCalibration,
+    /// Channel sets to train, one model per label and set (`[[stages.train.channel_sets]]`, each
+    /// `{ name, channels }` naming window channels). Default: one set `all` of every window
+    /// channel. `classify` uses, per recording, the richest set whose channels it has.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub channel_sets: Vec<ChannelSet>,
 }
 
 /// Scores the `unknown` threshold is calibrated on.
@@ -91,6 +101,14 @@ impl TrainStage {
                 format!("must be a quantile in [0, 1], got {}", config.unknown_quantile),
             ));
         }
+        for (i, set) in config.channel_sets.iter().enumerate() {
+            if set.name.is_empty() || config.channel_sets[..i].iter().any(|o| o.name == set.name) {
+                return Err(spec.problem(
+                    &["channel_sets"],
+                    format!("set names must be unique and non-empty; `{}` is not", set.name),
+                ));
+            }
+        }
         if !(config.unknown_margin.is_finite() && config.unknown_margin >= 0.0) {
             return Err(spec
                 .problem(&["unknown_margin"], format!("must be >= 0 nats per sample, got {}", config.unknown_margin)));
@@ -101,6 +119,7 @@ impl TrainStage {
 
 /// One `models` row: a trained label model with its fit report.
 struct ModelRow<'a> {
+    channel_set: &'a str,
     label: &'a str,
     channels: &'a [String],
     parts: GmmHmmParts,
@@ -121,6 +140,7 @@ fn models_table<'a>() -> Table<[ModelRow<'a>]> {
         move |rows: &[ModelRow<'a>]| list_f64(rows.iter().map(|r| f(&r.parts).as_slice()))
     };
     Table::<[ModelRow<'a>]>::new()
+        .add_str(plain_field("channel_set", DataType::Utf8, "channel set the model was trained on"), |r| r.channel_set)
         .add_str(plain_field("label", DataType::Utf8, "label the model was trained on"), |r| r.label)
         .add_i64(plain_field("n_states", DataType::Int64, "hidden states Q"), |r| r.parts.n_states as i64)
         .add_i64(plain_field("n_mix", DataType::Int64, "Gaussian components per state M"), |r| r.parts.n_mix as i64)
@@ -188,6 +208,7 @@ pub fn models_schema() -> SchemaRef {
 
 /// One `training_curves` row: the log-likelihood of one EM iteration of one restart.
 struct CurveRow<'a> {
+    channel_set: &'a str,
     label: &'a str,
     restart: usize,
     iteration: usize,
@@ -197,6 +218,7 @@ struct CurveRow<'a> {
 /// The `training_curves` columns.
 fn curves_table<'a>() -> Table<[CurveRow<'a>]> {
     Table::<[CurveRow<'a>]>::new()
+        .add_str(plain_field("channel_set", DataType::Utf8, "channel set of the model"), |r| r.channel_set)
         .add_str(plain_field("label", DataType::Utf8, "label of the model"), |r| r.label)
         .add_i64(plain_field("restart", DataType::Int64, "restart index"), |r| r.restart as i64)
         .add_i64(plain_field("iteration", DataType::Int64, "EM iteration (0-based)"), |r| r.iteration as i64)
@@ -217,6 +239,8 @@ type LabelWindows = (Vec<Vec<f64>>, Vec<String>);
 struct Task {
     noise: String,
     fold: String,
+    /// Index into the stage's channel sets.
+    set: usize,
     label: String,
     windows: Vec<Vec<f64>>,
     /// Run of each window (parallel to `windows`).
@@ -229,9 +253,15 @@ struct Trained {
     n_windows: usize,
 }
 
-fn fit_one(t: &Task, d: usize, params: &GmmHmmValidParams, cfg: &TrainConfig) -> Result<Trained, StageError> {
-    let ctx =
-        |e: HmmError| StageError::item(format!("training noise={} fold={} label={}", t.noise, t.fold, t.label), e);
+fn fit_one(t: &Task, sets: &[SetPlan], params: &GmmHmmValidParams, cfg: &TrainConfig) -> Result<Trained, StageError> {
+    let set = &sets[t.set];
+    let d = set.channels.len();
+    let ctx = |e: HmmError| {
+        StageError::item(
+            format!("training noise={} fold={} channel_set={} label={}", t.noise, t.fold, set.name, t.label),
+            e,
+        )
+    };
     let seqs = t.windows.iter().map(|w| Sequence::new(w, d)).collect::<Result<Vec<_>, _>>().map_err(ctx)?;
     let model = params.fit(&seqs).map_err(ctx)?;
     let score =
@@ -261,7 +291,11 @@ impl Stage for TrainStage {
         "train"
     }
     fn inputs(&self) -> Vec<StageInput> {
-        vec![StageInput::Dataset("windows".into()), StageInput::Dataset("scalers".into())]
+        vec![
+            StageInput::Dataset("windows".into()),
+            StageInput::Dataset("scalers".into()),
+            StageInput::Dataset("envelope_folds".into()),
+        ]
     }
     fn outputs(&self) -> Vec<String> {
         vec!["models".into(), "training_curves".into()]
@@ -272,7 +306,9 @@ impl Stage for TrainStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let windows = read_windows(&ctx.open("windows")?)?;
         let scalers = read_scalers(&ctx.open("scalers")?)?;
+        let spec = read_window_spec(&ctx.open("windows")?)?;
         let channels = windows.channels.clone();
+        let sets = self.set_plans(&channels, &spec)?;
         let d = channels.len();
         let k = windows.k();
         let mut fold_keys: Vec<String> = (0..k).map(|f| f.to_string()).collect();
@@ -303,7 +339,51 @@ impl Stage for TrainStage {
                     }
                 }
                 for ((_, label), (windows, runs)) in by_label {
-                    tasks.push(Task { noise: noise.clone(), fold: fold.clone(), label, windows, runs });
+                    for (i, set) in sets.iter().enumerate() {
+                        let windows = windows.iter().map(|w| select_frames(w, d, &set.positions)).collect();
+                        tasks.push(Task {
+                            noise: noise.clone(),
+                            fold: fold.clone(),
+                            set: i,
+                            label: label.clone(),
+                            windows,
+                            runs: runs.clone(),
+                        });
+                    }
+                }
+            }
+        }
+        // Shifted-envelope folds: the training side's runs at the fold's level, in the fold's scaler.
+        for ((fold, noise), (train_runs, _)) in envelope_splits(&read_envelope_folds(&ctx.open("envelope_folds")?)?) {
+            let level = windows.levels.get(&noise).ok_or_else(|| {
+                StageError::data("envelope_folds", Some("noise"), None, format!("no `{noise}` windows; rerun features"))
+            })?;
+            let to = scalers
+                .get(&fold)
+                .ok_or_else(|| StageError::data("scalers", None, None, format!("no fold `{fold}`; rerun features")))?;
+            let mut by_label: std::collections::BTreeMap<(usize, String), LabelWindows> = Default::default();
+            for (f, ws) in &level.folds {
+                let from = scalers
+                    .get(&f.to_string())
+                    .ok_or_else(|| StageError::data("scalers", None, None, format!("no fold `{f}`")))?;
+                let map = Rescale::new(from, to, &channels)?;
+                for w in ws.iter().filter(|w| train_runs.binary_search(&w.run_id).is_ok()) {
+                    let e = by_label.entry(label_key(&w.label)).or_default();
+                    e.0.push(map.apply(&w.frames));
+                    e.1.push(w.run_id.clone());
+                }
+            }
+            for ((_, label), (windows, runs)) in by_label {
+                for (i, set) in sets.iter().enumerate() {
+                    let windows = windows.iter().map(|w| select_frames(w, d, &set.positions)).collect();
+                    tasks.push(Task {
+                        noise: noise.clone(),
+                        fold: fold.clone(),
+                        set: i,
+                        label: label.clone(),
+                        windows,
+                        runs: runs.clone(),
+                    });
                 }
             }
         }
@@ -315,11 +395,20 @@ impl Stage for TrainStage {
                 "no clean or noisy training windows (only sensor faults?)",
             ));
         }
+        // Rows of a (noise, fold) partition: by channel set in declared order, then by label.
+        tasks.sort_by(|a, b| {
+            (&a.noise, fold_key(&a.fold), a.set, label_key(&a.label)).cmp(&(
+                &b.noise,
+                fold_key(&b.fold),
+                b.set,
+                label_key(&b.label),
+            ))
+        });
         let bar = crate::progress::bar(tasks.len() as u64, "train");
         let trained: Vec<Trained> = tasks
             .par_iter()
             .map(|t| {
-                let r = fit_one(t, d, &self.params, &self.config);
+                let r = fit_one(t, &sets, &self.params, &self.config);
                 bar.inc(1);
                 r
             })
@@ -339,8 +428,9 @@ impl Stage for TrainStage {
                 .iter()
                 .zip(rs)
                 .map(|(t, r)| ModelRow {
+                    channel_set: &sets[t.set].name,
                     label: &t.label,
-                    channels: &channels,
+                    channels: &sets[t.set].channels,
                     parts: r.model.to_parts(),
                     report: r.model.fit_report().cloned().unwrap_or_default(),
                     trained: r,
@@ -352,6 +442,7 @@ impl Stage for TrainStage {
                 .flat_map(|m| {
                     m.report.restarts.iter().flat_map(move |r| {
                         r.log_likelihoods.iter().enumerate().map(move |(iteration, v)| CurveRow {
+                            channel_set: m.channel_set,
                             label: m.label,
                             restart: r.restart,
                             iteration,
@@ -366,5 +457,32 @@ impl Stage for TrainStage {
         ctx.commit(mw)?;
         ctx.commit(cw)?;
         Ok(())
+    }
+}
+
+/// A channel set as trained: its name, channels (window order) and their positions in a frame.
+struct SetPlan {
+    name: String,
+    channels: Vec<String>,
+    positions: Vec<usize>,
+}
+
+impl TrainStage {
+    /// The configured channel sets checked against the window channels (default: one set of all).
+    fn set_plans(&self, channels: &[String], spec: &WindowSpec) -> Result<Vec<SetPlan>, StageError> {
+        let sets = if self.config.channel_sets.is_empty() {
+            vec![ChannelSet::all(channels)]
+        } else {
+            self.config.channel_sets.clone()
+        };
+        sets.into_iter()
+            .map(|set| {
+                let positions = set
+                    .positions(channels, spec.levels())
+                    .map_err(|e| StageError::setting("stages.train.channel_sets", e))?;
+                let channels = positions.iter().map(|&p| channels[p].clone()).collect();
+                Ok(SetPlan { name: set.name, channels, positions })
+            })
+            .collect()
     }
 }

@@ -20,7 +20,7 @@ use super::columns::{
 use super::table::Table;
 use crate::dataset::units::plain_field;
 use crate::dataset::{Dataset, read_file};
-use crate::features::{ScalerRow, StandardScaler, WindowSpec};
+use crate::features::{DEFAULT_CHANNEL_SET, ScalerRow, StandardScaler, WindowSpec};
 use crate::hmm::{Classification, CovarianceType, GmmHmm, GmmHmmParts};
 use crate::pipeline::StageError;
 use crate::scenario::Label;
@@ -331,6 +331,9 @@ impl Rescale {
 /// One trained label model read back from `models`.
 #[derive(Debug, Clone)]
 pub struct ModelRecord {
+    /// Channel set the model was trained on ([`DEFAULT_CHANNEL_SET`] for models written before
+    /// channel sets existed).
+    pub channel_set: String,
     /// Label the model was trained on.
     pub label: String,
     /// Feature channels, in frame order.
@@ -341,7 +344,8 @@ pub struct ModelRecord {
     pub unknown_threshold: f64,
 }
 
-/// Reads `models` into `(noise, fold)` → models in canonical label order.
+/// Reads `models` into `(noise, fold)` → models, grouped by channel set in stored (declared)
+/// order and in canonical label order within a set.
 pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelRecord>>, StageError> {
     let mut out: BTreeMap<(String, String), Vec<ModelRecord>> = BTreeMap::new();
     for f in &ds.files {
@@ -358,6 +362,7 @@ pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelR
                 .map(|c| col_list(&b, c, &what))
                 .collect::<Result<_, _>>()?;
             let thr = col_f64(&b, "unknown_threshold", &what)?;
+            let sets = b.column_by_name("channel_set").map(|_| col_str(&b, "channel_set", &what)).transpose()?;
             for i in 0..b.num_rows() {
                 let row = |j: usize, name: &str| list_row_f64(lists[j], i, &what, name);
                 let count = |v: i64, name: &str| {
@@ -392,6 +397,7 @@ pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelR
                 let model = GmmHmm::from_parts(parts)
                     .map_err(|e| StageError::item(format!("{what}: row {i} (label `{}`)", label.value(i)), e))?;
                 out.entry(key.clone()).or_default().push(ModelRecord {
+                    channel_set: sets.map_or(DEFAULT_CHANNEL_SET, |s| s.value(i)).to_string(),
                     label: label.value(i).to_string(),
                     channels,
                     model,
@@ -401,7 +407,149 @@ pub fn read_models(ds: &Dataset) -> Result<BTreeMap<(String, String), Vec<ModelR
         }
     }
     for v in out.values_mut() {
-        v.sort_by_key(|r| label_key(&r.label));
+        let mut order: Vec<String> = Vec::new();
+        for r in v.iter() {
+            if !order.contains(&r.channel_set) {
+                order.push(r.channel_set.clone());
+            }
+        }
+        v.sort_by_cached_key(|r| (order.iter().position(|s| *s == r.channel_set), label_key(&r.label)));
     }
     Ok(out)
+}
+
+/// Models of one `(noise, fold)` split into channel sets, in stored order: `(set name, models)`.
+pub fn by_channel_set(models: &[ModelRecord]) -> Vec<(&str, &[ModelRecord])> {
+    models.chunk_by(|a, b| a.channel_set == b.channel_set).map(|c| (c[0].channel_set.as_str(), c)).collect()
+}
+
+/// One row of `envelope_folds`: a run's role in one shifted-envelope fold at one noise level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvelopeFoldRow {
+    /// Fold key, `shift_<axis>_<up|down>` (a `scalers` and `models` fold).
+    pub fold: String,
+    /// `rpm` or `wob`.
+    pub axis: String,
+    /// Noise level the fold is trained and tested at.
+    pub noise: String,
+    /// The run.
+    pub run_id: String,
+    /// Its label.
+    pub label: String,
+    /// True: a training run of the fold; false: a test run.
+    pub train: bool,
+    /// The run's rotary-speed setpoint, rpm.
+    pub rpm_setpoint: f64,
+    /// The run's WOB setpoint, N.
+    pub wob_n: f64,
+    /// The label's median setpoint along `axis` (rpm for `rpm`, N for `wob`): the split.
+    pub median: f64,
+}
+
+/// The column table of `envelope_folds` (docs/stages/ml.md, "Shifted-envelope folds").
+pub fn envelope_folds_table() -> Table<[EnvelopeFoldRow]> {
+    Table::<[EnvelopeFoldRow]>::new()
+        .add_str(
+            plain_field("fold", DataType::Utf8, "shifted-envelope fold: shift_<axis>_up trains on the low side"),
+            |r| &r.fold,
+        )
+        .add_str(
+            plain_field("axis", DataType::Utf8, "setpoint split on: rpm (runs.rpm_setpoint) or wob (runs.wob_n)"),
+            |r| &r.axis,
+        )
+        .add_str(plain_field("noise", DataType::Utf8, "noise level the fold is trained and tested at"), |r| &r.noise)
+        .add_str(plain_field("run_id", DataType::Utf8, "simulation run"), |r| &r.run_id)
+        .add_str(plain_field("label", DataType::Utf8, "measured label of the run"), |r| &r.label)
+        .add_str(plain_field("role", DataType::Utf8, "`train` or `test`: the run's role in the fold"), |r| {
+            if r.train { "train" } else { "test" }
+        })
+        .add_f64(
+            crate::dataset::units::field(
+                "rpm_setpoint",
+                DataType::Float64,
+                false,
+                Some("rpm"),
+                "the run's top-drive setpoint",
+            ),
+            |r| r.rpm_setpoint,
+        )
+        .add_f64(crate::dataset::units::si_field("wob_n", DataType::Float64, "the run's WOB setpoint"), |r| r.wob_n)
+        .add_opt_f64(
+            crate::dataset::units::field(
+                "median_rpm",
+                DataType::Float64,
+                true,
+                Some("rpm"),
+                "the label's median rpm setpoint (the split) on rpm folds; null on wob folds",
+            ),
+            |r| (r.axis == "rpm").then_some(r.median),
+        )
+        .add_opt_f64(
+            crate::dataset::units::field(
+                "median_wob_n",
+                DataType::Float64,
+                true,
+                Some("N"),
+                "the label's median WOB setpoint (the split) on wob folds; null on rpm folds",
+            ),
+            |r| (r.axis == "wob").then_some(r.median),
+        )
+}
+
+/// Reads `envelope_folds`; an empty list if the pipeline declared no shifted folds.
+pub fn read_envelope_folds(ds: &Dataset) -> Result<Vec<EnvelopeFoldRow>, StageError> {
+    let mut out = Vec::new();
+    for f in &ds.files {
+        let what = format!("envelope_folds {}", f.rel_path);
+        for b in read_file(f)? {
+            let (fold, axis, noise) =
+                (col_str(&b, "fold", &what)?, col_str(&b, "axis", &what)?, col_str(&b, "noise", &what)?);
+            let (run, label, role) =
+                (col_str(&b, "run_id", &what)?, col_str(&b, "label", &what)?, col_str(&b, "role", &what)?);
+            let (rpm, wob) = (col_f64(&b, "rpm_setpoint", &what)?, col_f64(&b, "wob_n", &what)?);
+            let (mr, mw) = (col_f64(&b, "median_rpm", &what)?, col_f64(&b, "median_wob_n", &what)?);
+            for i in 0..b.num_rows() {
+                let train = match role.value(i) {
+                    "train" => true,
+                    "test" => false,
+                    other => {
+                        return Err(StageError::data(
+                            &what,
+                            Some("role"),
+                            Some(i),
+                            format!("`train` or `test`, got `{other}`"),
+                        ));
+                    }
+                };
+                let median = if axis.value(i) == "rpm" { mr.value(i) } else { mw.value(i) };
+                out.push(EnvelopeFoldRow {
+                    fold: fold.value(i).to_string(),
+                    axis: axis.value(i).to_string(),
+                    noise: noise.value(i).to_string(),
+                    run_id: run.value(i).to_string(),
+                    label: label.value(i).to_string(),
+                    train,
+                    rpm_setpoint: rpm.value(i),
+                    wob_n: wob.value(i),
+                    median,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The `(fold, noise)` pairs of `envelope_folds`, in fold-key order, each with its training
+/// runs and its test runs.
+pub fn envelope_splits(rows: &[EnvelopeFoldRow]) -> BTreeMap<(String, String), (Vec<String>, Vec<String>)> {
+    let mut out: BTreeMap<(String, String), (Vec<String>, Vec<String>)> = BTreeMap::new();
+    for r in rows {
+        let e = out.entry((r.fold.clone(), r.noise.clone())).or_default();
+        if r.train { e.0.push(r.run_id.clone()) } else { e.1.push(r.run_id.clone()) }
+    }
+    for (train, test) in out.values_mut() {
+        train.sort();
+        test.sort();
+    }
+    out
 }
