@@ -123,10 +123,11 @@ fn bad_configuration_names_the_key() {
     let e = pipeline(&text).err().unwrap().to_string();
     assert!(e.contains("locations") && e.contains("nowhere"), "{e}");
     // An out-of-range scenario parameter: the error names the scenario file key and the parameter.
+    // The first `rpm` line of the file is lab_normal's (its box starts at the gear motor's 60 rpm).
     let w = Workdir::new();
     let bad = std::fs::read_to_string(crate_path("datasets/scenarios/lab_rig.toml")).unwrap().replacen(
-        "rpm = { min = 90.0",
-        "rpm = { min = -90.0",
+        "rpm = { min = 60.0",
+        "rpm = { min = -60.0",
         1,
     );
     let path = w.write("bad.toml", &bad);
@@ -188,9 +189,15 @@ fn scenario_signatures_and_surface_separability() {
     let wi = by_scenario(&s, "whirl_index");
     let stick = by_scenario(&s, "sticking_fraction");
     eprintln!("ssi {ssi:?}\nwob_fluctuation {wf:?}\ncontact_rate {cr:?}\nwhirl_index {wi:?}\nsticking {stick:?}");
-    // Stick-slip: the bit stops periodically at high severity; SSI rises low → high (REFERENCE P9).
+    // Stick-slip: the bit stops periodically at high severity, and more than in any other scenario;
+    // SSI rises low → high (REFERENCE P9). How long it stays stuck is no threshold here: the stick
+    // phase shortens as the speed rises, and stick_slip_high is drawn over the whole 60-120 rpm
+    // envelope (docs/stages/simulate.md, "Operating envelope per label").
     assert!(ssi["stick_slip_low"] < ssi["stick_slip_medium"] && ssi["stick_slip_medium"] < ssi["stick_slip_high"]);
-    assert!(ssi["stick_slip_high"] >= 1.0 && stick["stick_slip_high"] > 0.05);
+    assert!(ssi["stick_slip_high"] >= 1.0 && stick["stick_slip_high"] > 0.0, "{ssi:?} {stick:?}");
+    for (label, s) in &stick {
+        assert!(label == "stick_slip_high" || *s < stick["stick_slip_high"], "{label} sticks more: {stick:?}");
+    }
     assert!(ssi["normal"] < 0.3);
     // Bit bounce: WOB fluctuation rises with the cam lift.
     assert!(wf["bit_bounce_low"] < wf["bit_bounce_medium"] && wf["bit_bounce_medium"] < wf["bit_bounce_high"]);
@@ -396,9 +403,12 @@ fn field_backward_whirl_without_mud_rolls_at_most_at_the_pure_rolling_rate() {
 /// (not even the run ids, which hash the configuration), and bands raised above the runs'
 /// stick-slip index relabel stick-slip runs. Expected values come from the thresholds' definition
 /// (scenario::LabelThresholds: an index below `low` is no stick-slip), not from a previous run.
+/// 3 s recorded: over the 60-120 rpm envelope the velocity-weakening instability takes seconds to
+/// grow from the settled rotation (docs/stages/simulate.md: after a 1 s warm-up, 39 of 96 runs had
+/// locked into stick-slip within 1 s, 87 of 96 within 3 s).
 #[test]
 fn label_thresholds_are_configurable_and_defaults_keep_run_ids() {
-    let base = "runs_per_scenario = 1\nduration_s = 1.0\nlabels = [\"stick_slip_high\"]";
+    let base = "runs_per_scenario = 1\nduration_s = 3.0\nlabels = [\"stick_slip_high\"]";
     let run_into = |extra: &str| {
         let w = Workdir::new();
         let out = w.path().join("out");
