@@ -16,4 +16,5 @@ mod report;
 mod scale;
 mod simulate;
 mod study;
+mod transfer;
 mod untrusted;

@@ -1,0 +1,154 @@
+//! Classification that transfers: models trained on the twin's lab scenario set classify a twin
+//! recording made outside the envelope they were trained on, through the same export → ingest
+//! → classify path as a real recording.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use arrow::array::{AsArray, RecordBatch};
+use drilltwin::dataset::Dataset;
+use drilltwin::pipeline::{self, RunOptions, StageRegistry, TomlSource, ValidPipeline};
+
+use crate::util::Workdir;
+
+fn crate_path(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p).display().to_string()
+}
+
+fn run(out: &Path, name: &str, text: &str) {
+    let p = ValidPipeline::from_source(TomlSource { file: name.into(), text: text.into() }, &StageRegistry::builtin())
+        .unwrap_or_else(|e| panic!("{e}"));
+    pipeline::run(&p, &RunOptions::new(out)).unwrap_or_else(|e| panic!("{e:#}"));
+}
+
+fn table(root: &Path, name: &str) -> RecordBatch {
+    Dataset::open(&root.join(name)).unwrap().read_table().unwrap()
+}
+
+/// The `[[scenario]]` block named `name` of the built-in lab scenario set.
+fn lab_scenario(name: &str) -> String {
+    let text = std::fs::read_to_string(crate_path("datasets/scenarios/lab_rig.toml")).unwrap();
+    let block = text
+        .split("[[scenario]]")
+        .find(|b| b.contains(&format!("name = \"{name}\"")))
+        .unwrap_or_else(|| panic!("no scenario {name}"));
+    format!("[[scenario]]{block}")
+}
+
+/// Surface sensor noise, features and a short EM shared by both pipelines (the nightly's
+/// feature settings: 100 Hz, level-free windows, the three derived channels).
+const SIMULATE_NOISE: &str = r#"
+[stages.simulate.sensor_noise]
+motor_current = { gaussian = { std = 0.20 } }
+axial_accel = { gaussian = { std = 0.50 } }
+rotary_speed = { gaussian = { std = 0.50 } }
+hook_load = { gaussian = { std = 20.0 } }
+surface_torque = { gaussian = { std = 0.20 } }
+"#;
+
+#[test]
+fn stick_slip_high_20_percent_below_the_trained_speeds_is_classified_stick_slip_high() {
+    // Train on the lab set's normal and stick-slip scenarios as shipped: stick_slip_high is drawn
+    // over 60–120 rpm. Then simulate stick_slip_high at 48 rpm (20 % below the lowest trained
+    // speed), export it as MCAP, ingest it and classify it with those models.
+    let wd = Workdir::new();
+    let train = wd.join("train");
+    let labels = r#"["normal", "stick_slip_low", "stick_slip_medium", "stick_slip_high"]"#;
+    let train_text = format!(
+        r#"[pipeline]
+name = "transfer_train"
+seed = 5
+[stages.simulate]
+string = "{string}"
+scenarios = "{scenarios}"
+labels = {labels}
+runs_per_scenario = 6
+warmup_s = 2.0
+duration_s = 10.0
+sample_rate_hz = 1000.0
+{SIMULATE_NOISE}
+[stages.features]
+sample_rate_hz = 100.0
+derived = [
+  {{ kind = "rotary_speed_derivative" }},
+  {{ kind = "axial_accel_rms", window_s = 0.2 }},
+  {{ kind = "axial_accel_low_band_rms", window_s = 0.2 }},
+]
+k = 3
+allow_sparse_labels = true
+noise = [{{ kind = "none" }}]
+[stages.train]
+[stages.train.model]
+covariance_floor = {{ kind = "relative", factor = 0.1 }}
+n_states = 4
+n_mix = 1
+max_iter = 15
+n_restarts = 1
+"#,
+        string = crate_path("datasets/strings/lab_rig.toml"),
+        scenarios = crate_path("datasets/scenarios/lab_rig.toml"),
+    );
+    run(&train, "train.toml", &train_text);
+    // The trained envelope of stick_slip_high, from the runs themselves.
+    let runs = table(&train, "runs");
+    let (label, rpm) = (
+        runs.column_by_name("label").unwrap().as_string::<i32>(),
+        runs.column_by_name("rpm_setpoint").unwrap().as_primitive::<arrow::datatypes::Float64Type>(),
+    );
+    let trained_min = (0..runs.num_rows())
+        .filter(|&i| label.value(i) == "stick_slip_high")
+        .map(|i| rpm.value(i))
+        .fold(f64::INFINITY, f64::min);
+    assert!(trained_min >= 60.0, "stick_slip_high trained from {trained_min} rpm");
+
+    let scenario = lab_scenario("lab_stick_slip_high")
+        .replace("name = \"lab_stick_slip_high\"", "name = \"lab_stick_slip_high_48rpm\"")
+        .replace("rpm = { min = 60.0, max = 120.0 }", "rpm = { min = 48.0, max = 48.0 }");
+    assert!(scenario.contains("min = 48.0"), "the shipped box changed: {scenario}");
+    wd.write("outside.toml", &scenario);
+    let rec = wd.join("rec");
+    let rec_text = format!(
+        r#"[pipeline]
+name = "transfer_recordings"
+seed = 99
+[stages.simulate]
+string = "{string}"
+scenarios = "{scenarios}"
+runs_per_scenario = 2
+warmup_s = 2.0
+duration_s = 20.0
+sample_rate_hz = 1000.0
+{SIMULATE_NOISE}
+[stages.export_mcap]
+trip = "OUTSIDE"
+[stages.ingest]
+recordings = {{ dataset = "exported_recordings" }}
+mapping = "{mapping}"
+[stages.classify]
+models_from = "{train}"
+"#,
+        string = crate_path("datasets/strings/lab_rig.toml"),
+        scenarios = wd.join("outside.toml").display(),
+        mapping = crate_path("datasets/mappings/drilltwin_export.toml"),
+        train = train.display(),
+    );
+    run(&rec, "rec.toml", &rec_text);
+    // Precondition: the twin's downhole truth of both runs is stick_slip_high at 48 rpm.
+    let runs = table(&rec, "runs");
+    let truth = runs.column_by_name("label").unwrap().as_string::<i32>();
+    assert!((0..runs.num_rows()).all(|i| truth.value(i) == "stick_slip_high"), "{truth:?}");
+    let cls = table(&rec, "recording_classification");
+    let dominant = cls.column_by_name("dominant_label").unwrap().as_string::<i32>();
+    let status = cls.column_by_name("status").unwrap().as_string::<i32>();
+    let w = table(&rec, "recording_windows");
+    let predicted = w.column_by_name("predicted_label").unwrap().as_string::<i32>();
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for i in 0..w.num_rows() {
+        *counts.entry(predicted.value(i)).or_default() += 1;
+    }
+    assert_eq!(cls.num_rows(), 2);
+    for i in 0..cls.num_rows() {
+        assert_eq!(status.value(i), "ok");
+        assert_eq!(dominant.value(i), "stick_slip_high", "window labels {counts:?}");
+    }
+}
