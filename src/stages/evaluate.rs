@@ -20,7 +20,7 @@ use super::io::ml::{
     add_classification_columns, by_channel_set, envelope_splits, label_key, read_envelope_folds, read_models,
     read_scalers, read_windows,
 };
-use super::io::{Table, col_f64, col_str, strings, write_atomic};
+use super::io::{Table, col_f64, col_str, write_atomic};
 use crate::dataset::units::{plain_field, si_field};
 use crate::evaluate::{
     BaselineSummary, ChannelSetMetrics, ConfusionMatrix, ConfusionRow, CrossValReport, HeatmapParams, MetricsRow,
@@ -77,9 +77,18 @@ impl EvaluateStage {
 /// A row of `confusion` or `metrics` with the channel set whose models gave it.
 struct SetRow<'a, R> {
     channel_set: &'a str,
-    /// The `fold` value when it is not the row's own (a shifted-envelope fold's key).
-    fold: Option<&'a str>,
+    /// The `fold` value: a test fold, `pooled`, or a shifted-envelope fold's key.
+    fold: String,
     row: R,
+}
+
+/// The `fold` column of `confusion` and `metrics`.
+fn fold_field() -> arrow::datatypes::Field {
+    plain_field(
+        "fold",
+        DataType::Utf8,
+        "test fold, `pooled` for the sum over folds, or a shifted-envelope fold `shift_<axis>_<up|down>`",
+    )
 }
 
 /// The `channel_set` column of `confusion`, `metrics` and `predictions`.
@@ -95,14 +104,7 @@ fn channel_set_field() -> arrow::datatypes::Field {
 fn confusion_table<'a>() -> Table<[SetRow<'a, ConfusionRow>]> {
     Table::<[SetRow<'a, ConfusionRow>]>::new()
         .add_str(channel_set_field(), |r| r.channel_set)
-        .column(
-            plain_field(
-                "fold",
-                DataType::Utf8,
-                "test fold, `pooled` for the sum over folds, or a shifted-envelope fold `shift_<axis>_<up|down>`",
-            ),
-            |rows| strings(rows.iter().map(|r| r.fold.map_or_else(|| fold_name(r.row.fold), str::to_string))),
-        )
+        .add_str(fold_field(), |r| &r.fold)
         .add_str(plain_field("true_label", DataType::Utf8, "label of the run the window was cut from"), |r| {
             &r.row.true_label
         })
@@ -127,14 +129,7 @@ struct MetricsTableRow {
 fn metrics_table<'a>() -> Table<[SetRow<'a, MetricsTableRow>]> {
     Table::<[SetRow<'a, MetricsTableRow>]>::new()
         .add_str(channel_set_field(), |r| r.channel_set)
-        .column(
-            plain_field(
-                "fold",
-                DataType::Utf8,
-                "test fold, `pooled` for the sum over folds, or a shifted-envelope fold `shift_<axis>_<up|down>`",
-            ),
-            |rows| strings(rows.iter().map(|r| r.fold.map_or_else(|| fold_name(r.row.row.fold), str::to_string))),
-        )
+        .add_str(fold_field(), |r| &r.fold)
         .add_str(plain_field("label", DataType::Utf8, "label, or `macro_avg`"), |r| &r.row.row.label)
         .add_f64(plain_field("precision", DataType::Float64, "TP / predicted (macro mean on macro_avg)"), |r| {
             r.row.row.precision
@@ -549,8 +544,11 @@ impl Stage for EvaluateStage {
         }
         entries.push((BASELINE_CHANNEL_SET, &baseline_report));
         for (set, (level, _, r)) in entries {
-            let rows: Vec<SetRow<ConfusionRow>> =
-                r.confusion_rows().into_iter().map(|row| SetRow { channel_set: set, fold: None, row }).collect();
+            let rows: Vec<SetRow<ConfusionRow>> = r
+                .confusion_rows()
+                .into_iter()
+                .map(|row| SetRow { channel_set: set, fold: fold_name(row.fold), row })
+                .collect();
             cw.write(&[level], &confusion.batch(&rows)?)?;
             let mats: Vec<(Option<usize>, &ConfusionMatrix)> =
                 r.folds().iter().enumerate().map(|(i, m)| (Some(i), m)).chain([(None, r.pooled())]).collect();
@@ -560,7 +558,7 @@ impl Stage for EvaluateStage {
                     let macro_f1 = m.macro_f1();
                     metrics_rows(m, fold).into_iter().map(move |row| SetRow {
                         channel_set: set,
-                        fold: None,
+                        fold: fold_name(row.fold),
                         row: MetricsTableRow { row, macro_f1 },
                     })
                 })
@@ -570,12 +568,12 @@ impl Stage for EvaluateStage {
         for (set, fold, noise, cm) in &shifted {
             let set = sets[*set].name.as_str();
             let rows: Vec<SetRow<ConfusionRow>> =
-                cm.to_rows(None).into_iter().map(|row| SetRow { channel_set: set, fold: Some(fold), row }).collect();
+                cm.to_rows(None).into_iter().map(|row| SetRow { channel_set: set, fold: fold.clone(), row }).collect();
             cw.write(&[noise], &confusion.batch(&rows)?)?;
             let macro_f1 = cm.macro_f1();
             let rows: Vec<SetRow<MetricsTableRow>> = metrics_rows(cm, None)
                 .into_iter()
-                .map(|row| SetRow { channel_set: set, fold: Some(fold), row: MetricsTableRow { row, macro_f1 } })
+                .map(|row| SetRow { channel_set: set, fold: fold.clone(), row: MetricsTableRow { row, macro_f1 } })
                 .collect();
             mw.write(&[noise], &metrics.batch(&rows)?)?;
         }

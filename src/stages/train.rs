@@ -11,17 +11,18 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::io::ml::{
-    FOLD_ALL, Rescale, envelope_splits, fold_key, label_key, read_envelope_folds, read_scalers, read_window_spec,
-    read_windows,
+    FOLD_ALL, LevelWindows, Rescale, WindowRecord, envelope_splits, fold_key, label_key, read_envelope_folds,
+    read_scalers, read_window_spec, read_windows,
 };
 use super::io::{Table, list_f64, list_f64_type, list_utf8, utf8_item};
 use crate::dataset::units::plain_field;
-use crate::features::{ChannelSet, WindowSpec, select_frames};
+use crate::features::{ChannelSet, StandardScaler, WindowSpec, select_frames};
 use crate::hmm::{
     CovarianceType, FitReport, GmmHmm, GmmHmmParams, GmmHmmParts, GmmHmmValidParams, HmmError, RestartReport, Sequence,
     calibrate_threshold,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use std::collections::BTreeMap;
 
 /// Configuration of `[stages.train]`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -309,48 +310,18 @@ impl Stage for TrainStage {
         let spec = read_window_spec(&ctx.open("windows")?)?;
         let channels = windows.channels.clone();
         let sets = self.set_plans(&channels, &spec)?;
-        let d = channels.len();
         let k = windows.k();
         let mut fold_keys: Vec<String> = (0..k).map(|f| f.to_string()).collect();
         fold_keys.push(FOLD_ALL.into());
         fold_keys.sort_by_key(|f| fold_key(f));
         let mut tasks: Vec<Task> = Vec::new();
+        let plan = TaskPlan { scalers: &scalers, channels: &channels, sets: &sets };
         for (noise, level) in &windows.levels {
             if level.fault {
                 continue;
             }
             for fold in &fold_keys {
-                let to = scalers.get(fold).ok_or_else(|| {
-                    StageError::data("scalers", None, None, format!("no fold `{fold}`; rerun features"))
-                })?;
-                let mut by_label: std::collections::BTreeMap<(usize, String), LabelWindows> = Default::default();
-                for (f, ws) in &level.folds {
-                    if f.to_string() == *fold {
-                        continue;
-                    }
-                    let from = scalers
-                        .get(&f.to_string())
-                        .ok_or_else(|| StageError::data("scalers", None, None, format!("no fold `{f}`")))?;
-                    let map = Rescale::new(from, to, &channels)?;
-                    for w in ws {
-                        let e = by_label.entry(label_key(&w.label)).or_default();
-                        e.0.push(map.apply(&w.frames));
-                        e.1.push(w.run_id.clone());
-                    }
-                }
-                for ((_, label), (windows, runs)) in by_label {
-                    for (i, set) in sets.iter().enumerate() {
-                        let windows = windows.iter().map(|w| select_frames(w, d, &set.positions)).collect();
-                        tasks.push(Task {
-                            noise: noise.clone(),
-                            fold: fold.clone(),
-                            set: i,
-                            label: label.clone(),
-                            windows,
-                            runs: runs.clone(),
-                        });
-                    }
-                }
+                plan.push(&mut tasks, noise, fold, level, |f, _| f.to_string() != *fold)?;
             }
         }
         // Shifted-envelope folds: the training side's runs at the fold's level, in the fold's scaler.
@@ -358,34 +329,7 @@ impl Stage for TrainStage {
             let level = windows.levels.get(&noise).ok_or_else(|| {
                 StageError::data("envelope_folds", Some("noise"), None, format!("no `{noise}` windows; rerun features"))
             })?;
-            let to = scalers
-                .get(&fold)
-                .ok_or_else(|| StageError::data("scalers", None, None, format!("no fold `{fold}`; rerun features")))?;
-            let mut by_label: std::collections::BTreeMap<(usize, String), LabelWindows> = Default::default();
-            for (f, ws) in &level.folds {
-                let from = scalers
-                    .get(&f.to_string())
-                    .ok_or_else(|| StageError::data("scalers", None, None, format!("no fold `{f}`")))?;
-                let map = Rescale::new(from, to, &channels)?;
-                for w in ws.iter().filter(|w| train_runs.binary_search(&w.run_id).is_ok()) {
-                    let e = by_label.entry(label_key(&w.label)).or_default();
-                    e.0.push(map.apply(&w.frames));
-                    e.1.push(w.run_id.clone());
-                }
-            }
-            for ((_, label), (windows, runs)) in by_label {
-                for (i, set) in sets.iter().enumerate() {
-                    let windows = windows.iter().map(|w| select_frames(w, d, &set.positions)).collect();
-                    tasks.push(Task {
-                        noise: noise.clone(),
-                        fold: fold.clone(),
-                        set: i,
-                        label: label.clone(),
-                        windows,
-                        runs: runs.clone(),
-                    });
-                }
-            }
+            plan.push(&mut tasks, &noise, &fold, level, |_, w| train_runs.binary_search(&w.run_id).is_ok())?;
         }
         if tasks.is_empty() {
             return Err(StageError::data(
@@ -456,6 +400,53 @@ impl Stage for TrainStage {
         }
         ctx.commit(mw)?;
         ctx.commit(cw)?;
+        Ok(())
+    }
+}
+
+/// What every fit task of a run shares: the scalers, the window channels, the channel sets.
+struct TaskPlan<'a> {
+    scalers: &'a BTreeMap<String, StandardScaler>,
+    channels: &'a [String],
+    sets: &'a [SetPlan],
+}
+
+impl TaskPlan<'_> {
+    /// Adds one task per label and channel set for `fold` at level `noise`: the windows of
+    /// `level` that `train` keeps (by their test fold and record), re-expressed in `fold`'s scaler.
+    fn push(
+        &self,
+        tasks: &mut Vec<Task>,
+        noise: &str,
+        fold: &str,
+        level: &LevelWindows,
+        train: impl Fn(usize, &WindowRecord) -> bool,
+    ) -> Result<(), StageError> {
+        let no_fold = |f: &str| StageError::data("scalers", None, None, format!("no fold `{f}`; rerun features"));
+        let to = self.scalers.get(fold).ok_or_else(|| no_fold(fold))?;
+        let mut by_label: BTreeMap<(usize, String), LabelWindows> = BTreeMap::new();
+        for (f, ws) in &level.folds {
+            let from = self.scalers.get(&f.to_string()).ok_or_else(|| no_fold(&f.to_string()))?;
+            let map = Rescale::new(from, to, self.channels)?;
+            for w in ws.iter().filter(|w| train(*f, w)) {
+                let e = by_label.entry(label_key(&w.label)).or_default();
+                e.0.push(map.apply(&w.frames));
+                e.1.push(w.run_id.clone());
+            }
+        }
+        let d = self.channels.len();
+        for ((_, label), (windows, runs)) in by_label {
+            for (i, set) in self.sets.iter().enumerate() {
+                tasks.push(Task {
+                    noise: noise.to_string(),
+                    fold: fold.to_string(),
+                    set: i,
+                    label: label.clone(),
+                    windows: windows.iter().map(|w| select_frames(w, d, &set.positions)).collect(),
+                    runs: runs.clone(),
+                });
+            }
+        }
         Ok(())
     }
 }
