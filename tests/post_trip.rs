@@ -761,6 +761,7 @@ channel_sets = [
     let out = st.wd.join("post_sets");
     let summary = run(&out, &post).unwrap();
     assert_eq!(summary.stages[1].failed_items, 1, "only the hook-load-only recording fits no set");
+    assert_eq!(summary.stages[1].notes, ["recordings per channel set: surface 1, no_torque 1, speed 1"]);
     let cls = table(&out, "recording_classification");
     let by_stem: BTreeMap<String, usize> = (0..cls.num_rows())
         .map(|k| (Path::new(s(&cls, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string(), k))

@@ -496,6 +496,18 @@ impl Stage for ClassifyStage {
             }
         }
         ctx.record_item_failures(failed);
+        if trained.sets().len() > 1 {
+            // Which trained set classified how many recordings, richest first.
+            let counts: Vec<String> = trained
+                .sets()
+                .iter()
+                .map(|set| {
+                    let n = outcomes.iter().filter(|o| o.channel_set.as_deref() == Some(set.name.as_str())).count();
+                    format!("{} {n}", set.name)
+                })
+                .collect();
+            ctx.note(format!("recordings per channel set: {}", counts.join(", ")));
+        }
         ctx.commit(w)?;
 
         let mut w = ctx.writer("recording_classification", summary.schema(), &[])?;
