@@ -54,6 +54,9 @@ pub enum Error {
     /// Parameter studies (patching, per-point runs, responses).
     #[error(transparent)]
     Study(#[from] StudyError),
+    /// Calibrating the twin to recordings.
+    #[error(transparent)]
+    Calibrate(#[from] crate::calibrate::CalibrateError),
     /// Writing a run as an MCAP recording.
     #[error(transparent)]
     Export(#[from] ExportError),

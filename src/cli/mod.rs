@@ -1,6 +1,7 @@
 //! Argument parsing (clap derive) and dispatch: one module per subcommand,
 //! each with a single `run`.
 
+mod calibrate;
 mod evaluate;
 mod export_mcap;
 mod fatigue;
@@ -67,6 +68,8 @@ pub enum Command {
     Merge(merge::Args),
     /// Write simulated runs as MCAP recordings (one file per run, JSON channels); --out is the destination.
     ExportMcap(export_mcap::Args),
+    /// Fit a rig file's free parameters to ingested recordings (`calibration*`, `calibrated_rigs/`).
+    Calibrate(calibrate::Args),
 }
 
 /// Sets up logging and threads, then runs the subcommand.
@@ -89,6 +92,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Fatigue(args) => fatigue::run(&global, args),
         Command::Report(args) => report::run(&global, args),
         Command::Merge(args) => merge::run(&global, args),
+        Command::Calibrate(args) => calibrate::run(&global, args),
     }
 }
 

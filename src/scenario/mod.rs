@@ -59,6 +59,7 @@ mod excitation;
 mod hoist;
 mod label;
 mod metrics;
+mod rig;
 mod run;
 mod sensors;
 mod spec;
@@ -75,6 +76,7 @@ pub use metrics::{
     DownholeWindow, MetricSettings, Precession, SeverityMetrics, WhirlDirection, contact_fraction, contacts_per_second,
     lateral_shock_rms, lift_off_fraction, precession, stick_slip_index, sticking_fraction, wob_cv, wob_fluctuation,
 };
+pub use rig::{BitRockSpec, ControllerSpec, DriveSpec, OperatingPoint, RigSpec, SensorSpec};
 pub use run::{
     DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, MAX_SAMPLE_RATE_HZ, OVERSAMPLE, RunData, RunOptions, RunTiming,
     simulate_run,

@@ -90,6 +90,13 @@ pub struct TwinSettings {
     /// `None` = the lowest drill collar, else the segment above the bit. The thesis's §3.3 case
     /// study puts the imbalance on element 11 of 22.
     pub imbalance_segment: Option<usize>,
+    /// Start from rest, the drive's integrators at zero, instead of spinning at the setpoint in
+    /// steady state. A velocity-weakening bit can be bistable: steady rotation is then stable
+    /// against small disturbances while a stick-slip limit cycle coexists, and a run started
+    /// on the steady state never leaves it. A real rig starts from rest and passes through the
+    /// sticking region on its way up, so it settles on the limit cycle where there is one;
+    /// `calibrate` starts its runs that way to reproduce what the rig does.
+    pub start_from_rest: bool,
 }
 
 impl Default for TwinSettings {
@@ -106,6 +113,7 @@ impl Default for TwinSettings {
             settle_s: 0.5,
             settle_omega_n: 30.0,
             imbalance_segment: None,
+            start_from_rest: false,
         }
     }
 }
@@ -396,15 +404,19 @@ impl Twin {
         };
         let omega = sample.rpm_rad_s();
         let mut top_drive = TopDrive::new(td_params, omega)?;
-        top_drive.state = top_drive.steady_state(bit.torque(omega, sample.wob_n));
+        if !settings.start_from_rest {
+            top_drive.state = top_drive.steady_state(bit.torque(omega, sample.wob_n));
+        }
         let imbalance = (sample.imbalance_kg_m > 0.0).then_some(MassImbalance {
             segment: whirl_segment,
             mass_eccentricity: sample.imbalance_kg_m,
             phase: 0.0,
         });
-        let mut start = sim.state().clone();
-        start.set_spin_rate(omega);
-        sim.set_state(start)?;
+        if !settings.start_from_rest {
+            let mut start = sim.state().clone();
+            start.set_spin_rate(omega);
+            sim.set_state(start)?;
+        }
         let loads = TwinLoads {
             top_drive,
             hoist,

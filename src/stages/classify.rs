@@ -188,12 +188,12 @@ pub fn recording_classification_table() -> Table<[ClassificationRow]> {
 }
 
 /// One recording of `recordings` (if ingested, its surface rows are in `recording_surface`).
-struct RecordingRow {
-    recording_id: Option<String>,
-    path: String,
+pub(crate) struct RecordingRow {
+    pub(crate) recording_id: Option<String>,
+    pub(crate) path: String,
     trip_id: String,
     ingest_status: String,
-    ingest_error: Option<String>,
+    pub(crate) ingest_error: Option<String>,
     aligned_start_ns: Option<i64>,
 }
 
@@ -261,7 +261,7 @@ fn read_trained(ctx: &StageContext, stage: &ClassifyStage) -> Result<ChannelSetC
     ChannelSetClassifier::new(sets).map_err(|e| StageError::data("models", Some("channel_set"), None, e.to_string()))
 }
 
-fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
+pub(crate) fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
     let mut out = Vec::new();
     for f in &ds.files {
         let what = format!("recordings {}", f.rel_path);
@@ -289,7 +289,7 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingRow>, StageError> {
 
 /// The surface rows of every recording in `files` (part files of `recording_surface`, in dataset
 /// order), by recording id, in stored (time) order.
-fn read_surface(
+pub(crate) fn read_surface(
     files: &[&DatasetFile],
     needed: &[&'static str],
 ) -> Result<BTreeMap<String, SurfaceSeries>, StageError> {

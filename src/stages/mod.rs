@@ -2,6 +2,7 @@
 //! files), calls domain code, and writes datasets through the
 //! [`StageContext`](crate::pipeline::StageContext). One file per stage.
 
+pub mod calibrate;
 pub mod classify;
 pub mod evaluate;
 pub mod export_mcap;
@@ -33,6 +34,7 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("fluid_study", fluid_study::FluidStudyStage::factory);
     registry.register("classify", classify::ClassifyStage::factory);
     registry.register("life", life::LifeStage::factory);
+    registry.register("calibrate", calibrate::CalibrateStage::factory);
 }
 
 /// The sort keys (UTF-8 columns, nulls first) by which shardable stage `stage` orders the rows
