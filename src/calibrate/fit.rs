@@ -336,7 +336,7 @@ mod tests {
     #[test]
     fn failed_points_are_kept_and_a_fit_needs_one_good_point() {
         let half = |u: &[f64]| -> Result<Vec<f64>, String> {
-            if u[0] > 0.6 { Err("diverged".into()) } else { Ok(vec![u[0] - 0.2]) }
+            if u[0] > 0.6 { Err("diverged".into()) } else { Ok(vec![100.0 * (u[0] - 0.2)]) }
         };
         let f = fit(&half, &[0.9], &FitSettings::default()).unwrap();
         assert!((f.best_u[0] - 0.2).abs() < 0.01);

@@ -10,6 +10,8 @@
 //! and extreme values are taken (the stick-slip index of a noisy 1 kHz signal would otherwise
 //! be set by its noise peaks).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use super::CalibrateError;
@@ -106,22 +108,21 @@ impl Feature {
         }
     }
 
-    /// Default tolerance: the deviation that counts as one unit of misfit. Relative features get a
-    /// share of the recorded value (floored), angles and fractions an absolute one. Chosen from
-    /// the accuracy a calibration must reach (stick-slip index within 10 %, frequency within
-    /// 5 %: each tolerance is half of that or less) and from what the estimators resolve
-    /// (the phase to a few degrees, the sticking fraction to a couple of percent).
-    pub fn default_tolerance(self, recorded: f64) -> f64 {
-        let rel = |share: f64, floor: f64| (share * recorded.abs()).max(floor);
+    /// Smallest tolerance, the model-error floor: the deviation a faithful twin may still show
+    /// (its lumped shaft and fixed-step integration against a continuous rig, a few tenths of a
+    /// percent in a torsional frequency; see docs/stages/calibrate.md), and the resolution of the
+    /// estimators (the phase to about a degree, the sticking fraction to 1 %). Relative features
+    /// get 1 % of the recorded value, angles and fractions an absolute floor.
+    pub fn tolerance_floor(self, recorded: f64) -> f64 {
+        let rel = |floor: f64| (0.01 * recorded.abs()).max(floor);
         match self {
-            Feature::MeanSpeed => rel(0.01, 0.01),
-            Feature::SurfaceSsi | Feature::BitSsi => rel(0.05, 0.01),
-            Feature::OscillationFrequency => rel(0.02, 0.01),
-            Feature::SpeedFluctuation => rel(0.05, 0.002),
-            Feature::MeanTorque => rel(0.02, 1e-3),
-            Feature::TorqueFluctuation => rel(0.05, 1e-3),
-            Feature::TorqueSpeedPhase => 0.05,
-            Feature::StickingFraction => 0.02,
+            Feature::MeanSpeed => rel(0.01),
+            Feature::SurfaceSsi | Feature::BitSsi => rel(0.002),
+            Feature::OscillationFrequency => rel(0.005),
+            Feature::SpeedFluctuation => rel(0.001),
+            Feature::MeanTorque | Feature::TorqueFluctuation => rel(1e-3),
+            Feature::TorqueSpeedPhase => 0.02,
+            Feature::StickingFraction => 0.01,
         }
     }
 
@@ -268,6 +269,39 @@ fn dominant_frequency(x: &[f64], rate_hz: f64) -> (f64, f64, Vec<f64>) {
     (f0, strength, window)
 }
 
+/// The standard error of each feature of `signals` as estimated from the record itself: the
+/// spread of the feature over consecutive [`SSI_WINDOW_S`] segments divided by √(segments).
+/// A limit cycle repeats to within its sensor noise and the record's cycle-to-cycle
+/// variability; this is that variability, so a tolerance built on it weights each feature by
+/// how well the recording actually determines it. Needs at least two segments (checked by
+/// [`signature`]); features of segments too short to resolve are skipped.
+pub fn standard_errors(signals: &Signals) -> Result<Vec<(Feature, f64)>, CalibrateError> {
+    let n = (SSI_WINDOW_S * signals.rate_hz).round() as usize;
+    let segments = signals.rotary_speed.len() / n.max(1);
+    let mut per: BTreeMap<Feature, Vec<f64>> = BTreeMap::new();
+    for k in 0..segments {
+        let r = k * n..(k + 1) * n;
+        let seg = Signals {
+            rate_hz: signals.rate_hz,
+            rotary_speed: &signals.rotary_speed[r.clone()],
+            surface_torque: signals.surface_torque.map(|t| &t[r.clone()]),
+            bit_speed: signals.bit_speed.map(|b| &b[r.clone()]),
+        };
+        for (f, v) in measure(&seg)?.values {
+            per.entry(f).or_default().push(v);
+        }
+    }
+    Ok(per
+        .into_iter()
+        .filter(|(_, v)| v.len() >= 2)
+        .map(|(f, v)| {
+            let m = mean(&v);
+            let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+            (f, (var / v.len() as f64).sqrt())
+        })
+        .collect())
+}
+
 /// Measures the signature of `signals`: every feature in [`Feature::ALL`] whose channel is there.
 ///
 /// Errors: fewer than two stick-slip windows' worth of samples (the frequency and the median
@@ -298,6 +332,18 @@ pub fn signature(signals: &Signals) -> Result<Signature, CalibrateError> {
         Ok(())
     };
     check("rotary_speed_rad_s", signals.rotary_speed)?;
+    if let Some(t) = signals.surface_torque {
+        check(Channel::SurfaceTorque.column(), t)?;
+    }
+    if let Some(b) = signals.bit_speed {
+        check(Channel::BitSpeed.column(), b)?;
+    }
+    measure(signals)
+}
+
+/// [`signature`] without the checks (also used on single segments).
+fn measure(signals: &Signals) -> Result<Signature, CalibrateError> {
+    let rate = signals.rate_hz;
     let (speed, r) = decimate(signals.rotary_speed, rate);
     let m = mean(&speed);
     let centred: Vec<f64> = speed.iter().map(|v| v - m).collect();
@@ -309,7 +355,6 @@ pub fn signature(signals: &Signals) -> Result<Signature, CalibrateError> {
         (Feature::SpeedFluctuation, std(&speed) / m.abs().max(1e-3)),
     ];
     if let Some(t) = signals.surface_torque {
-        check(Channel::SurfaceTorque.column(), t)?;
         let (mut torque, _) = decimate(t, rate);
         let n = torque.len().min(speed.len());
         // Torque sensors differ in sign convention (the twin's is the internal torque below the
@@ -331,7 +376,6 @@ pub fn signature(signals: &Signals) -> Result<Signature, CalibrateError> {
         ]);
     }
     if let Some(b) = signals.bit_speed {
-        check(Channel::BitSpeed.column(), b)?;
         let stuck = b.iter().filter(|v| v.abs() < STICK_SPEED_RAD_S).count() as f64 / b.len() as f64;
         let (bit, rb) = decimate(b, rate);
         values.extend([(Feature::BitSsi, ssi(&bit, rb)), (Feature::StickingFraction, stuck)]);
@@ -378,8 +422,20 @@ mod tests {
     }
 
     #[test]
+    fn the_torque_sign_convention_changes_no_feature() {
+        let x = sine(500.0, 20.0, 10.0, 2.0, 1.9, 0.0);
+        let t = sine(500.0, 20.0, 3.0, 0.5, 1.9, 0.4);
+        let flipped: Vec<f64> = t.iter().map(|v| -v).collect();
+        let of = |t: &[f64]| {
+            signature(&Signals { rate_hz: 500.0, rotary_speed: &x, surface_torque: Some(t), bit_speed: None }).unwrap()
+        };
+        assert_eq!(of(&t), of(&flipped));
+        assert!((of(&flipped).get(Feature::MeanTorque).unwrap() - 3.0).abs() < 1e-3);
+    }
+
+    #[test]
     fn white_noise_is_not_an_oscillation() {
-        use rand::{Rng, SeedableRng};
+        use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let x: Vec<f64> = (0..20_000).map(|_| 10.0 + rng.random_range(-0.5..0.5)).collect();
         let s =

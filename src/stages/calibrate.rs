@@ -11,6 +11,7 @@ use std::path::PathBuf;
 use arrow::datatypes::DataType;
 use serde::{Deserialize, Serialize};
 
+use crate::calibrate::signature::standard_errors;
 use crate::calibrate::{
     Evaluation, Feature, FitSettings, FreeParameter, IdentifySettings, RigObjective, Signals, Target, TargetFeature,
     fit, identifiability, parse_rig, signature,
@@ -32,7 +33,8 @@ pub struct CalibrateConfig {
     /// Features to match (default: every feature the recordings' channels allow).
     #[serde(default)]
     pub features: Option<Vec<String>>,
-    /// Tolerance overrides per feature, in the feature's unit (default [`Feature::default_tolerance`]).
+    /// Tolerance overrides per feature, in the feature's unit (default: the feature's standard
+    /// error, floored at [`Feature::tolerance_floor`]).
     #[serde(default)]
     pub tolerances: BTreeMap<String, f64>,
     /// Simulated duration per twin run (s) after the warm-up; default 15.
@@ -413,13 +415,13 @@ impl CalibrateStage {
 
     /// The target of one recording: its features (configured or available) with tolerances.
     fn target(&self, r: &Recorded) -> Result<Target, StageError> {
-        let sig = signature(&Signals {
+        let signals = Signals {
             rate_hz: r.rate_hz,
             rotary_speed: &r.speed,
             surface_torque: r.torque.as_deref(),
             bit_speed: None,
-        })
-        .map_err(|e| {
+        };
+        let sig = signature(&signals).map_err(|e| {
             StageError::data(
                 "recording_surface",
                 None,
@@ -456,11 +458,26 @@ impl CalibrateStage {
             }
             None => sig.values.iter().map(|(f, _)| *f).collect(),
         };
+        let se = standard_errors(&signals).map_err(|e| {
+            StageError::data(
+                "recording_surface",
+                None,
+                None,
+                format!("recording {} (`{}`): {e}", r.recording_id, r.path),
+            )
+        })?;
+        // One tolerance is one standard error of (simulated − recorded): the recording's, from its
+        // own segments, and the simulated run's, which is shorter by duration_s / recorded length
+        // and so noisier by the square root of that (the same process, averaged over less time).
+        let recorded_s = r.speed.len() as f64 / r.rate_hz;
+        let inflate = (1.0 + recorded_s / self.cfg.duration_s).sqrt();
         let features = wanted
             .into_iter()
             .map(|f| {
                 let recorded = sig.get(f).unwrap_or(f64::NAN);
-                let tolerance = self.tolerances.get(&f).copied().unwrap_or_else(|| f.default_tolerance(recorded));
+                let measured = se.iter().find(|(g, _)| *g == f).map_or(0.0, |(_, e)| e * inflate);
+                let tolerance =
+                    self.tolerances.get(&f).copied().unwrap_or_else(|| measured.max(f.tolerance_floor(recorded)));
                 TargetFeature { feature: f, recorded, tolerance }
             })
             .collect();
