@@ -2,6 +2,7 @@
 
 mod util;
 
+mod calibrate;
 mod cli;
 mod dataset;
 mod export_mcap;

@@ -40,7 +40,9 @@ pub struct CalibrateConfig {
     /// Simulated duration per twin run (s) after the warm-up; default 15.
     #[serde(default = "default_duration")]
     pub duration_s: f64,
-    /// Discarded start transient per run (s); default 3.
+    /// Discarded start transient per run (s); default 10. It must cover the build-up of the
+    /// limit cycle from rest (about 10 s on the torsional test rig template, where steady rotation
+    /// is weakly unstable and the oscillation grows over many periods).
     #[serde(default = "default_warmup")]
     pub warmup_s: f64,
     /// Set each run's speed setpoint to its recording's mean surface speed (a PI speed loop
@@ -65,7 +67,7 @@ fn default_duration() -> f64 {
     15.0
 }
 fn default_warmup() -> f64 {
-    3.0
+    10.0
 }
 fn default_signal_s() -> f64 {
     10.0

@@ -1,0 +1,385 @@
+//! `calibrate`: a rig file fitted to recordings through the usual ingest path.
+//!
+//! Twin recordings are made from the generic torsional test rig with parameters changed from the
+//! template's and not given to the calibrator; the expected values are those hidden parameters
+//! and the goals of tracker issue 18 (stiffness and inertia within 5 %, friction levels within
+//! 10 %). A recording made by an independent model is in tests/py_fixtures.rs.
+
+use std::path::Path;
+
+use arrow::array::{AsArray, RecordBatch};
+use arrow::datatypes::Float64Type;
+use drilltwin::calibrate::{Feature, RigObjective, Target, TargetFeature, parse_rig};
+use drilltwin::dataset::Dataset;
+use drilltwin::pipeline::{self, PipelineError, RunOptions, StageRegistry, TomlSource, ValidPipeline};
+use drilltwin::recordings::{ExportOptions, ExportSeries, write_run};
+use drilltwin::stages::calibrate::read_rig_document;
+
+use crate::util::Workdir;
+
+pub(crate) fn crate_path(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p).display().to_string()
+}
+
+/// The template with `hidden` parameters (dotted key, value).
+fn hidden_rig(hidden: &[(&str, f64)]) -> toml::Value {
+    let (mut doc, _) = read_rig_document(Path::new(&crate_path("datasets/rigs/torsional_test_rig.toml"))).unwrap();
+    for (k, v) in hidden {
+        drilltwin::study::patch_value(&mut doc, k, &toml::Value::Float(*v)).unwrap();
+    }
+    doc
+}
+
+/// A `seconds` long twin recording of `doc` at its nominal point as MCAP (topics of
+/// datasets/mappings/drilltwin_export.toml): speed, and torque if `torque`.
+pub(crate) fn twin_recording(doc: &toml::Value, seconds: f64, torque: bool, seed: u64) -> Vec<u8> {
+    let objective = RigObjective {
+        document: doc.clone(),
+        parameters: vec![],
+        targets: vec![],
+        duration_s: seconds,
+        // Long enough for the stick-slip to build up from rest (about 10 s on this rig): the
+        // recording is of a rig on its limit cycle.
+        warmup_s: 20.0,
+        seed,
+    };
+    let (_, rig) = objective.rig_at(&[]).unwrap();
+    let wants_torque = TargetFeature { feature: Feature::MeanTorque, recorded: 0.0, tolerance: 1.0 };
+    let target = Target { recording_id: String::new(), setpoint_rpm: None, features: vec![wants_torque] };
+    let (_, s) = objective.simulate(&rig, &target).unwrap();
+    let t0 = s.t_s[0];
+    let t: Vec<f64> = s.t_s.iter().map(|t| t - t0).collect();
+    let mut series = vec![ExportSeries {
+        topic: "/surface/rotary_speed",
+        quantity: "rotary_speed",
+        unit: "rad/s",
+        t_s: &t,
+        values: &s.rotary_speed,
+    }];
+    if torque {
+        series.push(ExportSeries {
+            topic: "/surface/surface_torque",
+            quantity: "surface_torque",
+            unit: "N*m",
+            t_s: &t,
+            values: &s.surface_torque,
+        });
+    }
+    write_run(&series, &Default::default(), &ExportOptions::default()).unwrap()
+}
+
+/// A pipeline ingesting `recordings/` (trip T1) and calibrating the torsional test rig with
+/// `parameters` (TOML array-of-tables text) and `extra` keys.
+pub(crate) fn pipeline_text(recordings: &Path, rig: &str, parameters: &str, extra: &str) -> String {
+    format!(
+        r#"[pipeline]
+name = "calibrate_test"
+seed = 7
+
+[stages.ingest]
+recordings = "{recordings}"
+mapping = "{mapping}"
+trip_id = "parent_dir"
+
+[stages.calibrate]
+rig = "{rig}"
+duration_s = 12.0
+{extra}
+[stages.calibrate.fit]
+design_points = 12
+max_iterations = 120
+{parameters}"#,
+        recordings = recordings.display(),
+        mapping = crate_path("datasets/mappings/drilltwin_export.toml"),
+    )
+}
+
+pub(crate) const STIFFNESS_AND_INERTIA: &str = r#"
+[[stages.calibrate.parameters]]
+key = "string.materials.steel.shear_modulus"
+min = 4.0e10
+max = 1.5e11
+[[stages.calibrate.parameters]]
+key = "string.elements.2.polar_inertia"
+min = 0.05
+max = 0.2
+"#;
+
+const FRICTION: &str = r#"
+[[stages.calibrate.parameters]]
+key = "bit_rock.mu_static"
+min = 0.6
+max = 1.0
+scale = "linear"
+[[stages.calibrate.parameters]]
+key = "bit_rock.mu_kinetic"
+min = 0.15
+max = 0.45
+scale = "linear"
+"#;
+
+pub(crate) fn run(out: &Path, text: &str) -> Result<pipeline::RunSummary, PipelineError> {
+    let p = ValidPipeline::from_source(
+        TomlSource { file: "calibrate_test.toml".into(), text: text.into() },
+        &StageRegistry::builtin(),
+    )?;
+    pipeline::run(&p, &RunOptions::new(out))
+}
+
+fn table(root: &Path, name: &str) -> RecordBatch {
+    Dataset::open(&root.join(name)).unwrap().read_table().unwrap()
+}
+
+/// `calibration` as (parameter, value, identifiable, note).
+pub(crate) fn calibration(root: &Path) -> Vec<(String, f64, bool, String)> {
+    let t = table(root, "calibration");
+    let key = t.column_by_name("parameter").unwrap().as_string::<i32>();
+    let value = t.column_by_name("value").unwrap().as_primitive::<Float64Type>();
+    let ok = t.column_by_name("identifiable").unwrap().as_boolean();
+    let note = t.column_by_name("note").unwrap().as_string::<i32>();
+    (0..t.num_rows()).map(|i| (key.value(i).into(), value.value(i), ok.value(i), note.value(i).into())).collect()
+}
+
+/// `calibration_fit` as feature → (recorded, simulated).
+pub(crate) fn fitted(root: &Path) -> std::collections::BTreeMap<String, (f64, f64)> {
+    let t = table(root, "calibration_fit");
+    let f = t.column_by_name("feature").unwrap().as_string::<i32>();
+    let r = t.column_by_name("recorded").unwrap().as_primitive::<Float64Type>();
+    let s = t.column_by_name("simulated").unwrap().as_primitive::<Float64Type>();
+    (0..t.num_rows()).map(|i| (f.value(i).to_string(), (r.value(i), s.value(i)))).collect()
+}
+
+const HIDDEN: [(&str, f64); 4] = [
+    ("string.materials.steel.shear_modulus", 8.6e10),
+    ("string.elements.2.polar_inertia", 0.088),
+    ("bit_rock.mu_static", 0.86),
+    ("bit_rock.mu_kinetic", 0.27),
+];
+
+#[test]
+fn a_twin_recording_with_speed_and_torque_is_calibrated_back_to_its_hidden_parameters() {
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join("hidden.mcap"), twin_recording(&hidden_rig(&HIDDEN), 30.0, true, 1)).unwrap();
+    let out = wd.join("out");
+    let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
+    let text = pipeline_text(&wd.join("recordings"), &crate_path("datasets/rigs/torsional_test_rig.toml"), &params, "");
+    let summary = run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(summary.failed_items(), 0, "{summary}");
+    let cal = calibration(&out);
+    // Goals of the issue: stiffness and inertia within 5 %, friction levels within 10 %.
+    for ((key, value, identified, note), (hidden_key, truth)) in cal.iter().zip(HIDDEN) {
+        assert_eq!(key, hidden_key);
+        eprintln!("speed + torque: {key} = {value:.5e} (hidden {truth:.5e}), identified {identified} {note}");
+        let goal = if key.starts_with("bit_rock") { 0.10 } else { 0.05 };
+        assert!((value / truth - 1.0).abs() <= goal, "{key}: {value} against the hidden {truth} ({note})");
+        assert!(identified, "{key}: {note}");
+    }
+    // The calibrated twin reproduces the recording's stick-slip index within 10 % and its
+    // oscillation frequency within 5 %.
+    let fit = fitted(&out);
+    let (r, s) = fit["surface_ssi"];
+    assert!((s / r - 1.0).abs() <= 0.10, "surface SSI {s} against {r}");
+    let (r, s) = fit["oscillation_frequency"];
+    assert!((s / r - 1.0).abs() <= 0.05, "frequency {s} against {r}");
+    // The calibrated rig file holds the values and is a rig drilltwin can simulate.
+    let (doc, _) = read_rig_document(&out.join("calibrated_rigs/torsional_test_rig.toml")).unwrap();
+    let rig = parse_rig(doc).unwrap();
+    assert_eq!(rig.bit_rock.mu_static, cal[2].1);
+    assert_eq!(rig.string.materials["steel"].shear_modulus, cal[0].1);
+    // Recorded and simulated signals are there for the overlay.
+    let sig = table(&out, "calibration_signals");
+    let src = sig.column_by_name("source").unwrap().as_string::<i32>();
+    assert!((0..sig.num_rows()).any(|i| src.value(i) == "recorded"));
+    assert!((0..sig.num_rows()).any(|i| src.value(i) == "simulated"));
+}
+
+#[test]
+fn from_the_speed_alone_each_parameter_is_either_recovered_or_reported_unidentifiable() {
+    // The surface speed carries the stick-slip frequency, √(k/J) to first order, and the swing of
+    // the drive: whatever the calibration claims to know from it must be right, and what it
+    // cannot tell apart must be said.
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    // Only the free parameters differ from the template: a wrong fixed parameter (friction here)
+    // would bias the free ones, which no identifiability analysis can see (docs/stages/calibrate.md).
+    std::fs::write(rec.join("speed_only.mcap"), twin_recording(&hidden_rig(&HIDDEN[..2]), 30.0, false, 2)).unwrap();
+    let out = wd.join("out");
+    let text = pipeline_text(
+        &wd.join("recordings"),
+        &crate_path("datasets/rigs/torsional_test_rig.toml"),
+        STIFFNESS_AND_INERTIA,
+        "",
+    );
+    run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    let fit = fitted(&out);
+    assert!(!fit.contains_key("mean_torque"), "no torque features without a torque channel: {fit:?}");
+    for ((key, value, identified, note), (_, truth)) in calibration(&out).iter().zip(HIDDEN) {
+        eprintln!("speed only: {key} = {value:.5e} (hidden {truth:.5e}), identified {identified} {note}");
+        if *identified {
+            assert!((value / truth - 1.0).abs() <= 0.05, "{key} claimed identified: {value} against {truth}");
+        } else {
+            assert!(!note.is_empty(), "{key}: not identifiable without a reason");
+        }
+    }
+    let (r, s) = fit["oscillation_frequency"];
+    assert!((s / r - 1.0).abs() <= 0.05, "frequency {s} against {r}");
+}
+
+#[test]
+fn a_steady_recording_is_refused_as_nothing_to_fit() {
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    // At 120 rpm the template rig turns steadily (the brake's friction has decayed to its kinetic level).
+    std::fs::write(rec.join("steady.mcap"), twin_recording(&hidden_rig(&[("operating.rpm", 120.0)]), 12.0, true, 3))
+        .unwrap();
+    let out = wd.join("out");
+    let text = pipeline_text(
+        &wd.join("recordings"),
+        &crate_path("datasets/rigs/torsional_test_rig.toml"),
+        STIFFNESS_AND_INERTIA,
+        "",
+    );
+    let e = format!("{:#}", run(&out, &text).unwrap_err());
+    assert!(e.contains("no oscillation to fit") && e.contains("steady.mcap"), "{e}");
+    assert!(!out.join("calibration").exists(), "no partial output");
+}
+
+#[test]
+fn missing_channels_bad_bounds_and_unknown_keys_are_named() {
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join("speed.mcap"), twin_recording(&hidden_rig(&[]), 12.0, false, 4)).unwrap();
+    let rig = crate_path("datasets/rigs/torsional_test_rig.toml");
+    let recs = wd.join("recordings");
+
+    // Torque features asked of a speed-only recording.
+    let text =
+        pipeline_text(&recs, &rig, STIFFNESS_AND_INERTIA, r#"features = ["oscillation_frequency", "mean_torque"]"#);
+    let e = format!("{:#}", run(&wd.join("o1"), &text).unwrap_err());
+    assert!(e.contains("mean_torque") && e.contains("surface_torque_nm") && e.contains("speed.mcap"), "{e}");
+
+    // Inverted bounds: the pipeline file, line and key.
+    let inverted = STIFFNESS_AND_INERTIA.replace("min = 0.05\nmax = 0.2", "min = 0.2\nmax = 0.05");
+    let e = run(&wd.join("o2"), &pipeline_text(&recs, &rig, &inverted, "")).unwrap_err();
+    match &e {
+        PipelineError::Config { file, line, key, message } => {
+            assert_eq!(file, "calibrate_test.toml");
+            assert!(line.is_some(), "{e}");
+            assert_eq!(key, "stages.calibrate.parameters");
+            assert!(message.contains("string.elements.2.polar_inertia") && message.contains("inverted"), "{message}");
+        }
+        other => panic!("expected a config error, got {other}"),
+    }
+
+    // A key the rig file does not have.
+    let typo = STIFFNESS_AND_INERTIA.replace("string.elements.2.polar_inertia", "string.elements.2.polar_inertai");
+    let e = format!("{:#}", run(&wd.join("o3"), &pipeline_text(&recs, &rig, &typo, "")).unwrap_err());
+    assert!(e.contains("polar_inertai"), "{e}");
+
+    // A recording without the surface speed (torque only).
+    let only_torque = wd.join("torque_only/T1");
+    std::fs::create_dir_all(&only_torque).unwrap();
+    let n = 12_000;
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+    let v: Vec<f64> = (0..n).map(|i| 5.0 + (i as f64 * 0.017).sin()).collect();
+    let series = [ExportSeries {
+        topic: "/surface/surface_torque",
+        quantity: "surface_torque",
+        unit: "N*m",
+        t_s: &t,
+        values: &v,
+    }];
+    std::fs::write(
+        only_torque.join("torque.mcap"),
+        write_run(&series, &Default::default(), &ExportOptions::default()).unwrap(),
+    )
+    .unwrap();
+    let text = pipeline_text(&wd.join("torque_only"), &rig, STIFFNESS_AND_INERTIA, "");
+    let e = format!("{:#}", run(&wd.join("o4"), &text).unwrap_err());
+    assert!(e.contains("rotary_speed_rad_s") && e.contains("torque.mcap"), "{e}");
+}
+
+#[test]
+fn an_optimiser_that_runs_out_of_iterations_keeps_its_best_point_and_exits_1() {
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join("hidden.mcap"), twin_recording(&hidden_rig(&HIDDEN), 12.0, true, 5)).unwrap();
+    let text = pipeline_text(
+        &wd.join("recordings"),
+        &crate_path("datasets/rigs/torsional_test_rig.toml"),
+        STIFFNESS_AND_INERTIA,
+        "",
+    )
+    .replace("design_points = 12\nmax_iterations = 120", "design_points = 0\nstarts = 1\nmax_iterations = 2");
+    std::fs::write(wd.join("p.toml"), text).unwrap();
+    let o = wd.drilltwin(&["--out", "out", "calibrate", "--pipeline", "p.toml"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("did not converge in 2 iterations"), "{stdout}");
+    assert_eq!(calibration(&wd.join("out")).len(), 2, "the best point so far is written");
+    assert!(wd.join("out/calibrated_rigs/torsional_test_rig.toml").exists());
+}
+
+/// The directory of the independent-writer fixtures (.ci/run), or `None` (test skipped).
+fn py_fixtures() -> Option<std::path::PathBuf> {
+    let d = std::env::var_os("DRILLTWIN_PY_MCAP_FIXTURES").map(std::path::PathBuf::from);
+    if d.is_none() {
+        eprintln!(
+            "SKIPPED: DRILLTWIN_PY_MCAP_FIXTURES is not set (.ci/run runs tests/py/torsional_rig_recording.py into it)"
+        );
+    }
+    d
+}
+
+#[test]
+fn an_independent_rig_models_recording_is_reproduced_in_stick_slip_index_and_frequency() {
+    // tests/py/torsional_rig_recording.py: a two-inertia rig with a Karnopp-stick Stribeck brake,
+    // integrated in plain Python and written with the Python mcap package. Its frequency (mean
+    // crossings) and surface SSI (noise-free) are computed there, not by drilltwin.
+    let Some(dir) = py_fixtures() else { return };
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("torsional_rig.json")).unwrap_or_else(|e| {
+            panic!("torsional_rig.json: {e} (run tests/py/torsional_rig_recording.py into the fixtures)")
+        }))
+        .unwrap();
+    let (py_freq, py_ssi) = (meta["frequency_hz"].as_f64().unwrap(), meta["surface_ssi"].as_f64().unwrap());
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::copy(dir.join("torsional_rig.mcap"), rec.join("torsional_rig.mcap")).unwrap();
+    let out = wd.join("out");
+    let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
+    let text = pipeline_text(&wd.join("recordings"), &crate_path("datasets/rigs/torsional_test_rig.toml"), &params, "");
+    run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    let fit = fitted(&out);
+    // Measured on the recording: the frequency as the Python script's crossings give it (a limit
+    // cycle's period is the same by either estimator, to its ≈ 0.1 % jitter); the SSI of the
+    // noisy recording sits above the noise-free one by the noise's extremes (0.05 rad/s on 1 kHz
+    // samples, 0.016 rad/s on the 100 Hz block means: ≈ 2·3σ on a 2.2 rad/s swing, ≈ 4 %).
+    let (rec_freq, sim_freq) = fit["oscillation_frequency"];
+    let (rec_ssi, sim_ssi) = fit["surface_ssi"];
+    assert!((rec_freq / py_freq - 1.0).abs() <= 0.005, "recorded frequency {rec_freq} against the model's {py_freq}");
+    assert!((rec_ssi / py_ssi - 1.0).abs() <= 0.06, "recorded SSI {rec_ssi} against the model's noise-free {py_ssi}");
+    // The calibrated twin: within 10 % of the stick-slip index and 5 % of the frequency.
+    assert!((sim_ssi / py_ssi - 1.0).abs() <= 0.10, "simulated SSI {sim_ssi} against {py_ssi}");
+    assert!((sim_freq / py_freq - 1.0).abs() <= 0.05, "simulated frequency {sim_freq} against {py_freq}");
+
+    // The same rig turning steadily at 120 rpm: said so, not fitted.
+    let steady = wd.join("steady/T1");
+    std::fs::create_dir_all(&steady).unwrap();
+    std::fs::copy(dir.join("steady_rig.mcap"), steady.join("steady_rig.mcap")).unwrap();
+    let text = pipeline_text(
+        &wd.join("steady"),
+        &crate_path("datasets/rigs/torsional_test_rig.toml"),
+        STIFFNESS_AND_INERTIA,
+        "",
+    );
+    let e = format!("{:#}", run(&wd.join("out_steady"), &text).unwrap_err());
+    assert!(e.contains("no oscillation to fit") && e.contains("steady_rig.mcap"), "{e}");
+}
