@@ -383,3 +383,30 @@ fn an_independent_rig_models_recording_is_reproduced_in_stick_slip_index_and_fre
     let e = format!("{:#}", run(&wd.join("out_steady"), &text).unwrap_err());
     assert!(e.contains("no oscillation to fit") && e.contains("steady_rig.mcap"), "{e}");
 }
+
+#[test]
+fn the_built_in_rigs_in_rig_form_are_the_drives_the_scenarios_run_on() {
+    use drilltwin::scenario::TopDriveParams;
+    let rig = |name: &str| {
+        let (doc, files) = read_rig_document(Path::new(&crate_path(&format!("datasets/rigs/{name}.toml")))).unwrap();
+        assert_eq!(files.len(), if name == "torsional_test_rig" { 1 } else { 2 }, "{name}: {files:?}");
+        parse_rig(doc).unwrap_or_else(|e| panic!("{name}: {e}"))
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+    for (name, builtin) in [("lab_rig", TopDriveParams::lab_rig()), ("field_string", TopDriveParams::field())] {
+        let td = rig(name).top_drive().unwrap();
+        assert_eq!(td.motor, builtin.motor, "{name}");
+        assert_eq!(td.gearbox_inertia, builtin.gearbox_inertia, "{name}");
+        assert!(
+            close(td.controller.kp, builtin.controller.kp) && close(td.controller.ki, builtin.controller.ki),
+            "{name}: {td:?}"
+        );
+        assert_eq!(td.controller.current_bandwidth, builtin.controller.current_bandwidth);
+    }
+    // The generic rig's stiff preset: pole placement on its drive-side inertia (n²·J_m + gearbox +
+    // the top element's 1e-3 kg·m²) at 5 Hz, ζ = 0.7.
+    let td = rig("torsional_test_rig").top_drive().unwrap();
+    let j = 30.0f64.powi(2) * 2e-5 + 0.10 + 1e-3;
+    let wn = std::f64::consts::TAU * 5.0;
+    assert!(close(td.controller.ki, wn * wn * j) && close(td.controller.kp, 2.0 * 0.7 * wn * j), "{td:?}");
+}

@@ -34,8 +34,9 @@ pub const REPORT_DIR: &str = "report";
 
 /// `id` and heading of every section, in page order. Every section is always
 /// present; its body may say that its datasets were not produced.
-pub const SECTIONS: [(&str, &str); 6] = [
+pub const SECTIONS: [(&str, &str); 7] = [
     ("run", "Stages of the last run"),
+    ("calibration", "Calibration: the twin fitted to the recordings"),
     ("classifier", "Classifier: confusion matrices and metrics per noise level"),
     ("signals", "Example signals per label: surface against downhole"),
     ("stress-history", "Stress-history database: damage rates per label and location"),
@@ -110,6 +111,7 @@ pub fn render_report(out: &Path) -> Result<String> {
     for (id, heading) in SECTIONS {
         let body = match id {
             "run" => run_section(run.as_ref()),
+            "calibration" => calibration_section(out)?,
             "classifier" => classifier_section(out)?,
             "signals" => signals_section(out)?,
             "stress-history" => stress_section(out)?,
@@ -513,6 +515,61 @@ fn generic_table(ds: &Dataset, sort_by: &[&str]) -> Result<String> {
     if b.num_rows() > MAX_TABLE_ROWS {
         let _ = writeln!(s, "<p>First {MAX_TABLE_ROWS} of {} rows.</p>", b.num_rows());
     }
+    Ok(s)
+}
+
+/// The calibrated parameters and their identifiability, the features matched, and per recording
+/// the recorded against the simulated surface speed and torque and the torque–speed loop.
+fn calibration_section(out: &Path) -> Result<String> {
+    let Some(params) = open_optional(out, "calibration")? else {
+        return Ok(absent("calibration (calibrate stage)"));
+    };
+    let mut s = String::from(
+        "<p>Free parameters of the rig file, fitted to the recordings (docs/stages/calibrate.md). A \
+         parameter marked not identifiable is one the recordings do not determine: its value is the \
+         search's, not a measurement.</p>\n<h3>Parameters (<code>calibration</code>)</h3>\n",
+    );
+    s.push_str(&generic_table(&params, &[])?);
+    if let Some(fit) = open_optional(out, "calibration_fit")? {
+        s.push_str("<h3>Features, recorded against simulated (<code>calibration_fit</code>)</h3>\n");
+        s.push_str(&generic_table(&fit, &[])?);
+    }
+    let Some(sig) = open_optional(out, "calibration_signals")? else {
+        return Ok(s);
+    };
+    let b = sig.read_table()?;
+    let ids = required(text_column(&b, "recording_id"), &sig, "recording_id")?;
+    let source = required(text_column(&b, "source"), &sig, "source")?;
+    let t = required(float_column(&b, "t_s"), &sig, "t_s")?;
+    let speed = required(float_column(&b, "rotary_speed_rad_s"), &sig, "rotary_speed_rad_s")?;
+    let torque = float_column(&b, "surface_torque_nm").unwrap_or_else(|| vec![f64::NAN; b.num_rows()]);
+    let recordings: std::collections::BTreeSet<&str> = ids.iter().flatten().map(String::as_str).collect();
+    s.push_str("<div class=\"grid\">\n");
+    for id in recordings {
+        let pick = |src: &str, x: &[f64], y: &[f64]| -> Vec<(f64, f64)> {
+            let pts: Vec<(f64, f64)> = (0..b.num_rows())
+                .filter(|&i| ids[i].as_deref() == Some(id) && source[i].as_deref() == Some(src) && y[i].is_finite())
+                .map(|i| (x[i], y[i]))
+                .collect();
+            decimate(&pts, SIGNAL_POINTS)
+        };
+        let short = &id[..id.len().min(12)];
+        let mut panels = vec![("surface speed", "t (s)", "rad/s", &t, &speed)];
+        if torque.iter().any(|v| v.is_finite()) {
+            panels.push(("surface torque", "t (s)", "N·m", &t, &torque));
+            panels.push(("torque–speed loop", "surface speed (rad/s)", "N·m", &speed, &torque));
+        }
+        for (what, x_desc, unit, x, y) in panels {
+            let series: Vec<Series> = ["recorded", "simulated"]
+                .iter()
+                .map(|src| Series { name: (*src).into(), points: pick(src, x, y) })
+                .collect();
+            let title = format!("{short}: {what}");
+            let svg = line_chart(&title, x_desc, unit, &series, (560, 300))?;
+            s.push_str(&figure("image/svg+xml", svg.as_bytes(), &format!("{what}, recording {id}")));
+        }
+    }
+    s.push_str("</div>\n");
     Ok(s)
 }
 
