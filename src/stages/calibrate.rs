@@ -612,13 +612,14 @@ impl Stage for CalibrateStage {
             if let Some((_, s)) = &sim {
                 let t0 = s.t_s.first().copied().unwrap_or(0.0);
                 let rel: Vec<f64> = s.t_s.iter().map(|t| t - t0).collect();
-                for i in 0..keep(&rel) {
+                let n = keep(&rel);
+                for ((&t_s, &speed), &torque) in rel.iter().zip(&s.rotary_speed).zip(&s.surface_torque).take(n) {
                     signals.push(SignalRow {
                         recording_id: t.recording_id.clone(),
                         source: "simulated",
-                        t_s: rel[i],
-                        speed: s.rotary_speed[i],
-                        torque: r.torque.as_ref().map(|_| s.surface_torque[i]),
+                        t_s,
+                        speed,
+                        torque: r.torque.as_ref().map(|_| torque),
                     });
                 }
             }
