@@ -410,3 +410,48 @@ fn the_built_in_rigs_in_rig_form_are_the_drives_the_scenarios_run_on() {
     let wn = std::f64::consts::TAU * 5.0;
     assert!(close(td.controller.ki, wn * wn * j) && close(td.controller.kp, 2.0 * 0.7 * wn * j), "{td:?}");
 }
+
+#[test]
+fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
+    // pipelines/your_rig.toml on the torsional test rig (standing in for a calibrated copy):
+    // its scenario set simulated with the rig's drive and sensors, a classifier trained on the
+    // channels the rig records, and twin recordings of the rig classified.
+    let wd = Workdir::new();
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join("sticking.mcap"), twin_recording(&hidden_rig(&HIDDEN), 20.0, true, 21)).unwrap();
+    let smooth = hidden_rig(&[("bit_rock.mu_static", 0.34), ("bit_rock.mu_kinetic", 0.29)]);
+    std::fs::write(rec.join("smooth.mcap"), twin_recording(&smooth, 20.0, true, 22)).unwrap();
+    std::fs::write(rec.join("sticking_speed_only.mcap"), twin_recording(&hidden_rig(&HIDDEN), 20.0, false, 23))
+        .unwrap();
+    let text = std::fs::read_to_string(crate_path("pipelines/your_rig.toml"))
+        .unwrap()
+        .replace(
+            "out/my_rig/calibrated_rigs/torsional_test_rig.toml",
+            &crate_path("datasets/rigs/torsional_test_rig.toml"),
+        )
+        .replace(
+            "datasets/scenarios/torsional_test_rig.toml",
+            &crate_path("datasets/scenarios/torsional_test_rig.toml"),
+        )
+        .replace("datasets/mappings/drilltwin_export.toml", &crate_path("datasets/mappings/drilltwin_export.toml"))
+        .replace("recordings = \"recordings\"", &format!("recordings = \"{}\"", wd.join("recordings").display()))
+        .replace("runs_per_scenario = 8", "runs_per_scenario = 4")
+        .replace("k = 4", "k = 2");
+    let out = wd.join("out");
+    run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    let runs = table(&out, "runs");
+    let agrees = runs.column_by_name("label_agrees").unwrap().as_boolean();
+    assert_eq!(agrees.true_count(), runs.num_rows(), "every scenario run measures its intended label");
+    let cls = table(&out, "recording_classification");
+    let path = cls.column_by_name("path").unwrap().as_string::<i32>();
+    let set = cls.column_by_name("channel_set").unwrap().as_string::<i32>();
+    let dominant = cls.column_by_name("dominant_label").unwrap().as_string::<i32>();
+    let of = |name: &str| {
+        let i = (0..cls.num_rows()).find(|&i| path.value(i).ends_with(name)).unwrap_or_else(|| panic!("{name}"));
+        (set.value(i).to_string(), dominant.value(i).to_string())
+    };
+    assert_eq!(of("/sticking.mcap"), ("speed_torque".into(), "stick_slip_high".into()));
+    assert_eq!(of("/smooth.mcap"), ("speed_torque".into(), "normal".into()));
+    assert_eq!(of("/sticking_speed_only.mcap"), ("speed".into(), "stick_slip_high".into()));
+}

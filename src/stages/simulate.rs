@@ -17,18 +17,24 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::physics::{InterfaceLoads, StringSpec};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::scenario::{
-    ChannelNoise, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, Label, LabelThresholds, MetricSettings, RunData,
-    RunOptions, RunTiming, ScenarioError, ScenarioSample, ScenarioSet, SeverityMetrics, SurfaceChannels, TwinSettings,
-    named_interface, simulate_run,
+    ChannelNoise, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_WARMUP_S, Downhole, Label, LabelThresholds, MetricSettings, RigSpec,
+    RunData, RunOptions, RunTiming, ScenarioError, ScenarioSample, ScenarioSet, SeverityMetrics, SurfaceChannels,
+    TwinSettings, named_interface, simulate_run,
 };
-use crate::stages::io::{Table, bools, floats, repeated};
+use crate::stages::io::{Table, bools, floats, read_rig_document, repeated};
 
 /// `[stages.simulate]` configuration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulateConfig {
-    /// String definition (TOML, datasets/strings/).
-    pub string: PathBuf,
+    /// String definition (TOML, datasets/strings/); or give `rig`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub string: Option<PathBuf>,
+    /// Rig file (TOML, datasets/rigs/, docs/your_rig.md) instead of `string`: its string, drive,
+    /// friction radius and sensor noise, every run started from rest as `calibrate`'s are (e.g.
+    /// a calibrated rig, `<out>/calibrated_rigs/<name>.toml`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<PathBuf>,
     /// Scenario set (TOML, datasets/scenarios/).
     pub scenarios: PathBuf,
     /// Runs per scenario (≥ 1).
@@ -93,9 +99,13 @@ pub struct SimulateStage {
     spec: StringSpec,
     set: ScenarioSet,
     locations: Vec<(String, usize)>,
-    /// `string` and `scenarios` as found ([`StageSpec::input_file`]).
-    files: [PathBuf; 2],
-    /// SHA-256 of the content of `files`: what a run's identity depends on, not their paths.
+    /// The rig, when `rig` is given.
+    rig: Option<RigSpec>,
+    /// The input files as found ([`StageSpec::input_file`]): `string` (or `rig` and the string
+    /// file it names), then `scenarios`.
+    files: Vec<PathBuf>,
+    /// SHA-256 of the string's (or the rig's, string inline) and the scenarios' content: what a
+    /// run's identity depends on, not their paths.
     file_hashes: [String; 2],
 }
 
@@ -124,7 +134,7 @@ impl SimulateConfig {
         RunTiming { duration_s: self.duration_s, warmup_s: self.warmup_s, sample_rate_hz: self.sample_rate_hz }
     }
 
-    /// The options of every run of this configuration.
+    /// The options of every run of this configuration (without a rig file: the built-in drives).
     pub fn run_options(&self) -> RunOptions {
         RunOptions {
             timing: self.timing(),
@@ -134,6 +144,12 @@ impl SimulateConfig {
             metric_settings: self.metric_settings,
             label_thresholds: self.label_thresholds,
         }
+    }
+
+    /// The options with a rig file: its drive, friction radius, start from rest and sensor noise.
+    fn rig_run_options(&self, rig: &RigSpec) -> Result<RunOptions, ScenarioError> {
+        let from_rig = rig.run_options(self.duration_s, self.warmup_s)?;
+        Ok(RunOptions { sensor_noise: rig.sensors.noise, settings: from_rig.settings, ..self.run_options() })
     }
 }
 
@@ -151,12 +167,53 @@ impl SimulateStage {
         {
             return Err(spec.problem(&["max_energy_j"], format!("must be a positive energy in J, got {e}")));
         }
-        let files = [spec.input_file(&["string"], &cfg.string)?, spec.input_file(&["scenarios"], &cfg.scenarios)?];
-        let sspec: StringSpec = read_toml(spec, "string", &files[0])?;
+        let hash = |key: &str, f: &PathBuf| {
+            crate::dataset::hash::file_sha256(f).map_err(|e| spec.problem(&[key], e.to_string()))
+        };
+        let (sspec, rig, mut files, string_hash) = match (&cfg.string, &cfg.rig) {
+            (Some(path), None) => {
+                let file = spec.input_file(&["string"], path)?;
+                let sspec: StringSpec = read_toml(spec, "string", &file)?;
+                let h = hash("string", &file)?;
+                (sspec, None, vec![file], h)
+            }
+            (None, Some(path)) => {
+                let file = spec.input_file(&["rig"], path)?;
+                let (doc, files) = read_rig_document(&file).map_err(|e| spec.problem(&["rig"], e))?;
+                let rig = crate::calibrate::parse_rig(doc.clone())
+                    .map_err(|e| spec.problem(&["rig"], format!("`{}`: {e}", file.display())))?;
+                if cfg.sensor_noise != ChannelNoise::default() {
+                    return Err(spec.problem(
+                        &["sensor_noise"],
+                        "with a rig file the sensor noise is the rig's ([sensors.noise] in the rig file); remove it here",
+                    ));
+                }
+                // The rig's identity is its content with the string inline, whichever file held it.
+                let h = json_sha256(&serde_json::to_value(&doc).map_err(|e| spec.problem(&["rig"], e.to_string()))?);
+                (rig.string.clone(), Some(rig), files, h)
+            }
+            (Some(_), Some(_)) => return Err(spec.problem(&["rig"], "give either `string` or `rig`, not both")),
+            (None, None) => {
+                return Err(spec.problem(&["string"], "give `string` (a string file) or `rig` (a rig file)"));
+            }
+        };
+        let string_key = if rig.is_some() { "rig" } else { "string" };
         let string =
-            sspec.build().map_err(|e| spec.problem(&["string"], format!("`{}`: {e}", cfg.string.display())))?;
-        let set: ScenarioSet = read_toml(spec, "scenarios", &files[1])?;
+            sspec.build().map_err(|e| spec.problem(&[string_key], format!("`{}`: {e}", files[0].display())))?;
+        let scenarios_file = spec.input_file(&["scenarios"], &cfg.scenarios)?;
+        let set: ScenarioSet = read_toml(spec, "scenarios", &scenarios_file)?;
         set.check().map_err(|e| spec.problem(&["scenarios"], format!("`{}`: {e}", cfg.scenarios.display())))?;
+        if let Some(r) = &rig
+            && let Some(sc) = set.scenarios.iter().find(|sc| sc.rig != r.kind)
+        {
+            return Err(spec.problem(
+                &["scenarios"],
+                format!(
+                    "scenario `{}` is for rig kind {:?} but the rig file `{}` is {:?}",
+                    sc.name, sc.rig, r.name, r.kind
+                ),
+            ));
+        }
         if let Some(labels) = &cfg.labels {
             for l in labels {
                 l.parse::<Label>().map_err(|e| spec.problem(&["labels"], e.to_string()))?;
@@ -170,11 +227,9 @@ impl SimulateStage {
             locations.push((name.clone(), i));
         }
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
-        let hash = |key: &str, f: &PathBuf| {
-            crate::dataset::hash::file_sha256(f).map_err(|e| spec.problem(&[key], e.to_string()))
-        };
-        let file_hashes = [hash("string", &files[0])?, hash("scenarios", &files[1])?];
-        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, files, file_hashes }))
+        let file_hashes = [string_hash, hash("scenarios", &scenarios_file)?];
+        files.push(scenarios_file);
+        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, rig, files, file_hashes }))
     }
 
     fn samples(&self) -> Result<Vec<ScenarioSample>, StageError> {
@@ -198,7 +253,8 @@ impl SimulateStage {
     /// directory, checkout or machine.
     fn run_id(&self, sample: &ScenarioSample) -> String {
         let mut config = self.config();
-        config["string"] = serde_json::json!({ "sha256": self.file_hashes[0] });
+        let key = if self.rig.is_some() { "rig" } else { "string" };
+        config[key] = serde_json::json!({ "sha256": self.file_hashes[0] });
         config["scenarios"] = serde_json::json!({ "sha256": self.file_hashes[1] });
         let v = serde_json::json!({
             "config": config, "seed": self.seed, "scenario": sample.scenario, "run_index": sample.run_index,
@@ -446,7 +502,13 @@ impl Stage for SimulateStage {
         }
         let bar = crate::progress::bar(samples.len() as u64, "simulate");
         let interfaces: Vec<usize> = self.locations.iter().map(|l| l.1).collect();
-        let options = self.cfg.run_options();
+        let options = match &self.rig {
+            Some(rig) => self
+                .cfg
+                .rig_run_options(rig)
+                .map_err(|e| StageError::Invalid { key: "rig".into(), reason: e.to_string() })?,
+            None => self.cfg.run_options(),
+        };
         let mut results: Vec<RunResult> = samples
             .into_par_iter()
             .map(|sample| {
