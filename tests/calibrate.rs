@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use arrow::array::{AsArray, RecordBatch};
+use arrow::array::{Array, AsArray, RecordBatch};
 use arrow::datatypes::Float64Type;
 use drilltwin::calibrate::{Feature, RigObjective, Target, TargetFeature, parse_rig};
 use drilltwin::dataset::Dataset;
@@ -435,6 +435,14 @@ fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
             &crate_path("datasets/scenarios/torsional_test_rig.toml"),
         )
         .replace("datasets/mappings/drilltwin_export.toml", &crate_path("datasets/mappings/drilltwin_export.toml"))
+        .replace(
+            "datasets/locations/torsional_test_rig.toml",
+            &crate_path("datasets/locations/torsional_test_rig.toml"),
+        )
+        .replace(
+            "datasets/inventory/torsional_test_rig.toml",
+            &crate_path("datasets/inventory/torsional_test_rig.toml"),
+        )
         .replace("recordings = \"recordings\"", &format!("recordings = \"{}\"", wd.join("recordings").display()))
         .replace("runs_per_scenario = 8", "runs_per_scenario = 4")
         .replace("k = 4", "k = 2");
@@ -454,4 +462,33 @@ fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
     assert_eq!(of("/sticking.mcap"), ("speed_torque".into(), "stick_slip_high".into()));
     assert_eq!(of("/smooth.mcap"), ("speed_torque".into(), "normal".into()));
     assert_eq!(of("/sticking_speed_only.mcap"), ("speed".into(), "stick_slip_high".into()));
+
+    // Life from the rig's own stress-history database: the stick-slipping recording damages the
+    // shaft hub, the smooth one far less (its torque barely fluctuates), and every component of
+    // the inventory gets a finite remaining life.
+    let id_of = |name: &str| {
+        let ids = cls.column_by_name("recording_id").unwrap().as_string::<i32>();
+        let i = (0..cls.num_rows()).find(|&i| path.value(i).ends_with(name)).unwrap();
+        ids.value(i).to_string()
+    };
+    let life = table(&out, "recording_life");
+    let rid = life.column_by_name("recording_id").unwrap().as_string::<i32>();
+    let loc = life.column_by_name("location").unwrap().as_string::<i32>();
+    let dmg = life.column_by_name("damage_per_h").unwrap().as_primitive::<Float64Type>();
+    let rate = |name: &str| {
+        let id = id_of(name);
+        let i = (0..life.num_rows()).find(|&i| rid.value(i) == id && loc.value(i) == "bit_sub").unwrap();
+        dmg.value(i)
+    };
+    let (sticking, smooth) = (rate("/sticking.mcap"), rate("/smooth.mcap"));
+    assert!(sticking > 0.0 && sticking.is_finite(), "stick-slip damage rate {sticking}");
+    assert!(smooth < 0.01 * sticking, "smooth {smooth} against stick-slip {sticking} per hour");
+    let comp = table(&out, "component_life");
+    let remaining = comp.column_by_name("remaining_life_h").unwrap().as_primitive::<Float64Type>();
+    assert_eq!(comp.num_rows(), 2);
+    assert!((0..2).all(|i| remaining.is_valid(i) && remaining.value(i).is_finite() && remaining.value(i) > 0.0));
+    eprintln!(
+        "torsional rig life: damage/h at the hub stick-slip {sticking:.3e}, smooth {smooth:.3e}; remaining {:?} h",
+        remaining.values()
+    );
 }
