@@ -875,3 +875,21 @@ fn the_mcap_conformance_suite_reaches_the_decoder_or_is_empty() {
         assert_eq!((status.value(i), kind.value(i)), ("failed", want), "{p}: {}", strs(&r, "error").value(i));
     }
 }
+
+#[test]
+fn recordings_inside_an_output_dataset_of_ingest_are_refused_not_overwritten() {
+    // An export directory named like ingest's `recordings` dataset, in the same output root:
+    // committing that dataset would replace the directory and the recordings with it.
+    let wd = Workdir::new();
+    put(&wd, "out/recordings/T1/a.mcap", &good(0..0, true, ZSTD));
+    wd.write("map.toml", MAPPING);
+    let text = format!(
+        "[pipeline]\nname = \"t\"\n\n[stages.ingest]\nrecordings = {:?}\nmapping = {:?}\n",
+        wd.join("out/recordings").display().to_string(),
+        wd.join("map.toml").display().to_string()
+    );
+    let p = ValidPipeline::from_source(TomlSource { file: "t.toml".into(), text }, &StageRegistry::builtin()).unwrap();
+    let e = format!("{:#}", pipeline::run(&p, &RunOptions::new(wd.join("out"))).unwrap_err());
+    assert!(e.contains("lies inside") && e.contains("recordings"), "{e}");
+    assert!(wd.join("out/recordings/T1/a.mcap").exists(), "the recording is still there");
+}

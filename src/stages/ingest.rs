@@ -140,6 +140,9 @@ impl IngestStage {
                         "the recordings directory does not exist or is not a directory",
                     ));
                 }
+                if let Some(out) = out {
+                    refuse_inside_outputs(root, out)?;
+                }
                 let mut files = Vec::new();
                 scan(root, &mut files)?;
                 files.sort();
@@ -158,6 +161,11 @@ impl IngestStage {
                 let mut files = list.clone();
                 files.sort();
                 files.dedup();
+                if let Some(out) = out {
+                    for f in &files {
+                        refuse_inside_outputs(f, out)?;
+                    }
+                }
                 Ok(plain(
                     files
                         .into_iter()
@@ -683,6 +691,27 @@ struct Planned {
 ///
 /// Duplicates: of the paths sharing one content hash, the first in path order is ingested;
 /// the others get a `duplicate` row naming it, and no surface or gap rows.
+/// Fails when `path` lies inside one of ingest's own output datasets under `out`: committing
+/// the dataset replaces that directory, and the recordings in it would be lost (e.g. an
+/// `export_mcap` directory named `recordings` in the same output root).
+fn refuse_inside_outputs(path: &Path, out: &Path) -> Result<(), StageError> {
+    let (Ok(p), Ok(o)) = (path.canonicalize(), out.canonicalize()) else { return Ok(()) };
+    for d in ["recordings", "recording_surface", "recording_gaps"] {
+        if p.starts_with(o.join(d)) {
+            return Err(StageError::file(
+                path,
+                None,
+                format!(
+                    "lies inside `{}`, the `{d}` dataset ingest writes, which would replace it; move the \
+                     recordings or use another --out",
+                    out.join(d).display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn plan(files: &[Source], previous: Option<&PreviousIngest>) -> Vec<Planned> {
     let ids: Vec<Option<String>> = files.par_iter().map(|f| file_sha256(&f.path).ok()).collect();
     let mut order: Vec<usize> = (0..files.len()).collect();
