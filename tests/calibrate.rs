@@ -23,7 +23,7 @@ pub(crate) fn crate_path(p: &str) -> String {
 
 /// The template with `hidden` parameters (dotted key, value).
 fn hidden_rig(hidden: &[(&str, f64)]) -> toml::Value {
-    let (mut doc, _) = read_rig_document(Path::new(&crate_path("datasets/rigs/torsional_test_rig.toml"))).unwrap();
+    let (mut doc, _) = read_rig_document(Path::new(&template())).unwrap();
     for (k, v) in hidden {
         drilltwin::study::patch_value(&mut doc, k, &toml::Value::Float(*v)).unwrap();
     }
@@ -66,6 +66,18 @@ pub(crate) fn twin_recording(doc: &toml::Value, seconds: f64, torque: bool, seed
         });
     }
     write_run(&series, &Default::default(), &ExportOptions::default()).unwrap()
+}
+
+/// Writes `bytes` as `recordings/T1/<name>` under `wd` (trip T1).
+fn put(wd: &Workdir, name: &str, bytes: &[u8]) {
+    let rec = wd.join("recordings/T1");
+    std::fs::create_dir_all(&rec).unwrap();
+    std::fs::write(rec.join(name), bytes).unwrap();
+}
+
+/// The torsional test rig template, as a path.
+fn template() -> String {
+    crate_path("datasets/rigs/torsional_test_rig.toml")
 }
 
 /// A pipeline ingesting `recordings/` (trip T1) and calibrating the torsional test rig with
@@ -159,12 +171,10 @@ const HIDDEN: [(&str, f64); 4] = [
 #[test]
 fn a_twin_recording_with_speed_and_torque_is_calibrated_back_to_its_hidden_parameters() {
     let wd = Workdir::new();
-    let rec = wd.join("recordings/T1");
-    std::fs::create_dir_all(&rec).unwrap();
-    std::fs::write(rec.join("hidden.mcap"), twin_recording(&hidden_rig(&HIDDEN), 30.0, true, 1)).unwrap();
+    put(&wd, "hidden.mcap", &twin_recording(&hidden_rig(&HIDDEN), 30.0, true, 1));
     let out = wd.join("out");
     let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
-    let text = pipeline_text(&wd.join("recordings"), &crate_path("datasets/rigs/torsional_test_rig.toml"), &params, "");
+    let text = pipeline_text(&wd.join("recordings"), &template(), &params, "");
     let summary = run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(summary.failed_items(), 0, "{summary}");
     let cal = calibration(&out);
@@ -201,18 +211,11 @@ fn from_the_speed_alone_each_parameter_is_either_recovered_or_reported_unidentif
     // the drive: whatever the calibration claims to know from it must be right, and what it
     // cannot tell apart must be said.
     let wd = Workdir::new();
-    let rec = wd.join("recordings/T1");
-    std::fs::create_dir_all(&rec).unwrap();
     // Only the free parameters differ from the template: a wrong fixed parameter (friction here)
     // would bias the free ones, which no identifiability analysis can see (docs/stages/calibrate.md).
-    std::fs::write(rec.join("speed_only.mcap"), twin_recording(&hidden_rig(&HIDDEN[..2]), 30.0, false, 2)).unwrap();
+    put(&wd, "speed_only.mcap", &twin_recording(&hidden_rig(&HIDDEN[..2]), 30.0, false, 2));
     let out = wd.join("out");
-    let text = pipeline_text(
-        &wd.join("recordings"),
-        &crate_path("datasets/rigs/torsional_test_rig.toml"),
-        STIFFNESS_AND_INERTIA,
-        "",
-    );
+    let text = pipeline_text(&wd.join("recordings"), &template(), STIFFNESS_AND_INERTIA, "");
     run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
     let fit = fitted(&out);
     assert!(!fit.contains_key("mean_torque"), "no torque features without a torque channel: {fit:?}");
@@ -231,18 +234,10 @@ fn from_the_speed_alone_each_parameter_is_either_recovered_or_reported_unidentif
 #[test]
 fn a_steady_recording_is_refused_as_nothing_to_fit() {
     let wd = Workdir::new();
-    let rec = wd.join("recordings/T1");
-    std::fs::create_dir_all(&rec).unwrap();
     // At 120 rpm the template rig turns steadily (the brake's friction has decayed to its kinetic level).
-    std::fs::write(rec.join("steady.mcap"), twin_recording(&hidden_rig(&[("operating.rpm", 120.0)]), 12.0, true, 3))
-        .unwrap();
+    put(&wd, "steady.mcap", &twin_recording(&hidden_rig(&[("operating.rpm", 120.0)]), 12.0, true, 3));
     let out = wd.join("out");
-    let text = pipeline_text(
-        &wd.join("recordings"),
-        &crate_path("datasets/rigs/torsional_test_rig.toml"),
-        STIFFNESS_AND_INERTIA,
-        "",
-    );
+    let text = pipeline_text(&wd.join("recordings"), &template(), STIFFNESS_AND_INERTIA, "");
     let e = format!("{:#}", run(&out, &text).unwrap_err());
     assert!(e.contains("no oscillation to fit") && e.contains("steady.mcap"), "{e}");
     assert!(!out.join("calibration").exists(), "no partial output");
@@ -251,9 +246,7 @@ fn a_steady_recording_is_refused_as_nothing_to_fit() {
 #[test]
 fn missing_channels_bad_bounds_and_unknown_keys_are_named() {
     let wd = Workdir::new();
-    let rec = wd.join("recordings/T1");
-    std::fs::create_dir_all(&rec).unwrap();
-    std::fs::write(rec.join("speed.mcap"), twin_recording(&hidden_rig(&[]), 12.0, false, 4)).unwrap();
+    put(&wd, "speed.mcap", &twin_recording(&hidden_rig(&[]), 12.0, false, 4));
     let rig = crate_path("datasets/rigs/torsional_test_rig.toml");
     let recs = wd.join("recordings");
 
@@ -307,16 +300,9 @@ fn missing_channels_bad_bounds_and_unknown_keys_are_named() {
 #[test]
 fn an_optimiser_that_runs_out_of_iterations_keeps_its_best_point_and_exits_1() {
     let wd = Workdir::new();
-    let rec = wd.join("recordings/T1");
-    std::fs::create_dir_all(&rec).unwrap();
-    std::fs::write(rec.join("hidden.mcap"), twin_recording(&hidden_rig(&HIDDEN), 12.0, true, 5)).unwrap();
-    let text = pipeline_text(
-        &wd.join("recordings"),
-        &crate_path("datasets/rigs/torsional_test_rig.toml"),
-        STIFFNESS_AND_INERTIA,
-        "",
-    )
-    .replace("design_points = 12\nmax_iterations = 120", "design_points = 0\nstarts = 1\nmax_iterations = 2");
+    put(&wd, "hidden.mcap", &twin_recording(&hidden_rig(&HIDDEN), 12.0, true, 5));
+    let text = pipeline_text(&wd.join("recordings"), &template(), STIFFNESS_AND_INERTIA, "")
+        .replace("design_points = 12\nmax_iterations = 120", "design_points = 0\nstarts = 1\nmax_iterations = 2");
     std::fs::write(wd.join("p.toml"), text).unwrap();
     let o = wd.drilltwin(&["--out", "out", "calibrate", "--pipeline", "p.toml"]);
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -355,7 +341,7 @@ fn an_independent_rig_models_recording_is_reproduced_in_stick_slip_index_and_fre
     std::fs::copy(dir.join("torsional_rig.mcap"), rec.join("torsional_rig.mcap")).unwrap();
     let out = wd.join("out");
     let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
-    let text = pipeline_text(&wd.join("recordings"), &crate_path("datasets/rigs/torsional_test_rig.toml"), &params, "");
+    let text = pipeline_text(&wd.join("recordings"), &template(), &params, "");
     run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
     let fit = fitted(&out);
     // Measured on the recording: the frequency as the Python script's crossings give it (a limit
@@ -374,12 +360,7 @@ fn an_independent_rig_models_recording_is_reproduced_in_stick_slip_index_and_fre
     let steady = wd.join("steady/T1");
     std::fs::create_dir_all(&steady).unwrap();
     std::fs::copy(dir.join("steady_rig.mcap"), steady.join("steady_rig.mcap")).unwrap();
-    let text = pipeline_text(
-        &wd.join("steady"),
-        &crate_path("datasets/rigs/torsional_test_rig.toml"),
-        STIFFNESS_AND_INERTIA,
-        "",
-    );
+    let text = pipeline_text(&wd.join("steady"), &template(), STIFFNESS_AND_INERTIA, "");
     let e = format!("{:#}", run(&wd.join("out_steady"), &text).unwrap_err());
     assert!(e.contains("no oscillation to fit") && e.contains("steady_rig.mcap"), "{e}");
 }
@@ -417,19 +398,13 @@ fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
     // its scenario set simulated with the rig's drive and sensors, a classifier trained on the
     // channels the rig records, and twin recordings of the rig classified.
     let wd = Workdir::new();
-    let rec = wd.join("recordings/T1");
-    std::fs::create_dir_all(&rec).unwrap();
-    std::fs::write(rec.join("sticking.mcap"), twin_recording(&hidden_rig(&HIDDEN), 20.0, true, 21)).unwrap();
+    put(&wd, "sticking.mcap", &twin_recording(&hidden_rig(&HIDDEN), 20.0, true, 21));
     let smooth = hidden_rig(&[("bit_rock.mu_static", 0.34), ("bit_rock.mu_kinetic", 0.29)]);
-    std::fs::write(rec.join("smooth.mcap"), twin_recording(&smooth, 20.0, true, 22)).unwrap();
-    std::fs::write(rec.join("sticking_speed_only.mcap"), twin_recording(&hidden_rig(&HIDDEN), 20.0, false, 23))
-        .unwrap();
+    put(&wd, "smooth.mcap", &twin_recording(&smooth, 20.0, true, 22));
+    put(&wd, "sticking_speed_only.mcap", &twin_recording(&hidden_rig(&HIDDEN), 20.0, false, 23));
     let text = std::fs::read_to_string(crate_path("pipelines/your_rig.toml"))
         .unwrap()
-        .replace(
-            "out/my_rig/calibrated_rigs/torsional_test_rig.toml",
-            &crate_path("datasets/rigs/torsional_test_rig.toml"),
-        )
+        .replace("out/my_rig/calibrated_rigs/torsional_test_rig.toml", &template())
         .replace(
             "datasets/scenarios/torsional_test_rig.toml",
             &crate_path("datasets/scenarios/torsional_test_rig.toml"),
