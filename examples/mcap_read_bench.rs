@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use drilltwin::recordings::{self, ChannelSpec, MappingSpec, McapFile, SurfaceChannel};
+use drilltwin::recordings::{self, ChannelSpec, MappingSpec, McapFile, SensorChannel};
 
 fn auto_mapping(file: &McapFile) -> Result<MappingSpec, String> {
     let summary = file.summary().map_err(|e| e.to_string())?;
@@ -27,7 +27,7 @@ fn auto_mapping(file: &McapFile) -> Result<MappingSpec, String> {
             ("cdr", "std_msgs/msg/Float64") => "data",
             _ => continue,
         };
-        let Some(channel) = SurfaceChannel::ALL.get(spec.channels.len()) else { break };
+        let Some(channel) = SensorChannel::ALL.get(spec.channels.len()) else { break };
         spec.channels.push(ChannelSpec {
             channel: channel.name().into(),
             topic: t.topic.clone(),
@@ -37,6 +37,7 @@ fn auto_mapping(file: &McapFile) -> Result<MappingSpec, String> {
             offset: None,
             time: Default::default(),
             nominal_rate_hz: None,
+            optional: false,
         });
     }
     Ok(spec)

@@ -30,9 +30,20 @@ fn hidden_rig(hidden: &[(&str, f64)]) -> toml::Value {
     doc
 }
 
+/// The channels a twin recording holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Logged {
+    /// The surface speed alone.
+    Speed,
+    /// Surface speed and torque.
+    SpeedTorque,
+    /// Surface and lower-disc (bit) speed: a rig with an encoder on each disc.
+    SpeedBit,
+}
+
 /// A `seconds` long twin recording of `doc` at its nominal point as MCAP (topics of
-/// datasets/mappings/drilltwin_export.toml): speed, and torque if `torque`.
-pub(crate) fn twin_recording(doc: &toml::Value, seconds: f64, torque: bool, seed: u64) -> Vec<u8> {
+/// datasets/mappings/drilltwin_export.toml) holding the `logged` channels.
+pub(crate) fn twin_recording(doc: &toml::Value, seconds: f64, logged: Logged, seed: u64) -> Vec<u8> {
     let objective = RigObjective {
         document: doc.clone(),
         parameters: vec![],
@@ -44,8 +55,12 @@ pub(crate) fn twin_recording(doc: &toml::Value, seconds: f64, torque: bool, seed
         seed,
     };
     let (_, rig) = objective.rig_at(&[]).unwrap();
-    let wants_torque = TargetFeature { feature: Feature::MeanTorque, recorded: 0.0, tolerance: 1.0 };
-    let target = Target { recording_id: String::new(), setpoint_rpm: None, features: vec![wants_torque] };
+    let wants = |feature| TargetFeature { feature, recorded: 0.0, tolerance: 1.0 };
+    let target = Target {
+        recording_id: String::new(),
+        setpoint_rpm: None,
+        features: vec![wants(Feature::MeanTorque), wants(Feature::BitSsi)],
+    };
     let (_, s) = objective.simulate(&rig, &target).unwrap();
     let t0 = s.t_s[0];
     let t: Vec<f64> = s.t_s.iter().map(|t| t - t0).collect();
@@ -56,13 +71,22 @@ pub(crate) fn twin_recording(doc: &toml::Value, seconds: f64, torque: bool, seed
         t_s: &t,
         values: &s.rotary_speed,
     }];
-    if torque {
+    if logged == Logged::SpeedTorque {
         series.push(ExportSeries {
             topic: "/surface/surface_torque",
             quantity: "surface_torque",
             unit: "N*m",
             t_s: &t,
             values: &s.surface_torque,
+        });
+    }
+    if logged == Logged::SpeedBit {
+        series.push(ExportSeries {
+            topic: "/downhole/bit_speed",
+            quantity: "bit_speed",
+            unit: "rad/s",
+            t_s: &t,
+            values: &s.bit_speed[..t.len()],
         });
     }
     write_run(&series, &Default::default(), &ExportOptions::default()).unwrap()
@@ -171,7 +195,7 @@ const HIDDEN: [(&str, f64); 4] = [
 #[test]
 fn a_twin_recording_with_speed_and_torque_is_calibrated_back_to_its_hidden_parameters() {
     let wd = Workdir::new();
-    put(&wd, "hidden.mcap", &twin_recording(&hidden_rig(&HIDDEN), 30.0, true, 1));
+    put(&wd, "hidden.mcap", &twin_recording(&hidden_rig(&HIDDEN), 30.0, Logged::SpeedTorque, 1));
     let out = wd.join("out");
     let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
     let text = pipeline_text(&wd.join("recordings"), &template(), &params, "");
@@ -213,7 +237,7 @@ fn from_the_speed_alone_each_parameter_is_either_recovered_or_reported_unidentif
     let wd = Workdir::new();
     // Only the free parameters differ from the template: a wrong fixed parameter (friction here)
     // would bias the free ones, which no identifiability analysis can see (docs/stages/calibrate.md).
-    put(&wd, "speed_only.mcap", &twin_recording(&hidden_rig(&HIDDEN[..2]), 30.0, false, 2));
+    put(&wd, "speed_only.mcap", &twin_recording(&hidden_rig(&HIDDEN[..2]), 30.0, Logged::Speed, 2));
     let out = wd.join("out");
     let text = pipeline_text(&wd.join("recordings"), &template(), STIFFNESS_AND_INERTIA, "");
     run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
@@ -232,10 +256,51 @@ fn from_the_speed_alone_each_parameter_is_either_recovered_or_reported_unidentif
 }
 
 #[test]
+fn a_twin_recording_of_both_discs_speeds_is_calibrated_or_says_what_it_cannot_tell() {
+    // A rig with an encoder on each disc and no torque sensor. The lower disc's speed carries the
+    // brake's friction only through the twist released at breakaway, k·Δθ = (μ_s − μ_k)·W·R: a
+    // common shift of both levels moves the mean twist and nothing either speed shows. So the
+    // stiffness and inertia must come back within 5 %, and each friction level within 10 % or
+    // reported as not determined, with the difference μ_s − μ_k within 10 % either way.
+    let wd = Workdir::new();
+    put(&wd, "both_discs.mcap", &twin_recording(&hidden_rig(&HIDDEN), 30.0, Logged::SpeedBit, 6));
+    let out = wd.join("out");
+    let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
+    let text = pipeline_text(&wd.join("recordings"), &template(), &params, "");
+    let summary = run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(summary.failed_items(), 0, "{summary}");
+    let fit = fitted(&out);
+    assert!(fit.contains_key("sticking_fraction") && fit.contains_key("bit_ssi"), "{fit:?}");
+    assert!(!fit.contains_key("mean_torque"), "no torque features without a torque channel: {fit:?}");
+    let cal = calibration(&out);
+    for ((key, value, identified, note), (hidden_key, truth)) in cal.iter().zip(HIDDEN) {
+        assert_eq!(key, hidden_key);
+        eprintln!("both speeds: {key} = {value:.5e} (hidden {truth:.5e}), identified {identified} {note}");
+        if key.starts_with("bit_rock") {
+            assert!(*identified || !note.is_empty(), "{key}: not identified without a reason");
+            if *identified {
+                assert!((value / truth - 1.0).abs() <= 0.10, "{key} claimed identified: {value} against {truth}");
+            }
+        } else {
+            assert!((value / truth - 1.0).abs() <= 0.05, "{key}: {value} against the hidden {truth} ({note})");
+            assert!(identified, "{key}: {note}");
+        }
+    }
+    let difference = cal[2].1 - cal[3].1;
+    eprintln!("both speeds: mu_static - mu_kinetic = {difference:.4} (hidden {:.4})", HIDDEN[2].1 - HIDDEN[3].1);
+    assert!((difference / (HIDDEN[2].1 - HIDDEN[3].1) - 1.0).abs() <= 0.10, "μ_s − μ_k = {difference}");
+    let (r, s) = fit["oscillation_frequency"];
+    assert!((s / r - 1.0).abs() <= 0.05, "frequency {s} against {r}");
+    // The overlay holds the bit speed, recorded and simulated.
+    let sig = table(&out, "calibration_signals");
+    assert_eq!(sig.column_by_name("bit_speed_rad_s").unwrap().null_count(), 0);
+}
+
+#[test]
 fn a_steady_recording_is_refused_as_nothing_to_fit() {
     let wd = Workdir::new();
     // At 120 rpm the template rig turns steadily (the brake's friction has decayed to its kinetic level).
-    put(&wd, "steady.mcap", &twin_recording(&hidden_rig(&[("operating.rpm", 120.0)]), 12.0, true, 3));
+    put(&wd, "steady.mcap", &twin_recording(&hidden_rig(&[("operating.rpm", 120.0)]), 12.0, Logged::SpeedTorque, 3));
     let out = wd.join("out");
     let text = pipeline_text(&wd.join("recordings"), &template(), STIFFNESS_AND_INERTIA, "");
     let e = format!("{:#}", run(&out, &text).unwrap_err());
@@ -246,7 +311,7 @@ fn a_steady_recording_is_refused_as_nothing_to_fit() {
 #[test]
 fn missing_channels_bad_bounds_and_unknown_keys_are_named() {
     let wd = Workdir::new();
-    put(&wd, "speed.mcap", &twin_recording(&hidden_rig(&[]), 12.0, false, 4));
+    put(&wd, "speed.mcap", &twin_recording(&hidden_rig(&[]), 12.0, Logged::Speed, 4));
     let rig = crate_path("datasets/rigs/torsional_test_rig.toml");
     let recs = wd.join("recordings");
 
@@ -255,6 +320,10 @@ fn missing_channels_bad_bounds_and_unknown_keys_are_named() {
         pipeline_text(&recs, &rig, STIFFNESS_AND_INERTIA, r#"features = ["oscillation_frequency", "mean_torque"]"#);
     let e = format!("{:#}", run(&wd.join("o1"), &text).unwrap_err());
     assert!(e.contains("mean_torque") && e.contains("surface_torque_nm") && e.contains("speed.mcap"), "{e}");
+    // Bit-speed and torque features together: both channels are named.
+    let text = pipeline_text(&recs, &rig, STIFFNESS_AND_INERTIA, r#"features = ["sticking_fraction", "mean_torque"]"#);
+    let e = format!("{:#}", run(&wd.join("o1b"), &text).unwrap_err());
+    assert!(e.contains("`bit_speed_rad_s` and `surface_torque_nm`") && e.contains("speed.mcap"), "{e}");
 
     // Inverted bounds: the pipeline file, line and key.
     let inverted = STIFFNESS_AND_INERTIA.replace("min = 0.05\nmax = 0.2", "min = 0.2\nmax = 0.05");
@@ -300,7 +369,7 @@ fn missing_channels_bad_bounds_and_unknown_keys_are_named() {
 #[test]
 fn an_optimiser_that_runs_out_of_iterations_keeps_its_best_point_and_exits_1() {
     let wd = Workdir::new();
-    put(&wd, "hidden.mcap", &twin_recording(&hidden_rig(&HIDDEN), 12.0, true, 5));
+    put(&wd, "hidden.mcap", &twin_recording(&hidden_rig(&HIDDEN), 12.0, Logged::SpeedTorque, 5));
     let text = pipeline_text(&wd.join("recordings"), &template(), STIFFNESS_AND_INERTIA, "")
         .replace("design_points = 12\nmax_iterations = 120", "design_points = 0\nstarts = 1\nmax_iterations = 2");
     std::fs::write(wd.join("p.toml"), text).unwrap();
@@ -355,6 +424,21 @@ fn an_independent_rig_models_recording_is_reproduced_in_stick_slip_index_and_fre
     // The calibrated twin: within 10 % of the stick-slip index and 5 % of the frequency.
     assert!((sim_ssi / py_ssi - 1.0).abs() <= 0.10, "simulated SSI {sim_ssi} against {py_ssi}");
     assert!((sim_freq / py_freq - 1.0).abs() <= 0.05, "simulated frequency {sim_freq} against {py_freq}");
+    // The lower disc's encoder (/downhole/bit_speed, the mapping's optional bit speed): the twin's
+    // bit stick-slip index within the same 10 %, and its sticking fraction within 0.03 of the
+    // model's (three times the fit's floor for it: the twin's regularised friction and the
+    // Karnopp stick band pass through |ω| < 0.1 rad/s at different rates).
+    let (py_bit_ssi, py_sticking) = (meta["bit_ssi"].as_f64().unwrap(), meta["sticking_fraction"].as_f64().unwrap());
+    let (_, sim_bit_ssi) = fit["bit_ssi"];
+    let (_, sim_sticking) = fit["sticking_fraction"];
+    eprintln!(
+        "independent rig: bit SSI {sim_bit_ssi:.4} (model {py_bit_ssi:.4}), sticking {sim_sticking:.4} (model {py_sticking:.4})"
+    );
+    assert!((sim_bit_ssi / py_bit_ssi - 1.0).abs() <= 0.10, "simulated bit SSI {sim_bit_ssi} against {py_bit_ssi}");
+    assert!((sim_sticking - py_sticking).abs() <= 0.03, "simulated sticking {sim_sticking} against {py_sticking}");
+    for (key, value, identified, note) in calibration(&out) {
+        eprintln!("independent rig: {key} = {value:.5e}, identified {identified} {note}");
+    }
 
     // The same rig turning steadily at 120 rpm: said so, not fitted.
     let steady = wd.join("steady/T1");
@@ -398,10 +482,10 @@ fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
     // its scenario set simulated with the rig's drive and sensors, a classifier trained on the
     // channels the rig records, and twin recordings of the rig classified.
     let wd = Workdir::new();
-    put(&wd, "sticking.mcap", &twin_recording(&hidden_rig(&HIDDEN), 20.0, true, 21));
+    put(&wd, "sticking.mcap", &twin_recording(&hidden_rig(&HIDDEN), 20.0, Logged::SpeedTorque, 21));
     let smooth = hidden_rig(&[("bit_rock.mu_static", 0.34), ("bit_rock.mu_kinetic", 0.29)]);
-    put(&wd, "smooth.mcap", &twin_recording(&smooth, 20.0, true, 22));
-    put(&wd, "sticking_speed_only.mcap", &twin_recording(&hidden_rig(&HIDDEN), 20.0, false, 23));
+    put(&wd, "smooth.mcap", &twin_recording(&smooth, 20.0, Logged::SpeedTorque, 22));
+    put(&wd, "sticking_speed_only.mcap", &twin_recording(&hidden_rig(&HIDDEN), 20.0, Logged::Speed, 23));
     let text = std::fs::read_to_string(crate_path("pipelines/your_rig.toml"))
         .unwrap()
         .replace("out/my_rig/calibrated_rigs/torsional_test_rig.toml", &template())

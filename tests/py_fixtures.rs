@@ -11,7 +11,7 @@
 use std::f64::consts::TAU;
 use std::path::PathBuf;
 
-use drilltwin::recordings::{CountSource, MappingSpec, McapFile, SurfaceChannel, read_mcap};
+use drilltwin::recordings::{CountSource, MappingSpec, McapFile, SensorChannel, read_mcap};
 
 /// Must match tests/py/write_mcap_fixtures.py.
 const N: usize = 500;
@@ -89,15 +89,15 @@ fn close(a: f64, b: f64) -> bool {
 fn python_writer_fixtures_decode_with_the_expected_counts_and_values() {
     let Some(dir) = fixtures() else { return };
     let mapping = toml::from_str::<MappingSpec>(MAPPING).unwrap().check().unwrap();
-    type Expect = (SurfaceChannel, &'static str, f64, fn(usize) -> f64);
+    type Expect = (SensorChannel, &'static str, f64, fn(usize) -> f64);
     let json: [Expect; 2] = [
-        (SurfaceChannel::MotorCurrent, "/py/motor_current", 0.0, mc),
-        (SurfaceChannel::HookLoad, "/py/hook_load", 0.0, |k| hl_kn(k) * 1000.0),
+        (SensorChannel::MotorCurrent, "/py/motor_current", 0.0, mc),
+        (SensorChannel::HookLoad, "/py/hook_load", 0.0, |k| hl_kn(k) * 1000.0),
     ];
     let ros: [Expect; 3] = [
-        (SurfaceChannel::AxialAcceleration, "/py/imu", -STAMP_LAG_S, |k| imu(k).2),
-        (SurfaceChannel::SurfaceTorque, "/py/imu", -STAMP_LAG_S, |k| imu(k).1),
-        (SurfaceChannel::RotarySpeed, "/py/rpm", 0.0, |k| rpm(k) * TAU / 60.0),
+        (SensorChannel::AxialAcceleration, "/py/imu", -STAMP_LAG_S, |k| imu(k).2),
+        (SensorChannel::SurfaceTorque, "/py/imu", -STAMP_LAG_S, |k| imu(k).1),
+        (SensorChannel::RotarySpeed, "/py/rpm", 0.0, |k| rpm(k) * TAU / 60.0),
     ];
     let cases: [(&str, &[Expect]); 4] =
         [("json_zstd.mcap", &json), ("json_none.mcap", &json), ("ros2_imu.mcap", &ros), ("ros2_lz4.mcap", &ros)];
@@ -135,7 +135,7 @@ fn python_writer_files_without_repeated_records_or_without_an_end_are_read() {
     let Some(dir) = fixtures() else { return };
     let mapping = toml::from_str::<MappingSpec>(MAPPING).unwrap().check().unwrap();
     let check_values = |name: &str, rec: &drilltwin::recordings::Recording, n: usize| {
-        let s = rec.series(SurfaceChannel::MotorCurrent).unwrap_or_else(|| panic!("{name}: no motor current"));
+        let s = rec.series(SensorChannel::MotorCurrent).unwrap_or_else(|| panic!("{name}: no motor current"));
         assert_eq!(s.value.len(), n, "{name}");
         for k in 0..n {
             assert!((s.t_s[k] - k as f64 * STEP_S).abs() < 1e-9, "{name} sample {k}");
@@ -165,7 +165,7 @@ fn python_writer_files_without_repeated_records_or_without_an_end_are_read() {
     assert!(r.offset.unwrap() < expect["cut"].as_u64().unwrap(), "{}", r.reason);
     assert!(r.reason.contains("incomplete chunk"), "{}", r.reason);
     check_values("json_died_mid_chunk", &rec, per_topic("/py/motor_current"));
-    let hl = rec.series(SurfaceChannel::HookLoad).unwrap();
+    let hl = rec.series(SensorChannel::HookLoad).unwrap();
     assert_eq!(hl.value.len(), per_topic("/py/hook_load"));
 }
 

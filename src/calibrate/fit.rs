@@ -84,6 +84,8 @@ pub enum Phase {
     NelderMead,
     /// The finite differences of the identifiability analysis.
     Sensitivity,
+    /// The identifiability analysis's check of each claimed parameter along its valley.
+    Valley,
 }
 
 impl Phase {
@@ -93,6 +95,7 @@ impl Phase {
             Phase::Design => "design",
             Phase::NelderMead => "nelder_mead",
             Phase::Sensitivity => "sensitivity",
+            Phase::Valley => "valley",
         }
     }
 }

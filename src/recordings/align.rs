@@ -15,14 +15,14 @@
 //! dropout must stay visible to the feature stage, not be bridged by a straight line.
 
 use super::error::{RecordingError, Result};
-use super::mapping::{AlignMethod, AlignParams, SurfaceChannel};
+use super::mapping::{AlignMethod, AlignParams, SensorChannel};
 use super::reader::ChannelSeries;
 
 /// An interval with no samples on one channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GapRecord {
     /// Channel.
-    pub channel: SurfaceChannel,
+    pub channel: SensorChannel,
     /// Time of the last sample before the gap, s (same origin as the series).
     pub start_s: f64,
     /// Time of the first sample after the gap, s.
@@ -44,7 +44,7 @@ pub struct AlignedFrame {
     /// Grid times, s.
     pub t_s: Vec<f64>,
     /// Column channels, same order as `columns`.
-    pub channels: Vec<SurfaceChannel>,
+    pub channels: Vec<SensorChannel>,
     /// One column per channel, `t_s.len()` values each; NaN inside gaps.
     pub columns: Vec<Vec<f64>>,
     /// All gaps found, by channel then time (including gaps outside the grid span).
@@ -53,7 +53,7 @@ pub struct AlignedFrame {
 
 impl AlignedFrame {
     /// Column of a channel.
-    pub fn column(&self, channel: SurfaceChannel) -> Option<&[f64]> {
+    pub fn column(&self, channel: SensorChannel) -> Option<&[f64]> {
         self.channels.iter().position(|&c| c == channel).map(|i| self.columns[i].as_slice())
     }
 }

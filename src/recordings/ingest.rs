@@ -9,7 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{AlignedFrame, Recording, RecordingError, SurfaceChannel, ValidMapping, align};
+use super::{AlignedFrame, Recording, RecordingError, SensorChannel, ValidMapping, align};
 
 /// The `recordings.status` of a file: the one contract `classify` and the notebooks read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -120,12 +120,12 @@ pub struct IngestedSurface {
     pub aligned_start_ns: i64,
     /// Names of the channels with samples (mapping order).
     pub channels: Vec<String>,
-    /// Mean sample rate per channel, in [`SurfaceChannel::ALL`] order.
-    pub rates: [Option<f64>; 5],
+    /// Mean sample rate per channel, in [`SensorChannel::ALL`] order.
+    pub rates: [Option<f64>; SensorChannel::ALL.len()],
     /// Mapped messages decoded into samples.
     pub decoded: i64,
     /// Gaps: channel, start and end (s, relative to `origin`), nominal period (s).
-    pub gaps: Vec<(SurfaceChannel, f64, f64, f64)>,
+    pub gaps: Vec<(SensorChannel, f64, f64, f64)>,
     /// Ok, partial or recovered.
     pub status: IngestStatus,
     /// Category of the first problem; `None` when ok.
@@ -179,11 +179,11 @@ fn surface(rec: &Recording, mapping: &ValidMapping) -> Result<IngestedSurface, (
     let origin = frame.t_s.first().copied().unwrap_or(0.0);
     let aligned_start_ns = ns(rec.t0_ns).saturating_add((origin * 1e9).round() as i64);
     let mut channels = Vec::new();
-    let mut rates = [None; 5];
+    let mut rates = [None; SensorChannel::ALL.len()];
     let mut decoded = 0i64;
     for s in &series {
         channels.push(s.channel.name().to_string());
-        if let Some(i) = SurfaceChannel::ALL.iter().position(|&c| c == s.channel) {
+        if let Some(i) = SensorChannel::ALL.iter().position(|&c| c == s.channel) {
             rates[i] = s.stats.mean_rate_hz;
         }
         decoded += s.stats.count as i64;
@@ -196,7 +196,8 @@ fn surface(rec: &Recording, mapping: &ValidMapping) -> Result<IngestedSurface, (
     for (c, topic) in &rec.plan.missing {
         problems.push(("missing_channel", format!("channel {c} missing (topic {topic} not in file)")));
     }
-    for s in rec.series.iter().filter(|s| s.t_s.is_empty()) {
+    let optional = |c: SensorChannel| mapping.channels.iter().any(|m| m.channel == c && m.optional);
+    for s in rec.series.iter().filter(|s| s.t_s.is_empty() && !optional(s.channel)) {
         problems
             .push(("missing_channel", format!("channel {} missing (topic {} has no messages)", s.channel, s.topic)));
     }
@@ -293,8 +294,23 @@ mod tests {
         assert_eq!(s.channels, ["motor_current", "hook_load"]);
         assert_eq!(s.decoded, 42);
         assert!(s.gaps.is_empty());
-        let mc = SurfaceChannel::ALL.iter().position(|&c| c == SurfaceChannel::MotorCurrent).unwrap();
+        let mc = SensorChannel::ALL.iter().position(|&c| c == SensorChannel::MotorCurrent).unwrap();
         assert!((s.rates[mc].unwrap() - 10.0).abs() < 1e-9, "{:?}", s.rates);
+    }
+
+    #[test]
+    fn an_optional_channel_may_be_absent_and_is_kept_when_present() {
+        let text = "[alignment]\nrate_hz = 10.0\n\n[[channels]]\nchannel = \"motor_current\"\ntopic = \"/mc\"\n\
+                    field = \"value\"\n\n[[channels]]\nchannel = \"bit_speed\"\ntopic = \"/hook\"\n\
+                    field = \"data\"\noptional = true\n";
+        let m = toml::from_str::<MappingSpec>(text).unwrap().check().unwrap();
+        let without = ingest_recording(&recording_with(false, &m), &m).unwrap();
+        assert_eq!((without.status, without.error.as_deref()), (IngestStatus::Ok, None));
+        assert_eq!(without.channels, ["motor_current"]);
+        let with = ingest_recording(&recording_with(true, &m), &m).unwrap();
+        assert_eq!(with.status, IngestStatus::Ok);
+        assert_eq!(with.channels, ["motor_current", "bit_speed"]);
+        assert_eq!(with.frame.column(SensorChannel::BitSpeed).unwrap()[3], 1000.0);
     }
 
     #[test]

@@ -8,12 +8,13 @@
 //! method = "linear"      # "linear" (interpolation) or "as_of" (last value at or before)
 //!
 //! [[channels]]
-//! channel = "rotary_speed"          # motor_current | axial_acceleration | rotary_speed | hook_load | surface_torque
+//! channel = "rotary_speed"          # motor_current | axial_acceleration | rotary_speed | hook_load | surface_torque | bit_speed
 //! topic = "/top_drive/joint_states"
 //! field = "velocity[top_drive]"     # decoder-specific, see `decode`
 //! unit = "rpm"                      # named unit, converted to SI (rpm -> rad/s = x 2π/60)
 //! time = "log_time"                 # or "header_stamp"
 //! nominal_rate_hz = 50.0            # optional; default: median sample interval
+//! optional = false                  # true: a recording without it is still whole
 //!
 //! [[channels]]
 //! channel = "hook_load"
@@ -32,9 +33,11 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{RecordingError, Result};
 
-/// Surface measurement channels of a drilling rig, each with a fixed SI unit.
+/// Measurement channels a rig records, each with a fixed SI unit: the five surface channels
+/// of a rig floor, and the bit speed that test rigs (an encoder on the lower disc) and
+/// downhole tools record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum SurfaceChannel {
+pub enum SensorChannel {
     /// Top-drive motor current, A.
     MotorCurrent,
     /// Axial acceleration at surface, m/s².
@@ -45,12 +48,22 @@ pub enum SurfaceChannel {
     HookLoad,
     /// Surface torque, N·m.
     SurfaceTorque,
+    /// Rotary speed of the bit (or a test rig's lower disc), rad/s. Not a surface
+    /// measurement: the classifier never uses it; `calibrate` matches its stick-slip index
+    /// and sticking fraction when a recording has it.
+    BitSpeed,
 }
 
-impl SurfaceChannel {
+impl SensorChannel {
     /// All channels, in column order.
-    pub const ALL: [Self; 5] =
-        [Self::MotorCurrent, Self::AxialAcceleration, Self::RotarySpeed, Self::HookLoad, Self::SurfaceTorque];
+    pub const ALL: [Self; 6] = [
+        Self::MotorCurrent,
+        Self::AxialAcceleration,
+        Self::RotarySpeed,
+        Self::HookLoad,
+        Self::SurfaceTorque,
+        Self::BitSpeed,
+    ];
 
     /// Name used in mapping files and column names.
     pub fn name(self) -> &'static str {
@@ -60,6 +73,7 @@ impl SurfaceChannel {
             Self::RotarySpeed => "rotary_speed",
             Self::HookLoad => "hook_load",
             Self::SurfaceTorque => "surface_torque",
+            Self::BitSpeed => "bit_speed",
         }
     }
 
@@ -71,6 +85,7 @@ impl SurfaceChannel {
             Self::RotarySpeed => "rad/s",
             Self::HookLoad => "N",
             Self::SurfaceTorque => "N*m",
+            Self::BitSpeed => "rad/s",
         }
     }
 
@@ -80,7 +95,7 @@ impl SurfaceChannel {
     }
 }
 
-impl std::fmt::Display for SurfaceChannel {
+impl std::fmt::Display for SensorChannel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
@@ -160,7 +175,7 @@ impl Default for AlignmentSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChannelSpec {
-    /// Surface channel name (see [`SurfaceChannel::name`]).
+    /// Surface channel name (see [`SensorChannel::name`]).
     pub channel: String,
     /// MCAP topic.
     pub topic: String,
@@ -181,6 +196,11 @@ pub struct ChannelSpec {
     /// Nominal sample rate, Hz (for gap detection). Default: median interval.
     #[serde(default)]
     pub nominal_rate_hz: Option<f64>,
+    /// The channel is expected in some recordings only (e.g. the bit speed of the runs that
+    /// exported their downhole truth): its absence does not make a recording `partial`.
+    /// Default false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub optional: bool,
 }
 
 /// A mapping file (raw serde form).
@@ -235,7 +255,7 @@ pub struct AlignParams {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidChannel {
     /// Target channel.
-    pub channel: SurfaceChannel,
+    pub channel: SensorChannel,
     /// MCAP topic.
     pub topic: String,
     /// Field.
@@ -244,6 +264,8 @@ pub struct ValidChannel {
     pub conversion: UnitConversion,
     /// Clock.
     pub time: TimeSource,
+    /// Whether a recording without this channel is still whole (see [`ChannelSpec::optional`]).
+    pub optional: bool,
     /// Nominal rate, Hz, if configured.
     pub nominal_rate_hz: Option<f64>,
 }
@@ -269,7 +291,7 @@ impl MappingSpec {
     /// (`bad_mappings_name_the_key`, `rpm_is_exactly_two_pi_over_sixty`).
     ///
     /// ```ignore
-    /// use drilltwin::recordings::{MappingSpec, SurfaceChannel, RecordingError};
+    /// use drilltwin::recordings::{MappingSpec, SensorChannel, RecordingError};
     /// let spec: MappingSpec = toml::from_str(r#"
     ///     [[channels]]
     ///     channel = "rotary_speed"
@@ -278,7 +300,7 @@ impl MappingSpec {
     ///     unit = "rpm"
     /// "#).unwrap();
     /// let valid = spec.check().unwrap();
-    /// assert_eq!(valid.channels[0].channel, SurfaceChannel::RotarySpeed);
+    /// assert_eq!(valid.channels[0].channel, SensorChannel::RotarySpeed);
     /// assert_eq!(valid.channels[0].conversion.apply(60.0), std::f64::consts::TAU);
     ///
     /// let mut bad = spec.clone();
@@ -308,8 +330,8 @@ impl MappingSpec {
         let mut out: Vec<ValidChannel> = Vec::with_capacity(self.channels.len());
         for (i, c) in self.channels.iter().enumerate() {
             let key = |k: &str| format!("channels[{i}].{k}");
-            let channel = SurfaceChannel::from_name(&c.channel).ok_or_else(|| {
-                let names: Vec<&str> = SurfaceChannel::ALL.iter().map(|c| c.name()).collect();
+            let channel = SensorChannel::from_name(&c.channel).ok_or_else(|| {
+                let names: Vec<&str> = SensorChannel::ALL.iter().map(|c| c.name()).collect();
                 bad(key("channel"), format!("unknown channel `{}`; expected one of {}", c.channel, names.join(", ")))
             })?;
             if out.iter().any(|o| o.channel == channel) {
@@ -363,6 +385,7 @@ impl MappingSpec {
                 conversion,
                 time: c.time,
                 nominal_rate_hz: c.nominal_rate_hz,
+                optional: c.optional,
             });
         }
         Ok(ValidMapping {

@@ -14,7 +14,7 @@
 //!    section walked with Schema and Channel records resolved wherever the spec lets them
 //!    appear, and a file cut short read up to its last complete record.
 //! 2. [`MappingSpec`] → [`MappingSpec::check`] → [`ValidMapping`] (`mapping`):
-//!    topic + field → [`SurfaceChannel`], unit → SI.
+//!    topic + field → [`SensorChannel`], unit → SI.
 //! 3. [`ReadPlan`] (`plan`): which [`Decoder`] handles which channel; printable dry run.
 //! 4. [`read_recording`] / [`read_mcap`] (`reader`): decode (`decode`) into
 //!    [`ChannelSeries`] + [`DecodeFailure`]s.
@@ -49,7 +49,7 @@ pub use error::{RecordingError, Result};
 pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
 pub use ingest::{IngestFailure, IngestStatus, IngestedSurface, TripRule, ingest_recording};
 pub use mapping::{
-    AlignMethod, AlignParams, ChannelSpec, MappingSpec, SurfaceChannel, TimeSource, UnitConversion, ValidMapping,
+    AlignMethod, AlignParams, ChannelSpec, MappingSpec, SensorChannel, TimeSource, UnitConversion, ValidMapping,
 };
 pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, Recovery, RecoveryCause, TopicSummary};
 pub use plan::{ChannelAssignment, ReadPlan};

@@ -7,14 +7,14 @@ use std::path::{Path, PathBuf};
 
 use super::decode::{Decoder, SelectError};
 use super::error::{RecordingError, Result};
-use super::mapping::{SurfaceChannel, TimeSource, UnitConversion, ValidChannel, ValidMapping};
+use super::mapping::{SensorChannel, TimeSource, UnitConversion, ValidChannel, ValidMapping};
 use super::mcap_file::{ReadPath, RecordingSummary, TopicSummary};
 
 /// One MCAP channel routed to one surface channel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelAssignment {
     /// Target surface channel.
-    pub channel: SurfaceChannel,
+    pub channel: SensorChannel,
     /// MCAP topic.
     pub topic: String,
     /// MCAP channel id.
@@ -87,7 +87,7 @@ pub struct ReadPlan {
     /// Assignments, in mapping order.
     pub assignments: Vec<ChannelAssignment>,
     /// Mapped surface channels whose topic is not in the file.
-    pub missing: Vec<(SurfaceChannel, String)>,
+    pub missing: Vec<(SensorChannel, String)>,
     /// Topics in the file that no mapping entry uses (ignored).
     pub unmapped_topics: Vec<String>,
 }
@@ -104,7 +104,7 @@ impl ReadPlan {
                 found = true;
                 assignments.push(ChannelAssignment::new(&summary.path, m, t)?);
             }
-            if !found {
+            if !found && !m.optional {
                 missing.push((m.channel, m.topic.clone()));
             }
         }

@@ -11,7 +11,7 @@
 use std::path::Path;
 
 use super::error::{RecordingError, Result};
-use super::mapping::{SurfaceChannel, TimeSource, ValidMapping};
+use super::mapping::{SensorChannel, TimeSource, ValidMapping};
 use super::mcap_file::{McapFile, RecordingSummary, Tally, TopicSummary};
 use super::plan::{ChannelAssignment, ReadPlan};
 
@@ -53,7 +53,7 @@ impl ChannelStats {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelSeries {
     /// Surface channel.
-    pub channel: SurfaceChannel,
+    pub channel: SensorChannel,
     /// Source topic.
     pub topic: String,
     /// Sample times, s, relative to [`Recording::t0_ns`] (kept relative so f64
@@ -109,7 +109,7 @@ pub struct Recording {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimeBackwards {
     /// Surface channel.
-    pub channel: SurfaceChannel,
+    pub channel: SensorChannel,
     /// Topic.
     pub topic: String,
     /// Number of samples earlier than their predecessor.
@@ -124,7 +124,7 @@ pub struct TimeBackwards {
 
 impl Recording {
     /// Series of a surface channel.
-    pub fn series(&self, channel: SurfaceChannel) -> Option<&ChannelSeries> {
+    pub fn series(&self, channel: SensorChannel) -> Option<&ChannelSeries> {
         self.series.iter().find(|s| s.channel == channel)
     }
 }
@@ -136,7 +136,7 @@ pub const MAX_DECODED_SAMPLES: usize = 100_000_000;
 
 /// A series being collected: channel, topic, nominal rate, (time in ns on the sample's clock,
 /// value) pairs. Times stay integers until the file's earliest log time is known.
-type Pending = (SurfaceChannel, String, Option<f64>, Vec<(i64, f64)>);
+type Pending = (SensorChannel, String, Option<f64>, Vec<(i64, f64)>);
 
 /// Where a series first stepped back in time: steps, read index, from and to (ns).
 type Backwards = (usize, u64, i64, i64);
@@ -281,7 +281,7 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
     let t0_ns = summary.start_log_time_ns;
     let rel = |t_ns: i64| (t_ns as i128 - t0_ns as i128) as f64 * 1e-9;
     // Series in the plan's (mapping) order.
-    let rank = |c: SurfaceChannel| plan.assignments.iter().position(|a| a.channel == c).unwrap_or(usize::MAX);
+    let rank = |c: SensorChannel| plan.assignments.iter().position(|a| a.channel == c).unwrap_or(usize::MAX);
     let mut order: Vec<usize> = (0..series.len()).collect();
     order.sort_by_key(|&i| rank(series[i].0));
     let mut slots: Vec<Option<Pending>> = series.into_iter().map(Some).collect();

@@ -256,20 +256,20 @@ fn synthetic_round_trip_every_layout() {
                 assert_eq!(ser.t_s.len(), N, "{}", ser.channel);
                 assert_eq!(ser.stats.count, N);
             }
-            let mc = r.series(SurfaceChannel::MotorCurrent).unwrap();
+            let mc = r.series(SensorChannel::MotorCurrent).unwrap();
             assert_eq!(mc.value[7], 3.5);
             assert!((mc.t_s[7] - 0.07).abs() < 1e-12);
             assert!((mc.stats.mean_rate_hz.unwrap() - 100.0).abs() < 1e-6);
-            let hl = r.series(SurfaceChannel::HookLoad).unwrap();
+            let hl = r.series(SensorChannel::HookLoad).unwrap();
             assert_eq!(hl.value[3], 103_000.0);
             assert_eq!(hl.stats.min, 100_000.0);
-            let tq = r.series(SurfaceChannel::SurfaceTorque).unwrap();
+            let tq = r.series(SensorChannel::SurfaceTorque).unwrap();
             assert_eq!(tq.value[4], 1.0 * 2.0 + 1.0);
-            let ax = r.series(SurfaceChannel::AxialAcceleration).unwrap();
+            let ax = r.series(SensorChannel::AxialAcceleration).unwrap();
             assert_eq!(ax.value[10], -9.81 + 10.0 * 1e-3);
             // header stamps are 1 µs before log time
             assert!((ax.t_s[0] + 1e-6).abs() < 1e-12, "{}", ax.t_s[0]);
-            let rs = r.series(SurfaceChannel::RotarySpeed).unwrap();
+            let rs = r.series(SensorChannel::RotarySpeed).unwrap();
             assert_eq!(rs.value[0], 60.0 * (std::f64::consts::TAU / 60.0));
         }
     }
@@ -386,7 +386,7 @@ fn decode_failures_are_recorded_not_fatal() {
     assert_eq!(hook_fail.sequence, 5);
     assert_eq!(hook_fail.log_time_ns, T0 + 50_000_000);
     assert!(hook_fail.reason.contains("truncated"), "{}", hook_fail.reason);
-    assert_eq!(r.series(SurfaceChannel::HookLoad).unwrap().t_s.len(), N - 1);
+    assert_eq!(r.series(SensorChannel::HookLoad).unwrap().t_s.len(), N - 1);
 
     // Nothing decodes -> error naming file, topic, channel, sequence.
     let chans = vec![TestChannel {
@@ -434,7 +434,7 @@ fn unsupported_schema_and_bad_time_source_name_topic() {
 
 // ---------------------------------------------------------------- alignment
 
-fn series(channel: SurfaceChannel, t: Vec<f64>, v: Vec<f64>) -> ChannelSeries {
+fn series(channel: SensorChannel, t: Vec<f64>, v: Vec<f64>) -> ChannelSeries {
     let stats = ChannelStats::compute(&t, &v);
     ChannelSeries { channel, topic: "/x".into(), t_s: t, value: v, nominal_rate_hz: None, stats }
 }
@@ -447,9 +447,9 @@ fn gaps_detected_at_the_right_places() {
         .filter(|&t| !((t > 1.0 + 1e-9 && t < 1.5 - 1e-9) || (t > 3.0 + 1e-9 && t < 3.05 - 1e-9)))
         .collect();
     let v = t.clone();
-    let a = series(SurfaceChannel::HookLoad, t, v);
+    let a = series(SensorChannel::HookLoad, t, v);
     let b = series(
-        SurfaceChannel::RotarySpeed,
+        SensorChannel::RotarySpeed,
         (0..50).map(|i| i as f64 * 0.1).collect(),
         (0..50).map(|i| i as f64).collect(),
     );
@@ -457,13 +457,13 @@ fn gaps_detected_at_the_right_places() {
     let fr = align(&[a.clone(), b.clone()], &params).unwrap();
     assert_eq!(fr.gaps.len(), 2, "{:?}", fr.gaps);
     let g = fr.gaps[0];
-    assert_eq!(g.channel, SurfaceChannel::HookLoad);
+    assert_eq!(g.channel, SensorChannel::HookLoad);
     assert!((g.start_s - 1.0).abs() < 1e-9 && (g.end_s - 1.5).abs() < 1e-9, "{g:?}");
     assert!((g.nominal_period_s - 0.01).abs() < 1e-9);
     assert!((fr.gaps[1].start_s - 3.0).abs() < 1e-9 && (fr.gaps[1].end_s - 3.05).abs() < 1e-9);
     // grid covers the overlap [0, 4.9] at 20 Hz
     assert_eq!(fr.t_s.len(), 99);
-    let hl = fr.column(SurfaceChannel::HookLoad).unwrap();
+    let hl = fr.column(SensorChannel::HookLoad).unwrap();
     for (k, &tk) in fr.t_s.iter().enumerate() {
         let inside_gap = (tk > 1.0 + 1e-9 && tk < 1.5 - 1e-9) || (tk > 3.0 + 1e-9 && tk < 3.05 - 1e-9);
         if inside_gap {
@@ -473,7 +473,7 @@ fn gaps_detected_at_the_right_places() {
         }
     }
     // Linear interpolation on the 10 Hz channel: value = 10 t.
-    let rs = fr.column(SurfaceChannel::RotarySpeed).unwrap();
+    let rs = fr.column(SensorChannel::RotarySpeed).unwrap();
     assert!((rs[3] - 1.5).abs() < 1e-9, "{}", rs[3]);
     // As-of join: last value at or before.
     let fr = align(&[b], &AlignParams { method: AlignMethod::AsOf, ..params }).unwrap();
@@ -490,7 +490,7 @@ fn as_of_takes_the_sample_at_a_grid_time_that_coincides_with_it() {
     let n = 3000u64;
     let t: Vec<f64> = (0..n).map(|k| (123_456_789 + k * 100_000_000) as f64 * 1e-9).collect();
     let v: Vec<f64> = (0..n).map(|k| k as f64).collect();
-    let s = series(SurfaceChannel::HookLoad, t, v);
+    let s = series(SensorChannel::HookLoad, t, v);
     for method in [AlignMethod::AsOf, AlignMethod::Linear] {
         let fr = align(std::slice::from_ref(&s), &AlignParams { rate_hz: 10.0, gap_factor: 3.0, method }).unwrap();
         assert_eq!(fr.t_s.len(), n as usize);
@@ -507,8 +507,8 @@ fn as_of_takes_the_sample_at_a_grid_time_that_coincides_with_it() {
 #[test]
 fn align_errors() {
     let params = AlignParams { rate_hz: 10.0, gap_factor: 3.0, method: AlignMethod::Linear };
-    let a = series(SurfaceChannel::HookLoad, vec![0.0, 1.0], vec![0.0, 1.0]);
-    let b = series(SurfaceChannel::MotorCurrent, vec![2.0, 3.0], vec![0.0, 1.0]);
+    let a = series(SensorChannel::HookLoad, vec![0.0, 1.0], vec![0.0, 1.0]);
+    let b = series(SensorChannel::MotorCurrent, vec![2.0, 3.0], vec![0.0, 1.0]);
     assert!(align(&[a.clone(), b], &params).unwrap_err().to_string().contains("do not overlap"));
     assert!(align(&[], &params).is_err());
     assert!(align(&[a], &AlignParams { rate_hz: 0.0, ..params }).is_err());

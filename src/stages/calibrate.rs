@@ -197,6 +197,7 @@ fn longest_stretch(s: &SurfaceSeries, needed: &[&str]) -> Option<(usize, usize, 
 
 const SPEED: &str = "rotary_speed_rad_s";
 const TORQUE: &str = "surface_torque_nm";
+const BIT: &str = "bit_speed_rad_s";
 
 /// One recording's measured signals.
 struct Recorded {
@@ -206,6 +207,7 @@ struct Recorded {
     t_s: Vec<f64>,
     speed: Vec<f64>,
     torque: Option<Vec<f64>>,
+    bit_speed: Option<Vec<f64>>,
 }
 
 /// One row of `calibration`.
@@ -246,6 +248,7 @@ struct SignalRow {
     t_s: f64,
     speed: f64,
     torque: Option<f64>,
+    bit_speed: Option<f64>,
 }
 
 fn parameters_table() -> Table<[ParameterRow]> {
@@ -297,7 +300,7 @@ fn fit_table() -> Table<[FitRow]> {
 fn trace_table() -> Table<[TraceRow]> {
     Table::<[TraceRow]>::new()
         .add_i64(plain_field("evaluation", DataType::Int64, "evaluation index, in search order"), |r| r.evaluation)
-        .add_str(plain_field("phase", DataType::Utf8, "design, nelder_mead or sensitivity"), |r| r.phase)
+        .add_str(plain_field("phase", DataType::Utf8, "design, nelder_mead, sensitivity or valley"), |r| r.phase)
         .add_opt_i64(
             field("start", DataType::Int64, true, None, "Nelder–Mead start (null outside that phase)"),
             |r| r.start,
@@ -335,6 +338,16 @@ fn signals_table() -> Table<[SignalRow]> {
             ),
             |r| r.torque,
         )
+        .add_opt_f64(
+            field(
+                "bit_speed_rad_s",
+                DataType::Float64,
+                true,
+                Some("rad/s"),
+                "bit (lower-disc) speed, as recorded or simulated (null when the recording has none)",
+            ),
+            |r| r.bit_speed,
+        )
 }
 
 impl CalibrateStage {
@@ -345,7 +358,7 @@ impl CalibrateStage {
         rows.dedup_by(|a, b| a.recording_id.is_some() && a.recording_id == b.recording_id);
         let ds = ctx.open("recording_surface")?;
         let files: Vec<_> = ds.files.iter().collect();
-        let surface = read_surface(&files, &[SPEED, TORQUE])?;
+        let surface = read_surface(&files, &[SPEED, TORQUE, BIT])?;
         let mut out = Vec::new();
         for r in rows {
             let Some(id) = r.recording_id.clone() else {
@@ -375,14 +388,22 @@ impl CalibrateStage {
             let (a, b, rate) = longest_stretch(s, &[SPEED])
                 .ok_or_else(|| missing("channel `rotary_speed_rad_s` is missing (null in every row)"))?;
             let speed: Vec<f64> = s.channels[SPEED][a..b].iter().map(|v| v.unwrap_or(f64::NAN)).collect();
-            let torque = s.channels.get(TORQUE).map(|c| &c[a..b]).filter(|c| c.iter().all(Option::is_some));
+            // A channel besides the speed is used only where it covers the whole stretch.
+            let whole = |name: &str| {
+                s.channels
+                    .get(name)
+                    .map(|c| &c[a..b])
+                    .filter(|c| c.iter().all(Option::is_some))
+                    .map(|c| c.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+            };
             out.push(Recorded {
                 recording_id: id,
                 path: r.path,
                 rate_hz: rate,
                 t_s: s.t_s[a..b].iter().map(|t| t - s.t_s[a]).collect(),
                 speed,
-                torque: torque.map(|c| c.iter().map(|v| v.unwrap_or(f64::NAN)).collect()),
+                torque: whole(TORQUE),
+                bit_speed: whole(BIT),
             });
         }
         if out.is_empty() {
@@ -402,7 +423,7 @@ impl CalibrateStage {
             rate_hz: r.rate_hz,
             rotary_speed: &r.speed,
             surface_torque: r.torque.as_deref(),
-            bit_speed: None,
+            bit_speed: r.bit_speed.as_deref(),
         };
         let sig = signature(&signals).map_err(|e| {
             StageError::data(
@@ -425,15 +446,22 @@ impl CalibrateStage {
         }
         let wanted: Vec<Feature> = match &self.features {
             Some(f) => {
-                let missing: Vec<&str> = f.iter().filter(|x| sig.get(**x).is_none()).map(|x| x.name()).collect();
+                let missing: Vec<Feature> = f.iter().copied().filter(|x| sig.get(*x).is_none()).collect();
                 if !missing.is_empty() {
+                    let mut channels: Vec<&str> =
+                        missing.iter().filter_map(|x| x.needs()).map(|c| c.column()).collect();
+                    channels.sort_unstable();
+                    channels.dedup();
+                    let names: Vec<&str> = missing.iter().map(|x| x.name()).collect();
                     return Err(StageError::data(
                         "recording_surface",
-                        Some(TORQUE),
+                        Some(channels.first().copied().unwrap_or(TORQUE)),
                         None,
                         format!(
-                            "recording {} (`{}`): features {missing:?} need `{TORQUE}` (or the bit speed), which the recording does not have",
-                            r.recording_id, r.path
+                            "recording {} (`{}`): features {names:?} need {}, which the recording does not have",
+                            r.recording_id,
+                            r.path,
+                            channels.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(" and ")
                         ),
                     ));
                 }
@@ -525,8 +553,14 @@ impl Stage for CalibrateStage {
             self.cfg.parameters.iter().map(|p| lookup(&self.document, &p.key).map_or(0.5, |v| p.unit(v))).collect();
         let settings = FitSettings { seed: self.cfg.fit.seed ^ self.seed, ..self.cfg.fit };
         let found = fit(&objective, &nominal, &settings).map_err(crate::Error::from)?;
-        let ident =
-            identifiability(&objective, &self.cfg.parameters, &found.best_u, &found.best_residuals, &self.cfg.identify);
+        let ident = identifiability(
+            &objective,
+            &self.cfg.parameters,
+            &found.best_u,
+            &found.best_residuals,
+            &found.evaluations,
+            &self.cfg.identify,
+        );
 
         // The calibrated rig: the user's file with the values set, its string inline.
         let (doc, rig) = objective.rig_at(&found.best_u).map_err(crate::Error::from)?;
@@ -588,19 +622,21 @@ impl Stage for CalibrateStage {
                     t_s: r.t_s[i],
                     speed: r.speed[i],
                     torque: r.torque.as_ref().map(|v| v[i]),
+                    bit_speed: r.bit_speed.as_ref().map(|v| v[i]),
                 });
             }
             if let Some((_, s)) = &sim {
                 let t0 = s.t_s.first().copied().unwrap_or(0.0);
                 let rel: Vec<f64> = s.t_s.iter().map(|t| t - t0).collect();
                 let n = keep(&rel);
-                for ((&t_s, &speed), &torque) in rel.iter().zip(&s.rotary_speed).zip(&s.surface_torque).take(n) {
+                for (i, &t_s) in rel.iter().enumerate().take(n) {
                     signals.push(SignalRow {
                         recording_id: t.recording_id.clone(),
                         source: "simulated",
                         t_s,
-                        speed,
-                        torque: r.torque.as_ref().map(|_| torque),
+                        speed: s.rotary_speed[i],
+                        torque: r.torque.as_ref().and(s.surface_torque.get(i).copied()),
+                        bit_speed: r.bit_speed.as_ref().and(s.bit_speed.get(i).copied()),
                     });
                 }
             }

@@ -34,7 +34,7 @@ use crate::features::{
 };
 use crate::hmm::{GmmHmmClassifier, UnknownRule};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
-use crate::recordings::SurfaceChannel;
+use crate::recordings::SensorChannel;
 
 /// Row order of the outputs, for `drilltwin merge`; see [`crate::stages::merge_order`].
 pub(crate) const MERGE_ORDER: &[(&str, &[&str])] =
@@ -338,7 +338,7 @@ fn needed_columns(trained: &ChannelSetClassifier) -> Result<Vec<&'static str>, S
         .input_channels()
         .iter()
         .map(|n| {
-            SurfaceChannel::ALL.iter().map(|&c| surface_column(c)).find(|c| c == n).ok_or_else(|| {
+            SensorChannel::ALL.iter().map(|&c| surface_column(c)).find(|c| c == n).ok_or_else(|| {
                 StageError::data(
                     "recording_surface",
                     None,

@@ -22,7 +22,7 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::export::DEFAULT_EPOCH_NS;
-use crate::recordings::{ExportOptions, ExportSeries, SurfaceChannel, write_run};
+use crate::recordings::{ExportOptions, ExportSeries, SensorChannel, write_run};
 use crate::stages::io::{Table, col_bool, col_f64, col_str, partition_value, strings, write_atomic};
 
 /// `[stages.export_mcap]`.
@@ -100,12 +100,12 @@ pub struct ExportedFile {
 }
 
 /// Surface column → (topic, quantity, SI unit).
-const SURFACE: [(&str, SurfaceChannel); 5] = [
-    ("motor_current_a", SurfaceChannel::MotorCurrent),
-    ("axial_accel_m_s2", SurfaceChannel::AxialAcceleration),
-    ("rotary_speed_rad_s", SurfaceChannel::RotarySpeed),
-    ("hook_load_n", SurfaceChannel::HookLoad),
-    ("surface_torque_nm", SurfaceChannel::SurfaceTorque),
+const SURFACE: [(&str, SensorChannel); 5] = [
+    ("motor_current_a", SensorChannel::MotorCurrent),
+    ("axial_accel_m_s2", SensorChannel::AxialAcceleration),
+    ("rotary_speed_rad_s", SensorChannel::RotarySpeed),
+    ("hook_load_n", SensorChannel::HookLoad),
+    ("surface_torque_nm", SensorChannel::SurfaceTorque),
 ];
 
 /// Downhole column → (quantity, SI unit); `contact` (Boolean) is exported as 0/1.
@@ -120,7 +120,7 @@ const DOWNHOLE: [(&str, &str, &str); 7] = [
 ];
 
 /// Topic of a surface channel in exported files.
-pub fn surface_topic(c: SurfaceChannel) -> String {
+pub fn surface_topic(c: SensorChannel) -> String {
     format!("/surface/{}", c.name())
 }
 

@@ -28,7 +28,7 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::ingest::ns;
 use crate::recordings::{
-    AlignedFrame, MappingSpec, McapFile, RecordingError, SurfaceChannel, ValidMapping, ingest_recording, read_mcap,
+    AlignedFrame, MappingSpec, McapFile, RecordingError, SensorChannel, ValidMapping, ingest_recording, read_mcap,
 };
 pub use crate::recordings::{IngestStatus, TripRule};
 use crate::stages::ingest_reuse::{PreviousIngest, PreviousRow, matching_previous};
@@ -275,13 +275,14 @@ fn scan(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), StageError> {
 }
 
 /// Column name of a surface channel in `recording_surface`.
-pub fn surface_column(c: SurfaceChannel) -> &'static str {
+pub fn surface_column(c: SensorChannel) -> &'static str {
     match c {
-        SurfaceChannel::MotorCurrent => "motor_current_a",
-        SurfaceChannel::AxialAcceleration => "axial_accel_m_s2",
-        SurfaceChannel::RotarySpeed => "rotary_speed_rad_s",
-        SurfaceChannel::HookLoad => "hook_load_n",
-        SurfaceChannel::SurfaceTorque => "surface_torque_nm",
+        SensorChannel::MotorCurrent => "motor_current_a",
+        SensorChannel::AxialAcceleration => "axial_accel_m_s2",
+        SensorChannel::RotarySpeed => "rotary_speed_rad_s",
+        SensorChannel::HookLoad => "hook_load_n",
+        SensorChannel::SurfaceTorque => "surface_torque_nm",
+        SensorChannel::BitSpeed => "bit_speed_rad_s",
     }
 }
 
@@ -370,7 +371,7 @@ fn recordings_table() -> Table<[Outcome]> {
         .column(field("channels_found", string_list_type(), false, None, "surface channels with samples"), |rows| {
             string_lists(rows, |r| &r.channels)
         });
-    for (k, c) in SurfaceChannel::ALL.into_iter().enumerate() {
+    for (k, c) in SensorChannel::ALL.into_iter().enumerate() {
         t = t.add_opt_f64(
             field(&format!("{}_rate_hz", c.name()), DataType::Float64, true, Some("Hz"), "mean sample rate"),
             move |r| r.rates[k],
@@ -437,7 +438,7 @@ struct AlignedSurface<'a> {
 impl AlignedSurface<'_> {
     /// Whether row `i` of a present channel is inside a gap (NaN).
     fn in_gap(&self, i: usize) -> bool {
-        SurfaceChannel::ALL.iter().filter_map(|&c| self.frame.column(c)).any(|v| v[i].is_nan())
+        SensorChannel::ALL.iter().filter_map(|&c| self.frame.column(c)).any(|v| v[i].is_nan())
     }
 }
 
@@ -451,7 +452,7 @@ fn surface_table<'a>() -> Table<AlignedSurface<'a>> {
         .column(si_field("t_s", DataType::Float64, "time since the recording's aligned start"), |r: &R<'a>| {
             floats(r.frame.t_s.iter().map(|t| t - r.origin))
         });
-    for c in SurfaceChannel::ALL {
+    for c in SensorChannel::ALL {
         t = t.column(
             field(
                 surface_column(c),
@@ -521,12 +522,12 @@ struct Outcome {
     end_ns: Option<i64>,
     aligned_start_ns: Option<i64>,
     channels: Vec<String>,
-    rates: [Option<f64>; 5],
+    rates: [Option<f64>; SensorChannel::ALL.len()],
     messages: Option<i64>,
     decoded: i64,
     decode_failures: i64,
     samples: i64,
-    gaps: Vec<(SurfaceChannel, f64, f64, f64)>,
+    gaps: Vec<(SensorChannel, f64, f64, f64)>,
     surface: Option<RecordBatch>,
     warnings: Vec<String>,
     statistics_messages: Option<i64>,
@@ -547,7 +548,7 @@ impl Outcome {
             end_ns: None,
             aligned_start_ns: None,
             channels: Vec::new(),
-            rates: [None; 5],
+            rates: [None; SensorChannel::ALL.len()],
             messages: None,
             decoded: 0,
             decode_failures: 0,

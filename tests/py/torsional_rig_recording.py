@@ -11,13 +11,16 @@ datasets/mappings/drilltwin_export.toml.
 
     python tests/py/torsional_rig_recording.py OUT_DIR
 
-Writes OUT_DIR/torsional_rig.mcap (speed and torque), OUT_DIR/torsional_rig_speed_only.mcap,
+Writes OUT_DIR/torsional_rig.mcap (surface speed, torque and the lower disc's speed on
+/downhole/bit_speed), OUT_DIR/torsional_rig_speed_only.mcap,
 OUT_DIR/steady_rig.mcap (the same rig at a speed where it turns steadily) and
 OUT_DIR/torsional_rig.json with the model's parameters and the features of the noise-free
 signals computed here, independently of drilltwin:
   frequency_hz  1 / mean period between upward mean crossings of the surface speed
   surface_ssi   median over 5 s windows of (max - min) / (2 mean) of the surface speed
                 (100 Hz block means, as the label's definition on the analysis grid)
+  bit_ssi       the same of the lower disc's speed
+  sticking_fraction  share of samples with the lower disc below 0.1 rad/s
 """
 
 import json
@@ -46,12 +49,13 @@ RIG = {
     "mu_kinetic": 0.3,
     "stribeck_speed_rad_s": 4.0,
     "speed_noise_rad_s": 0.05,
+    "disc_speed_noise_rad_s": 0.05,
     "torque_noise_n_m": 0.02,
 }
 
 
 def simulate(rpm, seconds, seed):
-    """Surface speed (rad/s) and shaft torque at the drive (N m), noise-free, at RATE_HZ."""
+    """Surface speed (rad/s), shaft torque at the drive (N m) and disc speed (rad/s), noise-free, at RATE_HZ."""
     p = RIG
     h = 1.0 / (RATE_HZ * SUBSTEPS)
     w_set = rpm * 2.0 * math.pi / 60.0
@@ -60,7 +64,7 @@ def simulate(rpm, seconds, seed):
     ms, mk, ws = p["mu_static"], p["mu_kinetic"], p["stribeck_speed_rad_s"]
     w1 = w2 = twist = integral = 0.0  # start from rest
     stick_band = 1e-3
-    speed, torque = [], []
+    speed, torque, disc = [], [], []
     n = int(seconds * RATE_HZ)
     for i in range(n * SUBSTEPS):
         shaft = k * twist + c * (w1 - w2)
@@ -80,7 +84,21 @@ def simulate(rpm, seconds, seed):
         if i % SUBSTEPS == SUBSTEPS - 1:
             speed.append(w1)
             torque.append(k * twist + c * (w1 - w2))
-    return speed, torque
+            disc.append(w2)
+    return speed, torque, disc
+
+
+def ssi(speed):
+    """Median over 5 s windows of (max - min) / (2 mean) of 100 Hz block means."""
+    blocks = [sum(speed[i:i + 10]) / 10 for i in range(0, len(speed) - 9, 10)]
+    win = 500
+    ssis = []
+    for a in range(0, len(blocks) - win + 1, win):
+        w = blocks[a:a + win]
+        ssis.append((max(w) - min(w)) / (2 * abs(sum(w) / len(w))))
+    ssis.sort()
+    mid = len(ssis) // 2
+    return ssis[mid] if len(ssis) % 2 else 0.5 * (ssis[mid - 1] + ssis[mid])
 
 
 def features(speed):
@@ -93,19 +111,10 @@ def features(speed):
         if not kept or i - kept[-1] > 0.1 * RATE_HZ:
             kept.append(i)
     freq = (len(kept) - 1) / ((kept[-1] - kept[0]) / RATE_HZ) if len(kept) > 2 else 0.0
-    blocks = [sum(speed[i:i + 10]) / 10 for i in range(0, len(speed) - 9, 10)]
-    win = 500
-    ssis = []
-    for a in range(0, len(blocks) - win + 1, win):
-        w = blocks[a:a + win]
-        ssis.append((max(w) - min(w)) / (2 * abs(sum(w) / len(w))))
-    ssis.sort()
-    mid = len(ssis) // 2
-    ssi = ssis[mid] if len(ssis) % 2 else 0.5 * (ssis[mid - 1] + ssis[mid])
-    return freq, ssi
+    return freq, ssi(speed)
 
 
-def write(path, speed, torque, seed):
+def write(path, speed, torque, seed, disc=None):
     rng = random.Random(seed)
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD)
@@ -116,6 +125,8 @@ def write(path, speed, torque, seed):
         chans = [("/surface/rotary_speed", speed, RIG["speed_noise_rad_s"])]
         if torque is not None:
             chans.append(("/surface/surface_torque", torque, RIG["torque_noise_n_m"]))
+        if disc is not None:
+            chans.append(("/downhole/bit_speed", disc, RIG["disc_speed_noise_rad_s"]))
         ids = [w.register_channel(topic=t, message_encoding="json", schema_id=schema) for t, _, _ in chans]
         for k in range(len(speed)):
             t = T0_NS + int(k * 1e9 / RATE_HZ)
@@ -131,19 +142,23 @@ def main():
     out = Path(sys.argv[1])
     out.mkdir(parents=True, exist_ok=True)
     warmup = 3.0
-    speed, torque = simulate(40.0, 33.0, 1)
+    speed, torque, disc = simulate(40.0, 33.0, 1)
     cut = int(warmup * RATE_HZ)
-    speed, torque = speed[cut:], torque[cut:]
-    freq, ssi = features(speed)
-    write(out / "torsional_rig.mcap", speed, torque, 11)
+    speed, torque, disc = speed[cut:], torque[cut:], disc[cut:]
+    freq, surface_ssi = features(speed)
+    bit_ssi = ssi(disc)
+    sticking = sum(1 for w in disc if abs(w) < 0.1) / len(disc)
+    write(out / "torsional_rig.mcap", speed, torque, 11, disc)
     write(out / "torsional_rig_speed_only.mcap", speed, None, 12)
-    steady, steady_torque = simulate(120.0, 23.0, 2)
+    steady, steady_torque, _ = simulate(120.0, 23.0, 2)
     write(out / "steady_rig.mcap", steady[cut:], steady_torque[cut:], 13)
     sfreq, sssi = features(steady[cut:])
     (out / "torsional_rig.json").write_text(json.dumps(
-        {"rig": RIG, "rpm": 40.0, "frequency_hz": freq, "surface_ssi": ssi, "steady_rpm": 120.0, "steady_surface_ssi": sssi},
+        {"rig": RIG, "rpm": 40.0, "frequency_hz": freq, "surface_ssi": surface_ssi, "bit_ssi": bit_ssi,
+         "sticking_fraction": sticking, "steady_rpm": 120.0, "steady_surface_ssi": sssi},
         indent=1))
-    print(f"torsional rig: {freq:.3f} Hz, surface SSI {ssi:.3f}; steady rig SSI {sssi:.4f}; wrote {out}")
+    print(f"torsional rig: {freq:.3f} Hz, surface SSI {surface_ssi:.3f}, bit SSI {bit_ssi:.3f}, "
+          f"sticking {sticking:.3f}; steady rig SSI {sssi:.4f}; wrote {out}")
 
 
 if __name__ == "__main__":
