@@ -151,9 +151,10 @@ fn simulate_export_ingest_round_trip_preserves_values_counts_and_run_metadata() 
         assert_eq!(strs(&recordings, "status").value(i), "ok", "{:?}", strs(&recordings, "error").value(i));
         assert_eq!(strs(&recordings, "trip_id").value(i), "T1");
         assert_eq!(i64s(&recordings, "samples").value(i), n as i64);
-        assert_eq!(i64s(&recordings, "decoded_messages").value(i), 5 * n as i64);
+        // The five surface channels and the mapping's optional bit speed (exported with downhole).
+        assert_eq!(i64s(&recordings, "decoded_messages").value(i), 6 * n as i64);
         let found = recordings.column_by_name("channels_found").unwrap().as_list::<i32>().value(i);
-        assert_eq!(found.len(), 5);
+        assert_eq!(found.len(), 6);
         // ... and the aligned values equal the simulated ones at the same times.
         let (t_ing, ing) = &ingested[sha];
         assert_eq!(t_ing.len(), n);
@@ -277,4 +278,96 @@ fn quickstart_exports_its_runs_and_ingests_them_after_the_export() {
     let names = q.stage_names();
     let pos = |s: &str| names.iter().position(|n| n == s).unwrap_or_else(|| panic!("quickstart lacks {s}: {names:?}"));
     assert!(pos("simulate") < pos("export_mcap") && pos("export_mcap") < pos("ingest"), "{names:?}");
+}
+
+#[test]
+fn a_rigs_own_channels_are_exported_in_its_units_and_ingested_back_in_si() {
+    // A rig that records the surface speed and the lower disc's speed, both in rpm, and nothing
+    // else: the export writes exactly those two channels in rpm (channel metadata `unit`), a
+    // mapping that says rpm brings them back in rad/s, equal to the simulated SI values.
+    let wd = Workdir::new();
+    let mapping = r#"[alignment]
+rate_hz = 500.0
+[[channels]]
+channel = "rotary_speed"
+topic = "/surface/rotary_speed"
+field = "value"
+unit = "rpm"
+[[channels]]
+channel = "bit_speed"
+topic = "/downhole/bit_speed"
+field = "value"
+unit = "rpm"
+"#;
+    wd.write("rpm_map.toml", mapping);
+    let text = pipeline_text(
+        &wd,
+        "channels = [\"rotary_speed\", \"bit_speed\"]\nunits = { rotary_speed = \"rpm\", bit_speed = \"rpm\" }",
+    )
+    .replace("downhole = true\n", "")
+    .replace(
+        &format!("{:?}", wd.join("export_map.toml").display().to_string()),
+        &format!("{:?}", wd.join("rpm_map.toml").display().to_string()),
+    );
+    let summary = run_text(&wd, &text);
+    assert_eq!(summary.failed_items(), 0, "{summary}");
+
+    let exported = table(&wd, "exported_recordings");
+    let rel = strs(&exported, "path").value(0).to_string();
+    let run_id = strs(&exported, "run_id").value(0).to_string();
+    let bytes = std::fs::read(wd.join(&format!("out/{rel}"))).unwrap();
+    let s = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let mut topics: Vec<(String, String)> =
+        s.channels.values().map(|c| (c.topic.clone(), c.metadata.get("unit").cloned().unwrap_or_default())).collect();
+    topics.sort();
+    assert_eq!(
+        topics,
+        [("/downhole/bit_speed".to_string(), "rpm".to_string()), ("/surface/rotary_speed".into(), "rpm".into())]
+    );
+
+    // Back in SI: the ingested speeds equal the simulated ones (rpm = rad/s · 60/2π and back).
+    let recordings = table(&wd, "recordings");
+    let i = (0..recordings.num_rows()).find(|&i| strs(&recordings, "path").value(i).ends_with(&rel)).unwrap();
+    assert_eq!(strs(&recordings, "status").value(i), "ok");
+    let rid = strs(&recordings, "recording_id").value(i).to_string();
+    let surface = table(&wd, "surface");
+    let downhole = table(&wd, "downhole");
+    let rec = table(&wd, "recording_surface");
+    let of = |b: &RecordBatch, key: &str, id: &str, col: &str| -> Vec<Option<f64>> {
+        let ids = strs(b, key);
+        let c = f64s(b, col);
+        (0..b.num_rows()).filter(|&k| ids.value(k) == id).map(|k| c.is_valid(k).then(|| c.value(k))).collect()
+    };
+    for (sim, col) in [(&surface, "rotary_speed_rad_s"), (&downhole, "bit_speed_rad_s")] {
+        let want = of(sim, "run_id", &run_id, col);
+        let got = of(&rec, "recording_id", &rid, col);
+        assert_eq!(got.len(), want.len(), "{col}");
+        for (g, w) in got.iter().zip(&want) {
+            let (g, w) = (g.unwrap(), w.unwrap());
+            // Two multiplications by 60/2π and its inverse: a few ulp.
+            assert!((g - w).abs() <= 1e-12 * w.abs().max(1.0), "{col}: {g} against {w}");
+        }
+    }
+    assert!(of(&rec, "recording_id", &rid, "hook_load_n").iter().all(Option::is_none), "not recorded by this rig");
+}
+
+#[test]
+fn export_channels_and_units_that_do_not_exist_are_named() {
+    let wd = Workdir::new();
+    for (extra, key, words) in [
+        ("channels = [\"rotary_sped\"]", "stages.export_mcap.channels[0]", "unknown channel `rotary_sped`"),
+        ("units = { rotary_speed = \"kN\" }", "stages.export_mcap.units.rotary_speed", "accepted: rad/s, rpm, deg/s"),
+        (
+            "channels = [\"rotary_speed\"]\nunits = { hook_load = \"kN\" }",
+            "stages.export_mcap.units.hook_load",
+            "not exported",
+        ),
+    ] {
+        let text = pipeline_text(&wd, extra);
+        let e = ValidPipeline::from_source(TomlSource { file: "rt.toml".into(), text }, &StageRegistry::builtin())
+            .err()
+            .expect("bad config")
+            .to_string();
+        assert!(e.contains(key) && e.contains(words), "{e}");
+    }
 }

@@ -2,7 +2,8 @@
 //!
 //! One file per run. Every series becomes one JSON channel (`message_encoding = "json"`,
 //! schema encoding `jsonschema`) whose messages are `{"value": <number>}` in the series' SI
-//! unit; the unit and quantity are also in the channel metadata (`unit`, `quantity`), so a
+//! unit (schema `drilltwin.Scalar`), or in the unit a rig records it in (the export's `units`,
+//! schema `drilltwin.ScalarInUnit`); the unit and quantity are also in the channel metadata (`unit`, `quantity`), so a
 //! viewer such as Foxglove shows them. Messages are interleaved in time order and stored in
 //! zstd chunks; the summary section (schemas, channels, statistics, chunk and metadata
 //! indexes) is always written, so readers can seek and count without scanning. A Metadata
@@ -29,6 +30,16 @@ pub const SCALAR_SCHEMA: &str = "drilltwin.Scalar";
 
 /// JSON Schema of one exported message.
 pub const SCALAR_JSON_SCHEMA: &str = r#"{"title":"drilltwin.Scalar","description":"One sensor sample in the SI unit given by the channel metadata key `unit`","type":"object","properties":{"value":{"type":"number","description":"sample value, SI unit"}},"required":["value"]}"#;
+
+/// Schema name of channels written in a unit other than SI (the export's `units`).
+pub const SCALAR_IN_UNIT_SCHEMA: &str = "drilltwin.ScalarInUnit";
+
+/// JSON Schema of a message in the unit named by the channel metadata.
+pub const SCALAR_IN_UNIT_JSON_SCHEMA: &str = r#"{"title":"drilltwin.ScalarInUnit","description":"One sensor sample in the unit given by the channel metadata key `unit` (not SI)","type":"object","properties":{"value":{"type":"number","description":"sample value, in the channel's `unit`"}},"required":["value"]}"#;
+
+/// The SI units of the exported quantities: a series in any other unit gets
+/// [`SCALAR_IN_UNIT_SCHEMA`], so no reader is told its values are SI.
+const SI_UNITS: [&str; 7] = ["A", "m/s^2", "rad/s", "N", "N*m", "m", "1"];
 
 /// One time series to export as one channel.
 #[derive(Debug, Clone, Copy)]
@@ -139,8 +150,17 @@ pub fn write_run(
         .chunk_size(Some(opts.chunk_size))
         .create(Cursor::new(Vec::new()))?;
     let schema = w.add_schema(SCALAR_SCHEMA, "jsonschema", SCALAR_JSON_SCHEMA.as_bytes())?;
+    let in_unit = if series.iter().any(|s| !SI_UNITS.contains(&s.unit)) {
+        Some(w.add_schema(SCALAR_IN_UNIT_SCHEMA, "jsonschema", SCALAR_IN_UNIT_JSON_SCHEMA.as_bytes())?)
+    } else {
+        None
+    };
     let mut ids = Vec::with_capacity(series.len());
     for s in series {
+        let schema = match in_unit {
+            Some(other) if !SI_UNITS.contains(&s.unit) => other,
+            _ => schema,
+        };
         let meta = BTreeMap::from([
             ("quantity".to_string(), s.quantity.to_string()),
             ("unit".to_string(), s.unit.to_string()),

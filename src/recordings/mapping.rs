@@ -238,6 +238,17 @@ impl UnitConversion {
     pub fn named(unit: &str, si_unit: &str) -> Option<Self> {
         UNITS.iter().find(|(n, si, _)| *n == unit && *si == si_unit).map(|&(_, _, scale)| Self { scale, offset: 0.0 })
     }
+
+    /// The named units that convert to `si_unit` (for error messages).
+    pub fn accepted(si_unit: &str) -> Vec<&'static str> {
+        UNITS.iter().filter(|x| x.1 == si_unit).map(|x| x.0).collect()
+    }
+
+    /// Converts an SI value back to the raw unit (the inverse of [`Self::apply`]).
+    #[inline]
+    pub fn invert(&self, si: f64) -> f64 {
+        (si - self.offset) / self.scale
+    }
 }
 
 /// Checked alignment parameters.

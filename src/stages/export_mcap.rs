@@ -22,7 +22,7 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::export::DEFAULT_EPOCH_NS;
-use crate::recordings::{ExportOptions, ExportSeries, SensorChannel, write_run};
+use crate::recordings::{ExportOptions, ExportSeries, SensorChannel, UnitConversion, write_run};
 use crate::stages::io::{Table, col_bool, col_f64, col_str, partition_value, strings, write_atomic};
 
 /// `[stages.export_mcap]`.
@@ -47,6 +47,15 @@ pub struct ExportMcapConfig {
     /// Log time of t = 0, ns since the Unix epoch. Default 2024-01-01T00:00:00Z.
     #[serde(default = "default_epoch")]
     pub epoch_ns: u64,
+    /// Only these channels, as mapping files name them (`motor_current`, `axial_acceleration`,
+    /// `rotary_speed`, `hook_load`, `surface_torque`, `bit_speed`): the channels a rig records.
+    /// `bit_speed` comes from the `downhole` dataset. Default: the five surface channels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channels: Option<Vec<String>>,
+    /// Units to write channels in, channel → a named unit of the mapping files (e.g.
+    /// `rotary_speed = "rpm"`); the channel metadata `unit` says which. Default SI.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub units: BTreeMap<String, String>,
 }
 
 fn default_dir() -> String {
@@ -68,6 +77,10 @@ pub struct ExportRequest {
     pub per_label: Option<usize>,
     /// Include `/downhole/...` channels.
     pub downhole: bool,
+    /// The sensor channels to write, in this order.
+    pub channels: Vec<SensorChannel>,
+    /// Channels written in a unit other than SI: (unit name, its conversion to SI).
+    pub units: BTreeMap<SensorChannel, (String, UnitConversion)>,
     /// Trip sub-directory.
     pub trip: String,
     /// Writer options.
@@ -276,12 +289,15 @@ pub fn export_runs(
             "no runs to export (the dataset is empty or the filter removed every run)",
         ));
     }
-    let dh = match (req.downhole, downhole) {
+    let bit_speed = req.channels.contains(&SensorChannel::BitSpeed);
+    let dh = match (req.downhole || bit_speed, downhole) {
         (false, _) => BTreeMap::new(),
         (true, None) => {
             return Err(StageError::Invalid {
-                key: "downhole".into(),
-                reason: "export asked for, but there is no downhole dataset".into(),
+                key: if req.downhole { "downhole" } else { "channels" }.into(),
+                reason: "the downhole truth is asked for (the downhole channels or the bit speed), but there is no \
+                         downhole dataset"
+                    .into(),
             });
         }
         (true, Some(d)) => {
@@ -300,7 +316,55 @@ pub fn export_runs(
 }
 
 /// (topic, quantity, unit, times, values) of one exported channel.
-type TopicData<'a> = (String, &'a str, &'a str, &'a [f64], &'a [f64]);
+type TopicData<'a> = (String, &'a str, &'a str, &'a [f64], std::borrow::Cow<'a, [f64]>);
+
+/// The sensor channels and units an export writes, checked: unknown names and units that do not
+/// convert to the channel's SI unit are refused, naming the key.
+pub fn export_channels(
+    channels: Option<&[String]>,
+    units: &BTreeMap<String, String>,
+) -> Result<(Vec<SensorChannel>, BTreeMap<SensorChannel, (String, UnitConversion)>), (String, String)> {
+    let names: Vec<&str> = SensorChannel::ALL.iter().map(|c| c.name()).collect();
+    let parse = |key: String, name: &str| {
+        SensorChannel::from_name(name)
+            .ok_or_else(|| (key, format!("unknown channel `{name}`; expected one of {}", names.join(", "))))
+    };
+    let list = match channels {
+        None => SURFACE.iter().map(|s| s.1).collect(),
+        Some([]) => return Err(("channels".into(), "is empty; list at least one channel (or omit it)".into())),
+        Some(list) => {
+            let mut out: Vec<SensorChannel> = Vec::new();
+            for (i, name) in list.iter().enumerate() {
+                let c = parse(format!("channels[{i}]"), name)?;
+                if out.contains(&c) {
+                    return Err((format!("channels[{i}]"), format!("channel `{name}` is listed twice")));
+                }
+                out.push(c);
+            }
+            out
+        }
+    };
+    let mut conv = BTreeMap::new();
+    for (name, unit) in units {
+        let key = format!("units.{name}");
+        let c = parse(key.clone(), name)?;
+        if !list.contains(&c) {
+            return Err((key, format!("channel `{name}` is not exported")));
+        }
+        let u = UnitConversion::named(unit, c.si_unit()).ok_or_else(|| {
+            (
+                key.clone(),
+                format!(
+                    "unit `{unit}` cannot be converted to {} for `{name}`; accepted: {}",
+                    c.si_unit(),
+                    UnitConversion::accepted(c.si_unit()).join(", ")
+                ),
+            )
+        })?;
+        conv.insert(c, (unit.clone(), u));
+    }
+    Ok((list, conv))
+}
 
 fn export_one(
     run_id: &str,
@@ -310,18 +374,50 @@ fn export_one(
     req: &ExportRequest,
     dir: &Path,
 ) -> Result<ExportedFile, StageError> {
-    let topics: Vec<TopicData> = SURFACE
-        .iter()
-        .map(|(col, c)| (surface_topic(*c), c.name(), c.si_unit(), s.t.as_slice(), s.cols[*col].as_slice()))
-        .chain(downhole.into_iter().flat_map(|d| {
-            DOWNHOLE
-                .iter()
-                .map(|(col, q, unit)| (format!("/downhole/{q}"), *q, *unit, d.t.as_slice(), d.cols[*col].as_slice()))
-        }))
-        .collect();
+    use std::borrow::Cow;
+    let mut topics: Vec<TopicData> = Vec::new();
+    for &c in &req.channels {
+        let (topic, t, values) = match SURFACE.iter().find(|x| x.1 == c) {
+            Some((col, _)) => (surface_topic(c), s.t.as_slice(), s.cols[*col].as_slice()),
+            None => {
+                // The bit speed (the only channel not in `surface`), at its downhole topic.
+                let d = downhole.ok_or_else(|| {
+                    StageError::data("downhole", None, None, format!("run `{run_id}` has no downhole rows"))
+                })?;
+                if req.downhole {
+                    continue; // written with the other downhole channels below
+                }
+                ("/downhole/bit_speed".to_string(), d.t.as_slice(), d.cols["bit_speed_rad_s"].as_slice())
+            }
+        };
+        let (unit, values) = match req.units.get(&c) {
+            Some((name, conv)) => (name.as_str(), Cow::Owned(values.iter().map(|&v| conv.invert(v)).collect())),
+            None => (c.si_unit(), Cow::Borrowed(values)),
+        };
+        topics.push((topic, c.name(), unit, t, values));
+    }
+    if req.downhole {
+        let d = downhole
+            .ok_or_else(|| StageError::data("downhole", None, None, format!("run `{run_id}` has no downhole rows")))?;
+        for (col, q, unit) in DOWNHOLE {
+            let values = match (q, req.units.get(&SensorChannel::BitSpeed)) {
+                ("bit_speed", Some((name, conv))) => {
+                    (name.as_str(), Cow::Owned(d.cols[col].iter().map(|&v| conv.invert(v)).collect()))
+                }
+                _ => (unit, Cow::Borrowed(d.cols[col].as_slice())),
+            };
+            topics.push((format!("/downhole/{q}"), q, values.0, d.t.as_slice(), values.1));
+        }
+    }
     let series: Vec<ExportSeries> = topics
         .iter()
-        .map(|(topic, quantity, unit, t_s, values)| ExportSeries { topic, quantity, unit, t_s, values })
+        .map(|(topic, quantity, unit, t_s, values)| ExportSeries {
+            topic,
+            quantity,
+            unit,
+            t_s,
+            values: values.as_ref(),
+        })
         .collect();
     let info = info.cloned().unwrap_or_default();
     let mut meta = BTreeMap::from([
@@ -414,6 +510,11 @@ pub struct ExportMcapStage {
 }
 
 impl ExportMcapStage {
+    /// Whether the bit speed is among the exported channels (it comes from `downhole`).
+    fn bit_speed(&self) -> bool {
+        self.config.channels.as_ref().is_some_and(|c| c.iter().any(|n| n == SensorChannel::BitSpeed.name()))
+    }
+
     /// Factory for the registry.
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
         let config: ExportMcapConfig = spec.config()?;
@@ -422,6 +523,7 @@ impl ExportMcapStage {
         if config.per_label == Some(0) {
             return Err(spec.problem(&["per_label"], "must be at least 1 (omit it to export every run)"));
         }
+        export_channels(config.channels.as_deref(), &config.units).map_err(|(key, e)| spec.problem(&[&key], e))?;
         Ok(Box::new(ExportMcapStage { config }))
     }
 }
@@ -432,7 +534,7 @@ impl Stage for ExportMcapStage {
     }
     fn inputs(&self) -> Vec<StageInput> {
         let mut v = vec![StageInput::Dataset("runs".into()), StageInput::Dataset("surface".into())];
-        if self.config.downhole {
+        if self.config.downhole || self.bit_speed() {
             v.push(StageInput::Dataset("downhole".into()));
         }
         v
@@ -454,11 +556,15 @@ impl Stage for ExportMcapStage {
         }
         let surface = ctx.open("surface")?;
         let runs = ctx.open("runs")?;
-        let downhole = if self.config.downhole { Some(ctx.open("downhole")?) } else { None };
+        let downhole = if self.config.downhole || self.bit_speed() { Some(ctx.open("downhole")?) } else { None };
+        let (channels, units) = export_channels(self.config.channels.as_deref(), &self.config.units)
+            .map_err(|(key, e)| StageError::Invalid { key, reason: e })?;
         let req = ExportRequest {
             runs: self.config.runs.clone(),
             per_label: self.config.per_label,
             downhole: self.config.downhole,
+            channels,
+            units,
             trip: self.config.trip.clone(),
             options: ExportOptions { epoch_ns: self.config.epoch_ns, ..ExportOptions::default() },
         };
