@@ -493,7 +493,8 @@ fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
             "datasets/scenarios/torsional_test_rig.toml",
             &crate_path("datasets/scenarios/torsional_test_rig.toml"),
         )
-        .replace("datasets/mappings/drilltwin_export.toml", &crate_path("datasets/mappings/drilltwin_export.toml"))
+        // These recordings are written in SI (twin_recording), not in the rig's rpm.
+        .replace("datasets/mappings/torsional_test_rig.toml", &crate_path("datasets/mappings/drilltwin_export.toml"))
         .replace(
             "datasets/locations/torsional_test_rig.toml",
             &crate_path("datasets/locations/torsional_test_rig.toml"),
