@@ -552,3 +552,43 @@ fn a_rig_file_is_simulated_trained_on_and_its_recordings_classified() {
         remaining.values()
     );
 }
+
+#[test]
+fn the_tutorials_demo_recording_is_the_rigs_channels_in_its_units_and_ingests_through_its_mapping() {
+    // docs/your_rig.md, step 2: pipelines/your_rig_demo.toml writes the hidden rig's recording
+    // as the template rig's logger would (both encoders in rpm, torque in N·m), and the template
+    // mapping reads it back in SI: the disc speeds average the 40 rpm setpoint, 40·2π/60 rad/s.
+    let wd = Workdir::new();
+    let demo = std::fs::read_to_string(crate_path("pipelines/your_rig_demo.toml")).unwrap();
+    let out = wd.join("demo");
+    run(&out, &demo).unwrap_or_else(|e| panic!("{e:#}"));
+    let exported = table(&out, "exported_recordings");
+    assert_eq!(exported.num_rows(), 1);
+    let rel = exported.column_by_name("path").unwrap().as_string::<i32>().value(0).to_string();
+    let text = format!(
+        "[pipeline]\nname = \"demo_ingest\"\n[stages.ingest]\nrecordings = [\"{}\"]\nmapping = \"{}\"\n",
+        out.join(&rel).display(),
+        crate_path("datasets/mappings/torsional_test_rig.toml")
+    );
+    let ingested = wd.join("ingested");
+    run(&ingested, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    let recs = table(&ingested, "recordings");
+    assert_eq!(recs.column_by_name("status").unwrap().as_string::<i32>().value(0), "ok");
+    let found = recs.column_by_name("channels_found").unwrap().as_list::<i32>().value(0);
+    let found: Vec<&str> = (0..found.len()).map(|i| found.as_string::<i32>().value(i)).collect();
+    assert_eq!(found, ["rotary_speed", "surface_torque", "bit_speed"]);
+    let surface = table(&ingested, "recording_surface");
+    let mean = |col: &str| {
+        let c = surface.column_by_name(col).unwrap().as_primitive::<Float64Type>();
+        assert_eq!(c.null_count(), 0, "{col}");
+        c.values().iter().sum::<f64>() / c.len() as f64
+    };
+    let setpoint = 40.0 * std::f64::consts::TAU / 60.0;
+    // On a PI speed loop the upper disc's mean is the setpoint; the lower disc's too (the shaft's
+    // twist is bounded), both to the cycle's share of the 30 s (about 1 %).
+    for col in ["rotary_speed_rad_s", "bit_speed_rad_s"] {
+        let m = mean(col);
+        assert!((m / setpoint - 1.0).abs() < 0.02, "{col}: mean {m} rad/s against {setpoint}");
+    }
+    assert!(surface.column_by_name("hook_load_n").unwrap().null_count() == surface.num_rows(), "not logged");
+}

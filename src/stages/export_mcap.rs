@@ -79,8 +79,8 @@ pub struct ExportRequest {
     pub downhole: bool,
     /// The sensor channels to write, in this order.
     pub channels: Vec<SensorChannel>,
-    /// Channels written in a unit other than SI: (unit name, its conversion to SI).
-    pub units: BTreeMap<SensorChannel, (String, UnitConversion)>,
+    /// Channels written in a unit other than SI.
+    pub units: ExportUnits,
     /// Trip sub-directory.
     pub trip: String,
     /// Writer options.
@@ -318,12 +318,15 @@ pub fn export_runs(
 /// (topic, quantity, unit, times, values) of one exported channel.
 type TopicData<'a> = (String, &'a str, &'a str, &'a [f64], std::borrow::Cow<'a, [f64]>);
 
+/// Channels written in a unit other than SI: channel → (unit name, its conversion to SI).
+pub type ExportUnits = BTreeMap<SensorChannel, (String, UnitConversion)>;
+
 /// The sensor channels and units an export writes, checked: unknown names and units that do not
 /// convert to the channel's SI unit are refused, naming the key.
 pub fn export_channels(
     channels: Option<&[String]>,
     units: &BTreeMap<String, String>,
-) -> Result<(Vec<SensorChannel>, BTreeMap<SensorChannel, (String, UnitConversion)>), (String, String)> {
+) -> Result<(Vec<SensorChannel>, ExportUnits), (String, String)> {
     let names: Vec<&str> = SensorChannel::ALL.iter().map(|c| c.name()).collect();
     let parse = |key: String, name: &str| {
         SensorChannel::from_name(name)
