@@ -297,6 +297,50 @@ fn a_twin_recording_of_both_discs_speeds_is_calibrated_or_says_what_it_cannot_te
 }
 
 #[test]
+fn recordings_at_two_operating_points_are_fitted_jointly() {
+    // One rig, two speed setpoints: each recording's runs are simulated at its own mean speed
+    // (setpoint_from_recording), and one parameter set must reproduce both. Same goals.
+    let wd = Workdir::new();
+    let at = |rpm: f64| {
+        let mut h: Vec<(&str, f64)> = HIDDEN.to_vec();
+        h.push(("operating.rpm", rpm));
+        hidden_rig(&h)
+    };
+    put(&wd, "rpm32.mcap", &twin_recording(&at(32.0), 20.0, Logged::SpeedTorque, 31));
+    put(&wd, "rpm40.mcap", &twin_recording(&at(40.0), 20.0, Logged::SpeedTorque, 32));
+    let out = wd.join("out");
+    let params = format!("{STIFFNESS_AND_INERTIA}{FRICTION}");
+    let text = pipeline_text(&wd.join("recordings"), &template(), &params, "");
+    let summary = run(&out, &text).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(summary.failed_items(), 0, "{summary}");
+    for ((key, value, identified, note), (hidden_key, truth)) in calibration(&out).iter().zip(HIDDEN) {
+        assert_eq!(key, hidden_key);
+        eprintln!("two operating points: {key} = {value:.5e} (hidden {truth:.5e}), identified {identified} {note}");
+        let goal = if key.starts_with("bit_rock") { 0.10 } else { 0.05 };
+        assert!((value / truth - 1.0).abs() <= goal, "{key}: {value} against the hidden {truth} ({note})");
+    }
+    // Both recordings are matched, each at its own speed.
+    let t = table(&out, "calibration_fit");
+    let ids = t.column_by_name("recording_id").unwrap().as_string::<i32>();
+    let feature = t.column_by_name("feature").unwrap().as_string::<i32>();
+    let rec = t.column_by_name("recorded").unwrap().as_primitive::<Float64Type>();
+    let sim = t.column_by_name("simulated").unwrap().as_primitive::<Float64Type>();
+    let mut speeds = Vec::new();
+    for i in 0..t.num_rows() {
+        match feature.value(i) {
+            "mean_speed" => speeds.push(rec.value(i) * 60.0 / std::f64::consts::TAU),
+            "oscillation_frequency" => {
+                let (r, s) = (rec.value(i), sim.value(i));
+                assert!((s / r - 1.0).abs() <= 0.05, "{}: frequency {s} against {r}", ids.value(i));
+            }
+            _ => {}
+        }
+    }
+    speeds.sort_by(f64::total_cmp);
+    assert!((speeds[0] - 32.0).abs() < 0.5 && (speeds[1] - 40.0).abs() < 0.5, "mean speeds {speeds:?} rpm");
+}
+
+#[test]
 fn a_steady_recording_is_refused_as_nothing_to_fit() {
     let wd = Workdir::new();
     // At 120 rpm the template rig turns steadily (the brake's friction has decayed to its kinetic level).

@@ -543,6 +543,7 @@ fn calibration_section(out: &Path) -> Result<String> {
     let t = required(float_column(&b, "t_s"), &sig, "t_s")?;
     let speed = required(float_column(&b, "rotary_speed_rad_s"), &sig, "rotary_speed_rad_s")?;
     let torque = float_column(&b, "surface_torque_nm").unwrap_or_else(|| vec![f64::NAN; b.num_rows()]);
+    let bit = float_column(&b, "bit_speed_rad_s").unwrap_or_else(|| vec![f64::NAN; b.num_rows()]);
     let recordings: std::collections::BTreeSet<&str> = ids.iter().flatten().map(String::as_str).collect();
     s.push_str("<div class=\"grid\">\n");
     for id in recordings {
@@ -558,6 +559,9 @@ fn calibration_section(out: &Path) -> Result<String> {
         if torque.iter().any(|v| v.is_finite()) {
             panels.push(("surface torque", "t (s)", "N·m", &t, &torque));
             panels.push(("torque–speed loop", "surface speed (rad/s)", "N·m", &speed, &torque));
+        }
+        if bit.iter().any(|v| v.is_finite()) {
+            panels.push(("bit (lower-disc) speed", "t (s)", "rad/s", &t, &bit));
         }
         for (what, x_desc, unit, x, y) in panels {
             let series: Vec<Series> = ["recorded", "simulated"]
