@@ -512,6 +512,24 @@ fn the_built_in_rigs_in_rig_form_are_the_drives_the_scenarios_run_on() {
         );
         assert_eq!(td.controller.current_bandwidth, builtin.controller.current_bandwidth);
     }
+    // What each rig records: the built-in rigs' five surface channels in SI; the torsional rig's two
+    // encoders in rpm and its torque sensor.
+    use drilltwin::recordings::SensorChannel::{BitSpeed, RotarySpeed, SurfaceTorque};
+    assert_eq!(rig("lab_rig").recorded_channels().unwrap(), Default::default());
+    let ttr = rig("torsional_test_rig").recorded_channels().unwrap();
+    assert_eq!(ttr.channels, [RotarySpeed, SurfaceTorque, BitSpeed]);
+    let units: Vec<(_, &str)> = ttr.units.iter().map(|(c, (u, _))| (*c, u.as_str())).collect();
+    assert_eq!(units, [(RotarySpeed, "rpm"), (BitSpeed, "rpm")]);
+    // A channel or unit that does not exist is refused, naming the key.
+    for (key, value, words) in [
+        ("sensors.channels.2", toml::Value::String("bit_sped".into()), "sensors.channels[2]"),
+        ("sensors.units.rotary_speed", toml::Value::String("N".into()), "sensors.units.rotary_speed"),
+    ] {
+        let mut doc = hidden_rig(&[]);
+        drilltwin::study::patch_value(&mut doc, key, &value).unwrap();
+        let e = parse_rig(doc).unwrap_err().to_string();
+        assert!(e.contains(words), "{e}");
+    }
     // The generic rig's stiff preset: pole placement on its drive-side inertia (n²·J_m + gearbox +
     // the top element's 1e-3 kg·m²) at 5 Hz, ζ = 0.7.
     let td = rig("torsional_test_rig").top_drive().unwrap();

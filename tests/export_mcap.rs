@@ -360,7 +360,7 @@ fn export_channels_and_units_that_do_not_exist_are_named() {
         (
             "channels = [\"rotary_speed\"]\nunits = { hook_load = \"kN\" }",
             "stages.export_mcap.units.hook_load",
-            "not exported",
+            "not among the channels",
         ),
     ] {
         let text = pipeline_text(&wd, extra);
@@ -370,4 +370,16 @@ fn export_channels_and_units_that_do_not_exist_are_named() {
             .to_string();
         assert!(e.contains(key) && e.contains(words), "{e}");
     }
+}
+
+#[test]
+fn a_rig_file_and_its_own_channel_list_together_are_refused() {
+    let wd = Workdir::new();
+    let rig = crate_path("datasets/rigs/torsional_test_rig.toml");
+    let text = pipeline_text(&wd, &format!("rig = {rig:?}\nchannels = [\"rotary_speed\"]"));
+    let e = ValidPipeline::from_source(TomlSource { file: "rt.toml".into(), text }, &StageRegistry::builtin())
+        .err()
+        .expect("bad config")
+        .to_string();
+    assert!(e.contains("stages.export_mcap.rig") && e.contains("remove `channels` and `units`"), "{e}");
 }

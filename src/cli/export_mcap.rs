@@ -74,10 +74,7 @@ pub fn run(global: &Global, args: Args) -> anyhow::Result<ExitCode> {
         runs: args.runs,
         per_label: args.per_label,
         downhole: args.downhole,
-        channels: drilltwin::stages::export_mcap::export_channels(None, &Default::default())
-            .map_err(|(k, e)| anyhow::anyhow!("{k}: {e}"))?
-            .0,
-        units: Default::default(),
+        selection: Default::default(),
         trip: args.trip,
         options: ExportOptions { epoch_ns: args.epoch_ns, ..ExportOptions::default() },
     };

@@ -20,6 +20,8 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 
 use mcap::records::MessageHeader;
+
+use super::mapping::{SensorChannel, UnitConversion};
 use mcap::{Compression, WriteOptions};
 
 /// Name of the Metadata record holding the run's identity.
@@ -30,6 +32,75 @@ pub const SCALAR_SCHEMA: &str = "drilltwin.Scalar";
 
 /// JSON Schema of one exported message.
 pub const SCALAR_JSON_SCHEMA: &str = r#"{"title":"drilltwin.Scalar","description":"One sensor sample in the SI unit given by the channel metadata key `unit`","type":"object","properties":{"value":{"type":"number","description":"sample value, SI unit"}},"required":["value"]}"#;
+
+/// The channels a rig records and the units its logger writes them in: a rig file's
+/// `[sensors] channels` / `[sensors.units]`, or `export_mcap`'s `channels` / `units`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelSelection {
+    /// The channels, in this order.
+    pub channels: Vec<SensorChannel>,
+    /// Channels in a unit other than SI: channel → (unit name, its conversion to SI).
+    pub units: BTreeMap<SensorChannel, (String, UnitConversion)>,
+}
+
+impl Default for ChannelSelection {
+    /// The five surface channels, in SI.
+    fn default() -> Self {
+        let channels = SensorChannel::ALL.into_iter().filter(|&c| c != SensorChannel::BitSpeed).collect();
+        Self { channels, units: BTreeMap::new() }
+    }
+}
+
+impl ChannelSelection {
+    /// Checks channel names (as mapping files name them) and named units (those of mapping
+    /// files, of the channel's dimension). `channels = None` is the default selection. Errors
+    /// are (key relative to the table, what is wrong): `channels[1]`, `units.rotary_speed`.
+    pub fn parse(
+        channels: Option<&[String]>,
+        units: &BTreeMap<String, String>,
+    ) -> std::result::Result<Self, (String, String)> {
+        let names: Vec<&str> = SensorChannel::ALL.iter().map(|c| c.name()).collect();
+        let parse = |key: String, name: &str| {
+            SensorChannel::from_name(name)
+                .ok_or_else(|| (key, format!("unknown channel `{name}`; expected one of {}", names.join(", "))))
+        };
+        let list = match channels {
+            None => Self::default().channels,
+            Some([]) => return Err(("channels".into(), "is empty; list at least one channel (or omit it)".into())),
+            Some(list) => {
+                let mut out: Vec<SensorChannel> = Vec::new();
+                for (i, name) in list.iter().enumerate() {
+                    let c = parse(format!("channels[{i}]"), name)?;
+                    if out.contains(&c) {
+                        return Err((format!("channels[{i}]"), format!("channel `{name}` is listed twice")));
+                    }
+                    out.push(c);
+                }
+                out
+            }
+        };
+        let mut conv = BTreeMap::new();
+        for (name, unit) in units {
+            let key = format!("units.{name}");
+            let c = parse(key.clone(), name)?;
+            if !list.contains(&c) {
+                return Err((key, format!("channel `{name}` is not among the channels")));
+            }
+            let u = UnitConversion::named(unit, c.si_unit()).ok_or_else(|| {
+                (
+                    key.clone(),
+                    format!(
+                        "unit `{unit}` cannot be converted to {} for `{name}`; accepted: {}",
+                        c.si_unit(),
+                        UnitConversion::accepted(c.si_unit()).join(", ")
+                    ),
+                )
+            })?;
+            conv.insert(c, (unit.clone(), u));
+        }
+        Ok(Self { channels: list, units: conv })
+    }
+}
 
 /// Schema name of channels written in a unit other than SI (the export's `units`).
 pub const SCALAR_IN_UNIT_SCHEMA: &str = "drilltwin.ScalarInUnit";

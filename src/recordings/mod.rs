@@ -46,7 +46,7 @@ pub mod sections;
 pub use align::{AlignedFrame, GapRecord, align};
 pub use decode::{DecodeError, Decoder, Sample};
 pub use error::{RecordingError, Result};
-pub use export::{ExportError, ExportOptions, ExportSeries, write_run};
+pub use export::{ChannelSelection, ExportError, ExportOptions, ExportSeries, write_run};
 pub use ingest::{IngestFailure, IngestStatus, IngestedSurface, TripRule, ingest_recording};
 pub use mapping::{
     AlignMethod, AlignParams, ChannelSpec, MappingSpec, SensorChannel, TimeSource, UnitConversion, ValidMapping,

@@ -10,6 +10,7 @@
 //! Library code: no I/O. A rig file that names its string by path is resolved by the caller
 //! before it is deserialised (`stages::io::rig`).
 
+use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 
 use serde::{Deserialize, Serialize};
@@ -23,6 +24,7 @@ use super::spec::{Rig, ScenarioSample};
 use super::top_drive::{DcMotor, SpeedController, TopDriveParams, torsional_impedance};
 use super::twin::TwinSettings;
 use crate::physics::StringSpec;
+use crate::recordings::ChannelSelection;
 
 /// One rig, as a user describes it. Deserialise-only like [`StringSpec`]: a calibrated rig
 /// file is written by patching the parsed TOML document, which keeps the user's layout.
@@ -151,26 +153,44 @@ fn air_viscosity() -> f64 {
     1.8e-5
 }
 
-/// The surface sensors: rate and additive noise per channel.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The sensors: what the rig records, in which units its logger writes it, at which rate, with
+/// which noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorSpec {
     /// Sample rate of the surface channels (Hz); default 1000.
     pub sample_rate_hz: f64,
-    /// Seeded additive noise per channel (the format of `[stages.simulate.sensor_noise]`).
+    /// Seeded additive noise per channel, in SI (the format of `[stages.simulate.sensor_noise]`).
     pub noise: ChannelNoise,
+    /// The channels the rig records, as mapping files name them (`rotary_speed`,
+    /// `surface_torque`, `bit_speed`, ...); default the five surface channels. The twin
+    /// simulates every channel; `export_mcap` with `rig` writes these.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub channels: Option<Vec<String>>,
+    /// Units the rig's logger writes channels in (channel → a named unit of the mapping files,
+    /// e.g. `rotary_speed = "rpm"`); default SI. The rig's mapping file must say the same.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub units: BTreeMap<String, String>,
 }
 
 impl Default for SensorSpec {
     fn default() -> Self {
-        Self { sample_rate_hz: 1000.0, noise: ChannelNoise::default() }
+        Self { sample_rate_hz: 1000.0, noise: ChannelNoise::default(), channels: None, units: BTreeMap::new() }
     }
 }
 
 impl RigSpec {
+    /// The channels the rig records and their units (`[sensors] channels`, `[sensors.units]`),
+    /// checked; errors name the key.
+    pub fn recorded_channels(&self) -> Result<ChannelSelection> {
+        ChannelSelection::parse(self.sensors.channels.as_deref(), &self.sensors.units)
+            .map_err(|(key, e)| invalid(&format!("sensors.{key}"), f64::NAN, &e))
+    }
+
     /// Checks every part, naming the key: the string builds, the drive's and the friction law's
     /// parameters are in range, the operating point is physical.
     pub fn check(&self) -> Result<()> {
+        self.recorded_channels()?;
         let string = self.string.build().map_err(|e| invalid("string", f64::NAN, &e.to_string()))?;
         if string.n_segments() < 2 {
             return Err(invalid(

@@ -22,7 +22,7 @@ use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 use crate::recordings::export::DEFAULT_EPOCH_NS;
-use crate::recordings::{ExportOptions, ExportSeries, SensorChannel, UnitConversion, write_run};
+use crate::recordings::{ChannelSelection, ExportOptions, ExportSeries, SensorChannel, write_run};
 use crate::stages::io::{Table, col_bool, col_f64, col_str, partition_value, strings, write_atomic};
 
 /// `[stages.export_mcap]`.
@@ -56,6 +56,10 @@ pub struct ExportMcapConfig {
     /// `rotary_speed = "rpm"`); the channel metadata `unit` says which. Default SI.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub units: BTreeMap<String, String>,
+    /// A rig file whose `[sensors] channels` and `[sensors.units]` say what to write (instead
+    /// of `channels` and `units`): twin recordings as that rig's logger writes them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
 }
 
 fn default_dir() -> String {
@@ -77,10 +81,8 @@ pub struct ExportRequest {
     pub per_label: Option<usize>,
     /// Include `/downhole/...` channels.
     pub downhole: bool,
-    /// The sensor channels to write, in this order.
-    pub channels: Vec<SensorChannel>,
-    /// Channels written in a unit other than SI.
-    pub units: ExportUnits,
+    /// The sensor channels to write and their units.
+    pub selection: ChannelSelection,
     /// Trip sub-directory.
     pub trip: String,
     /// Writer options.
@@ -289,7 +291,7 @@ pub fn export_runs(
             "no runs to export (the dataset is empty or the filter removed every run)",
         ));
     }
-    let bit_speed = req.channels.contains(&SensorChannel::BitSpeed);
+    let bit_speed = req.selection.channels.contains(&SensorChannel::BitSpeed);
     let dh = match (req.downhole || bit_speed, downhole) {
         (false, _) => BTreeMap::new(),
         (true, None) => {
@@ -318,57 +320,6 @@ pub fn export_runs(
 /// (topic, quantity, unit, times, values) of one exported channel.
 type TopicData<'a> = (String, &'a str, &'a str, &'a [f64], std::borrow::Cow<'a, [f64]>);
 
-/// Channels written in a unit other than SI: channel → (unit name, its conversion to SI).
-pub type ExportUnits = BTreeMap<SensorChannel, (String, UnitConversion)>;
-
-/// The sensor channels and units an export writes, checked: unknown names and units that do not
-/// convert to the channel's SI unit are refused, naming the key.
-pub fn export_channels(
-    channels: Option<&[String]>,
-    units: &BTreeMap<String, String>,
-) -> Result<(Vec<SensorChannel>, ExportUnits), (String, String)> {
-    let names: Vec<&str> = SensorChannel::ALL.iter().map(|c| c.name()).collect();
-    let parse = |key: String, name: &str| {
-        SensorChannel::from_name(name)
-            .ok_or_else(|| (key, format!("unknown channel `{name}`; expected one of {}", names.join(", "))))
-    };
-    let list = match channels {
-        None => SURFACE.iter().map(|s| s.1).collect(),
-        Some([]) => return Err(("channels".into(), "is empty; list at least one channel (or omit it)".into())),
-        Some(list) => {
-            let mut out: Vec<SensorChannel> = Vec::new();
-            for (i, name) in list.iter().enumerate() {
-                let c = parse(format!("channels[{i}]"), name)?;
-                if out.contains(&c) {
-                    return Err((format!("channels[{i}]"), format!("channel `{name}` is listed twice")));
-                }
-                out.push(c);
-            }
-            out
-        }
-    };
-    let mut conv = BTreeMap::new();
-    for (name, unit) in units {
-        let key = format!("units.{name}");
-        let c = parse(key.clone(), name)?;
-        if !list.contains(&c) {
-            return Err((key, format!("channel `{name}` is not exported")));
-        }
-        let u = UnitConversion::named(unit, c.si_unit()).ok_or_else(|| {
-            (
-                key.clone(),
-                format!(
-                    "unit `{unit}` cannot be converted to {} for `{name}`; accepted: {}",
-                    c.si_unit(),
-                    UnitConversion::accepted(c.si_unit()).join(", ")
-                ),
-            )
-        })?;
-        conv.insert(c, (unit.clone(), u));
-    }
-    Ok((list, conv))
-}
-
 fn export_one(
     run_id: &str,
     s: &Series,
@@ -379,7 +330,7 @@ fn export_one(
 ) -> Result<ExportedFile, StageError> {
     use std::borrow::Cow;
     let mut topics: Vec<TopicData> = Vec::new();
-    for &c in &req.channels {
+    for &c in &req.selection.channels {
         let (topic, t, values) = match SURFACE.iter().find(|x| x.1 == c) {
             Some((col, _)) => (surface_topic(c), s.t.as_slice(), s.cols[*col].as_slice()),
             None => {
@@ -393,7 +344,7 @@ fn export_one(
                 ("/downhole/bit_speed".to_string(), d.t.as_slice(), d.cols["bit_speed_rad_s"].as_slice())
             }
         };
-        let (unit, values) = match req.units.get(&c) {
+        let (unit, values) = match req.selection.units.get(&c) {
             Some((name, conv)) => (name.as_str(), Cow::Owned(values.iter().map(|&v| conv.invert(v)).collect())),
             None => (c.si_unit(), Cow::Borrowed(values)),
         };
@@ -403,7 +354,7 @@ fn export_one(
         let d = downhole
             .ok_or_else(|| StageError::data("downhole", None, None, format!("run `{run_id}` has no downhole rows")))?;
         for (col, q, unit) in DOWNHOLE {
-            let values = match (q, req.units.get(&SensorChannel::BitSpeed)) {
+            let values = match (q, req.selection.units.get(&SensorChannel::BitSpeed)) {
                 ("bit_speed", Some((name, conv))) => {
                     (name.as_str(), Cow::Owned(d.cols[col].iter().map(|&v| conv.invert(v)).collect()))
                 }
@@ -510,12 +461,16 @@ pub fn exported_schema() -> SchemaRef {
 /// The stage.
 pub struct ExportMcapStage {
     config: ExportMcapConfig,
+    /// The channels and units written (from `channels`/`units`, or the rig file's sensors).
+    selection: ChannelSelection,
+    /// The rig file (and its string file), when the selection comes from one.
+    files: Vec<PathBuf>,
 }
 
 impl ExportMcapStage {
     /// Whether the bit speed is among the exported channels (it comes from `downhole`).
     fn bit_speed(&self) -> bool {
-        self.config.channels.as_ref().is_some_and(|c| c.iter().any(|n| n == SensorChannel::BitSpeed.name()))
+        self.selection.channels.contains(&SensorChannel::BitSpeed)
     }
 
     /// Factory for the registry.
@@ -526,8 +481,31 @@ impl ExportMcapStage {
         if config.per_label == Some(0) {
             return Err(spec.problem(&["per_label"], "must be at least 1 (omit it to export every run)"));
         }
-        export_channels(config.channels.as_deref(), &config.units).map_err(|(key, e)| spec.problem(&[&key], e))?;
-        Ok(Box::new(ExportMcapStage { config }))
+        let (selection, files) = match &config.rig {
+            None => {
+                let selection = ChannelSelection::parse(config.channels.as_deref(), &config.units)
+                    .map_err(|(key, e)| spec.problem(&[&key], e))?;
+                (selection, Vec::new())
+            }
+            Some(path) => {
+                if config.channels.is_some() || !config.units.is_empty() {
+                    return Err(spec.problem(
+                        &["rig"],
+                        "the rig file's [sensors] names the channels and units; remove `channels` and `units` here",
+                    ));
+                }
+                let file = spec.input_file(&["rig"], Path::new(path))?;
+                let (doc, files) =
+                    crate::stages::io::read_rig_document(&file).map_err(|e| spec.problem(&["rig"], e))?;
+                let rig = crate::calibrate::parse_rig(doc)
+                    .map_err(|e| spec.problem(&["rig"], format!("`{}`: {e}", file.display())))?;
+                let selection = rig
+                    .recorded_channels()
+                    .map_err(|e| spec.problem(&["rig"], format!("`{}`: {e}", file.display())))?;
+                (selection, files)
+            }
+        };
+        Ok(Box::new(ExportMcapStage { config, selection, files }))
     }
 }
 
@@ -540,6 +518,7 @@ impl Stage for ExportMcapStage {
         if self.config.downhole || self.bit_speed() {
             v.push(StageInput::Dataset("downhole".into()));
         }
+        v.extend(self.files.iter().map(|f| StageInput::File(f.clone())));
         v
     }
     fn outputs(&self) -> Vec<String> {
@@ -560,14 +539,11 @@ impl Stage for ExportMcapStage {
         let surface = ctx.open("surface")?;
         let runs = ctx.open("runs")?;
         let downhole = if self.config.downhole || self.bit_speed() { Some(ctx.open("downhole")?) } else { None };
-        let (channels, units) = export_channels(self.config.channels.as_deref(), &self.config.units)
-            .map_err(|(key, e)| StageError::Invalid { key, reason: e })?;
         let req = ExportRequest {
             runs: self.config.runs.clone(),
             per_label: self.config.per_label,
             downhole: self.config.downhole,
-            channels,
-            units,
+            selection: self.selection.clone(),
             trip: self.config.trip.clone(),
             options: ExportOptions { epoch_ns: self.config.epoch_ns, ..ExportOptions::default() },
         };
