@@ -320,6 +320,19 @@ pub fn export_runs(
 /// (topic, quantity, unit, times, values) of one exported channel.
 type TopicData<'a> = (String, &'a str, &'a str, &'a [f64], std::borrow::Cow<'a, [f64]>);
 
+/// A channel's unit and values as the export writes them: SI, unless the selection names another.
+fn in_unit<'a>(
+    selection: &'a ChannelSelection,
+    c: SensorChannel,
+    values: &'a [f64],
+) -> (&'a str, std::borrow::Cow<'a, [f64]>) {
+    use std::borrow::Cow;
+    match selection.units.get(&c) {
+        Some((name, conv)) => (name.as_str(), Cow::Owned(values.iter().map(|&v| conv.invert(v)).collect())),
+        None => (c.si_unit(), Cow::Borrowed(values)),
+    }
+}
+
 fn export_one(
     run_id: &str,
     s: &Series,
@@ -329,38 +342,33 @@ fn export_one(
     dir: &Path,
 ) -> Result<ExportedFile, StageError> {
     use std::borrow::Cow;
+    let in_unit = |c, values| in_unit(&req.selection, c, values);
+    let downhole_rows = || {
+        downhole.ok_or_else(|| StageError::data("downhole", None, None, format!("run `{run_id}` has no downhole rows")))
+    };
     let mut topics: Vec<TopicData> = Vec::new();
     for &c in &req.selection.channels {
         let (topic, t, values) = match SURFACE.iter().find(|x| x.1 == c) {
             Some((col, _)) => (surface_topic(c), s.t.as_slice(), s.cols[*col].as_slice()),
+            // The bit speed (the only channel not in `surface`), unless written with the other
+            // downhole channels below.
+            None if req.downhole => continue,
             None => {
-                // The bit speed (the only channel not in `surface`), at its downhole topic.
-                let d = downhole.ok_or_else(|| {
-                    StageError::data("downhole", None, None, format!("run `{run_id}` has no downhole rows"))
-                })?;
-                if req.downhole {
-                    continue; // written with the other downhole channels below
-                }
+                let d = downhole_rows()?;
                 ("/downhole/bit_speed".to_string(), d.t.as_slice(), d.cols["bit_speed_rad_s"].as_slice())
             }
         };
-        let (unit, values) = match req.selection.units.get(&c) {
-            Some((name, conv)) => (name.as_str(), Cow::Owned(values.iter().map(|&v| conv.invert(v)).collect())),
-            None => (c.si_unit(), Cow::Borrowed(values)),
-        };
+        let (unit, values) = in_unit(c, values);
         topics.push((topic, c.name(), unit, t, values));
     }
     if req.downhole {
-        let d = downhole
-            .ok_or_else(|| StageError::data("downhole", None, None, format!("run `{run_id}` has no downhole rows")))?;
+        let d = downhole_rows()?;
         for (col, q, unit) in DOWNHOLE {
-            let values = match (q, req.selection.units.get(&SensorChannel::BitSpeed)) {
-                ("bit_speed", Some((name, conv))) => {
-                    (name.as_str(), Cow::Owned(d.cols[col].iter().map(|&v| conv.invert(v)).collect()))
-                }
+            let (unit, values) = match q {
+                "bit_speed" => in_unit(SensorChannel::BitSpeed, &d.cols[col]),
                 _ => (unit, Cow::Borrowed(d.cols[col].as_slice())),
             };
-            topics.push((format!("/downhole/{q}"), q, values.0, d.t.as_slice(), values.1));
+            topics.push((format!("/downhole/{q}"), q, unit, d.t.as_slice(), values));
         }
     }
     let series: Vec<ExportSeries> = topics
