@@ -19,7 +19,10 @@ import time
 
 import numpy as np
 
-Q, M, D, N_SEQ, T, N_ITER = 4, 2, 3, 40, 100, 40
+# Shapes: "issue5" (the original peer comparison) and "nightly" (one model of the nightly
+# pipeline's surface channel set: eight channels, ~300 two-second windows at 100 Hz).
+SHAPES = {"issue5": (4, 2, 3, 40, 100, 40), "nightly": (4, 2, 8, 300, 200, 40)}
+Q, M, D, N_SEQ, T, N_ITER = SHAPES["issue5"]
 
 
 def make_problem(seed):
@@ -59,7 +62,7 @@ def make_problem(seed):
     return seqs, dict(start=start0, trans=trans0, weights=weights0, means=means0, covs=covs0)
 
 
-def run_hmmlearn(seqs, p0, repeats):
+def run_hmmlearn(seqs, p0, repeats, score_repeats=50):
     from hmmlearn.hmm import GMMHMM
 
     X = np.concatenate(seqs)
@@ -85,7 +88,7 @@ def run_hmmlearn(seqs, p0, repeats):
         fit_times.append(time.perf_counter() - t0)
         model = m
     score_times = []
-    for _ in range(50):
+    for _ in range(score_repeats):
         t0 = time.perf_counter()
         final = model.score(X, lengths)
         score_times.append(time.perf_counter() - t0)
@@ -101,9 +104,15 @@ def main():
     ap.add_argument("--seed", type=int, default=20261213)
     ap.add_argument("--floor", default="none", help='Rust covariance floor: "none" (exact ML), "toolbox" or a relative factor')
     ap.add_argument("--repeats", type=int, default=3,
-                    help="hmmlearn fit repeats (min is reported; Rust repeats 20 fits, 200 scorings, hmmlearn 50 scorings)")
+                    help="hmmlearn fit repeats (min is reported; Rust repeats 20 fits and 200 scorings, hmmlearn 50 scorings; 3, 10 and 5 for the nightly shape)")
+    ap.add_argument("--shape", choices=sorted(SHAPES), default="issue5",
+                    help="problem shape: issue5 = Q4 M2 full D3 40x100; nightly = Q4 M2 full D8 300x200")
+    ap.add_argument("--rust-only", action="store_true", help="time the Rust side only (no hmmlearn run)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "out"))
     args = ap.parse_args()
+    global Q, M, D, N_SEQ, T, N_ITER
+    Q, M, D, N_SEQ, T, N_ITER = SHAPES[args.shape]
+    fit_repeats = 20 if args.shape == "issue5" else 3
 
     seqs, p0 = make_problem(args.seed)
     os.makedirs(args.out, exist_ok=True)
@@ -111,7 +120,7 @@ def main():
     floor = args.floor if args.floor in ("none", "toolbox") else float(args.floor)
     with open(path, "w") as f:
         json.dump(dict(n_features=D, sequences=[s.ravel().tolist() for s in seqs], n_iter=N_ITER, floor=floor,
-                       score_repeats=200, fit_repeats=20,
+                       score_repeats=200 if args.shape == "issue5" else 10, fit_repeats=fit_repeats,
                        model=dict(n_states=Q, n_mix=M, n_features=D, covariance_type="full",
                                   start=p0["start"].tolist(), transitions=p0["trans"].ravel().tolist(),
                                   weights=p0["weights"].ravel().tolist(), means=p0["means"].ravel().tolist(),
@@ -122,7 +131,12 @@ def main():
     subprocess.run(["cargo", "build", "--quiet", "--release", "--manifest-path", args.manifest, "--example", "hmm_bench"],
                    check=True)
     rust = json.loads(subprocess.run(cargo + [path], check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
-    py = run_hmmlearn(seqs, p0, args.repeats)
+    if args.rust_only:
+        print(json.dumps(dict(shape=args.shape, fit_seconds_min=rust["fit_seconds_min"],
+                              score_seconds_min=rust["score_seconds_min"],
+                              first_ll=rust["log_likelihoods"][0], final_ll=rust["final_log_likelihood"])))
+        return
+    py = run_hmmlearn(seqs, p0, args.repeats, 50 if args.shape == "issue5" else 5)
 
     def machine():
         model = ""
@@ -136,8 +150,8 @@ def main():
     print(f"# GMM-HMM benchmark: Q={Q} M={M} full D={D}, {N_SEQ}x{T} samples, {N_ITER} EM iterations, single thread")
     print(f"# {machine()}  python={sys.version.split()[0]}  numpy={np.__version__}")
     print(f"{'metric':<34}{'hmmlearn 0.3.3':>18}{'rust':>18}{'ratio':>10}")
-    rows = [("fit 40 iter (s, min)", py["fit_seconds_min"], rust["fit_seconds_min"]),
-            ("score 40 seqs (s, min)", py["score_seconds_min"], rust["score_seconds_min"])]
+    rows = [(f"fit {N_ITER} iter (s, min)", py["fit_seconds_min"], rust["fit_seconds_min"]),
+            (f"score {N_SEQ} seqs (s, min)", py["score_seconds_min"], rust["score_seconds_min"])]
     for name, a, b in rows:
         print(f"{name:<34}{a:>18.6f}{b:>18.6f}{a / b:>9.1f}x")
     print(f"{'EM iterations run':<34}{py['n_iter']:>18d}{rust['n_iter']:>18d}")

@@ -142,15 +142,7 @@ impl Emission {
     /// with a per-state log-sum-exp over components. Used for scoring APIs that expose
     /// `ln b`, Viterbi, and the rare exact fallback of forward–backward.
     pub(crate) fn log_emissions(&self, x: &[f64], log_b: &mut [f64]) {
-        match self.d {
-            1 => self.log_emissions_d::<1>(x, log_b),
-            2 => self.log_emissions_d::<2>(x, log_b),
-            3 => self.log_emissions_d::<3>(x, log_b),
-            4 => self.log_emissions_d::<4>(x, log_b),
-            5 => self.log_emissions_d::<5>(x, log_b),
-            6 => self.log_emissions_d::<6>(x, log_b),
-            _ => self.log_emissions_d::<0>(x, log_b),
-        }
+        dispatch_dim!(self.d, D => self.log_emissions_d::<D>(x, log_b), _ => self.log_emissions_d::<0>(x, log_b))
     }
 
     fn log_emissions_d<const D: usize>(&self, x: &[f64], log_b: &mut [f64]) {
@@ -189,28 +181,17 @@ impl Emission {
         let qm = self.q * self.m;
         // Pass 1, component-major: each component's mean and factor stay in registers while it
         // sweeps the (L1-resident) window. Pass 2 normalises per sample.
-        match (self.d, self.cov_type) {
-            (1, CovarianceType::Full) => self.component_pass::<1, true>(x, ratio),
-            (2, CovarianceType::Full) => self.component_pass::<2, true>(x, ratio),
-            (3, CovarianceType::Full) => self.component_pass::<3, true>(x, ratio),
-            (4, CovarianceType::Full) => self.component_pass::<4, true>(x, ratio),
-            (5, CovarianceType::Full) => self.component_pass::<5, true>(x, ratio),
-            (6, CovarianceType::Full) => self.component_pass::<6, true>(x, ratio),
-            (1, CovarianceType::Diagonal) => self.component_pass::<1, false>(x, ratio),
-            (2, CovarianceType::Diagonal) => self.component_pass::<2, false>(x, ratio),
-            (3, CovarianceType::Diagonal) => self.component_pass::<3, false>(x, ratio),
-            (4, CovarianceType::Diagonal) => self.component_pass::<4, false>(x, ratio),
-            (5, CovarianceType::Diagonal) => self.component_pass::<5, false>(x, ratio),
-            (6, CovarianceType::Diagonal) => self.component_pass::<6, false>(x, ratio),
-            _ => {
-                let mut z = vec![0.0; self.d];
-                for (t, xt) in x.chunks_exact(self.d).enumerate() {
-                    for c in 0..qm {
-                        ratio[t * qm + c] = self.component_log_density::<0>(c, xt, &mut z);
-                    }
+        let full = self.cov_type == CovarianceType::Full;
+        dispatch_dim!(self.d, D => {
+            if full { self.component_pass::<D, true>(x, ratio) } else { self.component_pass::<D, false>(x, ratio) }
+        }, _ => {
+            let mut z = vec![0.0; self.d];
+            for (t, xt) in x.chunks_exact(self.d).enumerate() {
+                for c in 0..qm {
+                    ratio[t * qm + c] = self.component_log_density::<0>(c, xt, &mut z);
                 }
             }
-        }
+        });
         if need_ratio {
             self.normalise_pass::<true>(b, offset, ratio);
         } else {
@@ -339,9 +320,9 @@ mod tests {
 
     #[test]
     fn scaled_matches_exact_for_every_dimension_kernel() {
-        // Exercise the monomorphised kernels (D = 1..6) and the dynamic one (D = 7), full and
+        // Exercise the monomorphised kernels (D = 1..8) and the dynamic one (D = 9), full and
         // diagonal.
-        for (d, cov_type) in (1..=7usize).flat_map(|d| [(d, CovarianceType::Full), (d, CovarianceType::Diagonal)]) {
+        for (d, cov_type) in (1..=9usize).flat_map(|d| [(d, CovarianceType::Full), (d, CovarianceType::Diagonal)]) {
             let (q, m) = (3, 2);
             let mut covs = Vec::new();
             let mut means = Vec::new();

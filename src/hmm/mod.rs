@@ -22,6 +22,27 @@
 // are indexed together with row-major offsets, and constant bounds let the compiler unroll.
 #![allow(clippy::needless_range_loop)]
 
+/// Runs `$fixed` with the const `$D` bound to the feature count `$d` when it is one of the
+/// monomorphised dimensions (1..=8: every channel set the shipped pipelines train, up to the
+/// nightly's eight surface channels), else `$runtime`. Monomorphising unrolls the triangular
+/// solves and moment sums and keeps a component's mean, factor and sums in registers; the
+/// runtime kernels are about 2–3× slower per sample.
+macro_rules! dispatch_dim {
+    ($d:expr, $D:ident => $fixed:expr, _ => $runtime:expr) => {
+        match $d {
+            1 => { const $D: usize = 1; $fixed }
+            2 => { const $D: usize = 2; $fixed }
+            3 => { const $D: usize = 3; $fixed }
+            4 => { const $D: usize = 4; $fixed }
+            5 => { const $D: usize = 5; $fixed }
+            6 => { const $D: usize = 6; $fixed }
+            7 => { const $D: usize = 7; $fixed }
+            8 => { const $D: usize = 8; $fixed }
+            _ => $runtime,
+        }
+    };
+}
+
 mod classifier;
 mod emission;
 mod error;

@@ -451,21 +451,14 @@ impl GmmHmm {
             }
             let (gamma, ratio) = (&w.buf.gamma[..t * q], &w.buf.ratio[..t * q * self.m]);
             let x = seq.data();
-            match (self.d, self.cov_type) {
-                (1, CovarianceType::Full) => self.accumulate_fixed::<1, true>(x, gamma, ratio, st),
-                (2, CovarianceType::Full) => self.accumulate_fixed::<2, true>(x, gamma, ratio, st),
-                (3, CovarianceType::Full) => self.accumulate_fixed::<3, true>(x, gamma, ratio, st),
-                (4, CovarianceType::Full) => self.accumulate_fixed::<4, true>(x, gamma, ratio, st),
-                (5, CovarianceType::Full) => self.accumulate_fixed::<5, true>(x, gamma, ratio, st),
-                (6, CovarianceType::Full) => self.accumulate_fixed::<6, true>(x, gamma, ratio, st),
-                (1, CovarianceType::Diagonal) => self.accumulate_fixed::<1, false>(x, gamma, ratio, st),
-                (2, CovarianceType::Diagonal) => self.accumulate_fixed::<2, false>(x, gamma, ratio, st),
-                (3, CovarianceType::Diagonal) => self.accumulate_fixed::<3, false>(x, gamma, ratio, st),
-                (4, CovarianceType::Diagonal) => self.accumulate_fixed::<4, false>(x, gamma, ratio, st),
-                (5, CovarianceType::Diagonal) => self.accumulate_fixed::<5, false>(x, gamma, ratio, st),
-                (6, CovarianceType::Diagonal) => self.accumulate_fixed::<6, false>(x, gamma, ratio, st),
-                _ => self.accumulate(x, gamma, ratio, st),
-            }
+            let full = self.cov_type == CovarianceType::Full;
+            dispatch_dim!(self.d, D => {
+                if full {
+                    self.accumulate_fixed::<D, true>(x, gamma, ratio, st)
+                } else {
+                    self.accumulate_fixed::<D, false>(x, gamma, ratio, st)
+                }
+            }, _ => self.accumulate(x, gamma, ratio, st));
         }
         total
     }
@@ -1533,19 +1526,19 @@ mod tests {
 
     #[test]
     fn wide_features_use_the_runtime_kernels() {
-        // D = 8 exercises the non-monomorphised emission and accumulation paths end to end.
+        // D = 9 exercises the non-monomorphised emission and accumulation paths end to end.
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         let data: Vec<Vec<f64>> = (0..6)
             .map(|s| {
-                (0..80 * 8)
+                (0..80 * 9)
                     .map(|i| {
                         let z: f64 = StandardNormal.sample(&mut rng);
-                        ((i / 8 / 20 + s) % 2) as f64 * 3.0 + z
+                        ((i / 9 / 20 + s) % 2) as f64 * 3.0 + z
                     })
                     .collect()
             })
             .collect();
-        let seqs: Vec<Sequence> = data.iter().map(|x| Sequence::new(x, 8).unwrap()).collect();
+        let seqs: Vec<Sequence> = data.iter().map(|x| Sequence::new(x, 9).unwrap()).collect();
         let fit = GmmHmm::params()
             .n_states(2)
             .n_mix(1)
@@ -1559,7 +1552,48 @@ mod tests {
             assert!(w[1] >= w[0] - 1e-9 * w[0].abs());
         }
         assert_valid(&fit);
-        assert!((fit.means()[0] - fit.means()[8]).abs() > 2.0);
+        assert!((fit.means()[0] - fit.means()[9]).abs() > 2.0);
+    }
+
+    #[test]
+    fn the_widest_fixed_kernel_agrees_with_the_runtime_one() {
+        // D = 8, the nightly's surface channel set: the largest monomorphised dimension.
+        const D: usize = 8;
+        let (q, m, t) = (3, 2, 50);
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
+        let x: Vec<f64> = (0..t * D).map(|i| ((i / D / 10) % q) as f64 + 0.5 * normal()).collect();
+        let mut covs = Vec::new();
+        for c in 0..q * m {
+            for r in 0..D {
+                for k in 0..D {
+                    covs.push(if r == k { 0.5 + 0.1 * c as f64 } else { 0.02 * ((r + k + c) % 3) as f64 });
+                }
+            }
+        }
+        let model = GmmHmm::from_parts(GmmHmmParts {
+            n_states: q,
+            n_mix: m,
+            n_features: D,
+            covariance_type: CovarianceType::Full,
+            start: vec![1.0 / q as f64; q],
+            transitions: (0..q * q).map(|e| if e % (q + 1) == 0 { 0.8 } else { 0.1 }).collect(),
+            weights: vec![0.5; q * m],
+            means: (0..q * m * D).map(|e| (e / D / m) as f64 + 0.1 * normal()).collect(),
+            covariances: covs,
+        })
+        .unwrap();
+        let mut buf = SeqBuffers::new(t, q, m);
+        let mut xi = vec![0.0; q * q];
+        model.forward_backward_into(&x, &mut buf, true, Some(&mut xi));
+        let seqs = [Sequence::new(&x, D).unwrap()];
+        let mut a = EmWork::new(&seqs, q, m, D, model.cov_len()).stats;
+        let mut b = EmWork::new(&seqs, q, m, D, model.cov_len()).stats;
+        model.accumulate_fixed::<D, true>(&x, &buf.gamma, &buf.ratio, &mut a);
+        model.accumulate(&x, &buf.gamma, &buf.ratio, &mut b);
+        for (u, v) in a.wsum.iter().chain(&a.lin).chain(&a.quad).zip(b.wsum.iter().chain(&b.lin).chain(&b.quad)) {
+            assert_abs_diff_eq!(u, v, epsilon = 1e-10 * v.abs().max(1.0));
+        }
     }
 
     #[test]
