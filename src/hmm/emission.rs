@@ -21,6 +21,10 @@ const LN_2PI: f64 = 1.837_877_066_409_345_3;
 /// cannot overflow either.
 const MAX_QUAD: f64 = 1e300;
 
+/// Samples per block in the component pass: four independent solves fill two 128-bit
+/// registers per value, enough to hide the latency of one solve's chain on baseline x86-64.
+const LANES: usize = 4;
+
 /// Cached, per-iteration emission state: means, inverse Cholesky diagonal, factors, normalisers.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Emission {
@@ -200,9 +204,18 @@ impl Emission {
     }
 
     /// Writes `ln(w_c N_c(x_t))` into `out[t·QM + c]` for every component, component-major.
+    ///
+    /// Within a component the samples go in blocks of [`LANES`]: each sample's triangular solve
+    /// is a serial chain (`z_i` needs every `z_j`, `j < i`, and the quadratic form sums them in
+    /// order), so one sample at a time the kernel waits on latency. A block runs `LANES`
+    /// independent chains side by side, which the compiler packs into SIMD registers. Every
+    /// lane performs exactly the scalar sequence of operations, so the result is bit-for-bit
+    /// the one-sample-at-a-time result; the tail of the window goes one sample at a time.
     #[inline(always)]
     fn component_pass<const D: usize, const FULL: bool>(&self, x: &[f64], out: &mut [f64]) {
         let qm = self.q * self.m;
+        let t_len = x.len() / D;
+        let blocked = t_len - t_len % LANES;
         for c in 0..qm {
             let mut mu = [0.0; D];
             mu.copy_from_slice(&self.means[c * D..(c + 1) * D]);
@@ -217,7 +230,30 @@ impl Emission {
                     l[i][i] = self.factors[c * D + i];
                 }
             }
-            for (t, xt) in x.chunks_exact(D).enumerate() {
+            for (b, xb) in x[..blocked * D].chunks_exact(LANES * D).enumerate() {
+                let mut z = [[0.0; LANES]; D];
+                let mut quad = [0.0; LANES];
+                for i in 0..D {
+                    let mut s: [f64; LANES] = std::array::from_fn(|k| xb[k * D + i] - mu[i]);
+                    if FULL {
+                        for j in 0..i {
+                            for k in 0..LANES {
+                                s[k] -= l[i][j] * z[j][k];
+                            }
+                        }
+                    }
+                    // The factor's diagonal holds 1 / L_ii (inverse std for diagonal models).
+                    for k in 0..LANES {
+                        let zi = s[k] * l[i][i];
+                        z[i][k] = zi;
+                        quad[k] += zi * zi;
+                    }
+                }
+                for k in 0..LANES {
+                    out[(b * LANES + k) * qm + c] = ln - 0.5 * quad[k].min(MAX_QUAD);
+                }
+            }
+            for (t, xt) in x.chunks_exact(D).enumerate().skip(blocked) {
                 let mut z = [0.0; D];
                 let mut quad = 0.0;
                 for i in 0..D {
@@ -227,7 +263,6 @@ impl Emission {
                             s -= l[i][j] * z[j];
                         }
                     }
-                    // The factor's diagonal holds 1 / L_ii (inverse std for diagonal models).
                     let zi = s * l[i][i];
                     z[i] = zi;
                     quad += zi * zi;

@@ -167,7 +167,10 @@ struct Stats {
     wsum: Vec<f64>,
     lin: Vec<f64>,
     quad: Vec<f64>,
+    /// Scratch: one sample's deviations (runtime D), or a window's (T·D) in the fixed kernels.
     diff: Vec<f64>,
+    /// Scratch: a window's responsibilities of one component (fixed kernels).
+    resp: Vec<f64>,
 }
 
 /// Reusable EM buffers for a batch of sequences (allocated once per fit).
@@ -189,6 +192,7 @@ impl EmWork {
                 lin: vec![0.0; q * m * d],
                 quad: vec![0.0; cov_len],
                 diff: vec![0.0; d],
+                resp: Vec::new(),
             },
         }
     }
@@ -463,8 +467,17 @@ impl GmmHmm {
         total
     }
 
-    /// [`accumulate`](Self::accumulate) for a compile-time D, component-major so that the
-    /// component's mean and its moment sums live in registers while it sweeps the window.
+    /// [`accumulate`](Self::accumulate) for a compile-time D, component-major, bit-for-bit the
+    /// same sums.
+    ///
+    /// Per component it first writes the responsibilities `r_t` and the deviations
+    /// `x_t − μ` of the window (one pass), then sweeps the window once per pair of rows `i` of
+    /// the scatter matrix, adding `(r_t·diff_t[i])·diff_t` to two D-long accumulators. Each
+    /// accumulator entry still sums over `t` in order, exactly as the one-sample-at-a-time
+    /// loop, but the D entries of a row are independent lanes the compiler packs into SIMD
+    /// registers, and only two rows are live at once (the whole triangle of D = 8 does not fit
+    /// in the registers). The lower triangle is computed and discarded: that costs fewer
+    /// cycles than the ragged loops of an exact triangle.
     #[inline(always)]
     fn accumulate_fixed<const D: usize, const FULL: bool>(
         &self,
@@ -474,6 +487,9 @@ impl GmmHmm {
         st: &mut Stats,
     ) {
         let (q, m) = (self.q, self.m);
+        let t_len = x.len() / D;
+        st.diff.resize(t_len * D, 0.0);
+        st.resp.resize(t_len, 0.0);
         for j in 0..q {
             for k in 0..m {
                 let c = j * m + k;
@@ -481,35 +497,59 @@ impl GmmHmm {
                 mu.copy_from_slice(&self.means[c * D..(c + 1) * D]);
                 let mut w = 0.0;
                 let mut lin = [0.0; D];
-                let mut quad = [[0.0; D]; D];
-                for (t, xt) in x.chunks_exact(D).enumerate() {
+                let (diff, resp) = (&mut st.diff[..t_len * D], &mut st.resp[..t_len]);
+                for (t, (xt, dt)) in x.chunks_exact(D).zip(diff.chunks_exact_mut(D)).enumerate() {
                     let r = gamma[t * q + j] * ratio[(t * q + j) * m + k];
+                    resp[t] = r;
                     w += r;
-                    let mut diff = [0.0; D];
                     for i in 0..D {
-                        diff[i] = xt[i] - mu[i];
-                        lin[i] += r * diff[i];
-                    }
-                    for i in 0..D {
-                        let ri = r * diff[i];
-                        if FULL {
-                            for k2 in i..D {
-                                quad[i][k2] += ri * diff[k2];
-                            }
-                        } else {
-                            quad[i][i] += ri * diff[i];
-                        }
+                        dt[i] = xt[i] - mu[i];
+                        lin[i] += r * dt[i];
                     }
                 }
                 st.wsum[c] += w;
                 for i in 0..D {
                     st.lin[c * D + i] += lin[i];
-                    if FULL {
-                        for k2 in i..D {
-                            st.quad[c * D * D + i * D + k2] += quad[i][k2];
+                }
+                if FULL {
+                    let quad = &mut st.quad[c * D * D..(c + 1) * D * D];
+                    let mut i = 0;
+                    while i + 1 < D {
+                        let (mut a, mut b) = ([0.0; D], [0.0; D]);
+                        for (dt, &r) in diff.chunks_exact(D).zip(resp.iter()) {
+                            let (ra, rb) = (r * dt[i], r * dt[i + 1]);
+                            for k2 in 0..D {
+                                a[k2] += ra * dt[k2];
+                                b[k2] += rb * dt[k2];
+                            }
                         }
-                    } else {
-                        st.quad[c * D + i] += quad[i][i];
+                        for k2 in i..D {
+                            quad[i * D + k2] += a[k2];
+                        }
+                        for k2 in i + 1..D {
+                            quad[(i + 1) * D + k2] += b[k2];
+                        }
+                        i += 2;
+                    }
+                    if i < D {
+                        let mut a = [0.0; D];
+                        for (dt, &r) in diff.chunks_exact(D).zip(resp.iter()) {
+                            let ra = r * dt[i];
+                            for k2 in 0..D {
+                                a[k2] += ra * dt[k2];
+                            }
+                        }
+                        quad[i * D + i] += a[i];
+                    }
+                } else {
+                    let mut a = [0.0; D];
+                    for (dt, &r) in diff.chunks_exact(D).zip(resp.iter()) {
+                        for i in 0..D {
+                            a[i] += r * dt[i] * dt[i];
+                        }
+                    }
+                    for i in 0..D {
+                        st.quad[c * D + i] += a[i];
                     }
                 }
             }
