@@ -30,14 +30,38 @@
 macro_rules! dispatch_dim {
     ($d:expr, $D:ident => $fixed:expr, _ => $runtime:expr) => {
         match $d {
-            1 => { const $D: usize = 1; $fixed }
-            2 => { const $D: usize = 2; $fixed }
-            3 => { const $D: usize = 3; $fixed }
-            4 => { const $D: usize = 4; $fixed }
-            5 => { const $D: usize = 5; $fixed }
-            6 => { const $D: usize = 6; $fixed }
-            7 => { const $D: usize = 7; $fixed }
-            8 => { const $D: usize = 8; $fixed }
+            1 => {
+                const $D: usize = 1;
+                $fixed
+            }
+            2 => {
+                const $D: usize = 2;
+                $fixed
+            }
+            3 => {
+                const $D: usize = 3;
+                $fixed
+            }
+            4 => {
+                const $D: usize = 4;
+                $fixed
+            }
+            5 => {
+                const $D: usize = 5;
+                $fixed
+            }
+            6 => {
+                const $D: usize = 6;
+                $fixed
+            }
+            7 => {
+                const $D: usize = 7;
+                $fixed
+            }
+            8 => {
+                const $D: usize = 8;
+                $fixed
+            }
             _ => $runtime,
         }
     };
