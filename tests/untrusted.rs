@@ -90,10 +90,19 @@ fn statistics(count: u64, channel_counts: &[(u16, u64)]) -> Vec<u8> {
 }
 /// Chunk record with the given declared sizes around `records`.
 fn chunk(uncompressed_size: u64, compression: &str, compressed_size: u64, records: &[u8]) -> Vec<u8> {
+    chunk_with_crc(uncompressed_size, 0, compression, compressed_size, records) // crc 0 = not checked
+}
+fn chunk_with_crc(
+    uncompressed_size: u64,
+    crc: u32,
+    compression: &str,
+    compressed_size: u64,
+    records: &[u8],
+) -> Vec<u8> {
     let mut b = T0.to_le_bytes().to_vec();
     b.extend_from_slice(&T0.to_le_bytes());
     b.extend_from_slice(&uncompressed_size.to_le_bytes());
-    b.extend_from_slice(&0u32.to_le_bytes()); // crc 0 = not checked
+    b.extend_from_slice(&crc.to_le_bytes());
     s(&mut b, compression);
     b.extend_from_slice(&compressed_size.to_le_bytes());
     b.extend_from_slice(records);
@@ -249,6 +258,57 @@ fn a_hand_built_zstd_chunk_reads() {
     )
     .unwrap();
     assert_eq!(read_mcap(&f, &mapping()).unwrap().series[0].value.len(), 10);
+}
+
+#[test]
+fn a_zstd_chunk_of_two_frames_reads_every_message() {
+    // A chunk's compressed records may be several zstd frames back to back (RFC 8878 §3.1).
+    let records = base();
+    let (first, second) = (records[..6].concat(), records[6..].concat());
+    let z = [zstd_frame(&first), zstd_frame(&second)].concat();
+    let n = (first.len() + second.len()) as u64;
+    let f =
+        McapFile::from_bytes("crafted.mcap", owned_file(vec![chunk(n, "zstd", z.len() as u64, &z)], vec![])).unwrap();
+    assert_eq!(read_mcap(&f, &mapping()).unwrap().series[0].value, (0..10).map(|k| k as f64).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_chunk_declaring_another_size_than_it_holds_is_corrupt() {
+    let records = base().concat();
+    let z = zstd_frame(&records);
+    let n = records.len() as u64;
+    for declared in [n - 1, n + 1, 0] {
+        let k = ingest_kind(owned_file(vec![chunk(declared, "zstd", z.len() as u64, &z)], vec![]));
+        assert_eq!(k, "corrupt", "zstd chunk declaring {declared} of {n} bytes");
+    }
+    for declared in [n - 1, n + 1] {
+        let k = ingest_kind(owned_file(vec![chunk(declared, "", n, &records)], vec![]));
+        assert_eq!(k, "corrupt", "uncompressed chunk declaring {declared} of {n} bytes");
+    }
+}
+
+#[test]
+fn a_chunk_whose_crc_disagrees_is_corrupt_crc() {
+    // The check value of CRC-32/ISO-HDLC (the CRC the MCAP spec names) guards the helper.
+    assert_eq!(crc32fast::hash(b"123456789"), 0xCBF4_3926);
+    let records = base().concat();
+    let crc = crc32fast::hash(&records);
+    let z = zstd_frame(&records);
+    let n = records.len() as u64;
+    for (compression, body) in [("", &records), ("zstd", &z)] {
+        let good = chunk_with_crc(n, crc, compression, body.len() as u64, body);
+        assert_eq!(ingest_kind(owned_file(vec![good], vec![])), "ok", "{compression:?} with its CRC");
+        let bad = chunk_with_crc(n, crc ^ 1, compression, body.len() as u64, body);
+        assert_eq!(ingest_kind(owned_file(vec![bad], vec![])), "corrupt_crc", "{compression:?} with a wrong CRC");
+    }
+}
+
+#[test]
+fn a_record_cut_inside_a_chunk_is_corrupt() {
+    let mut records = base().concat();
+    records.truncate(records.len() - 3);
+    let n = records.len() as u64;
+    assert_eq!(ingest_kind(owned_file(vec![chunk(n, "", n, &records)], vec![])), "corrupt");
 }
 
 #[test]

@@ -293,7 +293,7 @@ impl Decoder {
     /// Decodes one payload.
     pub fn decode(&self, data: &[u8]) -> Result<Sample, DecodeError> {
         match self {
-            Self::Json { path } => decode_json(data, path),
+            Self::Json { path } => super::json_path::decode_json(data, path),
             Self::CdrFloat64 => {
                 let mut c = Cdr::new(data)?;
                 Ok(Sample { value: c.f64("Float64.data")?, header_stamp_ns: None })
@@ -355,39 +355,6 @@ impl Decoder {
             }
         }
     }
-}
-
-fn json_type(v: &serde_json::Value) -> &'static str {
-    match v {
-        serde_json::Value::Null => "null",
-        serde_json::Value::Bool(_) => "bool",
-        serde_json::Value::Number(_) => "number",
-        serde_json::Value::String(_) => "string",
-        serde_json::Value::Array(_) => "array",
-        serde_json::Value::Object(_) => "object",
-    }
-}
-
-fn decode_json(data: &[u8], path: &[String]) -> Result<Sample, DecodeError> {
-    let root: serde_json::Value = serde_json::from_slice(data).map_err(|e| DecodeError::Json(e.to_string()))?;
-    let mut cur = &root;
-    for seg in path {
-        let next = match cur {
-            serde_json::Value::Object(m) => m.get(seg.as_str()),
-            serde_json::Value::Array(a) => seg.parse::<usize>().ok().and_then(|i| a.get(i)),
-            _ => None,
-        };
-        cur = next.ok_or_else(|| DecodeError::MissingField { path: path.join("."), segment: seg.clone() })?;
-    }
-    let value = cur.as_f64().ok_or_else(|| DecodeError::NotNumeric { path: path.join("."), found: json_type(cur) })?;
-    // ROS-style JSON carries header.stamp.{sec,nanosec}; used only if the
-    // mapping asks for header time.
-    let stamp = root
-        .get("header")
-        .and_then(|h| h.get("stamp"))
-        .and_then(|s| Some((s.get("sec")?.as_i64()?, s.get("nanosec")?.as_i64()?)))
-        .map(|(s, n)| s * 1_000_000_000 + n);
-    Ok(Sample { value, header_stamp_ns: stamp })
 }
 
 /// Minimal CDR cursor over the body after the encapsulation header (crate-visible for

@@ -16,7 +16,8 @@
 //! 2. [`MappingSpec`] → [`MappingSpec::check`] → [`ValidMapping`] (`mapping`):
 //!    topic + field → [`SensorChannel`], unit → SI.
 //! 3. [`ReadPlan`] (`plan`): which [`Decoder`] handles which channel; printable dry run.
-//! 4. [`read_recording`] / [`read_mcap`] (`reader`): decode (`decode`) into
+//! 4. [`read_recording`] / [`read_mcap`] (`reader`): decode (`decode`; JSON paths walked while
+//!    parsing, `json_path`) into
 //!    [`ChannelSeries`] + [`DecodeFailure`]s.
 //! 5. [`align()`] (`align`): uniform grid + [`GapRecord`]s.
 //! 6. [`ingest_recording`] (`ingest`): a decoded recording aligned, its channel statistics,
@@ -37,6 +38,7 @@ pub mod decode;
 pub mod error;
 pub mod export;
 pub mod ingest;
+mod json_path;
 pub mod mapping;
 pub mod mcap_file;
 pub mod plan;

@@ -380,6 +380,10 @@ pub(crate) struct Walker<'t, C, M> {
     record_limit: usize,
     /// Messages on channel ids no Channel record declared (count per id).
     unknown: BTreeMap<u16, u64>,
+    /// Decompressed records of the chunk being walked, reused from chunk to chunk.
+    chunk_buf: Vec<u8>,
+    /// zstd context, reused from chunk to chunk.
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
     on_channel: C,
     on_message: M,
 }
@@ -391,7 +395,15 @@ where
 {
     /// A walker over `table`; `record_limit` bounds the uncompressed length of a record.
     pub(crate) fn new(table: &'t mut ChannelTable, record_limit: usize, on_channel: C, on_message: M) -> Self {
-        Walker { table, record_limit, unknown: BTreeMap::new(), on_channel, on_message }
+        Walker {
+            table,
+            record_limit,
+            unknown: BTreeMap::new(),
+            chunk_buf: Vec::new(),
+            zstd: None,
+            on_channel,
+            on_message,
+        }
     }
 
     /// Walks the data section of a whole file (`bytes` from the leading magic on) up to its
@@ -440,6 +452,12 @@ where
 
     /// Decompresses one Chunk record (`chunk` = opcode, length and body, found at byte `at`)
     /// and walks its records.
+    ///
+    /// zstd and uncompressed chunks are decompressed in one call into a buffer reused from
+    /// chunk to chunk, their CRC checked over the whole, and their records walked in place. The
+    /// `mcap` crate's streaming reader decompresses record by record through a ring buffer,
+    /// which made decompression and its bookkeeping the largest part of a JSON recording's read
+    /// time. Other compressions (lz4) go through that reader.
     pub(crate) fn chunk(&mut self, chunk: &[u8], at: usize) -> Result<(), WalkError> {
         let ctx = || format!("chunk at byte {at}");
         let uncompressed = chunk_uncompressed_size(chunk)
@@ -447,6 +465,71 @@ where
         if uncompressed > super::mcap_file::MAX_CHUNK_BYTES {
             return Err(WalkError::TooLarge { what: format!("{}: uncompressed size", ctx()), value: uncompressed });
         }
+        let mcap_err = |source| WalkError::Mcap { context: format!("reading the {}", ctx()), source };
+        let (header, compressed) = match mcap::parse_record(op::CHUNK, &chunk[RECORD_PREFIX..]).map_err(mcap_err)? {
+            records::Record::Chunk { header, data } => (header, data),
+            _ => unreachable!("a chunk opcode parses as a chunk"),
+        };
+        // Bounded above by MAX_CHUNK_BYTES, so this fits.
+        let size = uncompressed as usize;
+        let mut buf = std::mem::take(&mut self.chunk_buf);
+        let records: &[u8] = match header.compression.as_str() {
+            "" => &compressed,
+            "zstd" => {
+                if self.zstd.is_none() {
+                    self.zstd = Some(zstd::bulk::Decompressor::new().map_err(|e| mcap_err(e.into()))?);
+                }
+                let zstd = self.zstd.as_mut().expect("created above");
+                buf.clear();
+                buf.reserve(size);
+                // Writes at most `size` bytes: a frame that holds more is an error, not a reallocation.
+                zstd.decompress_to_buffer(&compressed[..], &mut buf).map_err(|e| {
+                    mcap_err(mcap::McapError::DecompressionError(format!(
+                        "{e} (the chunk declares {uncompressed} uncompressed bytes)"
+                    )))
+                })?;
+                &buf
+            }
+            _ => {
+                drop(compressed);
+                self.chunk_buf = buf;
+                return self.streamed_chunk(chunk, &ctx);
+            }
+        };
+        if records.len() as u64 != uncompressed {
+            return Err(mcap_err(mcap::McapError::DecompressionError(format!(
+                "the chunk's records are {} bytes, its header declares {uncompressed}",
+                records.len()
+            ))));
+        }
+        if header.uncompressed_crc != 0 {
+            let calculated = crc32fast::hash(records);
+            if calculated != header.uncompressed_crc {
+                return Err(mcap_err(mcap::McapError::BadChunkCrc { saved: header.uncompressed_crc, calculated }));
+            }
+        }
+        let mut pos = 0;
+        let walked = loop {
+            if pos == records.len() {
+                break Ok(());
+            }
+            let rec = match record_at(records, pos, records.len()) {
+                Ok(r) => r,
+                Err(cut) => break Err(WalkError::Corrupt(format!("{}: {cut} inside the chunk", ctx()))),
+            };
+            if let Err(e) = self.record(rec.opcode, rec.body, &ctx) {
+                break Err(e);
+            }
+            pos = rec.end;
+        };
+        drop(compressed);
+        self.chunk_buf = buf;
+        walked
+    }
+
+    /// A chunk whose compression only the `mcap` crate's streaming reader decodes.
+    fn streamed_chunk(&mut self, chunk: &[u8], ctx: &dyn Fn() -> String) -> Result<(), WalkError> {
+        let uncompressed = chunk_uncompressed_size(chunk).expect("checked by the caller");
         // Every record inside is bounded by the chunk's declared size (itself bounded above), so
         // a corrupt record length cannot make the reader reserve more.
         let limit = usize::try_from(uncompressed).unwrap_or(usize::MAX).max(self.record_limit.min(chunk.len()));
@@ -466,7 +549,7 @@ where
                     reader.notify_read(n);
                     rest = &rest[n..];
                 }
-                mcap::sans_io::LinearReadEvent::Record { data, opcode } => self.record(opcode, data, &ctx)?,
+                mcap::sans_io::LinearReadEvent::Record { data, opcode } => self.record(opcode, data, ctx)?,
             }
         }
         Ok(())
