@@ -26,18 +26,26 @@ fi
 
 echo "host: $(nproc) cores, $(lscpu | grep 'Model name' | sed 's/.*: *//')" >&2
 PY_JSON="$("$PY" "$HERE/mcap_peer.py" read "$FILE" --repeat "$REPEAT")"
-cargo build --quiet --release --manifest-path "$MANIFEST" --example mcap_read_bench
+cargo build --quiet --release --manifest-path "$MANIFEST" --example mcap_read_bench --example mcap_crate_read
 # JSON files use bench/mcap_bench_mapping.toml (field `value`, with unit conversions);
 # CDR files use the example's automatic Float64 `data` mapping.
 MAPPING_ARG=()
 [ "$ENCODING" = json ] && MAPPING_ARG=("$HERE/mcap_bench_mapping.toml")
 RS_JSON="$(cargo run --quiet --release --manifest-path "$MANIFEST" --example mcap_read_bench -- "$FILE" "${MAPPING_ARG[@]}" --repeat "$REPEAT")"
+# The mcap crate's own MessageStream: the stream alone, then with the payloads decoded.
+CRATE_JSON="$(cargo run --quiet --release --manifest-path "$MANIFEST" --example mcap_crate_read -- "$FILE" --repeat "$REPEAT")"
 echo "$PY_JSON"
 echo "$RS_JSON"
-"$PY" - "$PY_JSON" "$RS_JSON" <<'PYEOF'
+echo "$CRATE_JSON"
+"$PY" - "$PY_JSON" "$RS_JSON" "$CRATE_JSON" <<'PYEOF'
 import json, sys
 p, r = json.loads(sys.argv[1]), json.loads(sys.argv[2])
-assert p["messages_decoded"] == r["messages_decoded"], (p, r)
+plain, decoded = (json.loads(line) for line in sys.argv[3].splitlines())
+assert p["messages_decoded"] == r["messages_decoded"] == decoded["messages"], (p, r, decoded)
 print(json.dumps({"python_messages_per_s": p["messages_per_s"], "rust_messages_per_s": r["messages_per_s"],
-                  "ratio_rust_over_python": round(r["messages_per_s"] / p["messages_per_s"], 2)}))
+                  "mcap_crate_stream_messages_per_s": plain["messages_per_s"],
+                  "mcap_crate_decoded_messages_per_s": decoded["messages_per_s"],
+                  "ratio_rust_over_python": round(r["messages_per_s"] / p["messages_per_s"], 2),
+                  "ratio_rust_over_mcap_crate_stream": round(r["messages_per_s"] / plain["messages_per_s"], 2),
+                  "ratio_rust_over_mcap_crate_decoded": round(r["messages_per_s"] / decoded["messages_per_s"], 2)}))
 PYEOF

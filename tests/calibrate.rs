@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
-use arrow::array::{Array, AsArray, RecordBatch};
-use arrow::datatypes::Float64Type;
+use arrow_array::types::Float64Type;
+use arrow_array::{Array, RecordBatch, cast::AsArray};
 use drilltwin::calibrate::{Feature, RigObjective, Target, TargetFeature, parse_rig};
 use drilltwin::dataset::Dataset;
 use drilltwin::pipeline::{self, PipelineError, RunOptions, StageRegistry, TomlSource, ValidPipeline};

@@ -68,8 +68,8 @@ fn a_missing_pipeline_file_exits_2() {
 
 #[test]
 fn inspect_shows_schema_units_rows_and_partitions_of_a_foreign_file() {
-    use arrow::array::{Float64Array, RecordBatch};
-    use arrow::datatypes::{DataType, Field, Schema};
+    use arrow_array::{Float64Array, RecordBatch};
+    use arrow_schema::{DataType, Field, Schema};
     use std::sync::Arc;
     let wd = Workdir::new();
     let dir = wd.join("hive/label=normal");

@@ -1,7 +1,7 @@
 //! Dataset layer: round trip, atomicity, determinism, foreign files.
 
-use arrow::array::{Array, Float64Array, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Schema, SchemaRef};
+use arrow_array::{Array, Float64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Schema, SchemaRef};
 use drilltwin::dataset::units::{field_unit, plain_field, si_field};
 use drilltwin::dataset::{Dataset, DatasetError, DatasetWriter, InputRef, Manifest, Provenance, UNITS_KV_KEY};
 use parquet::file::reader::{FileReader, SerializedFileReader};

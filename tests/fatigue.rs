@@ -5,8 +5,8 @@
 //! amplitude σ_a and mean σ_m (ASTM: 2M half cycles), so D = M / N(σ_ar) with
 //! σ_ar = σ_a / (1 − (σ_m/S_ut)²) (Gerber) and N = (σ_ar/a)^(1/b).
 
-use arrow::array::{Array, Float64Array, Int64Array, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Schema};
+use arrow_array::{Array, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Schema};
 use drilltwin::dataset::units::{plain_field, si_field};
 use drilltwin::dataset::{Dataset, DatasetWriter, Manifest, Provenance};
 use drilltwin::pipeline::{RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline, run};

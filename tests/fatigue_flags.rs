@@ -3,7 +3,7 @@
 //! console, raw-column mode, empty results and the duration convention. Every expected value is
 //! counted or computed by hand in the test (never taken from our own output).
 
-use arrow::array::{Array, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_array::{Array, Float64Array, Int64Array, RecordBatch, StringArray};
 use drilltwin::dataset::{Dataset, Manifest};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -624,7 +624,7 @@ fn tree(p: &Path) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn ensure_file_writes_a_zero_row_file_only_where_nothing_was_written() {
-    use arrow::datatypes::{DataType, Schema};
+    use arrow_schema::{DataType, Schema};
     use drilltwin::dataset::units::si_field;
     use drilltwin::dataset::{DatasetWriter, Provenance};
     let wd = Workdir::new();

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
 use drilltwin::dataset::Dataset;
 use drilltwin::pipeline::{self, RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline};
 use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap};

@@ -2,8 +2,9 @@
 //! needed): ten labels, each a distinct signal family (label-specific offsets, sine frequency
 //! and amplitude, plus seeded noise), several runs per label.
 
-use arrow::array::{Array, AsArray, RecordBatch};
-use arrow::datatypes::{DataType, Float64Type, Schema};
+use arrow_array::types::Float64Type;
+use arrow_array::{Array, RecordBatch, cast::AsArray};
+use arrow_schema::{DataType, Schema};
 use drilltwin::dataset::units::{plain_field, si_field};
 use drilltwin::dataset::{Dataset, DatasetWriter, Provenance};
 use drilltwin::evaluate::{MetricsSummary, VIBRATION_LABELS};
@@ -61,12 +62,12 @@ fn write_surface(out: &Path, runs: usize) {
                 );
             }
             let id = format!("{label}-{r:02}");
-            let mut arrays: Vec<arrow::array::ArrayRef> = vec![
-                Arc::new(arrow::array::StringArray::from(vec![id.as_str(); n])),
-                Arc::new(arrow::array::Float64Array::from(t.clone())),
+            let mut arrays: Vec<arrow_array::ArrayRef> = vec![
+                Arc::new(arrow_array::StringArray::from(vec![id.as_str(); n])),
+                Arc::new(arrow_array::Float64Array::from(t.clone())),
             ];
             for c in cols {
-                arrays.push(Arc::new(arrow::array::Float64Array::from(c)));
+                arrays.push(Arc::new(arrow_array::Float64Array::from(c)));
             }
             w.write(&[label], &RecordBatch::try_new(schema.clone(), arrays).unwrap()).unwrap();
         }
@@ -96,10 +97,10 @@ fn write_runs(out: &Path, runs: usize) {
         let ids: Vec<String> = (0..runs).map(|r| format!("{label}-{r:02}")).collect();
         let rpm: Vec<f64> = (0..runs).map(|r| 60.0 + 10.0 * r as f64).collect();
         let wob: Vec<f64> = (0..runs).map(|r| 100.0 + 5.0 * r as f64).collect();
-        let arrays: Vec<arrow::array::ArrayRef> = vec![
-            Arc::new(arrow::array::StringArray::from(ids)),
-            Arc::new(arrow::array::Float64Array::from(rpm)),
-            Arc::new(arrow::array::Float64Array::from(wob)),
+        let arrays: Vec<arrow_array::ArrayRef> = vec![
+            Arc::new(arrow_array::StringArray::from(ids)),
+            Arc::new(arrow_array::Float64Array::from(rpm)),
+            Arc::new(arrow_array::Float64Array::from(wob)),
         ];
         w.write(&[label], &RecordBatch::try_new(schema.clone(), arrays).unwrap()).unwrap();
     }
@@ -209,9 +210,9 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     // Predictions: one row per test window and level; grouped by fold they give the confusion counts.
     let pred = Dataset::open(&out.join("predictions")).unwrap().read_table().unwrap();
     assert_eq!(pred.num_rows(), 3 * 240);
-    let col = |t: &arrow::array::RecordBatch, c: &str| t.column_by_name(c).unwrap().as_string::<i32>().clone();
+    let col = |t: &arrow_array::RecordBatch, c: &str| t.column_by_name(c).unwrap().as_string::<i32>().clone();
     let (pn, pt, pp) = (col(&pred, "noise"), col(&pred, "true_label"), col(&pred, "predicted_label"));
-    let pf = pred.column_by_name("fold").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
+    let pf = pred.column_by_name("fold").unwrap().as_primitive::<arrow_array::types::Int64Type>();
     let mut from_predictions: BTreeMap<(String, String, String, String), i64> = BTreeMap::new();
     for i in 0..pred.num_rows() {
         let key = (pn.value(i).into(), pf.value(i).to_string(), pt.value(i).into(), pp.value(i).into());
@@ -219,7 +220,7 @@ fn end_to_end_classifies_separated_synthetic_labels() {
     }
     let (cn, cf, ct, cp) =
         (col(&conf, "noise"), col(&conf, "fold"), col(&conf, "true_label"), col(&conf, "predicted_label"));
-    let cc = conf.column_by_name("count").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
+    let cc = conf.column_by_name("count").unwrap().as_primitive::<arrow_array::types::Int64Type>();
     let from_confusion: BTreeMap<(String, String, String, String), i64> = (0..conf.num_rows())
         .filter(|&i| cf.value(i) != "pooled" && cc.value(i) > 0 && cn.value(i) != "operating_point_baseline")
         .map(|i| ((cn.value(i).into(), cf.value(i).into(), ct.value(i).into(), cp.value(i).into()), cc.value(i)))
@@ -419,7 +420,7 @@ fn every_channel_set_is_trained_and_evaluated_like_a_pipeline_of_its_channels() 
     let models = Dataset::open(&sets_out.join("models")).unwrap().read_table().unwrap();
     assert_eq!(models.num_rows(), 160);
     let set = models.column_by_name("channel_set").unwrap().as_string::<i32>();
-    let nf = models.column_by_name("n_features").unwrap().as_primitive::<arrow::datatypes::Int64Type>();
+    let nf = models.column_by_name("n_features").unwrap().as_primitive::<arrow_array::types::Int64Type>();
     for i in 0..models.num_rows() {
         assert_eq!(nf.value(i), if set.value(i) == "pair" { 2 } else { 5 });
     }

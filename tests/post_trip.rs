@@ -6,8 +6,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Float64Type, Schema};
+use arrow_array::types::Float64Type;
+use arrow_array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray, cast::AsArray};
+use arrow_schema::{DataType, Schema};
 use drilltwin::dataset::units::{plain_field, si_field};
 use drilltwin::dataset::{Dataset, DatasetWriter, Provenance};
 use drilltwin::evaluate::VIBRATION_LABELS;
@@ -345,11 +346,11 @@ fn table(out: &Path, name: &str) -> RecordBatch {
 fn s<'a>(b: &'a RecordBatch, c: &str) -> &'a StringArray {
     b.column_by_name(c).unwrap().as_string::<i32>()
 }
-fn f<'a>(b: &'a RecordBatch, c: &str) -> &'a arrow::array::PrimitiveArray<Float64Type> {
+fn f<'a>(b: &'a RecordBatch, c: &str) -> &'a arrow_array::PrimitiveArray<Float64Type> {
     b.column_by_name(c).unwrap().as_primitive::<Float64Type>()
 }
 fn i<'a>(b: &'a RecordBatch, c: &str) -> &'a Int64Array {
-    b.column_by_name(c).unwrap().as_primitive::<arrow::datatypes::Int64Type>()
+    b.column_by_name(c).unwrap().as_primitive::<arrow_array::types::Int64Type>()
 }
 
 #[test]

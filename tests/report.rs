@@ -3,8 +3,8 @@
 //! and tolerance of the life datasets' columns. The browser check is
 //! tests/browser/check_report.sh.
 
-use arrow::array::{Float64Array, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Field, Schema};
+use arrow_array::{Float64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema};
 use drilltwin::report::{NOT_PRODUCED, SECTIONS, render_report};
 use std::sync::Arc;
 

@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use arrow::array::{Array, BooleanArray, Float64Array, StringArray};
-use arrow::record_batch::RecordBatch;
+use arrow_array::RecordBatch;
+use arrow_array::{Array, BooleanArray, Float64Array, StringArray};
 use drilltwin::dataset::Dataset;
 use drilltwin::pipeline::{RunOptions, StageRegistry, TomlSource, ValidPipeline, run};
 

@@ -1,7 +1,7 @@
 //! Design studies (issue #9): the shipped study pipelines load and validate, and reduced versions run
 //! end to end (the full pipelines take minutes and are not run here).
 
-use arrow::array::{Array, Float64Array, StringArray};
+use arrow_array::{Array, Float64Array, StringArray};
 use drilltwin::dataset::{Dataset, Manifest};
 use drilltwin::pipeline::{RunOptions, StageRegistry, TomlSource, ValidPipeline, run};
 use std::path::Path;

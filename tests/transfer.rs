@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use arrow::array::{AsArray, RecordBatch};
+use arrow_array::{RecordBatch, cast::AsArray};
 use drilltwin::dataset::Dataset;
 use drilltwin::pipeline::{self, RunOptions, StageRegistry, TomlSource, ValidPipeline};
 
@@ -93,7 +93,7 @@ n_restarts = 1
     let runs = table(&train, "runs");
     let (label, rpm) = (
         runs.column_by_name("label").unwrap().as_string::<i32>(),
-        runs.column_by_name("rpm_setpoint").unwrap().as_primitive::<arrow::datatypes::Float64Type>(),
+        runs.column_by_name("rpm_setpoint").unwrap().as_primitive::<arrow_array::types::Float64Type>(),
     );
     let trained_min = (0..runs.num_rows())
         .filter(|&i| label.value(i) == "stick_slip_high")

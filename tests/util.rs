@@ -3,8 +3,8 @@
 //! runner before real stages exist. They are registered only here, never in
 //! the shipped CLI.
 
-use arrow::array::{Int64Array, RecordBatch};
-use arrow::datatypes::{DataType, Schema};
+use arrow_array::{Int64Array, RecordBatch};
+use arrow_schema::{DataType, Schema};
 use drilltwin::dataset::units::{plain_field, si_field};
 use drilltwin::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageRegistry, StageSpec};
 use serde::{Deserialize, Serialize};

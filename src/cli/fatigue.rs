@@ -712,7 +712,7 @@ fn write_outputs(
     input: &Path,
     loc_file: Option<&Path>,
     loc: &Location,
-    batches: [arrow::array::RecordBatch; 4],
+    batches: [arrow_array::RecordBatch; 4],
 ) -> anyhow::Result<()> {
     let _lock = OutputLock::acquire(&global.out)?;
     let config = serde_json::json!({

@@ -1,7 +1,7 @@
 //! `drilltwin inspect DATASET`: works on our datasets and on any Parquet file
 //! or hive directory.
 
-use arrow::util::pretty::pretty_format_batches;
+use arrow_cast::pretty::pretty_format_batches;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -29,7 +29,7 @@ pub enum DatasetError {
         context: String,
         /// The underlying error.
         #[source]
-        source: arrow::error::ArrowError,
+        source: arrow_schema::ArrowError,
     },
     /// A `_manifest.json` is missing fields or is not valid JSON.
     #[error("{path}: invalid manifest: {message}")]

@@ -1,8 +1,8 @@
 //! Reading datasets: ours (with a manifest) or any Parquet file or hive
 //! directory written by polars, DuckDB, pyarrow or Spark.
 
-use arrow::array::{ArrayRef, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use arrow_array::{ArrayRef, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use std::fs::File;
@@ -144,7 +144,7 @@ impl Dataset {
         let Some(first) = batches.first() else {
             return Ok(RecordBatch::new_empty(self.file_schema()?));
         };
-        arrow::compute::concat_batches(&first.schema(), &batches)
+        arrow_select::concat::concat_batches(&first.schema(), &batches)
             .map_err(|source| DatasetError::Arrow { context: format!("concatenating {}", self.root.display()), source })
     }
 }
@@ -189,7 +189,7 @@ pub fn read_file_head(f: &DatasetFile, rows: usize) -> Result<Option<RecordBatch
 fn with_partition_columns(
     batch: RecordBatch,
     partition: &[(String, String)],
-) -> Result<RecordBatch, arrow::error::ArrowError> {
+) -> Result<RecordBatch, arrow_schema::ArrowError> {
     if partition.is_empty() {
         return Ok(batch);
     }

@@ -2,7 +2,7 @@
 //! column-name suffix (`torque_nm`) and as Parquet/Arrow field metadata
 //! (`unit = "N*m"`), so a reader who never sees our docs still knows the unit.
 
-use arrow::datatypes::{DataType, Field};
+use arrow_schema::{DataType, Field};
 use std::collections::HashMap;
 
 /// Field-metadata key holding the column's unit (UCUM-like ASCII spelling).

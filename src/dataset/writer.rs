@@ -17,8 +17,8 @@
 //! is what lets `drilltwin merge` rebuild a sharded run's datasets with the
 //! very bytes of a single-machine run, whatever batches each stage wrote.
 
-use arrow::array::RecordBatch;
-use arrow::datatypes::SchemaRef;
+use arrow_array::RecordBatch;
+use arrow_schema::SchemaRef;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
@@ -156,7 +156,7 @@ impl PartitionBuffer {
     fn take_pending(&mut self, enc: &Encoder) -> Result<RecordBatch, DatasetError> {
         let parts = std::mem::take(&mut self.pending);
         self.pending_rows = 0;
-        arrow::compute::concat_batches(enc.schema, &parts)
+        arrow_select::concat::concat_batches(enc.schema, &parts)
             .map_err(|e| DatasetError::Schema { dataset: enc.name.to_string(), message: e.to_string() })
     }
 

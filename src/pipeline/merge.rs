@@ -23,8 +23,8 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{Array, RecordBatch, StringArray};
-use arrow::datatypes::{Schema, SchemaRef};
+use arrow_array::{Array, RecordBatch, StringArray};
+use arrow_schema::{Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::PipelineError;
@@ -402,7 +402,7 @@ fn file_schema(roots: &[ShardRoot], name: &str) -> Result<SchemaRef, PipelineErr
     let fields = columns
         .iter()
         .map(|c| {
-            let data_type: arrow::datatypes::DataType = c.data_type.parse().map_err(|e| {
+            let data_type: arrow_schema::DataType = c.data_type.parse().map_err(|e| {
                 err(format!("`{name}`: column `{}` has type `{}` that cannot be parsed: {e}", c.name, c.data_type))
             })?;
             let mut md = std::collections::HashMap::new();
@@ -412,7 +412,7 @@ fn file_schema(roots: &[ShardRoot], name: &str) -> Result<SchemaRef, PipelineErr
             if !c.description.is_empty() {
                 md.insert(crate::dataset::units::DESCRIPTION_KEY.to_string(), c.description.clone());
             }
-            Ok(arrow::datatypes::Field::new(&c.name, data_type, true).with_metadata(md))
+            Ok(arrow_schema::Field::new(&c.name, data_type, true).with_metadata(md))
         })
         .collect::<Result<Vec<_>, PipelineError>>()?;
     Ok(Arc::new(Schema::new(fields)))

@@ -1,6 +1,6 @@
 //! The [`Stage`] trait and the context a stage runs in.
 
-use arrow::datatypes::SchemaRef;
+use arrow_schema::SchemaRef;
 use std::path::{Path, PathBuf};
 
 use crate::dataset::{

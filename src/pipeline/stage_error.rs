@@ -89,7 +89,7 @@ pub enum StageError {
     },
     /// Building an Arrow batch failed.
     #[error(transparent)]
-    Arrow(#[from] arrow::error::ArrowError),
+    Arrow(#[from] arrow_schema::ArrowError),
     /// Serialising a JSON document (a summary, a manifest field) failed.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),

@@ -16,8 +16,8 @@ mod html;
 
 pub use error::{ReportError, Result};
 
-use arrow::array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray};
-use arrow::datatypes::DataType;
+use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray};
+use arrow_schema::DataType;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -294,7 +294,7 @@ fn read_optional(path: &Path) -> Result<Option<Vec<u8>>> {
 /// Column `name` of `batch` as text (any Arrow type, via cast); `None` when absent.
 fn text_column(batch: &RecordBatch, name: &str) -> Option<Vec<Option<String>>> {
     let col = batch.column_by_name(name)?;
-    let cast = arrow::compute::cast(col, &DataType::Utf8).ok()?;
+    let cast = arrow_cast::cast(col, &DataType::Utf8).ok()?;
     let s = cast.as_any().downcast_ref::<StringArray>()?;
     Some((0..s.len()).map(|i| s.is_valid(i).then(|| s.value(i).to_string())).collect())
 }
@@ -305,7 +305,7 @@ fn float_column(batch: &RecordBatch, name: &str) -> Option<Vec<f64>> {
     if !col.data_type().is_numeric() {
         return None;
     }
-    let cast: ArrayRef = arrow::compute::cast(col, &DataType::Float64).ok()?;
+    let cast: ArrayRef = arrow_cast::cast(col, &DataType::Float64).ok()?;
     let f = cast.as_any().downcast_ref::<Float64Array>()?;
     Some((0..f.len()).map(|i| if f.is_valid(i) { f.value(i) } else { f64::NAN }).collect())
 }
@@ -348,7 +348,7 @@ fn label_rows(ds: &Dataset, label: &str) -> Result<RecordBatch> {
     let Some(first) = batches.first() else {
         return Ok(RecordBatch::new_empty(ds.file_schema()?));
     };
-    arrow::compute::concat_batches(&first.schema(), &batches)
+    arrow_select::concat::concat_batches(&first.schema(), &batches)
         .map_err(|e| ReportError::Malformed { path: ds.root.clone(), message: format!("concatenating: {e}") })
 }
 

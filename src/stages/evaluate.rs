@@ -7,8 +7,8 @@
 //! baseline turns a macro-F1 drop beyond `margin` into a stage error, raised before the
 //! datasets are committed so the failure repeats on every rerun. See docs/stages/ml.md.
 
-use arrow::array::RecordBatch;
-use arrow::datatypes::{DataType, SchemaRef};
+use arrow_array::RecordBatch;
+use arrow_schema::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -83,7 +83,7 @@ struct SetRow<'a, R> {
 }
 
 /// The `fold` column of `confusion` and `metrics`.
-fn fold_field() -> arrow::datatypes::Field {
+fn fold_field() -> arrow_schema::Field {
     plain_field(
         "fold",
         DataType::Utf8,
@@ -92,7 +92,7 @@ fn fold_field() -> arrow::datatypes::Field {
 }
 
 /// The `channel_set` column of `confusion`, `metrics` and `predictions`.
-fn channel_set_field() -> arrow::datatypes::Field {
+fn channel_set_field() -> arrow_schema::Field {
     plain_field(
         "channel_set",
         DataType::Utf8,

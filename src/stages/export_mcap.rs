@@ -12,8 +12,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Component, Path, PathBuf};
 
-use arrow::array::{Array, AsArray};
-use arrow::datatypes::{DataType, SchemaRef, UInt64Type};
+use arrow_array::types::UInt64Type;
+use arrow_array::{Array, cast::AsArray};
+use arrow_schema::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -4,7 +4,7 @@
 //! scaler per fold on the clean training windows, and writes each window once per noise level
 //! (and sensor fault), scaled by the scaler of its own test fold. See docs/stages/ml.md.
 
-use arrow::datatypes::DataType;
+use arrow_schema::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};

@@ -17,8 +17,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, ListBuilder, RecordBatch, StringArray, StringBuilder};
-use arrow::datatypes::{DataType, Field, SchemaRef};
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, builder::ListBuilder, builder::StringBuilder};
+use arrow_schema::{DataType, Field, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -225,7 +225,7 @@ fn in_shard(files: Vec<Source>, shard: Option<crate::dataset::Shard>) -> Vec<Sou
 /// `sha256` of the content the listing stage wrote.
 fn listed_files(out: &Path, dataset: &str) -> Result<Vec<Source>, StageError> {
     use crate::stages::io::col_str;
-    use arrow::array::Array;
+    use arrow_array::Array;
     let ds = crate::dataset::Dataset::open(&out.join(dataset))
         .map_err(|e| StageError::item(format!("recordings dataset `{dataset}`"), e))?;
     let mut files = Vec::new();
@@ -775,7 +775,7 @@ impl Rows {
         surface: Option<RecordBatch>,
     ) -> Result<Self, StageError> {
         let error = (status == IngestStatus::Failed).then(|| {
-            use arrow::array::Array;
+            use arrow_array::Array;
             let e = record.column_by_name("error").and_then(|c| c.as_any().downcast_ref::<StringArray>().cloned());
             e.filter(|e| e.is_valid(0)).map(|e| e.value(0).to_string()).unwrap_or_default()
         });
@@ -934,7 +934,7 @@ impl Stage for IngestStage {
         rows.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
         ctx.commit(surface_w)?;
         let concat = |schema: SchemaRef, batches: Vec<&RecordBatch>| {
-            arrow::compute::concat_batches(&schema, batches).map_err(StageError::from)
+            arrow_select::concat::concat_batches(&schema, batches).map_err(StageError::from)
         };
         let mut w = ctx.writer("recordings", recordings_schema(), &[])?;
         w.write(&[], &concat(recordings_schema(), rows.iter().map(|r| &r.record).collect())?)?;

@@ -16,8 +16,8 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use arrow::array::{Array, RecordBatch, StringArray, UInt32Array};
-use arrow::datatypes::SchemaRef;
+use arrow_array::{Array, RecordBatch, StringArray, UInt32Array};
+use arrow_schema::SchemaRef;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
 use crate::dataset::{Dataset, InputRef, Manifest, Provenance};
@@ -105,7 +105,7 @@ impl PreviousIngest {
         };
         let samples = recordings
             .column_by_name("samples")
-            .and_then(|a| a.as_any().downcast_ref::<arrow::array::Int64Array>())
+            .and_then(|a| a.as_any().downcast_ref::<arrow_array::Int64Array>())
             .ok_or_else(|| StageError::data("recordings", Some("samples"), None, "previous output without it"))?;
         let mut rows = HashMap::new();
         for i in 0..recordings.num_rows() {
@@ -159,7 +159,7 @@ impl PreviousIngest {
     ) -> Result<Option<(RecordBatch, RecordBatch, Option<RecordBatch>)>, StageError> {
         let record = self.recordings.slice(row.index, 1);
         let indices = UInt32Array::from(self.gap_rows.get(id).cloned().unwrap_or_default());
-        let gaps = arrow::compute::take_record_batch(&self.gaps, &indices)?;
+        let gaps = arrow_select::take::take_record_batch(&self.gaps, &indices)?;
         if row.samples == 0 {
             return Ok(Some((record, gaps, None)));
         }
@@ -260,7 +260,7 @@ impl SurfaceCursor {
         if parts.is_empty() {
             return Ok(None);
         }
-        let joined = arrow::compute::concat_batches(&parts[0].schema(), &parts)?;
+        let joined = arrow_select::concat::concat_batches(&parts[0].schema(), &parts)?;
         Ok(Some(RecordBatch::try_new(schema.clone(), joined.columns().to_vec())?))
     }
 }

@@ -14,8 +14,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{Array, AsArray};
-use arrow::datatypes::{DataType, SchemaRef};
+use arrow_array::{Array, cast::AsArray};
+use arrow_schema::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -290,15 +290,15 @@ fn add_tail_columns<R: HasDamage>(t: Table<[R]>) -> Table<[R]> {
             let by: Vec<Vec<f64>> = rows.iter().map(|r| r.damage().by_label.iter().map(|x| x.1).collect()).collect();
             let list = list_f64(by.iter().map(Vec::as_slice));
             let nulls =
-                arrow::buffer::NullBuffer::from(rows.iter().map(|r| r.damage().is_classified()).collect::<Vec<bool>>());
+                arrow_buffer::NullBuffer::from(rows.iter().map(|r| r.damage().is_classified()).collect::<Vec<bool>>());
             let (item, offsets, values, _) = list.as_list::<i32>().clone().into_parts();
-            Arc::new(arrow::array::ListArray::new(item, offsets, values, Some(nulls)))
+            Arc::new(arrow_array::ListArray::new(item, offsets, values, Some(nulls)))
         },
     )
 }
 
 /// `unclassified_s`: the part of the recorded time no classified window covers.
-fn unclassified_field() -> arrow::datatypes::Field {
+fn unclassified_field() -> arrow_schema::Field {
     field(
         "unclassified_s",
         DataType::Float64,

@@ -6,7 +6,7 @@
 //! parallel; rows are written sorted by (noise, fold, channel set in declared order, label).
 //! See docs/stages/ml.md.
 
-use arrow::datatypes::{DataType, SchemaRef};
+use arrow_schema::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -9,8 +9,8 @@
 //! the file, the line (and 0-based data row), the column and what was found.
 
 use anyhow::{Context, bail};
-use arrow::array::{Array, Float64Array, RecordBatch, StringArray};
-use arrow::datatypes::DataType;
+use arrow_array::{Array, Float64Array, RecordBatch, StringArray};
+use arrow_schema::DataType;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -274,7 +274,7 @@ impl LoadTable {
                     })
                     .collect();
             }
-            let cast = arrow::compute::cast(col, &DataType::Float64).map_err(|e| {
+            let cast = arrow_cast::cast(col, &DataType::Float64).map_err(|e| {
                 anyhow::anyhow!("{shown}: column `{name}` has type {}, which is not numeric: {e}", col.data_type())
             })?;
             let a = cast.as_any().downcast_ref::<Float64Array>().expect("cast to Float64");

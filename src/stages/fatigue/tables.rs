@@ -2,7 +2,7 @@
 //! `damage_rates`, `rainflow_matrix`, `fatigue_settings`, and the `user_*` datasets of
 //! `drilltwin fatigue --input`): each produces both the dataset's schema and its batches.
 
-use arrow::datatypes::DataType;
+use arrow_schema::DataType;
 
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::fatigue::{DamageRate, Location, RunResult, StressUnit, damage_rates, life_hours};

@@ -1,11 +1,12 @@
 //! The Arrow column toolkit every stage uses: builders of owned columns, typed column access
 //! whose errors name the file and the column, and atomic writes of stage-owned files.
 
-use arrow::array::{
-    Array, ArrayRef, AsArray, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray,
+use arrow_array::types::Float64Type;
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray, cast::AsArray,
 };
-use arrow::buffer::OffsetBuffer;
-use arrow::datatypes::{DataType, Field, Float64Type};
+use arrow_buffer::OffsetBuffer;
+use arrow_schema::{DataType, Field};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -77,7 +78,7 @@ pub fn col_f64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a
 /// An `Int64` column.
 pub fn col_i64<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a Int64Array, StageError> {
     let c = column(batch, name, what)?;
-    c.as_primitive_opt::<arrow::datatypes::Int64Type>().ok_or_else(|| bad_type(what, name, "Int64", c.data_type()))
+    c.as_primitive_opt::<arrow_array::types::Int64Type>().ok_or_else(|| bad_type(what, name, "Int64", c.data_type()))
 }
 /// A `Utf8` column.
 pub fn col_str<'a>(batch: &'a RecordBatch, name: &str, what: &str) -> Result<&'a StringArray, StageError> {
@@ -128,7 +129,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
 /// error naming `what` and listing the columns the batch has.
 pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64>, StageError> {
     let col = batch.column_by_name(name).ok_or_else(|| missing_listing(batch, name, what))?;
-    let cast = arrow::compute::cast(col, &DataType::Float64)
+    let cast = arrow_cast::cast(col, &DataType::Float64)
         .map_err(|e| StageError::data(what, Some(name), None, format!("{} is not numeric: {e}", col.data_type())))?;
     let a = cast.as_primitive::<Float64Type>();
     Ok((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }).collect())
@@ -137,7 +138,7 @@ pub fn f64_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<f64
 /// A text column of a batch (other types are cast), or an error listing the columns.
 pub fn str_column(batch: &RecordBatch, name: &str, what: &str) -> Result<Vec<String>, StageError> {
     let col = batch.column_by_name(name).ok_or_else(|| missing_listing(batch, name, what))?;
-    let cast = arrow::compute::cast(col, &DataType::Utf8)
+    let cast = arrow_cast::cast(col, &DataType::Utf8)
         .map_err(|e| StageError::data(what, Some(name), None, format!("{} is not text: {e}", col.data_type())))?;
     let a = cast.as_string::<i32>();
     Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
@@ -151,7 +152,7 @@ fn missing_listing(batch: &RecordBatch, name: &str, what: &str) -> StageError {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use arrow::datatypes::Schema;
+    use arrow_schema::Schema;
 
     fn batch() -> RecordBatch {
         let schema =

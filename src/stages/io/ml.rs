@@ -8,8 +8,8 @@
 //! folds). Training for fold `g` re-expresses a window of fold `f ≠ g` in
 //! scaler `g` with the exact affine map [`Rescale`].
 
-use arrow::array::{ArrayRef, AsArray, ListArray};
-use arrow::datatypes::{DataType, Field};
+use arrow_array::{ArrayRef, ListArray, cast::AsArray};
+use arrow_schema::{DataType, Field};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 

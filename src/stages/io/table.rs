@@ -7,7 +7,7 @@
 //! run's time series) with [`Table::column`].
 //!
 //! ```
-//! use arrow::datatypes::DataType;
+//! use arrow_schema::DataType;
 //! use drilltwin::dataset::units::{plain_field, si_field};
 //! use drilltwin::stages::io::Table;
 //!
@@ -21,10 +21,10 @@
 //! assert_eq!(batch.num_rows(), 1);
 //! ```
 
-use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray, UInt32Array, UInt64Array};
-use arrow::datatypes::{Field, Schema, SchemaRef};
-use arrow::error::ArrowError;
-use arrow::record_batch::RecordBatch;
+use arrow_array::RecordBatch;
+use arrow_array::{ArrayRef, Float64Array, Int64Array, StringArray, UInt32Array, UInt64Array};
+use arrow_schema::ArrowError;
+use arrow_schema::{Field, Schema, SchemaRef};
 use std::sync::Arc;
 
 use super::columns::{bools, floats, ints, strings};
@@ -117,8 +117,9 @@ impl<T> Table<[T]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use arrow::array::{Array, AsArray};
-    use arrow::datatypes::{DataType, Float64Type};
+    use arrow_array::types::Float64Type;
+    use arrow_array::{Array, cast::AsArray};
+    use arrow_schema::DataType;
 
     struct Row {
         name: String,
