@@ -5,8 +5,9 @@
 //! statistics, chunk indexes), Footer, magic`. When the summary exists we read
 //! counts from its Statistics record and iterate messages chunk by chunk via the
 //! chunk indexes ("indexed" path); otherwise we scan the whole file linearly
-//! ("streaming" path). zstd, lz4 and uncompressed chunks are decompressed by the
-//! `mcap` crate (its `zstd` and `lz4` features are enabled in Cargo.toml).
+//! ("streaming" path). zstd and uncompressed chunks are decompressed in one call each
+//! (`sections`, with the `zstd` crate) and their records walked in place; lz4 chunks go
+//! through the `mcap` crate's streaming reader (its `lz4` feature is enabled in Cargo.toml).
 //!
 //! The whole file is read into memory: the `mcap` readers work on `&[u8]`, and
 //! drilling recordings are tens to hundreds of MB, which fits comfortably.

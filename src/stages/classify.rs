@@ -306,25 +306,52 @@ pub(crate) fn read_surface(
             let t = col_f64(&b, "t_s", &what)?;
             let gap = col_bool(&b, "in_gap", &what)?;
             let cols = needed.iter().map(|c| col_f64(&b, c, &what)).collect::<Result<Vec<_>, _>>()?;
-            for i in 0..b.num_rows() {
-                let rid = id.value(i);
-                if last.as_deref() != Some(rid) {
-                    if let Some(prev) = last.replace(rid.to_string()) {
-                        closed.insert(prev);
-                    }
-                } else if out.get(rid).and_then(|s| s.t_s.last()).is_some_and(|&p| t.value(i) <= p) {
-                    // The same id starting again at an earlier time: a copy right after the first
-                    // (e.g. the next partition's first recording).
-                    closed.insert(rid.to_string());
+            // Runs of rows with one id are copied whole: a bulk batch has tens of millions of
+            // rows, and per-row map lookups and key copies were most of this stage's time.
+            let mut start = 0;
+            while start < b.num_rows() {
+                let rid = id.value(start);
+                let mut end = start + 1;
+                while end < b.num_rows() && id.value(end) == rid {
+                    end += 1;
+                }
+                let run = start..end;
+                start = end;
+                let continues = last.as_deref() == Some(rid);
+                if !continues && let Some(prev) = last.replace(rid.to_string()) {
+                    closed.insert(prev);
                 }
                 if closed.contains(rid) {
                     continue;
                 }
-                let s = out.entry(rid.to_string()).or_default();
-                s.t_s.push(t.value(i));
-                s.in_gap.push(gap.value(i));
+                if !out.contains_key(rid) {
+                    out.insert(rid.to_string(), SurfaceSeries::default());
+                }
+                let s = out.get_mut(rid).expect("inserted above");
+                // The same id starting again at an earlier time is a copy right after the first
+                // (e.g. the next partition's first recording): the rows before it are kept.
+                let times = &t.values()[run.clone()];
+                let mut prev = if continues { s.t_s.last().copied() } else { None };
+                let mut keep = run.len();
+                for (k, &tk) in times.iter().enumerate() {
+                    if prev.is_some_and(|p| tk <= p) {
+                        keep = k;
+                        break;
+                    }
+                    prev = Some(tk);
+                }
+                let kept = run.start..run.start + keep;
+                s.t_s.extend_from_slice(&times[..keep]);
+                s.in_gap.extend(kept.clone().map(|i| gap.value(i)));
                 for (name, c) in needed.iter().zip(&cols) {
-                    s.channels.entry(name.to_string()).or_default().push(c.is_valid(i).then(|| c.value(i)));
+                    if !s.channels.contains_key(*name) {
+                        s.channels.insert(name.to_string(), Vec::new());
+                    }
+                    let column = s.channels.get_mut(*name).expect("inserted above");
+                    column.extend(kept.clone().map(|i| c.is_valid(i).then(|| c.value(i))));
+                }
+                if keep < run.len() {
+                    closed.insert(rid.to_string());
                 }
             }
         }
