@@ -811,6 +811,34 @@ fn duplicate_content_is_ingested_once_under_the_first_path() {
     assert_same_as_fresh(&wd, &text, "fresh");
 }
 
+/// A mapping of the source tree given by its absolute path, as `bench/bulk_post_trip.sh` and
+/// users' pipelines name `datasets/mappings/*.toml`: the manifests record it by its path inside
+/// the tree, and the reuse check must look for that name (it once looked for the absolute path,
+/// and so reused nothing on any rerun).
+#[test]
+fn a_source_tree_mapping_named_by_absolute_path_is_reused() {
+    let wd = Workdir::new();
+    let json = |topic: &str, v: f64| TestChannel {
+        topic: topic.into(),
+        kind: "json",
+        messages: (0..1001u64).map(|k| (T0_NS + k * 1_000_000, Payload::Json(v))).collect(),
+    };
+    let file = |v: f64| write_mcap(&[json("/surface/rotary_speed", v), json("/surface/hook_load", 1e3 * v)], ZSTD);
+    put(&wd, "rec/T1/a.mcap", &file(7.0));
+    put(&wd, "rec/T1/b.mcap", &file(9.0));
+    let mapping = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/mappings/drilltwin_export.toml");
+    assert!(mapping.is_absolute());
+    let text = format!(
+        "[pipeline]\nname = \"t\"\n\n[stages.ingest]\nrecordings = {:?}\nmapping = {:?}\n",
+        wd.join("rec").display().to_string(),
+        mapping.display().to_string()
+    );
+    assert_eq!(counts(&run_into(&wd, &text, "out")), (2, 0, 0));
+    put(&wd, "rec/T1/b.mcap", &file(11.0));
+    assert_eq!(counts(&run_into(&wd, &text, "out")), (1, 1, 0));
+    assert_same_as_fresh(&wd, &text, "fresh");
+}
+
 #[test]
 fn reused_recordings_longer_than_one_read_batch_equal_a_fresh_run() {
     // 70,001 rows at 1 kHz: more than the 65,536-row batches the previous surface is read in,

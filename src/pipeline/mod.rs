@@ -35,5 +35,6 @@ pub use spec::{
     PipelineMeta, QUICKSTART, StageFactory, StageRegistry, StageSpec, ValidPipeline, input_name, quickstart_source,
     resolve_input,
 };
+pub(crate) use stage::input_ref;
 pub use stage::{Stage, StageContext, StageError, StageInput};
 pub use toml_source::{ConfigProblem, TomlSource};

@@ -22,10 +22,9 @@ use arrow_schema::{DataType, Field, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::InputRef;
 use crate::dataset::hash::file_sha256;
 use crate::dataset::units::{field, plain_field, si_field};
-use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
+use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec, input_ref};
 use crate::recordings::ingest::ns;
 use crate::recordings::{
     AlignedFrame, MappingSpec, McapFile, RecordingError, SensorChannel, ValidMapping, ingest_recording, read_mcap,
@@ -801,10 +800,10 @@ impl IngestStage {
     /// The stage's previous outputs in `out`, when rows of them can be reused (same config,
     /// same mapping content, one consistent run, current schemas).
     fn previous(&self, out: &Path) -> Result<Option<PreviousIngest>, StageError> {
-        let mapping = InputRef {
-            name: format!("file:{}", self.mapping_path.display()),
-            content_hash: file_sha256(&self.mapping_path)?,
-        };
+        // Named exactly as the runner names the stage's inputs in the manifests (a file of the
+        // source tree by its path inside it), or nothing would ever match.
+        let mapping =
+            input_ref(out, &StageInput::File(self.mapping_path.clone()))?.expect("a file input always has a reference");
         let outputs = ["recordings", "recording_surface", "recording_gaps"];
         let Some(sets) = matching_previous(out, self.name(), &self.config(), &outputs, &[mapping]) else {
             return Ok(None);
