@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{FeatureError, Result};
 use super::levels::LevelMode;
-use super::recording_classifier::{RecordingClassifier, RecordingOutcome, RecordingStatus, SurfaceSeries};
+use super::recording_classifier::{
+    RecordingClassifier, RecordingOutcome, RecordingStatus, SurfaceSeries, surface_rate_hz,
+};
 
 /// Name of the set a pipeline trains when it declares none: every window channel.
 pub const DEFAULT_CHANNEL_SET: &str = "all";
@@ -139,12 +141,17 @@ impl ChannelSetClassifier {
     }
 
     /// Classifies one recording with the richest set whose input channels it has (a channel
-    /// counts as had unless it is absent or null in every row). No set fits: `failed`, naming
-    /// every missing channel of every set. The outcome's `channel_set` names the set used.
+    /// counts as had unless it is absent or null in every row) and whose channels its rate can
+    /// reproduce ([`RecordingClassifier::rate_refusal`]). No set fits: `failed`, naming every
+    /// missing channel or the rate limit of every set. The outcome's `channel_set` names the set
+    /// used.
     pub fn classify(&self, s: &SurfaceSeries) -> RecordingOutcome {
         let has = |c: &String| s.channels.get(c).is_some_and(|col| col.iter().any(Option::is_some));
-        let chosen = self.sets.iter().find(|set| set.classifier.spec().input_channels().iter().all(has));
-        match chosen {
+        let rate = surface_rate_hz(s);
+        let refusal = |set: &NamedClassifier| rate.and_then(|r| set.classifier.rate_refusal(r));
+        let fits =
+            |set: &&NamedClassifier| set.classifier.spec().input_channels().iter().all(has) && refusal(set).is_none();
+        match self.sets.iter().find(fits) {
             Some(set) => {
                 let mut o = set.classifier.classify(s);
                 o.channel_set = Some(set.name.clone());
@@ -165,13 +172,20 @@ impl ChannelSetClassifier {
                             .filter(|c| !has(c))
                             .map(|c| format!("`{c}`"))
                             .collect();
-                        format!("set `{}` misses {}", set.name, missing.join(", "))
+                        match refusal(set) {
+                            _ if !missing.is_empty() => format!("set `{}` misses {}", set.name, missing.join(", ")),
+                            Some(reason) => format!("set `{}`: {reason}", set.name),
+                            None => format!("set `{}` fits", set.name),
+                        }
                     })
                     .collect();
                 RecordingOutcome::without_windows(
                     RecordingStatus::Failed,
-                    format!("no trained channel set fits (channels absent or null in every row): {}", needs.join("; ")),
-                    None,
+                    format!(
+                        "no trained channel set fits (channels absent or null in every row, or a rate too low): {}",
+                        needs.join("; ")
+                    ),
+                    rate,
                 )
             }
         }
@@ -182,8 +196,8 @@ impl ChannelSetClassifier {
 mod tests {
     use super::*;
     use crate::features::{
-        HOOK_LOAD, NoiseSpec, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE, ScalerRow, StandardScaler, WindowParams,
-        WindowSpec,
+        AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel, HOOK_LOAD, NoiseSpec, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE,
+        ScalerRow, StandardScaler, WindowParams, WindowSpec,
     };
     use crate::hmm::GmmHmmClassifier;
     use crate::hmm::testing::gauss;
@@ -281,9 +295,58 @@ mod tests {
         assert_eq!(
             none.error.as_deref(),
             Some(
-                "no trained channel set fits (channels absent or null in every row): set `surface` misses \
-                 `rotary_speed_rad_s`; set `speed` misses `rotary_speed_rad_s`"
+                "no trained channel set fits (channels absent or null in every row, or a rate too low): set \
+                 `surface` misses `rotary_speed_rad_s`; set `speed` misses `rotary_speed_rad_s`"
             )
+        );
+    }
+
+    #[test]
+    fn a_set_whose_channel_needs_the_training_source_rate_is_passed_over_by_slower_recordings() {
+        // `full` = axial acceleration and its full-band RMS, computed in training at the runs' 40 Hz;
+        // `accel` = the acceleration alone (its contract is the restriction, so no rate limit).
+        let w = WindowParams::new()
+            .length_s(1.0)
+            .hop_s(0.5)
+            .channels([AXIAL_ACCEL])
+            .derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.1 }])
+            .check()
+            .unwrap();
+        let spec =
+            WindowSpec::new(&w, 10.0, true, vec![NoiseSpec::None], vec![]).unwrap().with_source_rate_hz(Some(40.0));
+        let row = |c: &str| ScalerRow { channel: c.into(), mean: 0.0, std: 1.0, constant: false };
+        let scaler = StandardScaler::from_rows(vec![row(AXIAL_ACCEL), row(AXIAL_ACCEL_RMS)]).unwrap();
+        let models = |d| {
+            GmmHmmClassifier::new(
+                names(&["low", "high"]),
+                vec![crate::hmm::testing::gauss_d(0.0, d), crate::hmm::testing::gauss_d(10.0, d)],
+            )
+            .unwrap()
+        };
+        let full = RecordingClassifier::new(spec.clone(), scaler.clone(), models(2)).unwrap();
+        let accel_spec = spec.restrict(&names(&[AXIAL_ACCEL])).unwrap();
+        assert!(accel_spec.source_rate_channels().is_empty());
+        let accel =
+            RecordingClassifier::new(accel_spec, scaler.select(&names(&[AXIAL_ACCEL])).unwrap(), models(1)).unwrap();
+        let c = ChannelSetClassifier::new(vec![
+            NamedClassifier { name: "full".into(), classifier: full },
+            NamedClassifier { name: "accel".into(), classifier: accel },
+        ])
+        .unwrap();
+        let at = |rate: f64| SurfaceSeries {
+            t_s: (0..(3.0 * rate) as usize).map(|i| i as f64 / rate).collect(),
+            channels: [(AXIAL_ACCEL.to_string(), vec![Some(0.0); (3.0 * rate) as usize])].into_iter().collect(),
+            in_gap: vec![false; (3.0 * rate) as usize],
+        };
+        assert_eq!(c.classify(&at(40.0)).channel_set.as_deref(), Some("full"));
+        let slow = c.classify(&at(20.0));
+        assert_eq!((slow.status, slow.channel_set.as_deref()), (RecordingStatus::Ok, Some("accel")));
+        // Only the full set: refused, naming the channel, the training rate and the band.
+        let e = c.sets()[0].classifier.classify(&at(20.0)).error.unwrap();
+        assert!(
+            e.contains("below the training runs' 40 Hz at which `axial_accel_rms_m_s2` is computed")
+                && e.contains("a band up to 20 Hz; this recording's stops at 10.000000 Hz"),
+            "{e}"
         );
     }
 

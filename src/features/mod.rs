@@ -32,7 +32,9 @@ pub use folds::FoldAssignment;
 pub use levels::{LevelMode, SPEED_FLOOR_RAD_S};
 pub use noise::{NoiseScale, NoiseSpec, ValidNoiseSpec, noise_rng, noise_stream};
 pub use params::{FoldParams, FoldValidParams, WindowParams, WindowValidParams, seconds_to_samples};
-pub use recording_classifier::{RecordingClassifier, RecordingOutcome, RecordingStatus, ScoredWindow, SurfaceSeries};
+pub use recording_classifier::{
+    RecordingClassifier, RecordingOutcome, RecordingStatus, ScoredWindow, SurfaceSeries, surface_rate_hz,
+};
 pub use scaler::{ScalerRow, StandardScaler};
 pub use window::{
     AXIAL_ACCEL, AXIAL_ACCEL_LOW_BAND_RMS, AXIAL_ACCEL_RMS, DerivedChannel, GappedWindowSet, HOOK_LOAD,

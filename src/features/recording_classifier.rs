@@ -155,6 +155,24 @@ enum Resampling {
     Fractional(f64),
 }
 
+/// Mean sample rate of a surface series, Hz: `(n − 1) / duration`; `None` with fewer than 2
+/// samples or a duration that is not positive. (Whether the step is uniform is
+/// [`RecordingClassifier::classify`]'s check.)
+pub fn surface_rate_hz(s: &SurfaceSeries) -> Option<f64> {
+    let n = s.t_s.len();
+    let duration = s.t_s.last()? - s.t_s.first()?;
+    (n >= 2 && duration.is_finite() && duration > 0.0).then(|| (n - 1) as f64 / duration)
+}
+
+/// Block means of a whole number of samples from `from_hz` to `to_hz` where it divides, else the
+/// fractional boxcar.
+fn block_or_fractional(from_hz: f64, to_hz: f64) -> Resampling {
+    match decimation_factor(from_hz, to_hz) {
+        Ok(f) => Resampling::Block(f),
+        Err(_) => Resampling::Fractional(from_hz / to_hz),
+    }
+}
+
 /// Why a recording without some of the models' channels is not classified, naming every one.
 fn missing_channels_message(missing: &[&String]) -> String {
     let names: Vec<String> = missing.iter().map(|c| format!("`{c}`")).collect();
@@ -236,32 +254,36 @@ impl RecordingClassifier {
                 Some(rate_in),
             );
         }
+        if let Some(reason) = self.rate_refusal(rate_in) {
+            return RecordingOutcome::failed(reason, Some(rate_in));
+        }
+        // A channel computed at the training runs' own rate (the full-band axial RMS) must see the
+        // band it saw there: a faster recording is first block-averaged to that rate, as the
+        // features stage would have averaged a faster run. The other channels get the same
+        // boxcar either way.
+        let pre = match self.spec.source_rate_hz() {
+            Some(src) if !self.spec.source_rate_channels().is_empty() && rate_in > src * (1.0 + 1e-6) => {
+                Some(block_or_fractional(rate_in, src))
+            }
+            _ => None,
+        };
+        let dt_src = match pre {
+            Some(Resampling::Block(f)) => dt_in * f as f64,
+            Some(Resampling::Fractional(r)) => dt_in * r,
+            None => dt_in,
+        };
         // Resample exactly as the features stage did in training (block averages of `factor`
         // samples); a rate that is no whole multiple of the training rate gets the same boxcar
-        // with fractional sample weights; a slower one cannot supply the windows' samples.
+        // with fractional sample weights.
         let target = self.spec.sample_rate_hz();
-        let resampling = if self.spec.block_averaged() && rate_in > target * (1.0 + 1e-6) {
-            match decimation_factor(rate_in, target) {
-                Ok(f) => Resampling::Block(f),
-                Err(_) => Resampling::Fractional(rate_in / target),
-            }
-        } else if self.spec.block_averaged() && rate_in < target * (1.0 - 1e-6) {
-            return RecordingOutcome::failed(
-                format!(
-                    "recording_surface is at {rate_in:.6} Hz, below the models' {target} Hz: a {} s window needs {} \
-                     samples at {target} Hz and the recording cannot supply them; record (or align, the mapping's \
-                     alignment.rate_hz) at {target} Hz or faster, or train at or below {rate_in:.6} Hz",
-                    self.spec.length_s(),
-                    self.spec.length()
-                ),
-                Some(rate_in),
-            );
+        let resampling = if self.spec.block_averaged() && 1.0 / dt_src > target * (1.0 + 1e-6) {
+            block_or_fractional(1.0 / dt_src, target)
         } else {
             Resampling::Block(1)
         };
         let dt = match resampling {
-            Resampling::Block(f) => dt_in * f as f64,
-            Resampling::Fractional(r) => dt_in * r,
+            Resampling::Block(f) => dt_src * f as f64,
+            Resampling::Fractional(r) => dt_src * r,
         };
         let rate = 1.0 / dt;
         let length_s = self.spec.length_s();
@@ -298,6 +320,23 @@ impl RecordingClassifier {
             Ok(s) => s,
             Err(e) => return RecordingOutcome::failed(e.to_string(), Some(rate)),
         };
+        let signals = match pre {
+            None => Ok(signals),
+            Some(Resampling::Block(factor)) => {
+                let r = signals.block_mean(factor);
+                in_gap = in_gap.chunks_exact(factor).map(|c| c.iter().any(|g| *g)).collect();
+                r
+            }
+            Some(Resampling::Fractional(ratio)) => {
+                let r = signals.fractional_block_mean(ratio);
+                in_gap = fractional_gap_flags(&in_gap, ratio);
+                r
+            }
+        };
+        let signals = match signals {
+            Ok(s) => s,
+            Err(e) => return RecordingOutcome::failed(e.to_string(), Some(rate)),
+        };
         let resampled = match resampling {
             Resampling::Block(1) => Ok(signals),
             Resampling::Block(factor) => {
@@ -327,9 +366,9 @@ impl RecordingClassifier {
             .par_iter()
             .map(|w| {
                 let classification = self.score(w)?;
-                let t_start_s = match resampling {
-                    Resampling::Block(factor) => s.t_s[w.start * factor],
-                    Resampling::Fractional(_) => s.t_s[0] + w.start as f64 * dt,
+                let t_start_s = match (pre, resampling) {
+                    (None, Resampling::Block(factor)) => s.t_s[w.start * factor],
+                    _ => s.t_s[0] + w.start as f64 * dt,
                 };
                 Ok(ScoredWindow {
                     index: w.index,
@@ -359,6 +398,39 @@ impl RecordingClassifier {
                 channel_set: None,
             },
         }
+    }
+
+    /// Why a recording at `rate_hz` cannot give this contract's windows, if it cannot: slower than
+    /// the block-averaged windows (it cannot supply their samples, and interpolating them would
+    /// invent content the models were trained to see), or slower than the training runs' own rate
+    /// when a channel is computed at that rate (its band would stop short of the one trained on).
+    pub fn rate_refusal(&self, rate_hz: f64) -> Option<String> {
+        let target = self.spec.sample_rate_hz();
+        if self.spec.block_averaged() && rate_hz < target * (1.0 - 1e-6) {
+            return Some(format!(
+                "recording_surface is at {rate_hz:.6} Hz, below the models' {target} Hz: a {} s window needs {} \
+                 samples at {target} Hz and the recording cannot supply them; record (or align, the mapping's \
+                 alignment.rate_hz) at {target} Hz or faster, or train at or below {rate_hz:.6} Hz",
+                self.spec.length_s(),
+                self.spec.length()
+            ));
+        }
+        let src = self.spec.source_rate_hz()?;
+        let channels = self.spec.source_rate_channels();
+        if channels.is_empty() || rate_hz >= src * (1.0 - 1e-6) {
+            return None;
+        }
+        let names: Vec<String> = channels.iter().map(|c| format!("`{c}`")).collect();
+        Some(format!(
+            "recording_surface is at {rate_hz:.6} Hz, below the training runs' {src} Hz at which {} {} computed \
+             before block-averaging (a band up to {} Hz; this recording's stops at {:.6} Hz); record (or align, \
+             the mapping's alignment.rate_hz) at {src} Hz or faster, or classify with a channel set without {}",
+            names.join(", "),
+            if names.len() == 1 { "is" } else { "are" },
+            src / 2.0,
+            rate_hz / 2.0,
+            if names.len() == 1 { "it" } else { "them" },
+        ))
     }
 
     /// Z-scores one raw window and classifies it.
@@ -491,6 +563,59 @@ mod tests {
         assert_eq!(o.status, RecordingStatus::Failed);
         let e = o.error.unwrap();
         assert!(e.contains("is at 5.000000 Hz, below the models' 10 Hz") && e.contains("needs 10 samples"), "{e}");
+    }
+
+    #[test]
+    fn a_faster_recording_reaches_the_training_source_rate_before_the_full_band_rms() {
+        // Axial acceleration and its RMS over 0.1 s, windows at 10 Hz cut from runs at 40 Hz. An
+        // 80 Hz recording alternating +1, −1 is a 40 Hz tone: above the runs' 20 Hz Nyquist rate,
+        // so a training run could not have held it. Averaged to 40 Hz first, as training would
+        // have averaged a faster run, both channels are 0 and a window of 10 frames scores
+        // 10 · 2 · (−½ ln 2π) under N(0, 1)²; computed at 80 Hz the RMS would be 1 (score lower
+        // by 10 · ½).
+        use crate::features::{AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel};
+        let w = WindowParams::new()
+            .length_s(1.0)
+            .hop_s(0.5)
+            .channels([AXIAL_ACCEL])
+            .derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.1 }])
+            .check()
+            .unwrap();
+        let spec =
+            WindowSpec::new(&w, 10.0, true, vec![NoiseSpec::None], vec![]).unwrap().with_source_rate_hz(Some(40.0));
+        let row = |c: &str| ScalerRow { channel: c.into(), mean: 0.0, std: 1.0, constant: false };
+        let scaler = StandardScaler::from_rows(vec![row(AXIAL_ACCEL), row(AXIAL_ACCEL_RMS)]).unwrap();
+        let models = vec![crate::hmm::testing::gauss_d(0.0, 2), crate::hmm::testing::gauss_d(10.0, 2)];
+        let c = RecordingClassifier::new(
+            spec,
+            scaler,
+            GmmHmmClassifier::new(vec!["low".into(), "high".into()], models).unwrap(),
+        )
+        .unwrap();
+        let n = 240; // 3 s
+        let s = SurfaceSeries {
+            t_s: (0..n).map(|i| i as f64 / 80.0).collect(),
+            channels: [(AXIAL_ACCEL.to_string(), (0..n).map(|i| Some(if i % 2 == 0 { 1.0 } else { -1.0 })).collect())]
+                .into_iter()
+                .collect(),
+            in_gap: vec![false; n],
+        };
+        let o = c.classify(&s);
+        assert_eq!(o.status, RecordingStatus::Ok, "{:?}", o.error);
+        assert_abs_diff_eq!(o.sample_rate_hz.unwrap(), 10.0, epsilon = 1e-9);
+        assert_eq!(o.windows.len(), 5);
+        let ln2pi = (2.0 * std::f64::consts::PI).ln();
+        assert_abs_diff_eq!(o.windows[0].classification.log_likelihoods[0], -10.0 * ln2pi, epsilon = 1e-9);
+        assert_abs_diff_eq!(o.windows[1].t_start_s, 0.5, epsilon = 1e-12);
+        // 20 Hz: the RMS would see only 0–10 Hz of the trained 0–20 Hz: refused.
+        let slow = SurfaceSeries {
+            t_s: (0..60).map(|i| i as f64 / 20.0).collect(),
+            channels: [(AXIAL_ACCEL.to_string(), vec![Some(0.0); 60])].into_iter().collect(),
+            in_gap: vec![false; 60],
+        };
+        let o = c.classify(&slow);
+        assert_eq!(o.status, RecordingStatus::Failed);
+        assert!(o.error.unwrap().contains("`axial_accel_rms_m_s2` is computed before block-averaging"));
     }
 
     #[test]

@@ -49,6 +49,12 @@ pub struct WindowSpec {
     /// `sample_rate_hz` key was set); a recording faster than that rate is then block-averaged the
     /// same way before windowing. False: the windows are at the recorded rate of the runs.
     block_averaged: bool,
+    /// Rate of the training runs before block-averaging, Hz, when they shared one (absent in
+    /// contracts written before it was recorded, and without block averaging). A derived channel
+    /// computed at that rate ([`DerivedChannel::before_resampling`]) covers the band up to half
+    /// of it, so only a recording at this rate or faster can reproduce it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    source_rate_hz: Option<f64>,
     /// Window length, s.
     length_s: f64,
     /// Hop between window starts, s.
@@ -88,6 +94,7 @@ impl WindowSpec {
         Ok(Self {
             sample_rate_hz,
             block_averaged,
+            source_rate_hz: None,
             length_s: window.length_s(),
             hop_s: window.hop_s(),
             length,
@@ -101,6 +108,13 @@ impl WindowSpec {
         })
     }
 
+    /// The same contract with the training runs' rate before block-averaging (see
+    /// [`source_rate_hz`](Self::source_rate_hz)); `None` when they did not share one.
+    pub fn with_source_rate_hz(mut self, source_rate_hz: Option<f64>) -> Self {
+        self.source_rate_hz = source_rate_hz;
+        self
+    }
+
     /// Checks that a deserialised spec is consistent: valid windowing parameters, `length`/`hop`
     /// equal to the seconds at `sample_rate_hz`, and `output_channels` equal to `channels` then
     /// the derived names. Returns the windowing parameters.
@@ -110,6 +124,14 @@ impl WindowSpec {
             return Err(FeatureError::InvalidParam {
                 param: "sample_rate_hz",
                 reason: format!("must be a positive rate in Hz, got {}", self.sample_rate_hz),
+            });
+        }
+        if let Some(r) = self.source_rate_hz
+            && !(r.is_finite() && r >= self.sample_rate_hz * (1.0 - 1e-9))
+        {
+            return Err(FeatureError::InvalidParam {
+                param: "source_rate_hz",
+                reason: format!("must be a rate of at least the windows' {} Hz, got {r}", self.sample_rate_hz),
             });
         }
         let samples = window.samples(self.sample_rate_hz)?;
@@ -171,6 +193,17 @@ impl WindowSpec {
     /// Rate the windows were cut at, Hz.
     pub fn sample_rate_hz(&self) -> f64 {
         self.sample_rate_hz
+    }
+    /// Rate of the training runs before block-averaging, Hz (`None`: not recorded, or the runs had
+    /// several).
+    pub fn source_rate_hz(&self) -> Option<f64> {
+        self.source_rate_hz
+    }
+    /// The derived channels computed at the runs' own rate, before block-averaging
+    /// ([`DerivedChannel::before_resampling`]): what ties the contract to
+    /// [`source_rate_hz`](Self::source_rate_hz).
+    pub fn source_rate_channels(&self) -> Vec<&'static str> {
+        self.derived.iter().filter(|d| d.before_resampling()).map(DerivedChannel::name).collect()
     }
     /// Whether faster signals were block-averaged down to [`sample_rate_hz`](Self::sample_rate_hz).
     pub fn block_averaged(&self) -> bool {

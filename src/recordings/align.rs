@@ -8,6 +8,17 @@
 //!   bracketing `t_k`;
 //! * [`AlignMethod::AsOf`]: the last sample at or before `t_k`.
 //!
+//! **Anti-aliasing.** A channel sampled faster than the grid (its nominal period shorter
+//! than `1 / rate_hz`) is, with `linear` and `anti_alias` on (the default), not point-sampled
+//! but averaged: `x_k` is the mean of the linearly interpolated signal over
+//! `[t_k − Δ/2, t_k + Δ/2]`, `Δ = 1 / rate_hz` ([`resample_mean`]). Point samples of a faster
+//! signal fold its content above the grid's Nyquist rate, white sensor noise included, onto the
+//! grid at full strength; the interval mean is a boxcar low-pass (first null at `rate_hz`) that
+//! also averages white noise down by about `√(source rate / rate_hz)`, as the features stage's
+//! block mean does. Near a gap or the end of a series the interval shrinks symmetrically to the
+//! samples that exist, so a straight line is still reproduced exactly. `as_of` is never averaged:
+//! it is for step signals, where a mean would invent values the sensor never reported.
+//!
 //! A **gap** is an interval between consecutive samples longer than
 //! `gap_factor × nominal period` (nominal period = `1/nominal_rate_hz` from the
 //! mapping, else the median sample interval). Gaps are returned as
@@ -132,8 +143,20 @@ pub fn align(series: &[ChannelSeries], params: &AlignParams) -> Result<AlignedFr
     }
     let n = rows as usize;
     let t_s: Vec<f64> = (0..n).map(|k| start + k as f64 * dt).collect();
-    let columns =
-        series.iter().zip(&limits).map(|(s, &limit)| resample(&s.t_s, &s.value, &t_s, limit, params.method)).collect();
+    let columns = series
+        .iter()
+        .zip(&limits)
+        .map(|(s, &limit)| {
+            // `limit` is gap_factor × the channel's period; the period decides whether the channel
+            // is faster than the grid.
+            let period = limit / params.gap_factor;
+            if params.method == AlignMethod::Linear && params.anti_alias && period < dt * (1.0 - 1e-6) {
+                resample_mean(&s.t_s, &s.value, &t_s, limit, 0.5 * dt)
+            } else {
+                resample(&s.t_s, &s.value, &t_s, limit, params.method)
+            }
+        })
+        .collect();
     Ok(AlignedFrame { t_s, channels: series.iter().map(|s| s.channel).collect(), columns, gaps })
 }
 
@@ -180,4 +203,63 @@ pub fn resample(t: &[f64], v: &[f64], grid: &[f64], gap_limit_s: f64, method: Al
         });
     }
     out
+}
+
+/// Resamples one sorted series at sorted `grid` times by the mean of its linear interpolant over
+/// `[t_k − h, t_k + h]` (`h = half_width_s`), the anti-alias path of [`align`].
+///
+/// The interval never crosses a gap (an interval between samples longer than `gap_limit_s`) or
+/// the ends of the series: it shrinks symmetrically to the gap-free stretch around `t_k`, down to
+/// the interpolated value itself at a stretch's first or last sample. A symmetric mean of a
+/// straight line is its value at the centre, so linear signals come through exactly wherever the
+/// interval lies. NaN exactly where [`resample`] with [`AlignMethod::Linear`] gives NaN.
+pub fn resample_mean(t: &[f64], v: &[f64], grid: &[f64], gap_limit_s: f64, half_width_s: f64) -> Vec<f64> {
+    let mut out = resample(t, v, grid, gap_limit_s, AlignMethod::Linear);
+    if t.len() < 2 {
+        return out;
+    }
+    // First and last sample index of the gap-free stretch each sample belongs to.
+    let n = t.len();
+    let mut first = vec![0usize; n];
+    for i in 1..n {
+        first[i] = if t[i] - t[i - 1] > gap_limit_s { i } else { first[i - 1] };
+    }
+    let mut last = vec![n - 1; n];
+    for i in (0..n - 1).rev() {
+        last[i] = if t[i + 1] - t[i] > gap_limit_s { i } else { last[i + 1] };
+    }
+    let mut i = 0usize; // as in `resample`: the last sample at or before t_k (+ COINCIDENT_S)
+    for (k, &tk) in grid.iter().enumerate() {
+        while i + 1 < n && t[i + 1] <= tk + COINCIDENT_S {
+            i += 1;
+        }
+        if out[k].is_nan() {
+            continue;
+        }
+        // t_k lies in [t[i], t[i+1]] of one stretch, or on sample i.
+        let (a, b) = (t[first[i]], t[last[i]]);
+        let h = half_width_s.min(tk - a).min(b - tk);
+        if h <= COINCIDENT_S {
+            continue; // at a stretch's end: the interpolated value stands
+        }
+        out[k] = interpolant_integral(t, v, tk - h, tk + h) / (2.0 * h);
+    }
+    out
+}
+
+/// Integral of the linear interpolant of `(t, v)` over `[x, y]`, both inside one gap-free
+/// stretch (trapezoids clipped to the interval).
+fn interpolant_integral(t: &[f64], v: &[f64], x: f64, y: f64) -> f64 {
+    let at = |j: usize, s: f64| v[j] + (v[j + 1] - v[j]) * (s - t[j]) / (t[j + 1] - t[j]);
+    // Segment j = [t[j], t[j+1]]; start at the one holding x.
+    let mut j = t.partition_point(|&s| s <= x).saturating_sub(1).min(t.len() - 2);
+    let mut sum = 0.0;
+    while j + 1 < t.len() && t[j] < y {
+        let (p, q) = (x.max(t[j]), y.min(t[j + 1]));
+        if q > p {
+            sum += (q - p) * 0.5 * (at(j, p) + at(j, q));
+        }
+        j += 1;
+    }
+    sum
 }

@@ -6,6 +6,7 @@
 //! rate_hz = 100.0        # common grid rate, Hz (> 0)
 //! gap_factor = 3.0       # a gap is an interval > gap_factor x nominal period (> 1)
 //! method = "linear"      # "linear" (interpolation) or "as_of" (last value at or before)
+//! anti_alias = true      # linear: average a channel faster than the grid over each grid interval
 //!
 //! [[channels]]
 //! channel = "rotary_speed"          # motor_current | axial_acceleration | rotary_speed | hook_load | surface_torque | bit_speed
@@ -163,11 +164,15 @@ pub struct AlignmentSpec {
     pub gap_factor: f64,
     /// Resampling method. Default linear.
     pub method: AlignMethod,
+    /// With `linear`: a channel sampled faster than the grid is averaged over each grid interval
+    /// instead of point-sampled (see `recordings::align`), so its content above the grid's
+    /// Nyquist rate is not folded onto the grid. Default true; false gives plain interpolation.
+    pub anti_alias: bool,
 }
 
 impl Default for AlignmentSpec {
     fn default() -> Self {
-        Self { rate_hz: 100.0, gap_factor: 3.0, method: AlignMethod::Linear }
+        Self { rate_hz: 100.0, gap_factor: 3.0, method: AlignMethod::Linear, anti_alias: true }
     }
 }
 
@@ -260,6 +265,8 @@ pub struct AlignParams {
     pub gap_factor: f64,
     /// Method.
     pub method: AlignMethod,
+    /// Average channels faster than the grid (with [`AlignMethod::Linear`]).
+    pub anti_alias: bool,
 }
 
 /// One checked channel mapping.
@@ -400,7 +407,12 @@ impl MappingSpec {
             });
         }
         Ok(ValidMapping {
-            alignment: AlignParams { rate_hz: a.rate_hz, gap_factor: a.gap_factor, method: a.method },
+            alignment: AlignParams {
+                rate_hz: a.rate_hz,
+                gap_factor: a.gap_factor,
+                method: a.method,
+                anti_alias: a.anti_alias,
+            },
             channels: out,
         })
     }

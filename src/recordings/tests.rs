@@ -453,7 +453,7 @@ fn gaps_detected_at_the_right_places() {
         (0..50).map(|i| i as f64 * 0.1).collect(),
         (0..50).map(|i| i as f64).collect(),
     );
-    let params = AlignParams { rate_hz: 20.0, gap_factor: 3.0, method: AlignMethod::Linear };
+    let params = AlignParams { rate_hz: 20.0, gap_factor: 3.0, method: AlignMethod::Linear, anti_alias: true };
     let fr = align(&[a.clone(), b.clone()], &params).unwrap();
     assert_eq!(fr.gaps.len(), 2, "{:?}", fr.gaps);
     let g = fr.gaps[0];
@@ -492,7 +492,9 @@ fn as_of_takes_the_sample_at_a_grid_time_that_coincides_with_it() {
     let v: Vec<f64> = (0..n).map(|k| k as f64).collect();
     let s = series(SensorChannel::HookLoad, t, v);
     for method in [AlignMethod::AsOf, AlignMethod::Linear] {
-        let fr = align(std::slice::from_ref(&s), &AlignParams { rate_hz: 10.0, gap_factor: 3.0, method }).unwrap();
+        let fr =
+            align(std::slice::from_ref(&s), &AlignParams { rate_hz: 10.0, gap_factor: 3.0, method, anti_alias: true })
+                .unwrap();
         assert_eq!(fr.t_s.len(), n as usize);
         for (k, &x) in fr.columns[0].iter().enumerate() {
             assert_eq!(x, k as f64, "{method:?} at grid point {k}");
@@ -500,13 +502,119 @@ fn as_of_takes_the_sample_at_a_grid_time_that_coincides_with_it() {
     }
     // Between samples, as-of still takes the earlier one: a 20 Hz grid puts every other point
     // half-way, 50 ms after sample k.
-    let fr = align(&[s], &AlignParams { rate_hz: 20.0, gap_factor: 3.0, method: AlignMethod::AsOf }).unwrap();
+    let fr = align(&[s], &AlignParams { rate_hz: 20.0, gap_factor: 3.0, method: AlignMethod::AsOf, anti_alias: true })
+        .unwrap();
     assert_eq!(&fr.columns[0][..6], &[0.0, 0.0, 1.0, 1.0, 2.0, 2.0]);
+}
+
+/// A 1 kHz series of `f(t)` over `seconds`, on the hook-load channel.
+fn khz_series(seconds: f64, mut f: impl FnMut(f64) -> f64) -> ChannelSeries {
+    let t: Vec<f64> = (0..=(seconds * 1000.0) as usize).map(|i| i as f64 * 1e-3).collect();
+    let v = t.iter().map(|&t| f(t)).collect();
+    series(SensorChannel::HookLoad, t, v)
+}
+
+/// Amplitude of the best-fitting sinusoid at `f_hz` through `(t, x)` (least squares on sin/cos).
+fn tone_amplitude(t: &[f64], x: &[f64], f_hz: f64) -> f64 {
+    let w = std::f64::consts::TAU * f_hz;
+    let (mut ss, mut cc, mut sc, mut xs, mut xc) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (&t, &x) in t.iter().zip(x) {
+        let (s, c) = (w * t).sin_cos();
+        ss += s * s;
+        cc += c * c;
+        sc += s * c;
+        xs += x * s;
+        xc += x * c;
+    }
+    let det = ss * cc - sc * sc;
+    let (a, b) = ((xs * cc - xc * sc) / det, (xc * ss - xs * sc) / det);
+    a.hypot(b)
+}
+
+fn sinc(x: f64) -> f64 {
+    x.sin() / x
+}
+
+#[test]
+fn a_faster_channel_is_averaged_over_each_grid_interval_not_aliased() {
+    // 1 kHz onto a 100 Hz grid. The ideal boxcar over Δ = 10 ms passes a tone at f with gain
+    // sinc(π f Δ); the mean of the 1 kHz linear interpolant adds the interpolation's own
+    // low-pass (sinc²(π f δ), δ = 1 ms): 0.99585 at 5 Hz, −0.198 × 0.946 = −0.187 at 130 Hz.
+    let params = AlignParams { rate_hz: 100.0, gap_factor: 3.0, method: AlignMethod::Linear, anti_alias: true };
+    let tau = std::f64::consts::TAU;
+    let pi = std::f64::consts::PI;
+    let fr = align(&[khz_series(20.0, |t| (tau * 5.0 * t).sin())], &params).unwrap();
+    let keep = 1..fr.t_s.len() - 1; // the end points are the samples themselves
+    let a5 = tone_amplitude(&fr.t_s[keep.clone()], &fr.columns[0][keep.clone()], 5.0);
+    let ideal5 = sinc(pi * 5.0 * 0.01) * sinc(pi * 5.0 * 0.001).powi(2);
+    assert!((a5 - ideal5).abs() < 1e-4, "5 Hz gain {a5}, expected {ideal5}");
+    // 130 Hz is above the grid's 50 Hz Nyquist rate: point samples fold it onto 30 Hz at full
+    // amplitude; averaged, what folds is its boxcar gain. (The product of the two continuous
+    // gains and the exact trapezoid sum differ by 3e-4 here: the tolerance.)
+    let fr = align(&[khz_series(20.0, |t| (tau * 130.0 * t).sin())], &params).unwrap();
+    let a130 = tone_amplitude(&fr.t_s[keep.clone()], &fr.columns[0][keep.clone()], 30.0);
+    let ideal130 = (sinc(pi * 130.0 * 0.01) * sinc(pi * 130.0 * 0.001).powi(2)).abs();
+    assert!((a130 - ideal130).abs() < 1e-3, "130 Hz folded with gain {a130}, expected {ideal130}");
+    let plain =
+        align(&[khz_series(20.0, |t| (tau * 130.0 * t).sin())], &AlignParams { anti_alias: false, ..params }).unwrap();
+    let folded = tone_amplitude(&plain.t_s, &plain.columns[0], 30.0);
+    assert!((folded - 1.0).abs() < 1e-6, "plain interpolation folds 130 Hz onto 30 Hz whole: {folded}");
+}
+
+#[test]
+fn averaging_takes_white_noise_down_like_the_features_block_mean() {
+    // Seeded white Gaussian noise, σ = 1, at 1 kHz onto a 100 Hz grid. With the grid on the
+    // samples, each output is the trapezoid mean (x₋₅/2 + x₋₄ + … + x₄ + x₅/2)/10, whose
+    // standard deviation is √(9 + 2/4)/10 = 0.3082 (a plain block of 10 gives 0.3162). 20,000
+    // outputs estimate it to 0.5 % (one standard error); the tolerance is 3 %.
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let s = khz_series(200.0, |_| StandardNormal.sample(&mut rng));
+    let params = AlignParams { rate_hz: 100.0, gap_factor: 3.0, method: AlignMethod::Linear, anti_alias: true };
+    let std = |x: &[f64]| {
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+    };
+    let fr = align(std::slice::from_ref(&s), &params).unwrap();
+    let n = fr.t_s.len();
+    let got = std(&fr.columns[0][1..n - 1]);
+    assert!((got / (9.5f64.sqrt() / 10.0) - 1.0).abs() < 0.03, "σ = {got}");
+    // The weights, exactly, at one interior grid point (t = 1 s is sample 1000).
+    let k = 100;
+    let x = &s.value;
+    let trapezoid = (x[995] / 2.0 + x[996..1005].iter().sum::<f64>() + x[1005] / 2.0) / 10.0;
+    assert!((fr.columns[0][k] - trapezoid).abs() < 1e-12, "{} vs {trapezoid}", fr.columns[0][k]);
+    // Without anti-aliasing the grid points are the samples, noise and all.
+    let plain = align(&[s], &AlignParams { anti_alias: false, ..params }).unwrap();
+    assert!((std(&plain.columns[0]) - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn averaging_stops_at_gaps_and_as_of_is_never_averaged() {
+    // A 1 kHz ramp v = 3t with samples missing in (1.0, 1.5): every averaged point is on the
+    // ramp (the interval shrinks symmetrically at the gap), points inside the gap are NaN.
+    let t: Vec<f64> = (0..=3000).map(|i| i as f64 * 1e-3).filter(|&t| !(t > 1.0 + 1e-9 && t < 1.5 - 1e-9)).collect();
+    let v: Vec<f64> = t.iter().map(|t| 3.0 * t).collect();
+    let s = series(SensorChannel::HookLoad, t, v);
+    let params = AlignParams { rate_hz: 100.0, gap_factor: 3.0, method: AlignMethod::Linear, anti_alias: true };
+    let fr = align(std::slice::from_ref(&s), &params).unwrap();
+    for (&tk, &x) in fr.t_s.iter().zip(&fr.columns[0]) {
+        if tk > 1.0 + 1e-9 && tk < 1.5 - 1e-9 {
+            assert!(x.is_nan(), "t = {tk}");
+        } else {
+            assert!((x - 3.0 * tk).abs() < 1e-9, "t = {tk}: {x}");
+        }
+    }
+    // A step at t = 0.5 s, as-of at 100 Hz: values stay 0 or 1, never a mean.
+    let step = khz_series(1.0, |t| if t < 0.5 { 0.0 } else { 1.0 });
+    let fr = align(&[step], &AlignParams { method: AlignMethod::AsOf, ..params }).unwrap();
+    assert!(fr.columns[0].iter().all(|&x| x == 0.0 || x == 1.0));
 }
 
 #[test]
 fn align_errors() {
-    let params = AlignParams { rate_hz: 10.0, gap_factor: 3.0, method: AlignMethod::Linear };
+    let params = AlignParams { rate_hz: 10.0, gap_factor: 3.0, method: AlignMethod::Linear, anti_alias: true };
     let a = series(SensorChannel::HookLoad, vec![0.0, 1.0], vec![0.0, 1.0]);
     let b = series(SensorChannel::MotorCurrent, vec![2.0, 3.0], vec![0.0, 1.0]);
     assert!(align(&[a.clone(), b], &params).unwrap_err().to_string().contains("do not overlap"));

@@ -285,6 +285,8 @@ struct Cut {
 #[derive(Debug, Clone, Copy)]
 struct CutAt {
     rate_hz: f64,
+    /// The run's own rate, before block-averaging, Hz.
+    source_rate_hz: f64,
     length: usize,
 }
 
@@ -381,7 +383,11 @@ impl FeaturesStage {
             .window
             .cut_run(&run.t, names, data, self.config.sample_rate_hz)
             .map_err(|e| StageError::item(format!("surface run `{run_id}`"), e))?;
-        let cut_at = Some(CutAt { rate_hz: set.sample_rate_hz, length: set.length });
+        let cut_at = Some(CutAt {
+            rate_hz: set.sample_rate_hz,
+            source_rate_hz: set.sample_rate_hz * factor as f64,
+            length: set.length,
+        });
         let cuts = set
             .windows
             .into_iter()
@@ -617,20 +623,42 @@ impl FeaturesStage {
     }
 
     /// The window contract of this run: the configured `sample_rate_hz` (block-averaged), else
-    /// the rate of the first run with samples. Every run must give windows of one length.
+    /// the rate of the first run with samples. Every run must give windows of one length. With
+    /// block averaging the runs' own rate is recorded too, when they share one; a channel computed
+    /// at that rate (the full-band axial RMS) refuses runs at several rates, since each would see
+    /// another band.
     fn window_spec(&self, runs: &[(&String, &Run)], cut_at: &[Option<CutAt>]) -> Result<WindowSpec, StageError> {
         let at: Vec<(&str, f64, usize)> =
             runs.iter().zip(cut_at).filter_map(|((id, _), c)| c.map(|c| (id.as_str(), c.rate_hz, c.length))).collect();
         let &(first, first_rate, _) = at.first().ok_or_else(|| {
             StageError::data("surface", None, None, "no run has 2 samples; run the simulate stage first")
         })?;
+        let sources: Vec<(&str, f64)> =
+            runs.iter().zip(cut_at).filter_map(|((id, _), c)| c.map(|c| (id.as_str(), c.source_rate_hz))).collect();
+        let (first_source, source_rate) = sources[0];
+        let other_rate = sources.iter().find(|(_, r)| (r - source_rate).abs() > 1e-9 * source_rate);
         let spec = WindowSpec::new(
             &self.window,
             self.config.sample_rate_hz.unwrap_or(first_rate),
             self.config.sample_rate_hz.is_some(),
             self.config.noise.clone(),
             self.config.faults.clone(),
-        )?;
+        )?
+        .with_source_rate_hz((self.config.sample_rate_hz.is_some() && other_rate.is_none()).then_some(source_rate));
+        if let (Some((id, rate)), Some(channel)) = (other_rate, spec.source_rate_channels().first())
+            && self.config.sample_rate_hz.is_some()
+        {
+            return Err(StageError::data(
+                "surface",
+                None,
+                None,
+                format!(
+                    "run `{first_source}` is at {source_rate} Hz and run `{id}` at {rate} Hz, but `{channel}` is computed \
+                     at each run's own rate before block-averaging, so it would cover another band in each; simulate \
+                     every run at one rate or leave `{channel}` out of `stages.features.derived`"
+                ),
+            ));
+        }
         if let Some((id, rate, length)) = at.iter().find(|a| a.2 != spec.length()) {
             return Err(StageError::data(
                 "surface",
