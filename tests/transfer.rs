@@ -152,3 +152,140 @@ models_from = "{train}"
         assert_eq!(dominant.value(i), "stick_slip_high", "window labels {counts:?}");
     }
 }
+
+/// The nightly's features with two channel sets: the full surface set, whose full-band axial RMS
+/// is computed at the runs' own 1 kHz, and the same without it.
+const TWO_SETS_FEATURES: &str = r#"
+[stages.features]
+sample_rate_hz = 100.0
+derived = [
+  { kind = "rotary_speed_derivative" },
+  { kind = "axial_accel_rms", window_s = 0.2 },
+  { kind = "axial_accel_low_band_rms", window_s = 0.2 },
+]
+k = 3
+allow_sparse_labels = true
+noise = [{ kind = "none" }]
+[stages.train]
+channel_sets = [
+  { name = "surface", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm", "rotary_speed_deriv_rad_s2", "axial_accel_rms_m_s2", "axial_accel_low_band_rms_m_s2"] },
+  { name = "surface_low_band", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm", "rotary_speed_deriv_rad_s2", "axial_accel_low_band_rms_m_s2"] },
+]
+[stages.train.model]
+covariance_floor = { kind = "relative", factor = 0.1 }
+n_states = 4
+n_mix = 1
+max_iter = 15
+n_restarts = 1
+"#;
+
+#[test]
+fn recordings_aligned_below_the_training_source_rate_transfer_through_the_low_band_set() {
+    // Models trained on 1 kHz runs block-averaged to 100 Hz. Twin recordings exported at 1 kHz
+    // are ingested onto a 250 Hz grid, as a 250 Hz logger would record them. The anti-aliased
+    // grid keeps the noise and band the features saw in training, and the full-band RMS (0–500 Hz
+    // in training) cannot be had from 250 Hz, so classify must take the set without it. The
+    // issue's goal: normal drilling called normal in at least 95 % of its windows, and likewise
+    // each vibration label; here normal and bit bounce. (Point-sampled onto the grid, as before
+    // the anti-aliasing, both were called right in 0 of 76 windows.)
+    let wd = Workdir::new();
+    let train = wd.join("train");
+    let labels = r#"["normal", "stick_slip_low", "stick_slip_high", "bit_bounce_medium", "whirl_medium"]"#;
+    let train_text = format!(
+        r#"[pipeline]
+name = "rate_train"
+seed = 5
+[stages.simulate]
+string = "{string}"
+scenarios = "{scenarios}"
+labels = {labels}
+runs_per_scenario = 6
+warmup_s = 2.0
+duration_s = 10.0
+sample_rate_hz = 1000.0
+{SIMULATE_NOISE}
+{TWO_SETS_FEATURES}
+"#,
+        string = crate_path("datasets/strings/lab_rig.toml"),
+        scenarios = crate_path("datasets/scenarios/lab_rig.toml"),
+    );
+    run(&train, "train.toml", &train_text);
+    wd.write("recorded.toml", &format!("{}\n{}", lab_scenario("lab_normal"), lab_scenario("lab_bit_bounce_medium")));
+    let mapping = std::fs::read_to_string(crate_path("datasets/mappings/drilltwin_export.toml"))
+        .unwrap()
+        .replace("rate_hz = 1000.0", "rate_hz = 250.0");
+    assert!(mapping.contains("rate_hz = 250.0"), "the shipped mapping changed");
+    wd.write("map_250.toml", &mapping);
+    let rec = wd.join("rec");
+    let rec_text = format!(
+        r#"[pipeline]
+name = "rate_recordings"
+seed = 99
+[stages.simulate]
+string = "{string}"
+scenarios = "{scenarios}"
+runs_per_scenario = 2
+warmup_s = 2.0
+duration_s = 20.0
+sample_rate_hz = 1000.0
+{SIMULATE_NOISE}
+[stages.export_mcap]
+trip = "AT_250_HZ"
+[stages.ingest]
+recordings = {{ dataset = "exported_recordings" }}
+mapping = "{mapping}"
+[stages.classify]
+models_from = "{train}"
+"#,
+        string = crate_path("datasets/strings/lab_rig.toml"),
+        scenarios = wd.join("recorded.toml").display(),
+        mapping = wd.join("map_250.toml").display(),
+        train = train.display(),
+    );
+    run(&rec, "rec.toml", &rec_text);
+    let runs = table(&rec, "runs");
+    let (run_id, truth) = (
+        runs.column_by_name("run_id").unwrap().as_string::<i32>(),
+        runs.column_by_name("label").unwrap().as_string::<i32>(),
+    );
+    let truth: BTreeMap<&str, &str> = (0..runs.num_rows()).map(|i| (run_id.value(i), truth.value(i))).collect();
+    assert_eq!(truth.values().filter(|l| **l == "normal").count(), 2, "{truth:?}");
+    assert_eq!(truth.values().filter(|l| **l == "bit_bounce_medium").count(), 2, "{truth:?}");
+    // recording → run through the exported file names (`<run_id>.mcap`).
+    let recs = table(&rec, "recordings");
+    let (rid, path) = (
+        recs.column_by_name("recording_id").unwrap().as_string::<i32>(),
+        recs.column_by_name("path").unwrap().as_string::<i32>(),
+    );
+    let run_of: BTreeMap<&str, &str> = (0..recs.num_rows())
+        .map(|i| {
+            let file = Path::new(path.value(i)).file_stem().unwrap().to_str().unwrap();
+            let run = truth.keys().find(|r| file.contains(*r)).unwrap_or_else(|| panic!("no run for {file}"));
+            (rid.value(i), *run)
+        })
+        .collect();
+    let cls = table(&rec, "recording_classification");
+    let (set, rate) = (
+        cls.column_by_name("channel_set").unwrap().as_string::<i32>(),
+        cls.column_by_name("sample_rate_hz").unwrap().as_primitive::<arrow_array::types::Float64Type>(),
+    );
+    for i in 0..cls.num_rows() {
+        assert_eq!(set.value(i), "surface_low_band");
+        assert!((rate.value(i) - 100.0).abs() < 1e-9);
+    }
+    let w = table(&rec, "recording_windows");
+    let (wr, predicted) = (
+        w.column_by_name("recording_id").unwrap().as_string::<i32>(),
+        w.column_by_name("predicted_label").unwrap().as_string::<i32>(),
+    );
+    let mut right: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    for i in 0..w.num_rows() {
+        let label = truth[run_of[wr.value(i)]];
+        let e = right.entry(label).or_default();
+        e.0 += usize::from(predicted.value(i) == label);
+        e.1 += 1;
+    }
+    for (label, (ok, n)) in &right {
+        assert!(*n >= 30 && *ok as f64 >= 0.95 * *n as f64, "{label}: {ok} of {n} windows right ({right:?})");
+    }
+}
