@@ -35,8 +35,7 @@ fn lab_scenario(name: &str) -> String {
     format!("[[scenario]]{block}")
 }
 
-/// Surface sensor noise, features and a short EM shared by both pipelines (the nightly's
-/// feature settings: 100 Hz, level-free windows, the three derived channels).
+/// Surface sensor noise shared by every pipeline here (the nightly's).
 const SIMULATE_NOISE: &str = r#"
 [stages.simulate.sensor_noise]
 motor_current = { gaussian = { std = 0.20 } }
@@ -46,15 +45,41 @@ hook_load = { gaussian = { std = 20.0 } }
 surface_torque = { gaussian = { std = 0.20 } }
 "#;
 
-#[test]
-fn stick_slip_high_20_percent_below_the_trained_speeds_is_classified_stick_slip_high() {
-    // Train on the lab set's normal and stick-slip scenarios as shipped: stick_slip_high is drawn
-    // over 60–120 rpm. Then simulate stick_slip_high at 48 rpm (20 % below the lowest trained
-    // speed), export it as MCAP, ingest it and classify it with those models.
-    let wd = Workdir::new();
-    let train = wd.join("train");
-    let labels = r#"["normal", "stick_slip_low", "stick_slip_medium", "stick_slip_high"]"#;
-    let train_text = format!(
+/// The nightly's features (100 Hz, level-free windows, the three derived channels), then the
+/// `[stages.train]` table with `{channel_sets}` to fill and a short EM.
+const FEATURES_AND_TRAIN: &str = r#"
+[stages.features]
+sample_rate_hz = 100.0
+derived = [
+  { kind = "rotary_speed_derivative" },
+  { kind = "axial_accel_rms", window_s = 0.2 },
+  { kind = "axial_accel_low_band_rms", window_s = 0.2 },
+]
+k = 3
+allow_sparse_labels = true
+noise = [{ kind = "none" }]
+[stages.train]
+{channel_sets}
+[stages.train.model]
+covariance_floor = { kind = "relative", factor = 0.1 }
+n_states = 4
+n_mix = 1
+max_iter = 15
+n_restarts = 1
+"#;
+
+/// Two channel sets: the full surface set, whose full-band axial RMS is computed at the runs' own
+/// 1 kHz, and the same without it.
+const TWO_SETS: &str = r#"channel_sets = [
+  { name = "surface", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm", "rotary_speed_deriv_rad_s2", "axial_accel_rms_m_s2", "axial_accel_low_band_rms_m_s2"] },
+  { name = "surface_low_band", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm", "rotary_speed_deriv_rad_s2", "axial_accel_low_band_rms_m_s2"] },
+]"#;
+
+/// Trains on the built-in lab scenarios of `labels` (a TOML array): 6 runs × 10 s at 1 kHz, then
+/// [`FEATURES_AND_TRAIN`] with `channel_sets` (empty: one set of every window channel).
+fn train_on_lab(out: &Path, labels: &str, channel_sets: &str) {
+    let features = FEATURES_AND_TRAIN.replace("{channel_sets}", channel_sets);
+    let text = format!(
         r#"[pipeline]
 name = "transfer_train"
 seed = 5
@@ -67,28 +92,54 @@ warmup_s = 2.0
 duration_s = 10.0
 sample_rate_hz = 1000.0
 {SIMULATE_NOISE}
-[stages.features]
-sample_rate_hz = 100.0
-derived = [
-  {{ kind = "rotary_speed_derivative" }},
-  {{ kind = "axial_accel_rms", window_s = 0.2 }},
-  {{ kind = "axial_accel_low_band_rms", window_s = 0.2 }},
-]
-k = 3
-allow_sparse_labels = true
-noise = [{{ kind = "none" }}]
-[stages.train]
-[stages.train.model]
-covariance_floor = {{ kind = "relative", factor = 0.1 }}
-n_states = 4
-n_mix = 1
-max_iter = 15
-n_restarts = 1
+{features}
 "#,
         string = crate_path("datasets/strings/lab_rig.toml"),
         scenarios = crate_path("datasets/scenarios/lab_rig.toml"),
     );
-    run(&train, "train.toml", &train_text);
+    run(out, "train.toml", &text);
+}
+
+/// Twin recordings of `scenarios` (2 runs × 20 s at 1 kHz), exported as MCAP with trip `trip`,
+/// ingested with `mapping` and classified with the models in `train`: the path a real recording
+/// takes.
+fn record_and_classify(out: &Path, trip: &str, scenarios: &Path, mapping: &str, train: &Path) {
+    let text = format!(
+        r#"[pipeline]
+name = "transfer_recordings"
+seed = 99
+[stages.simulate]
+string = "{string}"
+scenarios = "{scenarios}"
+runs_per_scenario = 2
+warmup_s = 2.0
+duration_s = 20.0
+sample_rate_hz = 1000.0
+{SIMULATE_NOISE}
+[stages.export_mcap]
+trip = "{trip}"
+[stages.ingest]
+recordings = {{ dataset = "exported_recordings" }}
+mapping = "{mapping}"
+[stages.classify]
+models_from = "{train}"
+"#,
+        string = crate_path("datasets/strings/lab_rig.toml"),
+        scenarios = scenarios.display(),
+        train = train.display(),
+    );
+    run(out, "rec.toml", &text);
+}
+
+#[test]
+fn stick_slip_high_20_percent_below_the_trained_speeds_is_classified_stick_slip_high() {
+    // Train on the lab set's normal and stick-slip scenarios as shipped: stick_slip_high is drawn
+    // over 60–120 rpm. Then simulate stick_slip_high at 48 rpm (20 % below the lowest trained
+    // speed), export it as MCAP, ingest it and classify it with those models.
+    let wd = Workdir::new();
+    let train = wd.join("train");
+    let labels = r#"["normal", "stick_slip_low", "stick_slip_medium", "stick_slip_high"]"#;
+    train_on_lab(&train, labels, "");
     // The trained envelope of stick_slip_high, from the runs themselves.
     let runs = table(&train, "runs");
     let (label, rpm) = (
@@ -107,32 +158,8 @@ n_restarts = 1
     assert!(scenario.contains("min = 48.0"), "the shipped box changed: {scenario}");
     wd.write("outside.toml", &scenario);
     let rec = wd.join("rec");
-    let rec_text = format!(
-        r#"[pipeline]
-name = "transfer_recordings"
-seed = 99
-[stages.simulate]
-string = "{string}"
-scenarios = "{scenarios}"
-runs_per_scenario = 2
-warmup_s = 2.0
-duration_s = 20.0
-sample_rate_hz = 1000.0
-{SIMULATE_NOISE}
-[stages.export_mcap]
-trip = "OUTSIDE"
-[stages.ingest]
-recordings = {{ dataset = "exported_recordings" }}
-mapping = "{mapping}"
-[stages.classify]
-models_from = "{train}"
-"#,
-        string = crate_path("datasets/strings/lab_rig.toml"),
-        scenarios = wd.join("outside.toml").display(),
-        mapping = crate_path("datasets/mappings/drilltwin_export.toml"),
-        train = train.display(),
-    );
-    run(&rec, "rec.toml", &rec_text);
+    let mapping = crate_path("datasets/mappings/drilltwin_export.toml");
+    record_and_classify(&rec, "OUTSIDE", &wd.join("outside.toml"), &mapping, &train);
     // Precondition: the twin's downhole truth of both runs is stick_slip_high at 48 rpm.
     let runs = table(&rec, "runs");
     let truth = runs.column_by_name("label").unwrap().as_string::<i32>();
@@ -153,32 +180,6 @@ models_from = "{train}"
     }
 }
 
-/// The nightly's features with two channel sets: the full surface set, whose full-band axial RMS
-/// is computed at the runs' own 1 kHz, and the same without it.
-const TWO_SETS_FEATURES: &str = r#"
-[stages.features]
-sample_rate_hz = 100.0
-derived = [
-  { kind = "rotary_speed_derivative" },
-  { kind = "axial_accel_rms", window_s = 0.2 },
-  { kind = "axial_accel_low_band_rms", window_s = 0.2 },
-]
-k = 3
-allow_sparse_labels = true
-noise = [{ kind = "none" }]
-[stages.train]
-channel_sets = [
-  { name = "surface", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm", "rotary_speed_deriv_rad_s2", "axial_accel_rms_m_s2", "axial_accel_low_band_rms_m_s2"] },
-  { name = "surface_low_band", channels = ["motor_current_a", "axial_accel_m_s2", "rotary_speed_rad_s", "hook_load_n", "surface_torque_nm", "rotary_speed_deriv_rad_s2", "axial_accel_low_band_rms_m_s2"] },
-]
-[stages.train.model]
-covariance_floor = { kind = "relative", factor = 0.1 }
-n_states = 4
-n_mix = 1
-max_iter = 15
-n_restarts = 1
-"#;
-
 #[test]
 fn recordings_aligned_below_the_training_source_rate_transfer_through_the_low_band_set() {
     // Models trained on 1 kHz runs block-averaged to 100 Hz. Twin recordings exported at 1 kHz
@@ -191,25 +192,7 @@ fn recordings_aligned_below_the_training_source_rate_transfer_through_the_low_ba
     let wd = Workdir::new();
     let train = wd.join("train");
     let labels = r#"["normal", "stick_slip_low", "stick_slip_high", "bit_bounce_medium", "whirl_medium"]"#;
-    let train_text = format!(
-        r#"[pipeline]
-name = "rate_train"
-seed = 5
-[stages.simulate]
-string = "{string}"
-scenarios = "{scenarios}"
-labels = {labels}
-runs_per_scenario = 6
-warmup_s = 2.0
-duration_s = 10.0
-sample_rate_hz = 1000.0
-{SIMULATE_NOISE}
-{TWO_SETS_FEATURES}
-"#,
-        string = crate_path("datasets/strings/lab_rig.toml"),
-        scenarios = crate_path("datasets/scenarios/lab_rig.toml"),
-    );
-    run(&train, "train.toml", &train_text);
+    train_on_lab(&train, labels, TWO_SETS);
     wd.write("recorded.toml", &format!("{}\n{}", lab_scenario("lab_normal"), lab_scenario("lab_bit_bounce_medium")));
     let mapping = std::fs::read_to_string(crate_path("datasets/mappings/drilltwin_export.toml"))
         .unwrap()
@@ -217,32 +200,8 @@ sample_rate_hz = 1000.0
     assert!(mapping.contains("rate_hz = 250.0"), "the shipped mapping changed");
     wd.write("map_250.toml", &mapping);
     let rec = wd.join("rec");
-    let rec_text = format!(
-        r#"[pipeline]
-name = "rate_recordings"
-seed = 99
-[stages.simulate]
-string = "{string}"
-scenarios = "{scenarios}"
-runs_per_scenario = 2
-warmup_s = 2.0
-duration_s = 20.0
-sample_rate_hz = 1000.0
-{SIMULATE_NOISE}
-[stages.export_mcap]
-trip = "AT_250_HZ"
-[stages.ingest]
-recordings = {{ dataset = "exported_recordings" }}
-mapping = "{mapping}"
-[stages.classify]
-models_from = "{train}"
-"#,
-        string = crate_path("datasets/strings/lab_rig.toml"),
-        scenarios = wd.join("recorded.toml").display(),
-        mapping = wd.join("map_250.toml").display(),
-        train = train.display(),
-    );
-    run(&rec, "rec.toml", &rec_text);
+    let mapping = wd.join("map_250.toml").display().to_string();
+    record_and_classify(&rec, "AT_250_HZ", &wd.join("recorded.toml"), &mapping, &train);
     let runs = table(&rec, "runs");
     let (run_id, truth) = (
         runs.column_by_name("run_id").unwrap().as_string::<i32>(),

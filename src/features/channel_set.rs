@@ -196,8 +196,8 @@ impl ChannelSetClassifier {
 mod tests {
     use super::*;
     use crate::features::{
-        AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel, HOOK_LOAD, NoiseSpec, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE,
-        ScalerRow, StandardScaler, WindowParams, WindowSpec,
+        AXIAL_ACCEL, HOOK_LOAD, NoiseSpec, ROTARY_SPEED, ROTARY_SPEED_DERIVATIVE, ScalerRow, StandardScaler,
+        WindowParams, WindowSpec,
     };
     use crate::hmm::GmmHmmClassifier;
     use crate::hmm::testing::gauss;
@@ -305,17 +305,8 @@ mod tests {
     fn a_set_whose_channel_needs_the_training_source_rate_is_passed_over_by_slower_recordings() {
         // `full` = axial acceleration and its full-band RMS, computed in training at the runs' 40 Hz;
         // `accel` = the acceleration alone (its contract is the restriction, so no rate limit).
-        let w = WindowParams::new()
-            .length_s(1.0)
-            .hop_s(0.5)
-            .channels([AXIAL_ACCEL])
-            .derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.1 }])
-            .check()
-            .unwrap();
-        let spec =
-            WindowSpec::new(&w, 10.0, true, vec![NoiseSpec::None], vec![]).unwrap().with_source_rate_hz(Some(40.0));
-        let row = |c: &str| ScalerRow { channel: c.into(), mean: 0.0, std: 1.0, constant: false };
-        let scaler = StandardScaler::from_rows(vec![row(AXIAL_ACCEL), row(AXIAL_ACCEL_RMS)]).unwrap();
+        let full = crate::features::recording_classifier::full_band_rms_classifier();
+        let (spec, scaler) = (full.spec().clone(), full.scaler().clone());
         let models = |d| {
             GmmHmmClassifier::new(
                 names(&["low", "high"]),
@@ -323,7 +314,6 @@ mod tests {
             )
             .unwrap()
         };
-        let full = RecordingClassifier::new(spec.clone(), scaler.clone(), models(2)).unwrap();
         let accel_spec = spec.restrict(&names(&[AXIAL_ACCEL])).unwrap();
         assert!(accel_spec.source_rate_channels().is_empty());
         let accel =

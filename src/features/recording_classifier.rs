@@ -450,6 +450,29 @@ impl RecordingClassifier {
     }
 }
 
+/// Test fixture, shared with the channel-set tests: axial acceleration and its full-band RMS over
+/// 0.1 s, 1 s windows with a 0.5 s hop at 10 Hz cut from runs at 40 Hz, an identity scaler, labels
+/// `low` = N(0, 1)² and `high` = N(10, 1)².
+#[cfg(test)]
+pub(crate) fn full_band_rms_classifier() -> RecordingClassifier {
+    use super::scaler::ScalerRow;
+    use super::window::{AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel};
+    use super::{NoiseSpec, WindowParams};
+    let w = WindowParams::new()
+        .length_s(1.0)
+        .hop_s(0.5)
+        .channels([AXIAL_ACCEL])
+        .derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.1 }])
+        .check()
+        .unwrap();
+    let spec = WindowSpec::new(&w, 10.0, true, vec![NoiseSpec::None], vec![]).unwrap().with_source_rate_hz(Some(40.0));
+    let row = |c: &str| ScalerRow { channel: c.into(), mean: 0.0, std: 1.0, constant: false };
+    let scaler = StandardScaler::from_rows(vec![row(AXIAL_ACCEL), row(AXIAL_ACCEL_RMS)]).unwrap();
+    let models = vec![crate::hmm::testing::gauss_d(0.0, 2), crate::hmm::testing::gauss_d(10.0, 2)];
+    let labels = vec!["low".to_string(), "high".to_string()];
+    RecordingClassifier::new(spec, scaler, GmmHmmClassifier::new(labels, models).unwrap()).unwrap()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -573,25 +596,8 @@ mod tests {
         // have averaged a faster run, both channels are 0 and a window of 10 frames scores
         // 10 · 2 · (−½ ln 2π) under N(0, 1)²; computed at 80 Hz the RMS would be 1 (score lower
         // by 10 · ½).
-        use crate::features::{AXIAL_ACCEL, AXIAL_ACCEL_RMS, DerivedChannel};
-        let w = WindowParams::new()
-            .length_s(1.0)
-            .hop_s(0.5)
-            .channels([AXIAL_ACCEL])
-            .derived(vec![DerivedChannel::AxialAccelRms { window_s: 0.1 }])
-            .check()
-            .unwrap();
-        let spec =
-            WindowSpec::new(&w, 10.0, true, vec![NoiseSpec::None], vec![]).unwrap().with_source_rate_hz(Some(40.0));
-        let row = |c: &str| ScalerRow { channel: c.into(), mean: 0.0, std: 1.0, constant: false };
-        let scaler = StandardScaler::from_rows(vec![row(AXIAL_ACCEL), row(AXIAL_ACCEL_RMS)]).unwrap();
-        let models = vec![crate::hmm::testing::gauss_d(0.0, 2), crate::hmm::testing::gauss_d(10.0, 2)];
-        let c = RecordingClassifier::new(
-            spec,
-            scaler,
-            GmmHmmClassifier::new(vec!["low".into(), "high".into()], models).unwrap(),
-        )
-        .unwrap();
+        use crate::features::AXIAL_ACCEL;
+        let c = full_band_rms_classifier();
         let n = 240; // 3 s
         let s = SurfaceSeries {
             t_s: (0..n).map(|i| i as f64 / 80.0).collect(),
