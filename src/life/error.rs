@@ -68,6 +68,9 @@ pub enum LifeError {
         /// Samples in the history.
         samples: usize,
     },
+    /// The operating-point database's runs do not form a usable grid.
+    #[error("operating-point rates: {0}")]
+    InvalidDatabase(String),
     /// Counting the concatenated history failed.
     #[error(transparent)]
     Fatigue(#[from] crate::fatigue::FatigueError),

@@ -19,6 +19,8 @@
 //!   damage and recent damage rate.
 //! - [`GroupDamage`]: all of the above for one group of [`RecordedWindow`]s (a
 //!   recording, a trip, the batch) at one location, over a [`DamageDb`].
+//! - [`OperatingPointRates`]: the same rates keyed also by operating point (rpm, WOB,
+//!   depth), interpolated at each window's own point, never extrapolated silently.
 //! - [`Inventory`]: the components of a string, parsed from an inventory file's text.
 //!
 //! Damage is Palmgren–Miner damage (dimensionless, failure at 1); durations in
@@ -27,6 +29,7 @@
 mod error;
 mod group;
 mod inventory;
+mod operating_point;
 mod prognosis;
 mod rates;
 mod sequence;
@@ -37,6 +40,9 @@ pub use group::{
     unclassified_s,
 };
 pub use inventory::{Component, Inventory, InventoryMeta};
+pub use operating_point::{
+    AxisOutside, NodeRun, OP_AXES, OpGrid, OperatingPoint, OperatingPointRates, OutsidePolicy, Rated, Unrated,
+};
 pub use prognosis::{
     ClassifiedWindow, ComponentPrognosis, DamagePercentiles, LifeParams, UNKNOWN_LABEL, UnknownPolicy,
     component_prognosis, damage_by_label, damage_percentiles, expected_damage, remaining_life_h,

@@ -1,0 +1,515 @@
+//! The damage-rate database keyed by operating point: each (label, location)'s damage rate on a
+//! tensor grid of surface rotary speed, weight on bit and measured depth (string length),
+//! looked up at a window's own operating point.
+//!
+//! A label's damage rate depends on where it happens: cycles per hour scale with the rotary
+//! speed, stress amplitudes with WOB and with the string's length. Miner damage per hour of a
+//! history whose amplitudes scale as a load P and whose cycles repeat at a speed Ω goes as
+//! Ω·P^m (m the S–N exponent), a power law. So the interpolation is **multilinear in
+//! log(rate) over log(axis values)**: a power law in rpm, WOB and depth is reproduced exactly
+//! between nodes, and the error of any other smooth dependence is second order in the log
+//! spacing of the grid. A cell with a corner rate of exactly 0 (every cycle below an
+//! endurance cut-off) has no logarithm; it is interpolated linearly in rate instead.
+//!
+//! Nothing is extrapolated silently. A point outside an axis's node range is either refused
+//! ([`OutsidePolicy::Refuse`]: the window has no rate and is reported as unrated) or moved to
+//! the nearest point of the range and flagged ([`OutsidePolicy::Nearest`]). A node where the
+//! label did not occur (no simulated run there showed it) makes every cell around it unrated:
+//! the database cannot say what that label costs where the physics does not produce it.
+//!
+//! An axis with a single node is not a key: a query that does not know that value (e.g. no
+//! depth in the recording) takes the node's; a query that does know it must match it (within
+//! 1e-9 relative), or it lies outside the range.
+
+use std::collections::BTreeMap;
+
+use super::{LifeError, Result};
+
+/// Names of the three operating-point axes, in key order; also the column names of the
+/// `operating_point_rates` dataset.
+pub const OP_AXES: [&str; 3] = ["rpm", "wob_n", "depth_m"];
+
+/// Where a window (or a simulated run) ran: surface rotary speed (1/min), weight on bit (N)
+/// and measured depth, the string's length (m). `None`: not known.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OperatingPoint {
+    /// Surface rotary speed (1/min).
+    pub rpm: Option<f64>,
+    /// Weight on bit (N).
+    pub wob_n: Option<f64>,
+    /// Measured depth: the string's length (m).
+    pub depth_m: Option<f64>,
+}
+
+impl OperatingPoint {
+    /// A point with every axis known.
+    pub fn new(rpm: f64, wob_n: f64, depth_m: f64) -> Self {
+        OperatingPoint { rpm: Some(rpm), wob_n: Some(wob_n), depth_m: Some(depth_m) }
+    }
+
+    fn axis(&self, k: usize) -> Option<f64> {
+        [self.rpm, self.wob_n, self.depth_m][k]
+    }
+}
+
+/// One simulated run at a node of the grid: a row of `operating_point_rates`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeRun {
+    /// Label the run was simulated for (the scenario's intended label).
+    pub label: String,
+    /// Monitored location.
+    pub location: String,
+    /// The node (every axis known).
+    pub point: [f64; 3],
+    /// Miner damage per hour of the run at the location (1/h).
+    pub damage_per_h: f64,
+    /// Whether the downhole truth of the run showed the label.
+    pub label_agrees: bool,
+}
+
+/// What to do with a point outside an axis's node range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OutsidePolicy {
+    /// No rate: the window is unrated (its damage is unknown, never zero).
+    #[default]
+    Refuse,
+    /// The rate at the nearest point of the range, flagged as clamped.
+    Nearest,
+}
+
+/// A point outside the range of one axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisOutside {
+    /// Axis name ([`OP_AXES`]).
+    pub axis: &'static str,
+    /// The point's value.
+    pub value: f64,
+    /// Smallest node.
+    pub min: f64,
+    /// Largest node.
+    pub max: f64,
+}
+
+impl std::fmt::Display for AxisOutside {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {} outside the database's {}..{}", self.axis, self.value, self.min, self.max)
+    }
+}
+
+/// Why a point has no rate.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Unrated {
+    /// The database varies this axis but the point does not know its value.
+    MissingKey(&'static str),
+    /// Outside an axis's range, with [`OutsidePolicy::Refuse`].
+    Outside(AxisOutside),
+    /// A node of the point's cell has no run that showed the label.
+    LabelAbsent {
+        /// The node, in [`OP_AXES`] order.
+        node: [f64; 3],
+    },
+}
+
+impl std::fmt::Display for Unrated {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Unrated::MissingKey(a) => write!(f, "{a} unknown, and the database is keyed by it"),
+            Unrated::Outside(o) => o.fmt(f),
+            Unrated::LabelAbsent { node } => write!(
+                f,
+                "the label did not occur at the node rpm = {}, wob_n = {}, depth_m = {} of the database",
+                node[0], node[1], node[2]
+            ),
+        }
+    }
+}
+
+/// The rate at one point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rated {
+    /// Mean damage per hour there (1/h).
+    pub rate_per_h: f64,
+    /// The axes on which the point was moved into the range ([`OutsidePolicy::Nearest`]).
+    pub clamped: Vec<AxisOutside>,
+}
+
+/// The grid's nodes per axis, sorted and distinct.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpGrid {
+    axes: [Vec<f64>; 3],
+}
+
+impl OpGrid {
+    /// Nodes of axis `k` ([`OP_AXES`] order).
+    pub fn nodes(&self, k: usize) -> &[f64] {
+        &self.axes[k]
+    }
+
+    fn len(&self) -> usize {
+        self.axes.iter().map(Vec::len).product()
+    }
+
+    fn flat(&self, idx: [usize; 3]) -> usize {
+        (idx[0] * self.axes[1].len() + idx[1]) * self.axes[2].len() + idx[2]
+    }
+
+    fn node(&self, idx: [usize; 3]) -> [f64; 3] {
+        [self.axes[0][idx[0]], self.axes[1][idx[1]], self.axes[2][idx[2]]]
+    }
+
+    fn index_of(&self, point: [f64; 3]) -> Option<[usize; 3]> {
+        let mut idx = [0; 3];
+        for k in 0..3 {
+            idx[k] = self.axes[k].iter().position(|&v| v == point[k])?;
+        }
+        Some(idx)
+    }
+
+    /// Per axis: the lower node index and the weight of the upper node (0 for a single node),
+    /// or why the point has no cell.
+    fn locate(&self, p: &OperatingPoint, outside: OutsidePolicy) -> std::result::Result<Cell, Unrated> {
+        let mut cell = Cell { lower: [0; 3], upper_weight: [0.0; 3], clamped: Vec::new() };
+        for k in 0..3 {
+            let nodes = &self.axes[k];
+            let (min, max) = (nodes[0], nodes[nodes.len() - 1]);
+            let value = match p.axis(k) {
+                Some(v) => v,
+                None if nodes.len() == 1 => continue,
+                None => return Err(Unrated::MissingKey(OP_AXES[k])),
+            };
+            let tol = 1e-9 * max.abs();
+            let mut v = value;
+            if !(v >= min - tol && v <= max + tol) {
+                let o = AxisOutside { axis: OP_AXES[k], value, min, max };
+                match outside {
+                    OutsidePolicy::Refuse => return Err(Unrated::Outside(o)),
+                    OutsidePolicy::Nearest => {
+                        cell.clamped.push(o);
+                        // NaN counts as below the range.
+                        v = if v > max { max } else { min };
+                    }
+                }
+            }
+            if nodes.len() == 1 {
+                continue;
+            }
+            let v = v.clamp(min, max);
+            let j = nodes.partition_point(|&n| n <= v).clamp(1, nodes.len() - 1) - 1;
+            let (a, b) = (nodes[j], nodes[j + 1]);
+            cell.lower[k] = j;
+            cell.upper_weight[k] = (v.ln() - a.ln()) / (b.ln() - a.ln());
+        }
+        Ok(cell)
+    }
+}
+
+struct Cell {
+    lower: [usize; 3],
+    upper_weight: [f64; 3],
+    clamped: Vec<AxisOutside>,
+}
+
+/// Rates of one (label, location) at every node: the mean over the runs that showed the label
+/// (`None` where none did), and each such run's rate relative to its node's mean.
+#[derive(Debug, Clone, PartialEq)]
+struct Surface {
+    mean: Vec<Option<f64>>,
+    relative_runs: Vec<f64>,
+}
+
+/// The damage-rate database keyed by (label, location) and operating point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OperatingPointRates {
+    grid: OpGrid,
+    surfaces: BTreeMap<(String, String), Surface>,
+}
+
+impl OperatingPointRates {
+    /// Builds the database from the simulated runs. The nodes of each axis are the distinct
+    /// values the runs have; every (label, location) must have runs at every node of that
+    /// tensor grid (a node whose runs all missed the label is kept, as absent). Node values
+    /// must be finite and positive (the interpolation is in their logarithms).
+    pub fn from_runs(runs: &[NodeRun]) -> Result<Self> {
+        if runs.is_empty() {
+            return Err(LifeError::InvalidDatabase("no runs".into()));
+        }
+        let mut axes: [Vec<f64>; 3] = Default::default();
+        for r in runs {
+            if !(r.damage_per_h.is_finite() && r.damage_per_h >= 0.0) {
+                return Err(LifeError::InvalidDatabase(format!(
+                    "run of `{}` at `{}`: damage_per_h = {} (finite and >= 0 expected)",
+                    r.label, r.location, r.damage_per_h
+                )));
+            }
+            for k in 0..3 {
+                let v = r.point[k];
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(LifeError::InvalidDatabase(format!(
+                        "run of `{}` at `{}`: {} = {v} (finite and > 0 expected: the grid is interpolated in \
+                         logarithms)",
+                        r.label, r.location, OP_AXES[k]
+                    )));
+                }
+                axes[k].push(v);
+            }
+        }
+        for a in &mut axes {
+            a.sort_by(f64::total_cmp);
+            a.dedup();
+        }
+        let grid = OpGrid { axes };
+        let mut by_node: BTreeMap<(String, String), Vec<Vec<&NodeRun>>> = BTreeMap::new();
+        for r in runs {
+            let idx = grid.index_of(r.point).expect("node values come from the runs");
+            by_node
+                .entry((r.label.clone(), r.location.clone()))
+                .or_insert_with(|| vec![Vec::new(); grid.len()])[grid.flat(idx)]
+                .push(r);
+        }
+        let mut surfaces = BTreeMap::new();
+        for (key, nodes) in by_node {
+            let mut mean = Vec::with_capacity(nodes.len());
+            let mut relative_runs = Vec::new();
+            for (flat, node_runs) in nodes.iter().enumerate() {
+                if node_runs.is_empty() {
+                    let idx = [
+                        flat / (grid.axes[1].len() * grid.axes[2].len()),
+                        flat / grid.axes[2].len() % grid.axes[1].len(),
+                        flat % grid.axes[2].len(),
+                    ];
+                    let n = grid.node(idx);
+                    return Err(LifeError::InvalidDatabase(format!(
+                        "`{}` at `{}` has no run at rpm = {}, wob_n = {}, depth_m = {}: the nodes must form a full \
+                         grid for every label",
+                        key.0, key.1, n[0], n[1], n[2]
+                    )));
+                }
+                let agreeing: Vec<f64> = node_runs.iter().filter(|r| r.label_agrees).map(|r| r.damage_per_h).collect();
+                if agreeing.is_empty() {
+                    mean.push(None);
+                    continue;
+                }
+                let m = agreeing.iter().sum::<f64>() / agreeing.len() as f64;
+                relative_runs.extend(agreeing.iter().map(|r| if m > 0.0 { r / m } else { 1.0 }));
+                mean.push(Some(m));
+            }
+            surfaces.insert(key, Surface { mean, relative_runs });
+        }
+        Ok(OperatingPointRates { grid, surfaces })
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &OpGrid {
+        &self.grid
+    }
+
+    /// Whether the database has (label, location).
+    pub fn has(&self, label: &str, location: &str) -> bool {
+        self.surfaces.contains_key(&(label.to_string(), location.to_string()))
+    }
+
+    /// Locations of the database, sorted.
+    pub fn locations(&self) -> Vec<String> {
+        let mut l: Vec<String> = self.surfaces.keys().map(|(_, loc)| loc.clone()).collect();
+        l.sort();
+        l.dedup();
+        l
+    }
+
+    /// Each run's rate relative to its node's mean, over every node of (label, location): the
+    /// run-to-run spread the Monte Carlo draws from (mean 1 at every node).
+    pub fn relative_spread(&self, label: &str, location: &str) -> Result<&[f64]> {
+        Ok(&self.surface(label, location)?.relative_runs)
+    }
+
+    fn surface(&self, label: &str, location: &str) -> Result<&Surface> {
+        self.surfaces
+            .get(&(label.to_string(), location.to_string()))
+            .ok_or_else(|| LifeError::MissingRate { label: label.into(), location: location.into() })
+    }
+
+    /// The mean damage rate of `label` at `location` at `point`, or why there is none.
+    pub fn rate(
+        &self,
+        label: &str,
+        location: &str,
+        point: &OperatingPoint,
+        outside: OutsidePolicy,
+    ) -> Result<std::result::Result<Rated, Unrated>> {
+        let surface = self.surface(label, location)?;
+        let cell = match self.grid.locate(point, outside) {
+            Ok(c) => c,
+            Err(u) => return Ok(Err(u)),
+        };
+        // The 2^3 corners (fewer distinct ones on single-node axes) and their weights.
+        let mut corners: Vec<(f64, f64)> = Vec::with_capacity(8);
+        for bits in 0..8usize {
+            let mut idx = cell.lower;
+            let mut w = 1.0;
+            for k in 0..3 {
+                let upper = bits >> k & 1 == 1;
+                if self.grid.axes[k].len() == 1 {
+                    if upper {
+                        w = 0.0;
+                    }
+                    continue;
+                }
+                let u = cell.upper_weight[k];
+                if upper {
+                    idx[k] += 1;
+                    w *= u;
+                } else {
+                    w *= 1.0 - u;
+                }
+            }
+            if w == 0.0 && bits != 0 {
+                continue;
+            }
+            match surface.mean[self.grid.flat(idx)] {
+                Some(r) => corners.push((w, r)),
+                None => return Ok(Err(Unrated::LabelAbsent { node: self.grid.node(idx) })),
+            }
+        }
+        let rate_per_h = if corners.iter().all(|&(_, r)| r > 0.0) {
+            corners.iter().map(|&(w, r)| w * r.ln()).sum::<f64>().exp()
+        } else {
+            corners.iter().map(|&(w, r)| w * r).sum()
+        };
+        Ok(Ok(Rated { rate_per_h, clamped: cell.clamped }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A power law in the three axes, the form of Miner damage per hour (D ∝ Ω·P^m).
+    fn power_law(p: [f64; 3]) -> f64 {
+        2e-9 * p[0].powf(1.0) * p[1].powf(3.5) * p[2].powf(-0.7)
+    }
+
+    fn grid_runs(rpm: &[f64], wob: &[f64], depth: &[f64], rate: impl Fn([f64; 3]) -> f64) -> Vec<NodeRun> {
+        let mut runs = Vec::new();
+        for &a in rpm {
+            for &b in wob {
+                for &c in depth {
+                    runs.push(NodeRun {
+                        label: "whirl_high".into(),
+                        location: "bit_sub".into(),
+                        point: [a, b, c],
+                        damage_per_h: rate([a, b, c]),
+                        label_agrees: true,
+                    });
+                }
+            }
+        }
+        runs
+    }
+
+    #[test]
+    fn a_power_law_is_reproduced_between_nodes() {
+        let db = OperatingPointRates::from_runs(&grid_runs(
+            &[60.0, 90.0, 120.0],
+            &[100.0, 300.0, 500.0],
+            &[800.0, 1600.0],
+            power_law,
+        ))
+        .unwrap();
+        for p in [[75.0, 150.0, 1000.0], [60.0, 500.0, 800.0], [119.0, 101.0, 1599.0], [90.0, 300.0, 1200.0]] {
+            let r = db
+                .rate("whirl_high", "bit_sub", &OperatingPoint::new(p[0], p[1], p[2]), OutsidePolicy::Refuse)
+                .unwrap()
+                .unwrap();
+            assert!((r.rate_per_h / power_law(p) - 1.0).abs() < 1e-12, "{p:?}: {} vs {}", r.rate_per_h, power_law(p));
+            assert!(r.clamped.is_empty());
+        }
+    }
+
+    #[test]
+    fn zero_corners_interpolate_linearly_in_rate() {
+        // Below the endurance limit at 60 rpm, 1e-6 1/h at 120 rpm: halfway in log(rpm) gives
+        // half the rate.
+        let runs = grid_runs(&[60.0, 120.0], &[100.0], &[1000.0], |p| if p[0] < 100.0 { 0.0 } else { 1e-6 });
+        let db = OperatingPointRates::from_runs(&runs).unwrap();
+        let mid = (60f64 * 120.0).sqrt();
+        let r = db
+            .rate("whirl_high", "bit_sub", &OperatingPoint::new(mid, 100.0, 1000.0), OutsidePolicy::Refuse)
+            .unwrap()
+            .unwrap();
+        assert!((r.rate_per_h - 0.5e-6).abs() < 1e-18, "{}", r.rate_per_h);
+    }
+
+    #[test]
+    fn outside_the_range_is_refused_or_clamped_and_flagged() {
+        let db =
+            OperatingPointRates::from_runs(&grid_runs(&[60.0, 120.0], &[100.0, 500.0], &[1000.0], power_law)).unwrap();
+        let p = OperatingPoint::new(150.0, 200.0, 1000.0);
+        let refused = db.rate("whirl_high", "bit_sub", &p, OutsidePolicy::Refuse).unwrap().unwrap_err();
+        assert_eq!(refused, Unrated::Outside(AxisOutside { axis: "rpm", value: 150.0, min: 60.0, max: 120.0 }));
+        assert!(refused.to_string().contains("rpm = 150 outside the database's 60..120"), "{refused}");
+        let near = db.rate("whirl_high", "bit_sub", &p, OutsidePolicy::Nearest).unwrap().unwrap();
+        assert_eq!(near.clamped.len(), 1);
+        assert!((near.rate_per_h / power_law([120.0, 200.0, 1000.0]) - 1.0).abs() < 1e-12);
+        // A single-node axis: an unknown value takes the node, a known other value is outside.
+        let unknown_depth = OperatingPoint { depth_m: None, ..OperatingPoint::new(90.0, 200.0, 0.0) };
+        assert!(db.rate("whirl_high", "bit_sub", &unknown_depth, OutsidePolicy::Refuse).unwrap().is_ok());
+        let deeper = OperatingPoint::new(90.0, 200.0, 2000.0);
+        assert!(matches!(
+            db.rate("whirl_high", "bit_sub", &deeper, OutsidePolicy::Refuse).unwrap(),
+            Err(Unrated::Outside(AxisOutside { axis: "depth_m", .. }))
+        ));
+        // A keyed axis the point does not know.
+        let no_wob = OperatingPoint { wob_n: None, ..OperatingPoint::new(90.0, 0.0, 1000.0) };
+        assert_eq!(
+            db.rate("whirl_high", "bit_sub", &no_wob, OutsidePolicy::Nearest).unwrap(),
+            Err(Unrated::MissingKey("wob_n"))
+        );
+        assert!(matches!(
+            db.rate("normal", "bit_sub", &p, OutsidePolicy::Refuse),
+            Err(LifeError::MissingRate { .. })
+        ));
+    }
+
+    #[test]
+    fn a_node_without_the_label_leaves_its_cells_unrated() {
+        let mut runs = grid_runs(&[60.0, 90.0, 120.0], &[100.0], &[1000.0], power_law);
+        runs[0].label_agrees = false; // no whirl at 60 rpm
+        let db = OperatingPointRates::from_runs(&runs).unwrap();
+        let at = |rpm| db.rate("whirl_high", "bit_sub", &OperatingPoint::new(rpm, 100.0, 1000.0), OutsidePolicy::Refuse);
+        assert_eq!(at(70.0).unwrap(), Err(Unrated::LabelAbsent { node: [60.0, 100.0, 1000.0] }));
+        assert!(at(100.0).unwrap().is_ok());
+        // On the node next to it the absent node has weight 0 and is not needed.
+        assert!(at(90.0).unwrap().is_ok());
+    }
+
+    #[test]
+    fn runs_average_per_node_and_keep_their_relative_spread() {
+        let mut runs = grid_runs(&[60.0, 120.0], &[100.0], &[1000.0], |_| 1e-6);
+        let mut second = runs.clone();
+        for r in &mut second {
+            r.damage_per_h = 3e-6;
+        }
+        runs.extend(second);
+        runs.push(NodeRun { damage_per_h: 9.0, label_agrees: false, ..runs[0].clone() });
+        let db = OperatingPointRates::from_runs(&runs).unwrap();
+        let r = db
+            .rate("whirl_high", "bit_sub", &OperatingPoint::new(60.0, 100.0, 1000.0), OutsidePolicy::Refuse)
+            .unwrap()
+            .unwrap();
+        assert!((r.rate_per_h - 2e-6).abs() < 1e-18, "the non-agreeing run is left out");
+        let mut spread = db.relative_spread("whirl_high", "bit_sub").unwrap().to_vec();
+        spread.sort_by(f64::total_cmp);
+        assert_eq!(spread, [0.5, 0.5, 1.5, 1.5]);
+    }
+
+    #[test]
+    fn incomplete_grids_and_bad_values_are_errors() {
+        let mut runs = grid_runs(&[60.0, 120.0], &[100.0, 200.0], &[1000.0], power_law);
+        runs.pop();
+        let e = OperatingPointRates::from_runs(&runs).unwrap_err().to_string();
+        assert!(e.contains("no run at rpm = 120, wob_n = 200"), "{e}");
+        let zero_wob = grid_runs(&[60.0], &[0.0], &[1000.0], |_| 1.0);
+        assert!(OperatingPointRates::from_runs(&zero_wob).unwrap_err().to_string().contains("wob_n = 0"));
+        assert!(OperatingPointRates::from_runs(&[]).is_err());
+    }
+}
