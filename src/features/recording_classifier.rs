@@ -91,6 +91,20 @@ pub struct ScoredWindow {
     pub weight_s: f64,
     /// The models' verdict.
     pub classification: Classification,
+    /// Mean of the recording's `rotary_speed` over the window (rad/s); `None` when the channel
+    /// has no sample there. With the hook load, the window's operating point.
+    pub rotary_speed_mean_rad_s: Option<f64>,
+    /// Mean of the recording's `hook_load` over the window (N); `None` without a sample.
+    pub hook_load_mean_n: Option<f64>,
+}
+
+/// Mean of the finite samples of `channel` with `t_start_s <= t_s < t_end_s`; `None` when the
+/// series has no such sample (or no such channel).
+pub fn window_channel_mean(s: &SurfaceSeries, channel: &str, t_start_s: f64, t_end_s: f64) -> Option<f64> {
+    let col = s.channels.get(channel)?;
+    let (a, b) = (s.t_s.partition_point(|&t| t < t_start_s), s.t_s.partition_point(|&t| t < t_end_s));
+    let (sum, n) = col[a..b].iter().flatten().filter(|v| v.is_finite()).fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
 }
 
 /// What classifying one recording gave.
@@ -370,12 +384,15 @@ impl RecordingClassifier {
                     (None, Resampling::Block(factor)) => s.t_s[w.start * factor],
                     _ => s.t_s[0] + w.start as f64 * dt,
                 };
+                let t_end_s = t_start_s + w.len() as f64 * dt;
                 Ok(ScoredWindow {
                     index: w.index,
                     t_start_s,
-                    t_end_s: t_start_s + w.len() as f64 * dt,
+                    t_end_s,
                     weight_s: hop_s,
                     classification,
+                    rotary_speed_mean_rad_s: window_channel_mean(s, "rotary_speed", t_start_s, t_end_s),
+                    hook_load_mean_n: window_channel_mean(s, "hook_load", t_start_s, t_end_s),
                 })
             })
             .collect();

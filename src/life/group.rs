@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 
 use super::{
-    ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeError, LifeParams, damage_by_label,
+    UnknownPolicy, ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeError, LifeParams, damage_by_label,
     damage_percentiles, expected_damage, remaining_life_h, sequence_damage, sequence_segments,
 };
 use crate::fatigue::DamageModel;
@@ -23,6 +23,29 @@ pub struct RecordedWindow {
     pub label: Option<String>,
     /// Posterior over the model labels (model-label order).
     pub posteriors: Vec<f64>,
+    /// The window's own rates by location, each in the table's label order, from the
+    /// operating-point database; a location missing here uses the table's means.
+    pub rates_by_location: BTreeMap<String, Vec<f64>>,
+}
+
+impl RecordedWindow {
+    /// Which of `labels` (the table's labels; the posterior's order is their prefix) this
+    /// window's damage uses under `params`: the predicted label, the labels of its posterior,
+    /// or what the unknown policy names. The conservative policy uses none in particular (the
+    /// largest rate of those there are).
+    pub fn labels_used(&self, labels: &[String], params: &LifeParams) -> Vec<bool> {
+        let one = |l: &str| labels.iter().map(|x| x == l).collect();
+        let posterior = || (0..labels.len()).map(|k| self.posteriors.get(k).is_some_and(|p| *p > 0.0)).collect();
+        match &self.label {
+            Some(l) if !params.use_posterior || self.posteriors.is_empty() => one(l),
+            Some(_) => posterior(),
+            None => match &params.unknown {
+                UnknownPolicy::AsLabel(l) => one(l),
+                UnknownPolicy::Posterior if !self.posteriors.is_empty() => posterior(),
+                UnknownPolicy::Posterior | UnknownPolicy::Conservative => vec![false; labels.len()],
+            },
+        }
+    }
 }
 
 /// Per (label, location): a representative equivalent-stress history (Pa) and its sample rate (Hz).
@@ -83,7 +106,11 @@ impl GroupDamage {
             .map(|w| {
                 let mut posterior = w.posteriors.clone();
                 posterior.resize(n_table, 0.0);
-                ClassifiedWindow { duration_s: w.weight_s, label: w.label.clone(), posterior }
+                let mut cw = ClassifiedWindow::new(w.weight_s, w.label.clone(), posterior);
+                if let Some(r) = w.rates_by_location.get(location) {
+                    cw.rates_per_h = r.clone();
+                }
+                cw
             })
             .collect();
         let damage = expected_damage(&cw, db.table, location, params)?;
@@ -155,7 +182,7 @@ fn group_sequence_damage(
     })?;
     let cw: Vec<ClassifiedWindow> = windows
         .iter()
-        .map(|w| ClassifiedWindow { duration_s: w.weight_s, label: w.label.clone(), posterior: w.posteriors.clone() })
+        .map(|w| ClassifiedWindow::new(w.weight_s, w.label.clone(), w.posteriors.clone()))
         .collect();
     let segments = sequence_segments(&cw, &params.unknown, db.model_labels, db.table, location)?;
     let mut hist = BTreeMap::new();
@@ -211,7 +238,13 @@ mod tests {
     }
 
     fn w(i: i64, s: f64, label: Option<&str>, p: &[f64]) -> RecordedWindow {
-        RecordedWindow { window: i, weight_s: s, label: label.map(str::to_string), posteriors: p.to_vec() }
+        RecordedWindow {
+            window: i,
+            weight_s: s,
+            label: label.map(str::to_string),
+            posteriors: p.to_vec(),
+            rates_by_location: BTreeMap::new(),
+        }
     }
 
     fn params() -> LifeParams {

@@ -42,6 +42,7 @@ pub use group::{
 pub use inventory::{Component, Inventory, InventoryMeta};
 pub use operating_point::{
     AxisOutside, NodeRun, OP_AXES, OpGrid, OperatingPoint, OperatingPointRates, OutsidePolicy, Rated, Unrated,
+    interpolate_clamped,
 };
 pub use prognosis::{
     ClassifiedWindow, ComponentPrognosis, DamagePercentiles, LifeParams, UNKNOWN_LABEL, UnknownPolicy,

@@ -47,6 +47,23 @@ impl OperatingPoint {
         OperatingPoint { rpm: Some(rpm), wob_n: Some(wob_n), depth_m: Some(depth_m) }
     }
 
+    /// A window's operating point from its surface means: rpm from the rotary speed (rad/s),
+    /// WOB = W_b − hook load, the quasi-static balance of a hanging string (W_b the buoyed
+    /// weight of the string at that depth, N), which is how a driller reads WOB off the hook.
+    pub fn from_surface(
+        rotary_speed_rad_s: Option<f64>,
+        hook_load_n: Option<f64>,
+        buoyed_weight_n: Option<f64>,
+        depth_m: Option<f64>,
+    ) -> Self {
+        let finite = |x: Option<f64>| x.filter(|v| v.is_finite());
+        OperatingPoint {
+            rpm: finite(rotary_speed_rad_s).map(|w| w * 60.0 / std::f64::consts::TAU),
+            wob_n: finite(buoyed_weight_n).zip(finite(hook_load_n)).map(|(w, h)| w - h),
+            depth_m: finite(depth_m),
+        }
+    }
+
     fn axis(&self, k: usize) -> Option<f64> {
         [self.rpm, self.wob_n, self.depth_m][k]
     }
@@ -103,6 +120,8 @@ pub enum Unrated {
     MissingKey(&'static str),
     /// Outside an axis's range, with [`OutsidePolicy::Refuse`].
     Outside(AxisOutside),
+    /// The database has no rates of this label (at this location).
+    NotInDatabase(String),
     /// A node of the point's cell has no run that showed the label.
     LabelAbsent {
         /// The node, in [`OP_AXES`] order.
@@ -115,6 +134,7 @@ impl std::fmt::Display for Unrated {
         match self {
             Unrated::MissingKey(a) => write!(f, "{a} unknown, and the database is keyed by it"),
             Unrated::Outside(o) => o.fmt(f),
+            Unrated::NotInDatabase(l) => write!(f, "label `{l}` is not in the database"),
             Unrated::LabelAbsent { node } => write!(
                 f,
                 "the label did not occur at the node rpm = {}, wob_n = {}, depth_m = {} of the database",
@@ -379,6 +399,58 @@ impl OperatingPointRates {
     }
 }
 
+impl OperatingPointRates {
+    /// The mean rate of every label of `labels` (in that order) at `location` for a window at
+    /// `point`, and the axes it was clamped on. A label the database lacks, or that is absent
+    /// at the point's cell, gets 0 unless `needed` says the window's damage uses it; then the
+    /// window is unrated. A point outside the range (with `Refuse`) or missing a key is unrated
+    /// whatever the label.
+    pub fn window_rates(
+        &self,
+        labels: &[String],
+        needed: &[bool],
+        location: &str,
+        point: &OperatingPoint,
+        outside: OutsidePolicy,
+    ) -> std::result::Result<(Vec<f64>, Vec<AxisOutside>), Unrated> {
+        let mut rates = Vec::with_capacity(labels.len());
+        let mut clamped = Vec::new();
+        for (k, label) in labels.iter().enumerate() {
+            let need = needed.get(k).copied().unwrap_or(false);
+            match self.rate(label, location, point, outside) {
+                Ok(Ok(r)) => {
+                    rates.push(r.rate_per_h);
+                    clamped = r.clamped;
+                }
+                Ok(Err(u @ Unrated::LabelAbsent { .. })) if need => return Err(u),
+                Ok(Err(Unrated::LabelAbsent { .. })) => rates.push(0.0),
+                Ok(Err(u)) => return Err(u),
+                Err(_) if need => return Err(Unrated::NotInDatabase(label.clone())),
+                Err(_) => rates.push(0.0),
+            }
+        }
+        Ok((rates, clamped))
+    }
+}
+
+/// Linear interpolation of `y(x)` through `nodes` (sorted by x), clamped to the end values; a
+/// single node is a constant. `None` without nodes or for a non-finite `x`.
+pub fn interpolate_clamped(nodes: &[(f64, f64)], x: f64) -> Option<f64> {
+    let (first, last) = (nodes.first()?, nodes.last()?);
+    if !x.is_finite() {
+        return None;
+    }
+    if x <= first.0 || nodes.len() == 1 {
+        return Some(first.1);
+    }
+    if x >= last.0 {
+        return Some(last.1);
+    }
+    let j = nodes.partition_point(|n| n.0 <= x) - 1;
+    let (a, b) = (nodes[j], nodes[j + 1]);
+    Some(a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -500,6 +572,45 @@ mod tests {
         let mut spread = db.relative_spread("whirl_high", "bit_sub").unwrap().to_vec();
         spread.sort_by(f64::total_cmp);
         assert_eq!(spread, [0.5, 0.5, 1.5, 1.5]);
+    }
+
+    #[test]
+    fn window_rates_need_only_the_labels_the_damage_uses() {
+        let mut runs = grid_runs(&[60.0, 120.0], &[100.0], &[1000.0], power_law);
+        runs.extend(grid_runs(&[60.0, 120.0], &[100.0], &[1000.0], |_| 1e-9).into_iter().map(|mut r| {
+            r.label = "stick_slip_high".into();
+            r.label_agrees = r.point[0] < 100.0; // no stick-slip at 120 rpm
+            r
+        }));
+        let db = OperatingPointRates::from_runs(&runs).unwrap();
+        let labels: Vec<String> = ["whirl_high", "stick_slip_high", "normal"].map(String::from).to_vec();
+        let p = OperatingPoint::new(90.0, 100.0, 1000.0);
+        let (rates, clamped) =
+            db.window_rates(&labels, &[true, false, false], "bit_sub", &p, OutsidePolicy::Refuse).unwrap();
+        assert!((rates[0] / power_law([90.0, 100.0, 1000.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(rates[1..], [0.0, 0.0], "absent and unknown labels are 0 when not needed");
+        assert!(clamped.is_empty());
+        assert!(matches!(
+            db.window_rates(&labels, &[false, true, false], "bit_sub", &p, OutsidePolicy::Refuse),
+            Err(Unrated::LabelAbsent { .. })
+        ));
+        assert_eq!(
+            db.window_rates(&labels, &[false, false, true], "bit_sub", &p, OutsidePolicy::Refuse),
+            Err(Unrated::NotInDatabase("normal".into()))
+        );
+    }
+
+    #[test]
+    fn operating_point_from_surface_means() {
+        // 2π rad/s is 60 rpm; WOB is the buoyed weight less the hook load.
+        let p = OperatingPoint::from_surface(Some(std::f64::consts::TAU), Some(900e3), Some(1e6), Some(1500.0));
+        assert!((p.rpm.unwrap() - 60.0).abs() < 1e-12);
+        assert_eq!(p.wob_n, Some(100e3));
+        assert_eq!(OperatingPoint::from_surface(None, Some(1.0), None, None), OperatingPoint::default());
+        assert_eq!(interpolate_clamped(&[(0.0, 0.0), (10.0, 5.0)], 4.0), Some(2.0));
+        assert_eq!(interpolate_clamped(&[(0.0, 0.0), (10.0, 5.0)], 40.0), Some(5.0));
+        assert_eq!(interpolate_clamped(&[(3.0, 7.0)], 40.0), Some(7.0));
+        assert_eq!(interpolate_clamped(&[], 4.0), None);
     }
 
     #[test]

@@ -17,6 +17,45 @@ pub struct ClassifiedWindow {
     /// Posterior probability of each label, in [`DamageRateTable::labels`]
     /// order; empty when only the hard label is known.
     pub posterior: Vec<f64>,
+    /// The window's own mean damage rate of each label at the location (1/h, table label
+    /// order), from the operating-point database ([`super::OperatingPointRates`]); empty: the
+    /// table's means. With these, the table's runs give only the run-to-run spread, as each
+    /// run's rate relative to the table's mean.
+    pub rates_per_h: Vec<f64>,
+}
+
+impl ClassifiedWindow {
+    /// A window with the table's rates.
+    pub fn new(duration_s: f64, label: Option<String>, posterior: Vec<f64>) -> Self {
+        ClassifiedWindow { duration_s, label, posterior, rates_per_h: Vec::new() }
+    }
+
+    /// Mean rate of table label `k` (named `label`) at `location` for this window.
+    fn mean_rate(&self, k: usize, label: &str, table: &DamageRateTable, location: &str) -> Result<f64> {
+        match self.rates_per_h.get(k) {
+            Some(&r) => Ok(r),
+            None => Ok(table.get(label, location)?.mean_per_h),
+        }
+    }
+
+    /// The largest mean rate of any label for this window (the conservative rate of `unknown`).
+    fn max_rate(&self, table: &DamageRateTable, location: &str) -> f64 {
+        if self.rates_per_h.is_empty() {
+            table.max_rate(location)
+        } else {
+            self.rates_per_h.iter().copied().fold(0.0, f64::max)
+        }
+    }
+
+    /// The rate of label `k` in a Monte Carlo sample that drew the run rate `run` of a label
+    /// whose table mean is `mean`.
+    fn sampled_rate(&self, k: usize, run: f64, mean: f64) -> f64 {
+        match self.rates_per_h.get(k) {
+            None => run,
+            Some(&r) if mean > 0.0 => r * run / mean,
+            Some(&r) => r,
+        }
+    }
 }
 
 /// What damage rate a window classified `unknown` gets.
@@ -91,6 +130,16 @@ fn check_window(i: usize, w: &ClassifiedWindow, table: &DamageRateTable) -> Resu
     if !w.posterior.is_empty() && w.posterior.len() != table.labels().len() {
         return Err(LifeError::PosteriorShape { window: i, got: w.posterior.len(), expected: table.labels().len() });
     }
+    if !w.rates_per_h.is_empty() && w.rates_per_h.len() != table.labels().len() {
+        return Err(LifeError::PosteriorShape { window: i, got: w.rates_per_h.len(), expected: table.labels().len() });
+    }
+    if w.rates_per_h.iter().any(|r| !(r.is_finite() && *r >= 0.0)) {
+        return Err(LifeError::InvalidParameter {
+            name: "rates_per_h",
+            value: w.rates_per_h.iter().copied().find(|r| !(r.is_finite() && *r >= 0.0)).unwrap_or(f64::NAN),
+            reason: "window damage rates must be finite and non-negative",
+        });
+    }
     Ok(())
 }
 
@@ -111,23 +160,29 @@ pub fn expected_damage(
 }
 
 fn window_rate(w: &ClassifiedWindow, table: &DamageRateTable, location: &str, params: &LifeParams) -> Result<f64> {
+    let labels = table.labels();
+    let index = |l: &str| {
+        labels.iter().position(|x| x == l).ok_or_else(|| LifeError::MissingRate { label: l.into(), location: location.into() })
+    };
     let posterior_rate = |w: &ClassifiedWindow| -> Result<f64> {
         let mut r = 0.0;
-        for (p, label) in w.posterior.iter().zip(table.labels()) {
+        for (k, (p, label)) in w.posterior.iter().zip(labels).enumerate() {
             if *p > 0.0 {
-                r += p * table.get(label, location)?.mean_per_h;
+                r += p * w.mean_rate(k, label, table, location)?;
             }
         }
         Ok(r)
     };
     match &w.label {
         None => match &params.unknown {
-            UnknownPolicy::Conservative => Ok(table.max_rate(location)),
-            UnknownPolicy::AsLabel(l) => Ok(table.get(l, location)?.mean_per_h),
+            UnknownPolicy::Conservative => Ok(w.max_rate(table, location)),
+            UnknownPolicy::AsLabel(l) => w.mean_rate(index(l)?, l, table, location),
             UnknownPolicy::Posterior if !w.posterior.is_empty() => posterior_rate(w),
-            UnknownPolicy::Posterior => Ok(table.max_rate(location)),
+            UnknownPolicy::Posterior => Ok(w.max_rate(table, location)),
         },
-        Some(label) if !params.use_posterior || w.posterior.is_empty() => Ok(table.get(label, location)?.mean_per_h),
+        Some(label) if !params.use_posterior || w.posterior.is_empty() => {
+            w.mean_rate(index(label)?, label, table, location)
+        }
         Some(_) => posterior_rate(w),
     }
 }
@@ -167,12 +222,14 @@ pub fn damage_percentiles(
     let labels = table.labels();
     // Per label: the runs' rates (or the mean alone).
     let mut run_rates: Vec<Vec<f64>> = Vec::with_capacity(labels.len());
+    let mut means: Vec<f64> = Vec::with_capacity(labels.len());
     for l in labels {
         run_rates.push(match table.get(l, location) {
             Ok(s) if !s.runs_per_h.is_empty() => s.runs_per_h.clone(),
             Ok(s) => vec![s.mean_per_h],
             Err(_) => Vec::new(), // only an error if a window needs it
         });
+        means.push(table.get(l, location).map(|s| s.mean_per_h).unwrap_or(f64::NAN));
     }
     let label_index = |l: &str| labels.iter().position(|x| x == l);
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
@@ -182,16 +239,16 @@ pub fn damage_percentiles(
         for (k, rates) in run_rates.iter().enumerate() {
             chosen_rate[k] = if rates.is_empty() { f64::NAN } else { rates[rng.random_range(0..rates.len())] };
         }
-        let rate_of = |k: usize| -> Result<f64> {
-            let r = chosen_rate[k];
-            if r.is_nan() {
-                Err(LifeError::MissingRate { label: labels[k].clone(), location: location.into() })
-            } else {
-                Ok(r)
-            }
-        };
         let mut total = 0.0;
         for w in windows {
+            let rate_of = |k: usize| -> Result<f64> {
+                let r = chosen_rate[k];
+                if r.is_nan() {
+                    Err(LifeError::MissingRate { label: labels[k].clone(), location: location.into() })
+                } else {
+                    Ok(w.sampled_rate(k, r, means[k]))
+                }
+            };
             let hours = w.duration_s / 3600.0;
             let draw_posterior = |rng: &mut ChaCha8Rng| -> usize {
                 let u: f64 = rng.random::<f64>() * w.posterior.iter().sum::<f64>();
@@ -206,13 +263,13 @@ pub fn damage_percentiles(
             };
             let rate = match &w.label {
                 None => match &params.unknown {
-                    UnknownPolicy::Conservative => table.max_rate(location),
+                    UnknownPolicy::Conservative => w.max_rate(table, location),
                     UnknownPolicy::AsLabel(l) => rate_of(
                         label_index(l)
                             .ok_or_else(|| LifeError::MissingRate { label: l.clone(), location: location.into() })?,
                     )?,
                     UnknownPolicy::Posterior if !w.posterior.is_empty() => rate_of(draw_posterior(&mut rng))?,
-                    UnknownPolicy::Posterior => table.max_rate(location),
+                    UnknownPolicy::Posterior => w.max_rate(table, location),
                 },
                 Some(l) if !params.use_posterior || w.posterior.is_empty() => rate_of(
                     label_index(l)
@@ -282,12 +339,12 @@ pub fn damage_by_label(
                     .iter()
                     .position(|x| x == l)
                     .ok_or_else(|| LifeError::MissingRate { label: l.clone(), location: location.into() })?;
-                by[k] += hours * table.get(l, location)?.mean_per_h;
+                by[k] += hours * w.mean_rate(k, l, table, location)?;
             }
             Some(_) => {
                 for (k, p) in w.posterior.iter().enumerate() {
                     if *p > 0.0 {
-                        by[k] += hours * p * table.get(&labels[k], location)?.mean_per_h;
+                        by[k] += hours * p * w.mean_rate(k, &labels[k], table, location)?;
                     }
                 }
             }
@@ -363,7 +420,7 @@ mod tests {
     }
 
     fn w(label: Option<&str>, posterior: Vec<f64>) -> ClassifiedWindow {
-        ClassifiedWindow { duration_s: 3600.0, label: label.map(String::from), posterior }
+        ClassifiedWindow::new(3600.0, label.map(String::from), posterior)
     }
 
     #[test]
@@ -403,7 +460,7 @@ mod tests {
         let mut t = DamageRateTable::new(vec!["normal".into()]);
         t.insert("normal", "x", RateStats::from_runs(vec![2e-6]).unwrap()).unwrap();
         let p0 = LifeParams { sn_scatter_log10_sd: 0.0, ..Default::default() };
-        let ws = vec![ClassifiedWindow { duration_s: 7200.0, label: Some("normal".into()), posterior: vec![1.0] }];
+        let ws = vec![ClassifiedWindow::new(7200.0, Some("normal".into()), vec![1.0])];
         let q = damage_percentiles(&ws, &t, "x", &p0).unwrap();
         assert!((q.p10 - 4e-6).abs() < 1e-18 && (q.p90 - 4e-6).abs() < 1e-18, "{q:?}");
     }
@@ -412,12 +469,34 @@ mod tests {
     fn sn_scatter_spreads_log_normally() {
         let mut t = DamageRateTable::new(vec!["normal".into()]);
         t.insert("normal", "x", RateStats::from_runs(vec![1.0]).unwrap()).unwrap();
-        let ws = vec![ClassifiedWindow { duration_s: 3600.0, label: Some("normal".into()), posterior: vec![] }];
+        let ws = vec![ClassifiedWindow::new(3600.0, Some("normal".into()), vec![])];
         let p = LifeParams { samples: 20000, sn_scatter_log10_sd: 0.2, ..Default::default() };
         let q = damage_percentiles(&ws, &t, "x", &p).unwrap();
         // log10 D ~ N(0, 0.2): P90 = 10^(1.2816·0.2).
         assert!((q.p90.log10() - 1.2816 * 0.2).abs() < 0.01, "{q:?}");
         assert!(q.p50.log10().abs() < 0.01, "{q:?}");
+    }
+
+    #[test]
+    fn window_rates_replace_the_table_means_and_keep_its_relative_spread() {
+        // The table's normal runs are 1e-6 and 3e-6 (mean 2e-6): relative spread 0.5 and 1.5.
+        let mut ws = vec![w(Some("normal"), vec![]), w(None, vec![])];
+        ws[0].rates_per_h = vec![4e-6, 1e-4];
+        ws[1].rates_per_h = vec![4e-6, 1e-4];
+        let p = LifeParams { use_posterior: false, sn_scatter_log10_sd: 0.0, ..Default::default() };
+        // By hand: 1 h × 4e-6 (the window's own normal rate) + 1 h × 1e-4 (unknown: the
+        // window's largest rate, not the table's 1e-3).
+        let d = expected_damage(&ws, &table(), "bit_sub", &p).unwrap();
+        assert!((d - (4e-6 + 1e-4)).abs() < 1e-18, "{d}");
+        let by = damage_by_label(&ws, &table(), "bit_sub", &p).unwrap();
+        assert!((by[0].1 - 4e-6).abs() < 1e-18 && (by[2].1 - 1e-4).abs() < 1e-18, "{by:?}");
+        // Monte Carlo: normal draws 0.5× or 1.5× its window rate, so the total is
+        // 2e-6 + 1e-4 or 6e-6 + 1e-4.
+        let q = damage_percentiles(&ws, &table(), "bit_sub", &p).unwrap();
+        assert!((q.p10 - (2e-6 + 1e-4)).abs() < 1e-15 && (q.p90 - (6e-6 + 1e-4)).abs() < 1e-15, "{q:?}");
+        let mut short = w(Some("normal"), vec![]);
+        short.rates_per_h = vec![1e-6];
+        assert!(matches!(expected_damage(&[short], &table(), "bit_sub", &p), Err(LifeError::PosteriorShape { .. })));
     }
 
     #[test]
@@ -429,7 +508,7 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_errors() {
-        let bad = ClassifiedWindow { duration_s: -1.0, label: Some("normal".into()), posterior: vec![] };
+        let bad = ClassifiedWindow::new(-1.0, Some("normal".into()), vec![]);
         assert!(expected_damage(&[bad], &table(), "bit_sub", &LifeParams::default()).is_err());
         let shape = w(Some("normal"), vec![1.0]);
         assert!(matches!(

@@ -122,7 +122,7 @@ mod tests {
     use super::*;
 
     fn window(label: Option<&str>, duration_s: f64, posterior: Vec<f64>) -> ClassifiedWindow {
-        ClassifiedWindow { duration_s, label: label.map(str::to_string), posterior }
+        ClassifiedWindow::new(duration_s, label.map(str::to_string), posterior)
     }
 
     /// Two labels at `x`: normal 1e-6/h, whirl_high 1e-3/h (the conservative choice).

@@ -15,8 +15,9 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
+use std::sync::Arc;
 
-use arrow_array::Array;
+use arrow_array::{Array, Float64Array};
 use arrow_schema::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -117,7 +118,27 @@ pub fn recording_windows_table(labels: Vec<String>) -> Table<RecordingWindows> {
         )
         .column(si_field("weight_s", DataType::Float64, "time the window stands for in damage sums: the hop"), |r| {
             floats(r.windows.iter().map(|w| w.weight_s))
-        });
+        })
+        .column(
+            field(
+                "rotary_speed_mean_rad_s",
+                DataType::Float64,
+                true,
+                Some("rad/s"),
+                "mean surface rotary speed over the window (null without samples): its operating point",
+            ),
+            |r| Arc::new(Float64Array::from(r.windows.iter().map(|w| w.rotary_speed_mean_rad_s).collect::<Vec<_>>())),
+        )
+        .column(
+            field(
+                "hook_load_mean_n",
+                DataType::Float64,
+                true,
+                Some("N"),
+                "mean hook load over the window (null without samples); WOB = buoyed string weight - this",
+            ),
+            |r| Arc::new(Float64Array::from(r.windows.iter().map(|w| w.hook_load_mean_n).collect::<Vec<_>>())),
+        );
     add_classification_columns(t, labels, |r: &RecordingWindows| r.windows.iter().map(|w| &w.classification).collect())
 }
 

@@ -14,7 +14,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow_array::{Array, cast::AsArray};
+use arrow_array::{Array, cast::AsArray, types::Float64Type};
 use arrow_schema::{DataType, SchemaRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -29,8 +29,9 @@ use super::io::{
 use crate::dataset::units::{field, plain_field, si_field};
 use crate::dataset::{Dataset, read_file};
 use crate::life::{
-    DamageDb, DamageRateTable, GroupDamage, Histories, LifeError, LifeParams, RateStats, RecordedWindow,
-    SequenceInputs, UnknownPolicy, component_prognosis, history_rate_hz, representative_runs, unclassified_s,
+    DamageDb, DamageRateTable, GroupDamage, Histories, LifeError, LifeParams, NodeRun, OperatingPoint,
+    OperatingPointRates, OutsidePolicy, RateStats, RecordedWindow, SequenceInputs, UnknownPolicy, component_prognosis,
+    history_rate_hz, interpolate_clamped, representative_runs, unclassified_s,
 };
 use crate::pipeline::{PipelineError, Stage, StageContext, StageError, StageInput, StageSpec};
 
@@ -79,6 +80,39 @@ pub struct LifeConfig {
     /// Location file with the S–N curves for `sequence_aware` (default: the inventory's `locations`).
     #[serde(default)]
     pub locations: Option<PathBuf>,
+    /// Rates keyed by operating point (the `rate_database` stage) instead of by label alone.
+    #[serde(default)]
+    pub operating_point: Option<OperatingPointConfig>,
+}
+
+/// What a window outside the operating-point database's range gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutsideConfig {
+    /// No rate: the window is unrated, its time counted as unclassified.
+    #[default]
+    Refuse,
+    /// The rate at the nearest point of the range; the window is counted in `windows_clamped`.
+    Nearest,
+}
+
+/// `[stages.life.operating_point]`: look each window's rates up at its own operating point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatingPointConfig {
+    /// Dataset written by `rate_database` (default `operating_point_rates`), under `models_from`.
+    #[serde(default = "default_op_rates")]
+    pub rates: String,
+    /// Windows outside the database's range: `refuse` (default) or `nearest`.
+    #[serde(default)]
+    pub outside: OutsideConfig,
+    /// Measured depth of the recordings (m), when the database is keyed by depth.
+    #[serde(default)]
+    pub depth_m: Option<f64>,
+}
+
+fn default_op_rates() -> String {
+    "operating_point_rates".into()
 }
 
 fn default_samples() -> usize {
@@ -155,6 +189,18 @@ impl LifeStage {
                 Some(_) => {}
             }
         }
+        if config.operating_point.is_some() && config.sequence_aware {
+            return Err(spec.problem(
+                &["sequence_aware"],
+                "the sequence-aware count uses the label-keyed stress histories; it cannot be combined with \
+                 operating_point",
+            ));
+        }
+        if let Some(d) = config.operating_point.as_ref().and_then(|o| o.depth_m)
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(spec.problem(&["operating_point", "depth_m"], format!("got {d}: a depth in m, > 0")));
+        }
         let seed = config.seed.unwrap_or(spec.meta.seed);
         config.seed = Some(seed);
         let params = LifeParams {
@@ -209,6 +255,10 @@ struct ComponentLifeRow<'a> {
     sequence_life_h: Option<f64>,
     /// Recorded time of the whole batch, s.
     recorded_s: f64,
+    /// Windows of the batch without a rate at their operating point.
+    unrated: usize,
+    /// Windows of the batch rated at the nearest point of the database's range.
+    clamped: usize,
 }
 
 /// Something whose damage columns are a [`GroupDamage`].
@@ -326,8 +376,28 @@ fn recording_life_table<'a>() -> Table<[RecordingLifeRow<'a>]> {
         .add_i64(plain_field("windows", DataType::Int64, "classified windows"), |r| r.damage.windows as i64)
         .add_i64(plain_field("windows_unknown", DataType::Int64, "windows classified unknown"), |r| {
             r.damage.unknown as i64
-        });
+        })
+        .add_i64(unrated_field(), |r| r.recording.unrated as i64)
+        .add_i64(clamped_field(), |r| r.recording.clamped as i64);
     add_tail_columns(add_damage_columns(t, ""))
+}
+
+/// `windows_unrated`: windows left out because the operating-point database has no rate there.
+fn unrated_field() -> arrow_schema::Field {
+    plain_field(
+        "windows_unrated",
+        DataType::Int64,
+        "windows without a damage rate at their operating point (operating_point; left out, their time unclassified)",
+    )
+}
+
+/// `windows_clamped`: windows rated at the nearest point of the database's range.
+fn clamped_field() -> arrow_schema::Field {
+    plain_field(
+        "windows_clamped",
+        DataType::Int64,
+        "windows outside the operating-point database rated at the nearest point of its range (outside = nearest)",
+    )
 }
 
 /// Schema of `recording_life`.
@@ -351,7 +421,9 @@ fn trip_life_table<'a>() -> Table<[TripLifeRow<'a>]> {
         .add_i64(plain_field("windows", DataType::Int64, "classified windows"), |r| r.damage.windows as i64)
         .add_i64(plain_field("windows_unknown", DataType::Int64, "windows classified unknown"), |r| {
             r.damage.unknown as i64
-        });
+        })
+        .add_i64(unrated_field(), |r| r.recordings.iter().map(|x| x.unrated as i64).sum())
+        .add_i64(clamped_field(), |r| r.recordings.iter().map(|x| x.clamped as i64).sum());
     add_tail_columns(add_damage_columns(t, ""))
 }
 
@@ -390,6 +462,8 @@ fn component_life_table<'a>() -> Table<[ComponentLifeRow<'a>]> {
             ),
             |r| unclassified_s(Some(r.recorded_s), r.damage.classified_s).unwrap_or(0.0),
         )
+        .add_i64(unrated_field(), |r| r.unrated as i64)
+        .add_i64(clamped_field(), |r| r.clamped as i64)
         .add_f64(
             plain_field(
                 "unclassified_share",
@@ -470,10 +544,20 @@ struct RecordingInfo {
     trip_id: String,
     start_ns: Option<i64>,
     duration_s: Option<f64>,
+    /// Windows without a rate at their operating point (left out of the damage).
+    unrated: usize,
+    /// Windows moved into the database's range (`outside = "nearest"`).
+    clamped: usize,
 }
 
+/// A window as read: the window and its surface means (rotary speed rad/s, hook load N).
+struct ReadWindow {
+    window: RecordedWindow,
+    rotary_speed_mean_rad_s: Option<f64>,
+    hook_load_mean_n: Option<f64>,
+}
 /// Windows by recording id, and the model labels (posterior order).
-type WindowsByRecording = (BTreeMap<String, Vec<RecordedWindow>>, Vec<String>);
+type WindowsByRecording = (BTreeMap<String, Vec<ReadWindow>>, Vec<String>);
 /// Per (label, location): the runs' (run id, damage per hour), sorted by run id.
 type RunRates = BTreeMap<(String, String), Vec<(String, f64)>>;
 
@@ -495,6 +579,8 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
                     trip_id: trip.value(i).to_string(),
                     start_ns: start.is_valid(i).then(|| start.value(i)),
                     duration_s: dur.is_valid(i).then(|| dur.value(i)),
+                    unrated: 0,
+                    clamped: 0,
                 });
             }
         }
@@ -508,7 +594,7 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
 
 /// Windows by recording id (sorted by window index) and the model labels (posterior order).
 fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
-    let mut out: BTreeMap<String, Vec<RecordedWindow>> = BTreeMap::new();
+    let mut out: BTreeMap<String, Vec<ReadWindow>> = BTreeMap::new();
     let mut labels: Option<Vec<String>> = None;
     for f in &ds.files {
         let what = format!("recording_windows {}", f.rel_path);
@@ -521,6 +607,10 @@ fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
             let unknown = col_bool(&b, "unknown", &what)?;
             let ls = col_list(&b, "labels", &what)?;
             let ps = col_list(&b, "posteriors", &what)?;
+            // Written since 0.2.1; older roots have no operating point (the columns read as null).
+            let mean = |name: &str| b.column_by_name(name).and_then(|c| c.as_primitive_opt::<Float64Type>().cloned());
+            let (speed, hook) = (mean("rotary_speed_mean_rad_s"), mean("hook_load_mean_n"));
+            let at = |c: &Option<arrow_array::Float64Array>, i: usize| c.as_ref().and_then(|c| c.is_valid(i).then(|| c.value(i)));
             for i in 0..b.num_rows() {
                 let row_labels: Vec<String> =
                     ls.value(i).as_string::<i32>().iter().map(|s| s.unwrap_or_default().to_string()).collect();
@@ -540,17 +630,22 @@ fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
                     Some(_) => {}
                 }
                 let posteriors = super::io::list_row_f64(ps, i, &what, "posteriors")?;
-                out.entry(id.value(i).to_string()).or_default().push(RecordedWindow {
-                    window: win.value(i),
-                    weight_s: weight.value(i),
-                    label: (!unknown.value(i)).then(|| pred.value(i).to_string()),
-                    posteriors,
+                out.entry(id.value(i).to_string()).or_default().push(ReadWindow {
+                    window: RecordedWindow {
+                        window: win.value(i),
+                        weight_s: weight.value(i),
+                        label: (!unknown.value(i)).then(|| pred.value(i).to_string()),
+                        posteriors,
+                        rates_by_location: BTreeMap::new(),
+                    },
+                    rotary_speed_mean_rad_s: at(&speed, i),
+                    hook_load_mean_n: at(&hook, i),
                 });
             }
         }
     }
     for v in out.values_mut() {
-        v.sort_by_key(|w| w.window);
+        v.sort_by_key(|w| w.window.window);
     }
     Ok((out, labels.unwrap_or_default()))
 }
@@ -614,6 +709,133 @@ fn read_rates(
             .map_err(|e| StageError::item(format!("damage rates of `{}` at `{}`", key.0, key.1), e))?;
     }
     Ok((table, per_run))
+}
+
+/// The operating-point database as read: the rates and the buoyed string weight per depth node.
+struct OpDb {
+    rates: OperatingPointRates,
+    /// (depth m, buoyed weight N), sorted by depth.
+    buoyed: Vec<(f64, f64)>,
+}
+
+fn read_op_rates(ds: &Dataset) -> Result<OpDb, StageError> {
+    let mut runs = Vec::new();
+    let mut buoyed: Vec<(f64, f64)> = Vec::new();
+    for f in &ds.files {
+        let what = format!("operating_point_rates {}", f.rel_path);
+        for b in read_file(f)? {
+            let label = col_str(&b, "label", &what)?;
+            let loc = col_str(&b, "location", &what)?;
+            let [rpm, wob, depth, weight, rate] =
+                ["rpm", "wob_n", "depth_m", "buoyed_weight_n", "damage_per_h"].map(|c| col_f64(&b, c, &what));
+            let (rpm, wob, depth, weight, rate) = (rpm?, wob?, depth?, weight?, rate?);
+            let agrees = col_bool(&b, "label_agrees", &what)?;
+            for i in 0..b.num_rows() {
+                runs.push(NodeRun {
+                    label: label.value(i).to_string(),
+                    location: loc.value(i).to_string(),
+                    point: [rpm.value(i), wob.value(i), depth.value(i)],
+                    damage_per_h: rate.value(i),
+                    label_agrees: agrees.value(i),
+                });
+                if !buoyed.iter().any(|(d, _)| *d == depth.value(i)) {
+                    buoyed.push((depth.value(i), weight.value(i)));
+                }
+            }
+        }
+    }
+    buoyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let root = ds.root.display().to_string();
+    if runs.is_empty() {
+        return Err(StageError::data(&root, None, None, "no operating-point rates; run the rate_database stage first"));
+    }
+    let rates = OperatingPointRates::from_runs(&runs).map_err(|e| StageError::data(&root, None, None, e.to_string()))?;
+    Ok(OpDb { rates, buoyed })
+}
+
+/// The table the Monte Carlo draws the run spread from when rates come by operating point:
+/// per (label, location) the runs' rates relative to their node's mean (mean 1).
+fn op_spread_table(db: &OperatingPointRates, model_labels: &[String]) -> Result<DamageRateTable, StageError> {
+    let mut table = DamageRateTable::new(model_labels.to_vec());
+    for label in model_labels {
+        for loc in db.locations() {
+            if let Ok(spread) = db.relative_spread(label, &loc) {
+                let stats = RateStats { mean_per_h: 1.0, runs_per_h: spread.to_vec() };
+                table.insert(label, &loc, stats).map_err(|e| StageError::item(format!("`{label}` at `{loc}`"), e))?;
+            }
+        }
+    }
+    Ok(table)
+}
+
+/// What rating the windows at their operating points gave.
+#[derive(Default)]
+struct Rating {
+    /// Per recording: (unrated, clamped) windows.
+    counts: BTreeMap<String, (usize, usize)>,
+    /// The first unrated window's reason, with its recording.
+    first_reason: Option<String>,
+}
+
+/// Gives every window its rates at its own operating point, at every location; windows without
+/// a rate are left out (and counted).
+fn rate_windows(
+    windows: BTreeMap<String, Vec<ReadWindow>>,
+    db: &OpDb,
+    cfg: &OperatingPointConfig,
+    table: &DamageRateTable,
+    locations: &[String],
+    params: &LifeParams,
+) -> (BTreeMap<String, Vec<RecordedWindow>>, Rating) {
+    let outside = match cfg.outside {
+        OutsideConfig::Refuse => OutsidePolicy::Refuse,
+        OutsideConfig::Nearest => OutsidePolicy::Nearest,
+    };
+    let weight = cfg.depth_m.map_or_else(
+        || (db.buoyed.len() == 1).then(|| db.buoyed[0].1),
+        |d| interpolate_clamped(&db.buoyed, d),
+    );
+    let labels = table.labels();
+    let mut rating = Rating::default();
+    let mut out = BTreeMap::new();
+    for (id, ws) in windows {
+        let mut kept = Vec::with_capacity(ws.len());
+        let (mut unrated, mut clamped) = (0, 0);
+        for rw in ws {
+            let mut w = rw.window;
+            let point = OperatingPoint::from_surface(rw.rotary_speed_mean_rad_s, rw.hook_load_mean_n, weight, cfg.depth_m);
+            let needed = w.labels_used(labels, params);
+            let mut was_clamped = false;
+            let mut refused = None;
+            for loc in locations {
+                match db.rates.window_rates(labels, &needed, loc, &point, outside) {
+                    Ok((rates, c)) => {
+                        was_clamped |= !c.is_empty();
+                        w.rates_by_location.insert(loc.clone(), rates);
+                    }
+                    Err(u) => {
+                        refused = Some(u);
+                        break;
+                    }
+                }
+            }
+            match refused {
+                Some(u) => {
+                    unrated += 1;
+                    rating.first_reason.get_or_insert_with(|| {
+                        format!("recording {} window {}: {u}", &id[..id.len().min(12)], w.window)
+                    });
+                }
+                None => {
+                    clamped += usize::from(was_clamped);
+                    kept.push(w);
+                }
+            }
+        }
+        rating.counts.insert(id.clone(), (unrated, clamped));
+        out.insert(id, kept);
+    }
+    (out, rating)
 }
 
 /// Representative stress histories: per (label, location) the run whose damage rate is closest
@@ -682,10 +904,12 @@ impl Stage for LifeStage {
         let mut v = vec![
             StageInput::Dataset("recordings".into()),
             StageInput::Dataset("recording_windows".into()),
-            self.db_input("damage_rates"),
-            self.db_input("run_damage"),
             StageInput::File(self.inventory_path.clone()),
         ];
+        match &self.config.operating_point {
+            Some(op) => v.push(self.db_input(&op.rates)),
+            None => v.extend([self.db_input("damage_rates"), self.db_input("run_damage")]),
+        }
         if let Some(l) = &self.locations {
             v.push(self.db_input("stress_history"));
             v.push(StageInput::File(l.clone()));
@@ -703,10 +927,20 @@ impl Stage for LifeStage {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let recordings = read_recordings(&ctx.open("recordings")?)?;
-        let (windows, model_labels) = read_windows(&ctx.open("recording_windows")?)?;
-        let rates_ds = ctx.open_input(&self.db_input("damage_rates"))?;
-        let runs_ds = ctx.open_input(&self.db_input("run_damage"))?;
-        let (table, per_run) = read_rates(&rates_ds, &runs_ds, &model_labels)?;
+        let mut recordings = recordings;
+        let (read, model_labels) = read_windows(&ctx.open("recording_windows")?)?;
+        let op = match &self.config.operating_point {
+            Some(c) => Some((c, read_op_rates(&ctx.open_input(&self.db_input(&c.rates))?)?)),
+            None => None,
+        };
+        let (table, per_run) = match &op {
+            None => {
+                let rates_ds = ctx.open_input(&self.db_input("damage_rates"))?;
+                let runs_ds = ctx.open_input(&self.db_input("run_damage"))?;
+                read_rates(&rates_ds, &runs_ds, &model_labels)?
+            }
+            Some((_, db)) => (op_spread_table(&db.rates, &model_labels)?, BTreeMap::new()),
+        };
         let set = match &self.locations {
             Some(p) => Some(LocationSet::from_path(p)?),
             None => None,
@@ -742,6 +976,33 @@ impl Stage for LifeStage {
             }
         }
         locations.sort();
+        let windows: BTreeMap<String, Vec<RecordedWindow>> = match &op {
+            None => read.into_iter().map(|(id, ws)| (id, ws.into_iter().map(|w| w.window).collect())).collect(),
+            Some((cfg, db)) => {
+                let (windows, rating) = rate_windows(read, db, cfg, &table, &locations, &self.params);
+                let unrated: usize = rating.counts.values().map(|c| c.0).sum();
+                let clamped: usize = rating.counts.values().map(|c| c.1).sum();
+                if unrated > 0 {
+                    ctx.note(format!(
+                        "{unrated} windows have no damage rate at their operating point and are left out (their time \
+                         counts as unclassified); first: {}",
+                        rating.first_reason.as_deref().unwrap_or("")
+                    ));
+                }
+                if clamped > 0 {
+                    ctx.note(format!(
+                        "{clamped} windows lie outside the operating-point database and took the rate at the nearest \
+                         point of its range (windows_clamped)"
+                    ));
+                }
+                for r in &mut recordings {
+                    if let Some(&(u, c)) = rating.counts.get(&r.id) {
+                        (r.unrated, r.clamped) = (u, c);
+                    }
+                }
+                windows
+            }
+        };
 
         let empty: Vec<RecordedWindow> = Vec::new();
         let of = |id: &str| windows.get(id).unwrap_or(&empty);
@@ -792,8 +1053,8 @@ impl Stage for LifeStage {
             let shown: Vec<&str> = unclassified.iter().take(5).map(|id| &id[..id.len().min(12)]).collect();
             ctx.note(format!(
                 "{} recordings have no classified window (not ingested or not classified, see \
-                 recording_classification): their damage is unknown (null), not counted in trip or component \
-                 life; first ids: {}",
+                 recording_classification, or no window with a rate at its operating point): their damage is \
+                 unknown (null), not counted in trip or component life; first ids: {}",
                 unclassified.len(),
                 shown.join(", ")
             ));
@@ -838,6 +1099,8 @@ impl Stage for LifeStage {
                 dominant_label: dominant,
                 sequence_life_h: seq_life,
                 recorded_s,
+                unrated: recordings.iter().map(|r| r.unrated).sum(),
+                clamped: recordings.iter().map(|r| r.clamped).sum(),
             });
         }
         let table = component_life_table();

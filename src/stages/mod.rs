@@ -13,6 +13,7 @@ pub mod ingest;
 mod ingest_reuse;
 pub mod io;
 pub mod life;
+pub mod rate_database;
 
 pub mod train;
 
@@ -34,6 +35,7 @@ pub fn register_builtin(registry: &mut StageRegistry) {
     registry.register("fluid_study", fluid_study::FluidStudyStage::factory);
     registry.register("classify", classify::ClassifyStage::factory);
     registry.register("life", life::LifeStage::factory);
+    registry.register("rate_database", rate_database::RateDatabaseStage::factory);
     registry.register("calibrate", calibrate::CalibrateStage::factory);
 }
 

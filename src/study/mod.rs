@@ -17,5 +17,5 @@ mod patch;
 mod point;
 
 pub use error::StudyError;
-pub use patch::{StudyBase, glob_match, patch_value};
+pub use patch::{StudyBase, glob_match, patch_value, string_length_patch};
 pub use point::{PointRun, ResponseKind, StudySim, Transform, rms_bending, run_point};

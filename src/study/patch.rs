@@ -93,6 +93,36 @@ fn coerce(existing: &toml::Value, value: &toml::Value, path: &str) -> Result<tom
     }
 }
 
+/// The patch that gives a string of total length `length_m` (m): the count of the first
+/// `drill_pipe` element group of the string TOML `string`, set to the nearest whole number of
+/// elements. The string's other elements (the BHA) stay as they are, so this is how a measured
+/// depth changes while drilling: stands of pipe are added above the same BHA.
+pub fn string_length_patch(string: &toml::Value, length_m: f64) -> Result<(String, toml::Value), StudyError> {
+    let fail = |reason: String| StudyError::Patch { path: "elements".into(), reason };
+    let elements = string.get("elements").and_then(toml::Value::as_array).ok_or_else(|| fail("no [[elements]]".into()))?;
+    let num = |e: &toml::Value, k: &str| e.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
+    let mut total = 0.0;
+    let mut pipe: Option<(usize, f64, f64)> = None;
+    for (i, e) in elements.iter().enumerate() {
+        let count = num(e, "count").unwrap_or(1.0);
+        let length = num(e, "length").ok_or_else(|| fail(format!("elements.{i} has no length")))?;
+        total += count * length;
+        if pipe.is_none() && e.get("kind").and_then(toml::Value::as_str) == Some("drill_pipe") {
+            pipe = Some((i, count, length));
+        }
+    }
+    let (i, count, length) =
+        pipe.ok_or_else(|| fail("no `drill_pipe` element group whose count could set the string length".into()))?;
+    let rest = total - count * length;
+    let n = ((length_m - rest) / length).round();
+    if n < 1.0 {
+        return Err(fail(format!(
+            "string_length_m = {length_m} m: the string without its pipe is already {rest} m long (pipe elements of              {length} m)"
+        )));
+    }
+    Ok((format!("elements.{i}.count"), toml::Value::Integer(n as i64)))
+}
+
 /// The base of a study: the string file as a TOML value and the chosen scenario.
 #[derive(Debug, Clone)]
 pub struct StudyBase {
