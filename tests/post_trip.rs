@@ -796,3 +796,145 @@ channel_sets = [
         assert_eq!(s(&w, "channel_set").value(k), ids[s(&w, "recording_id").value(k)]);
     }
 }
+
+/// The operating-point database of the test: rate(l, loc) · (rpm/2900) · (WOB/1000)³ at the
+/// nodes, the form of damage per hour when cycles scale with speed and stresses with WOB.
+fn op_rate(l: usize, loc: &str, rpm: f64, wob: f64) -> f64 {
+    rate(l, loc) * (rpm / 2900.0) * (wob / 1000.0).powi(3)
+}
+
+/// The buoyed string weight the test's database records (N): WOB = this - hook load.
+const BUOYED_N: f64 = 1400.0;
+
+/// `operating_point_rates` with two runs per node (0.8 and 1.2 × the node's rate) on
+/// rpm {2800, 2900, 3000} × WOB {900, 1000, 1100} at one depth, for the first `LABELS` labels.
+fn write_op_database(out: &Path) {
+    use arrow_array::BooleanArray;
+    let f64f = |n: &str| plain_field(n, DataType::Float64, "x");
+    let schema = Arc::new(Schema::new(vec![
+        plain_field("label", DataType::Utf8, "x"),
+        plain_field("location", DataType::Utf8, "x"),
+        f64f("rpm"),
+        f64f("wob_n"),
+        f64f("depth_m"),
+        f64f("buoyed_weight_n"),
+        plain_field("label_agrees", DataType::Boolean, "x"),
+        f64f("damage_per_h"),
+    ]));
+    let mut rows: Vec<(String, &str, f64, f64, f64)> = Vec::new();
+    for (l, label) in VIBRATION_LABELS.iter().enumerate().take(LABELS) {
+        for loc in LOCATIONS {
+            for rpm in [2800.0, 2900.0, 3000.0] {
+                for wob in [900.0, 1000.0, 1100.0] {
+                    for k in [0.8, 1.2] {
+                        rows.push((label.to_string(), loc, rpm, wob, k * op_rate(l, loc, rpm, wob)));
+                    }
+                }
+            }
+        }
+    }
+    let n = rows.len();
+    let cols: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(rows.iter().map(|r| r.1).collect::<Vec<_>>())),
+        Arc::new(Float64Array::from(rows.iter().map(|r| r.2).collect::<Vec<_>>())),
+        Arc::new(Float64Array::from(rows.iter().map(|r| r.3).collect::<Vec<_>>())),
+        Arc::new(Float64Array::from(vec![1000.0; n])),
+        Arc::new(Float64Array::from(vec![BUOYED_N; n])),
+        Arc::new(BooleanArray::from(vec![true; n])),
+        Arc::new(Float64Array::from(rows.iter().map(|r| r.4).collect::<Vec<_>>())),
+    ];
+    let prov = Provenance::new("rate_database", serde_json::json!({}), vec![]);
+    let mut w = DatasetWriter::create(out, "operating_point_rates", schema.clone(), &[], prov).unwrap();
+    w.write(&[], &RecordBatch::try_new(schema, cols).unwrap()).unwrap();
+    w.commit().unwrap();
+}
+
+#[test]
+fn life_looks_rates_up_at_each_windows_operating_point() {
+    let st = setup();
+    write_op_database(&st.wd.join("train"));
+    let post = st.post.replace("sequence_aware = true", "sequence_aware = false\nuse_posterior = false")
+        + "[stages.life.operating_point]\n";
+    let out = st.wd.join("post");
+    run(&out, &post).unwrap();
+
+    // The window means against the raw signal: T1's recordings are sampled on the grid itself.
+    let recs = table(&out, "recordings");
+    let mut label_of: BTreeMap<String, String> = BTreeMap::new();
+    for k in 0..recs.num_rows() {
+        let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
+        label_of.entry(s(&recs, "recording_id").value(k).to_string()).or_insert(stem);
+    }
+    let w = table(&out, "recording_windows");
+    let raw = signal(2, 1002, 30.0); // T1/stick_slip_low.mcap: label 2, seed 1002
+    let mut checked = 0;
+    for k in 0..w.num_rows() {
+        if label_of[s(&w, "recording_id").value(k)] != VIBRATION_LABELS[2] {
+            continue;
+        }
+        let (a, b) = (f(&w, "t_start_s").value(k), f(&w, "t_end_s").value(k));
+        let idx: Vec<usize> = (0..raw[2].len()).filter(|&j| (a - 1e-9..b - 1e-9).contains(&(j as f64 / FS_HZ))).collect();
+        let mean = |c: usize| idx.iter().map(|&j| raw[c][j]).sum::<f64>() / idx.len() as f64;
+        assert_eq!(idx.len(), 40, "a 2 s window at 20 Hz");
+        assert!((f(&w, "rotary_speed_mean_rad_s").value(k) - mean(2)).abs() < 1e-9, "{a} {b} {} vs {}", f(&w, "rotary_speed_mean_rad_s").value(k), mean(2));
+        assert!((f(&w, "hook_load_mean_n").value(k) - mean(3)).abs() < 1e-9);
+        checked += 1;
+    }
+    assert_eq!(checked, 29);
+
+    // Damage by hand: Σ weight/3600 · rate(predicted label, location, rpm_w, W_b − hook load_w),
+    // the power law evaluated directly (the interpolation reproduces it exactly).
+    let mut hand: BTreeMap<(String, &str), f64> = BTreeMap::new();
+    for k in 0..w.num_rows() {
+        let id = s(&w, "recording_id").value(k).to_string();
+        let l = VIBRATION_LABELS.iter().position(|x| *x == s(&w, "predicted_label").value(k));
+        let rpm = f(&w, "rotary_speed_mean_rad_s").value(k) * 60.0 / std::f64::consts::TAU;
+        let wob = BUOYED_N - f(&w, "hook_load_mean_n").value(k);
+        for loc in LOCATIONS {
+            // Unknown windows: the conservative rate, the largest of the labels at this point.
+            let r = match l {
+                Some(l) => op_rate(l, loc, rpm, wob),
+                None => (0..LABELS).map(|l| op_rate(l, loc, rpm, wob)).fold(0.0, f64::max),
+            };
+            *hand.entry((id.clone(), loc)).or_default() += f(&w, "weight_s").value(k) / 3600.0 * r;
+        }
+    }
+    let life = table(&out, "recording_life");
+    let mut compared = 0;
+    for k in 0..life.num_rows() {
+        let key = (s(&life, "recording_id").value(k).to_string(), s(&life, "location").value(k));
+        if let Some(h) = hand.get(&(key.0.clone(), key.1)) {
+            let got = f(&life, "damage").value(k);
+            assert!((got / h - 1.0).abs() < 1e-9, "{key:?}: {got} vs {h}");
+            assert_eq!(i(&life, "windows_unrated").value(k), 0);
+            compared += 1;
+        }
+    }
+    assert!(compared >= 2 * 5, "{compared}");
+
+    // A depth the database does not have: every window is refused, no damage is claimed, and
+    // the run says so (exit code 1); with `nearest` the same windows are rated and counted.
+    let deeper = post.clone() + "depth_m = 2500.0\n";
+    let out2 = st.wd.join("post_deeper");
+    let summary = run(&out2, &deeper).unwrap();
+    let life_stage = summary.stages.iter().find(|s| s.stage == "life").unwrap();
+    assert!(life_stage.failed_items > 0);
+    assert!(
+        life_stage.notes.iter().any(|n| n.contains("depth_m = 2500 outside the database's 1000..1000")),
+        "{:?}",
+        life_stage.notes
+    );
+    let life = table(&out2, "recording_life");
+    assert_eq!(life.column_by_name("damage").unwrap().null_count(), life.num_rows());
+    let comp = table(&out2, "component_life");
+    assert_eq!(comp.column_by_name("remaining_life_h").unwrap().null_count(), comp.num_rows());
+    assert!(i(&comp, "windows_unrated").value(0) > 0);
+    let nearest = post + "depth_m = 2500.0\noutside = \"nearest\"\n";
+    let out3 = st.wd.join("post_nearest");
+    run(&out3, &nearest).unwrap();
+    let comp3 = table(&out3, "component_life");
+    assert_eq!(i(&comp3, "windows_clamped").value(0), i(&comp, "windows_unrated").value(0));
+    assert_eq!(i(&comp3, "windows_unrated").value(0), 0);
+    assert_eq!(comp3.column_by_name("remaining_life_h").unwrap().null_count(), 0);
+}

@@ -15,7 +15,7 @@ use super::error::{FeatureError, Result};
 use super::params::{WindowValidParams, seconds_to_samples};
 use super::scaler::StandardScaler;
 use super::window::fractional_gap_flags;
-use super::window::{Signals, Window};
+use super::window::{HOOK_LOAD, ROTARY_SPEED, Signals, Window};
 use super::window_spec::{WindowSpec, decimation_factor};
 use crate::hmm::{Classification, GmmHmmClassifier, Sequence};
 
@@ -91,10 +91,10 @@ pub struct ScoredWindow {
     pub weight_s: f64,
     /// The models' verdict.
     pub classification: Classification,
-    /// Mean of the recording's `rotary_speed` over the window (rad/s); `None` when the channel
+    /// Mean of the recording's rotary speed (`rotary_speed_rad_s`) over the window (rad/s); `None` when the channel
     /// has no sample there. With the hook load, the window's operating point.
     pub rotary_speed_mean_rad_s: Option<f64>,
-    /// Mean of the recording's `hook_load` over the window (N); `None` without a sample.
+    /// Mean of the recording's hook load (`hook_load_n`) over the window (N); `None` without a sample.
     pub hook_load_mean_n: Option<f64>,
 }
 
@@ -391,8 +391,8 @@ impl RecordingClassifier {
                     t_end_s,
                     weight_s: hop_s,
                     classification,
-                    rotary_speed_mean_rad_s: window_channel_mean(s, "rotary_speed", t_start_s, t_end_s),
-                    hook_load_mean_n: window_channel_mean(s, "hook_load", t_start_s, t_end_s),
+                    rotary_speed_mean_rad_s: window_channel_mean(s, ROTARY_SPEED, t_start_s, t_end_s),
+                    hook_load_mean_n: window_channel_mean(s, HOOK_LOAD, t_start_s, t_end_s),
                 })
             })
             .collect();

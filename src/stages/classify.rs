@@ -450,7 +450,14 @@ impl Stage for ClassifyStage {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let trained = read_trained(ctx, self)?;
-        let needed = needed_columns(&trained)?;
+        let mut needed = needed_columns(&trained)?;
+        // The window means of these two give each window's operating point (life), whatever
+        // channels the models use.
+        for c in [crate::features::ROTARY_SPEED, crate::features::HOOK_LOAD] {
+            if !needed.contains(&c) {
+                needed.push(c);
+            }
+        }
         let mut recordings = read_recordings(&ctx.open("recordings")?)?;
         recordings.sort_by(|a, b| a.recording_id.cmp(&b.recording_id).then_with(|| a.path.cmp(&b.path)));
         let surface_ds = ctx.open("recording_surface")?;
