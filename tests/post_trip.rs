@@ -874,10 +874,16 @@ fn life_looks_rates_up_at_each_windows_operating_point() {
             continue;
         }
         let (a, b) = (f(&w, "t_start_s").value(k), f(&w, "t_end_s").value(k));
-        let idx: Vec<usize> = (0..raw[2].len()).filter(|&j| (a - 1e-9..b - 1e-9).contains(&(j as f64 / FS_HZ))).collect();
+        let idx: Vec<usize> =
+            (0..raw[2].len()).filter(|&j| (a - 1e-9..b - 1e-9).contains(&(j as f64 / FS_HZ))).collect();
         let mean = |c: usize| idx.iter().map(|&j| raw[c][j]).sum::<f64>() / idx.len() as f64;
         assert_eq!(idx.len(), 40, "a 2 s window at 20 Hz");
-        assert!((f(&w, "rotary_speed_mean_rad_s").value(k) - mean(2)).abs() < 1e-9, "{a} {b} {} vs {}", f(&w, "rotary_speed_mean_rad_s").value(k), mean(2));
+        assert!(
+            (f(&w, "rotary_speed_mean_rad_s").value(k) - mean(2)).abs() < 1e-9,
+            "{a} {b} {} vs {}",
+            f(&w, "rotary_speed_mean_rad_s").value(k),
+            mean(2)
+        );
         assert!((f(&w, "hook_load_mean_n").value(k) - mean(3)).abs() < 1e-9);
         checked += 1;
     }

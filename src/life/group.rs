@@ -6,8 +6,8 @@
 use std::collections::BTreeMap;
 
 use super::{
-    UnknownPolicy, ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeError, LifeParams, damage_by_label,
-    damage_percentiles, expected_damage, remaining_life_h, sequence_damage, sequence_segments,
+    ClassifiedWindow, DamagePercentiles, DamageRateTable, LabelHistory, LifeError, LifeParams, UnknownPolicy,
+    damage_by_label, damage_percentiles, expected_damage, remaining_life_h, sequence_damage, sequence_segments,
 };
 use crate::fatigue::DamageModel;
 
@@ -180,10 +180,8 @@ fn group_sequence_damage(
         location: location.to_string(),
         source_name: s.source.clone(),
     })?;
-    let cw: Vec<ClassifiedWindow> = windows
-        .iter()
-        .map(|w| ClassifiedWindow::new(w.weight_s, w.label.clone(), w.posteriors.clone()))
-        .collect();
+    let cw: Vec<ClassifiedWindow> =
+        windows.iter().map(|w| ClassifiedWindow::new(w.weight_s, w.label.clone(), w.posteriors.clone())).collect();
     let segments = sequence_segments(&cw, &params.unknown, db.model_labels, db.table, location)?;
     let mut hist = BTreeMap::new();
     for (label, _) in &segments {

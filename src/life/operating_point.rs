@@ -187,6 +187,8 @@ impl OpGrid {
 
     /// Per axis: the lower node index and the weight of the upper node (0 for a single node),
     /// or why the point has no cell.
+    // `k` indexes four per-axis arrays at once (nodes, the point, the cell, the names).
+    #[allow(clippy::needless_range_loop)]
     fn locate(&self, p: &OperatingPoint, outside: OutsidePolicy) -> std::result::Result<Cell, Unrated> {
         let mut cell = Cell { lower: [0; 3], upper_weight: [0.0; 3], clamped: Vec::new() };
         for k in 0..3 {
@@ -281,10 +283,9 @@ impl OperatingPointRates {
         let mut by_node: BTreeMap<(String, String), Vec<Vec<&NodeRun>>> = BTreeMap::new();
         for r in runs {
             let idx = grid.index_of(r.point).expect("node values come from the runs");
-            by_node
-                .entry((r.label.clone(), r.location.clone()))
-                .or_insert_with(|| vec![Vec::new(); grid.len()])[grid.flat(idx)]
-                .push(r);
+            by_node.entry((r.label.clone(), r.location.clone())).or_insert_with(|| vec![Vec::new(); grid.len()])
+                [grid.flat(idx)]
+            .push(r);
         }
         let mut surfaces = BTreeMap::new();
         for (key, nodes) in by_node {
@@ -349,6 +350,8 @@ impl OperatingPointRates {
     }
 
     /// The mean damage rate of `label` at `location` at `point`, or why there is none.
+    // `k` indexes the grid's axes, the corner's node index and the cell's weights at once.
+    #[allow(clippy::needless_range_loop)]
     pub fn rate(
         &self,
         label: &str,
@@ -536,10 +539,7 @@ mod tests {
             db.rate("whirl_high", "bit_sub", &no_wob, OutsidePolicy::Nearest).unwrap(),
             Err(Unrated::MissingKey("wob_n"))
         );
-        assert!(matches!(
-            db.rate("normal", "bit_sub", &p, OutsidePolicy::Refuse),
-            Err(LifeError::MissingRate { .. })
-        ));
+        assert!(matches!(db.rate("normal", "bit_sub", &p, OutsidePolicy::Refuse), Err(LifeError::MissingRate { .. })));
     }
 
     #[test]
@@ -547,7 +547,8 @@ mod tests {
         let mut runs = grid_runs(&[60.0, 90.0, 120.0], &[100.0], &[1000.0], power_law);
         runs[0].label_agrees = false; // no whirl at 60 rpm
         let db = OperatingPointRates::from_runs(&runs).unwrap();
-        let at = |rpm| db.rate("whirl_high", "bit_sub", &OperatingPoint::new(rpm, 100.0, 1000.0), OutsidePolicy::Refuse);
+        let at =
+            |rpm| db.rate("whirl_high", "bit_sub", &OperatingPoint::new(rpm, 100.0, 1000.0), OutsidePolicy::Refuse);
         assert_eq!(at(70.0).unwrap(), Err(Unrated::LabelAbsent { node: [60.0, 100.0, 1000.0] }));
         assert!(at(100.0).unwrap().is_ok());
         // On the node next to it the absent node has weight 0 and is not needed.

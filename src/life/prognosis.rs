@@ -162,7 +162,10 @@ pub fn expected_damage(
 fn window_rate(w: &ClassifiedWindow, table: &DamageRateTable, location: &str, params: &LifeParams) -> Result<f64> {
     let labels = table.labels();
     let index = |l: &str| {
-        labels.iter().position(|x| x == l).ok_or_else(|| LifeError::MissingRate { label: l.into(), location: location.into() })
+        labels
+            .iter()
+            .position(|x| x == l)
+            .ok_or_else(|| LifeError::MissingRate { label: l.into(), location: location.into() })
     };
     let posterior_rate = |w: &ClassifiedWindow| -> Result<f64> {
         let mut r = 0.0;

@@ -610,7 +610,9 @@ fn read_windows(ds: &Dataset) -> Result<WindowsByRecording, StageError> {
             // Written since 0.2.1; older roots have no operating point (the columns read as null).
             let mean = |name: &str| b.column_by_name(name).and_then(|c| c.as_primitive_opt::<Float64Type>().cloned());
             let (speed, hook) = (mean("rotary_speed_mean_rad_s"), mean("hook_load_mean_n"));
-            let at = |c: &Option<arrow_array::Float64Array>, i: usize| c.as_ref().and_then(|c| c.is_valid(i).then(|| c.value(i)));
+            let at = |c: &Option<arrow_array::Float64Array>, i: usize| {
+                c.as_ref().and_then(|c| c.is_valid(i).then(|| c.value(i)))
+            };
             for i in 0..b.num_rows() {
                 let row_labels: Vec<String> =
                     ls.value(i).as_string::<i32>().iter().map(|s| s.unwrap_or_default().to_string()).collect();
@@ -749,7 +751,8 @@ fn read_op_rates(ds: &Dataset) -> Result<OpDb, StageError> {
     if runs.is_empty() {
         return Err(StageError::data(&root, None, None, "no operating-point rates; run the rate_database stage first"));
     }
-    let rates = OperatingPointRates::from_runs(&runs).map_err(|e| StageError::data(&root, None, None, e.to_string()))?;
+    let rates =
+        OperatingPointRates::from_runs(&runs).map_err(|e| StageError::data(&root, None, None, e.to_string()))?;
     Ok(OpDb { rates, buoyed })
 }
 
@@ -791,10 +794,9 @@ fn rate_windows(
         OutsideConfig::Refuse => OutsidePolicy::Refuse,
         OutsideConfig::Nearest => OutsidePolicy::Nearest,
     };
-    let weight = cfg.depth_m.map_or_else(
-        || (db.buoyed.len() == 1).then(|| db.buoyed[0].1),
-        |d| interpolate_clamped(&db.buoyed, d),
-    );
+    let weight = cfg
+        .depth_m
+        .map_or_else(|| (db.buoyed.len() == 1).then(|| db.buoyed[0].1), |d| interpolate_clamped(&db.buoyed, d));
     let labels = table.labels();
     let mut rating = Rating::default();
     let mut out = BTreeMap::new();
@@ -803,7 +805,8 @@ fn rate_windows(
         let (mut unrated, mut clamped) = (0, 0);
         for rw in ws {
             let mut w = rw.window;
-            let point = OperatingPoint::from_surface(rw.rotary_speed_mean_rad_s, rw.hook_load_mean_n, weight, cfg.depth_m);
+            let point =
+                OperatingPoint::from_surface(rw.rotary_speed_mean_rad_s, rw.hook_load_mean_n, weight, cfg.depth_m);
             let needed = w.labels_used(labels, params);
             let mut was_clamped = false;
             let mut refused = None;

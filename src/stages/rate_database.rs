@@ -173,15 +173,19 @@ impl RateDatabaseStage {
         };
         let mut bases = Vec::new();
         for name in &names {
-            bases.push(read_base(spec, &files[0], &files[1], name).map_err(|e| spec.problem(&["only"], e.to_string()))?);
+            bases
+                .push(read_base(spec, &files[0], &files[1], name).map_err(|e| spec.problem(&["only"], e.to_string()))?);
         }
         let set = LocationSet::from_path(&files[2])?;
         let stage = RateDatabaseStage { cfg, seed, bases, sim, set, locations: Vec::new(), files };
         // Every length must build; the locations are those on the string.
-        let first = stage.node(0, [stage.cfg.rpm[0], stage.cfg.wob_n[0]], stage.lengths()[0])
+        let first = stage
+            .node(0, [stage.cfg.rpm[0], stage.cfg.wob_n[0]], stage.lengths()[0])
             .map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
         for &l in &stage.lengths()[1..] {
-            stage.node(0, [stage.cfg.rpm[0], stage.cfg.wob_n[0]], l).map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
+            stage
+                .node(0, [stage.cfg.rpm[0], stage.cfg.wob_n[0]], l)
+                .map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
         }
         let built = first.string.build().map_err(|e| spec.problem(&["string"], e.to_string()))?;
         let locations: Vec<String> =
@@ -238,7 +242,10 @@ impl RateDatabaseStage {
         let locs: Vec<(String, Option<&Location>)> =
             self.locations.iter().map(|n| (n.clone(), self.set.locations.get(n))).collect();
         let sim = StudySim { run_index, ..self.sim.clone() };
-        let what = format!("{} at rpm {} wob_n {} length {} m run {run_index}", node.scenario.name, op[0], op[1], node.point[2]);
+        let what = format!(
+            "{} at rpm {} wob_n {} length {} m run {run_index}",
+            node.scenario.name, op[0], op[1], node.point[2]
+        );
         let run = run_point(&node.string, &node.scenario, &sim, &locs, &what)?;
         let rates = self.locations.iter().map(|l| (l.clone(), run.fatigue[l].damage_per_h())).collect();
         Ok(RunRow {
@@ -261,7 +268,10 @@ impl RateDatabaseStage {
             .map(|&(s, op, l, r)| {
                 let row = self.run_node(s, op, l, r).map_err(|e| {
                     StageError::item(
-                        format!("scenario `{}` at rpm {} wob_n {} string_length_m {:?} run {r}", self.bases[s].scenario.name, op[0], op[1], l),
+                        format!(
+                            "scenario `{}` at rpm {} wob_n {} string_length_m {:?} run {r}",
+                            self.bases[s].scenario.name, op[0], op[1], l
+                        ),
                         e,
                     )
                 });
@@ -283,26 +293,46 @@ struct RateRow<'a> {
 
 fn rates_table<'a>() -> Table<[RateRow<'a>]> {
     Table::<[RateRow<'a>]>::new()
-        .add_str(plain_field("label", DataType::Utf8, "label the scenario is designed for (intended label)"), |r| &r.run.label)
+        .add_str(plain_field("label", DataType::Utf8, "label the scenario is designed for (intended label)"), |r| {
+            &r.run.label
+        })
         .add_str(plain_field("scenario", DataType::Utf8, "scenario name"), |r| &r.run.scenario)
         .add_str(plain_field("location", DataType::Utf8, "monitored location"), |r| r.location)
-        .add_f64(field("rpm", DataType::Float64, false, Some("1/min"), "rotary speed setpoint of the node"), |r| r.run.point[0])
+        .add_f64(field("rpm", DataType::Float64, false, Some("1/min"), "rotary speed setpoint of the node"), |r| {
+            r.run.point[0]
+        })
         .add_f64(si_field("wob_n", DataType::Float64, "WOB setpoint of the node"), |r| r.run.point[1])
-        .add_f64(si_field("depth_m", DataType::Float64, "measured depth of the node: the built string's length"), |r| r.run.point[2])
+        .add_f64(si_field("depth_m", DataType::Float64, "measured depth of the node: the built string's length"), |r| {
+            r.run.point[2]
+        })
         .add_f64(
-            si_field("buoyed_weight_n", DataType::Float64, "buoyed weight of the string at this depth: WOB = this - hook load"),
+            si_field(
+                "buoyed_weight_n",
+                DataType::Float64,
+                "buoyed weight of the string at this depth: WOB = this - hook load",
+            ),
             |r| r.run.buoyed_weight_n,
         )
-        .add_i64(plain_field("run_index", DataType::Int64, "seeded sample of the scenario (the same at every node)"), |r| {
-            r.run.run_index as i64
-        })
+        .add_i64(
+            plain_field("run_index", DataType::Int64, "seeded sample of the scenario (the same at every node)"),
+            |r| r.run.run_index as i64,
+        )
         .add_str(plain_field("measured_label", DataType::Utf8, "label measured from the run's downhole truth"), |r| {
             &r.run.measured_label
         })
-        .add_bool(plain_field("label_agrees", DataType::Boolean, "measured label equals the intended one"), |r| r.run.label_agrees)
-        .add_f64(field("damage_per_h", DataType::Float64, false, Some("1/h"), "Miner damage per hour of the run at the location"), |r| {
-            r.damage_per_h
+        .add_bool(plain_field("label_agrees", DataType::Boolean, "measured label equals the intended one"), |r| {
+            r.run.label_agrees
         })
+        .add_f64(
+            field(
+                "damage_per_h",
+                DataType::Float64,
+                false,
+                Some("1/h"),
+                "Miner damage per hour of the run at the location",
+            ),
+            |r| r.damage_per_h,
+        )
 }
 
 /// One row of `operating_point_validation`: a held-out point of a label at a location.
@@ -333,26 +363,45 @@ fn validation_table() -> Table<[ValidationRow]> {
         .add_str(plain_field("location", DataType::Utf8, "monitored location"), |r| &r.location)
         .add_f64(field("rpm", DataType::Float64, false, Some("1/min"), "held-out rotary speed"), |r| r.point[0])
         .add_f64(si_field("wob_n", DataType::Float64, "held-out WOB"), |r| r.point[1])
-        .add_f64(si_field("depth_m", DataType::Float64, "held-out measured depth (built string length)"), |r| r.point[2])
+        .add_f64(si_field("depth_m", DataType::Float64, "held-out measured depth (built string length)"), |r| {
+            r.point[2]
+        })
         .add_i64(plain_field("runs", DataType::Int64, "runs simulated at the point"), |r| r.runs as i64)
         .add_i64(plain_field("runs_agreeing", DataType::Int64, "runs whose downhole truth showed the label"), |r| {
             r.runs_agreeing as i64
         })
         .add_opt_f64(
-            field("direct_damage_per_h", DataType::Float64, true, Some("1/h"), "mean over the agreeing runs; null if none agreed"),
+            field(
+                "direct_damage_per_h",
+                DataType::Float64,
+                true,
+                Some("1/h"),
+                "mean over the agreeing runs; null if none agreed",
+            ),
             |r| r.direct,
         )
         .add_opt_f64(
-            field("interpolated_damage_per_h", DataType::Float64, true, Some("1/h"), "the database's rate there; null if it has none"),
+            field(
+                "interpolated_damage_per_h",
+                DataType::Float64,
+                true,
+                Some("1/h"),
+                "the database's rate there; null if it has none",
+            ),
             |r| r.interpolated,
         )
         .add_opt_f64(
             field("ratio", DataType::Float64, true, None, "interpolated / direct (1 when both are 0)"),
             ValidationRow::ratio,
         )
-        .add_str(plain_field("status", DataType::Utf8, "ok, label_absent (no agreeing run) or the reason the database has no rate"), |r| {
-            &r.status
-        })
+        .add_str(
+            plain_field(
+                "status",
+                DataType::Utf8,
+                "ok, label_absent (no agreeing run) or the reason the database has no rate",
+            ),
+            |r| &r.status,
+        )
 }
 
 impl Stage for RateDatabaseStage {
@@ -396,7 +445,8 @@ impl Stage for RateDatabaseStage {
                 })
             })
             .collect();
-        let db = OperatingPointRates::from_runs(&node_runs).map_err(|e| StageError::item("operating_point_rates", e))?;
+        let db =
+            OperatingPointRates::from_runs(&node_runs).map_err(|e| StageError::item("operating_point_rates", e))?;
         let absent = runs.iter().filter(|r| !r.label_agrees).count();
         if absent > 0 {
             ctx.note(format!(
@@ -456,7 +506,11 @@ impl Stage for RateDatabaseStage {
                 });
             }
         }
-        let worst = vrows.iter().filter_map(|r| r.ratio()).map(|x| x.max(1.0 / x)).fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))));
+        let worst = vrows
+            .iter()
+            .filter_map(|r| r.ratio())
+            .map(|x| x.max(1.0 / x))
+            .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))));
         if let Some(w) = worst {
             tracing::info!(worst_factor = w, points = vrows.len(), "rate database: interpolation at held-out points");
         }

@@ -99,8 +99,10 @@ fn coerce(existing: &toml::Value, value: &toml::Value, path: &str) -> Result<tom
 /// depth changes while drilling: stands of pipe are added above the same BHA.
 pub fn string_length_patch(string: &toml::Value, length_m: f64) -> Result<(String, toml::Value), StudyError> {
     let fail = |reason: String| StudyError::Patch { path: "elements".into(), reason };
-    let elements = string.get("elements").and_then(toml::Value::as_array).ok_or_else(|| fail("no [[elements]]".into()))?;
-    let num = |e: &toml::Value, k: &str| e.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
+    let elements =
+        string.get("elements").and_then(toml::Value::as_array).ok_or_else(|| fail("no [[elements]]".into()))?;
+    let num =
+        |e: &toml::Value, k: &str| e.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
     let mut total = 0.0;
     let mut pipe: Option<(usize, f64, f64)> = None;
     for (i, e) in elements.iter().enumerate() {
