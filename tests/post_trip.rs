@@ -353,6 +353,17 @@ fn i<'a>(b: &'a RecordBatch, c: &str) -> &'a Int64Array {
     b.column_by_name(c).unwrap().as_primitive::<arrow_array::types::Int64Type>()
 }
 
+/// Recording id → file stem of its first path (rows of `recordings` are sorted by id, then path).
+fn stems(out: &Path) -> BTreeMap<String, String> {
+    let recs = table(out, "recordings");
+    let mut label_of: BTreeMap<String, String> = BTreeMap::new();
+    for k in 0..recs.num_rows() {
+        let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
+        label_of.entry(s(&recs, "recording_id").value(k).to_string()).or_insert(stem);
+    }
+    label_of
+}
+
 #[test]
 fn post_trip_classifies_and_estimates_life_by_hand() {
     let st = setup();
@@ -366,13 +377,7 @@ fn post_trip_classifies_and_estimates_life_by_hand() {
     let life_note = &summary.stages[2].notes;
     assert!(life_note.iter().any(|n| n.contains("2 recordings have no classified window")), "{life_note:?}");
 
-    let recs = table(&out, "recordings");
-    // Recording id → file stem of its first path (rows are sorted by id, then path).
-    let mut label_of: BTreeMap<String, String> = BTreeMap::new();
-    for k in 0..recs.num_rows() {
-        let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
-        label_of.entry(s(&recs, "recording_id").value(k).to_string()).or_insert(stem);
-    }
+    let label_of = stems(&out);
     let cls = table(&out, "recording_classification");
     let status: BTreeMap<&str, &str> = (0..cls.num_rows())
         .map(|k| {
@@ -860,12 +865,7 @@ fn life_looks_rates_up_at_each_windows_operating_point() {
     run(&out, &post).unwrap();
 
     // The window means against the raw signal: T1's recordings are sampled on the grid itself.
-    let recs = table(&out, "recordings");
-    let mut label_of: BTreeMap<String, String> = BTreeMap::new();
-    for k in 0..recs.num_rows() {
-        let stem = Path::new(s(&recs, "path").value(k)).file_stem().unwrap().to_string_lossy().to_string();
-        label_of.entry(s(&recs, "recording_id").value(k).to_string()).or_insert(stem);
-    }
+    let label_of = stems(&out);
     let w = table(&out, "recording_windows");
     let raw = signal(2, 1002, 30.0); // T1/stick_slip_low.mcap: label 2, seed 1002
     let mut checked = 0;
