@@ -14,7 +14,7 @@ use drilltwin::dataset::{Dataset, DatasetWriter, Provenance};
 use drilltwin::evaluate::VIBRATION_LABELS;
 use drilltwin::features::STANDARD_CHANNELS;
 use drilltwin::pipeline::{self, RunOptions, StageRegistry, StageStatus, TomlSource, ValidPipeline};
-use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap};
+use drilltwin::recordings::testing::{Comp, Layout, Payload, TestChannel, write_mcap, write_mcap_with_metadata};
 use drilltwin::stages::fatigue::tables::{damage_rates_table, run_damage_table, stress_history_table};
 use rand::{RngExt, SeedableRng};
 
@@ -219,6 +219,18 @@ const TOPICS: [&str; 5] = ["/mc", "/aa", "/rs", "/hl", "/st"];
 /// An MCAP recording of label `l`: `seconds` long at 20 Hz; motor current misses the samples
 /// in `gap`; `channels` topics are written (5 = all).
 fn recording(l: usize, seed: u64, seconds: f64, gap: std::ops::Range<usize>, channels: usize) -> Vec<u8> {
+    recording_at(l, seed, seconds, gap, channels, None)
+}
+
+/// [`recording`] with the measured depth `depth` in a Metadata record `well`, key `md_m`.
+fn recording_at(
+    l: usize,
+    seed: u64,
+    seconds: f64,
+    gap: std::ops::Range<usize>,
+    channels: usize,
+    depth: Option<&str>,
+) -> Vec<u8> {
     let cols = signal(l, seed, seconds);
     let step = (1e9 / FS_HZ) as u64;
     let chans: Vec<TestChannel> = (0..channels)
@@ -233,7 +245,11 @@ fn recording(l: usize, seed: u64, seconds: f64, gap: std::ops::Range<usize>, cha
                 .collect(),
         })
         .collect();
-    write_mcap(&chans, Layout { comp: Comp::Zstd, summary: true, chunks: true })
+    let layout = Layout { comp: Comp::Zstd, summary: true, chunks: true };
+    match depth {
+        None => write_mcap(&chans, layout),
+        Some(d) => write_mcap_with_metadata(&chans, layout, &[("well", &[("md_m", d)])]),
+    }
 }
 
 struct Setup {
@@ -936,11 +952,50 @@ fn life_looks_rates_up_at_each_windows_operating_point() {
     let comp = table(&out2, "component_life");
     assert_eq!(comp.column_by_name("remaining_life_h").unwrap().null_count(), comp.num_rows());
     assert!(i(&comp, "windows_unrated").value(0) > 0);
-    let nearest = post + "depth_m = 2500.0\noutside = \"nearest\"\n";
+    let nearest = post.clone() + "depth_m = 2500.0\noutside = \"nearest\"\n";
     let out3 = st.wd.join("post_nearest");
     run(&out3, &nearest).unwrap();
     let comp3 = table(&out3, "component_life");
     assert_eq!(i(&comp3, "windows_clamped").value(0), i(&comp, "windows_unrated").value(0));
     assert_eq!(i(&comp3, "windows_unrated").value(0), 0);
     assert_eq!(comp3.column_by_name("remaining_life_h").unwrap().null_count(), 0);
+
+    // Each recording's own depth, from its metadata (mapping [depth]): T1's normal drilling at
+    // the database's 1000 m is rated as before, its whirl at 1500 m is outside the database.
+    let put = |rel: &str, bytes: &[u8]| std::fs::write(st.wd.join(rel), bytes).unwrap();
+    put("rec/T1/normal.mcap", &recording_at(0, 1000, 30.0, 0..0, 5, Some("1000")));
+    put("rec/T1/stick_slip_low.mcap", &recording_at(2, 1002, 30.0, 0..0, 5, Some("1500.0")));
+    let mapping = std::fs::read_to_string(st.wd.join("mapping.toml")).unwrap();
+    st.wd.write("mapping.toml", &format!("{mapping}\n[depth]\nrecord = \"well\"\nkey = \"md_m\"\n"));
+    let out4 = st.wd.join("post_depth");
+    let summary = run(&out4, &post).unwrap();
+    let recs4 = table(&out4, "recordings");
+    let life4 = table(&out4, "recording_life");
+    let stems4 = stems(&out4);
+    let mut seen = 0;
+    for k in 0..life4.num_rows() {
+        let id = s(&life4, "recording_id").value(k);
+        let row = (0..recs4.num_rows()).find(|&r| s(&recs4, "recording_id").value(r) == id).unwrap();
+        let depth = f(&recs4, "depth_m");
+        match stems4[id].as_str() {
+            "normal" => {
+                assert_eq!(depth.value(row), 1000.0);
+                // The file changed (its metadata), so its id did; its windows did not.
+                let old_id = label_of.iter().find(|(_, stem)| *stem == "normal").unwrap().0;
+                let h = hand[&(old_id.clone(), s(&life4, "location").value(k))];
+                assert!((f(&life4, "damage").value(k) / h - 1.0).abs() < 1e-9);
+                seen += 1;
+            }
+            "stick_slip_low" => {
+                assert_eq!(depth.value(row), 1500.0);
+                assert!(life4.column_by_name("damage").unwrap().is_null(k));
+                assert_eq!(i(&life4, "windows_unrated").value(k), 29);
+                seen += 1;
+            }
+            _ => assert!(depth.is_null(row), "no depth record: null, not a number"),
+        }
+    }
+    assert_eq!(seen, 2 * LOCATIONS.len());
+    let notes = &summary.stages.iter().find(|s| s.stage == "life").unwrap().notes;
+    assert!(notes.iter().any(|n| n.contains("depth_m = 1500 outside")), "{notes:?}");
 }

@@ -218,6 +218,59 @@ pub struct MappingSpec {
     /// Channel mappings.
     #[serde(default)]
     pub channels: Vec<ChannelSpec>,
+    /// Where the recording's measured depth is (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<DepthSpec>,
+}
+
+/// `[depth]`: the recording's measured depth (string length below the rotary table), one value
+/// per file, from a key of an MCAP Metadata record. It keys the damage-rate lookup by
+/// operating point (life).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthSpec {
+    /// Name of the Metadata record (e.g. `drilltwin.run`, or a rig's own `well`).
+    pub record: String,
+    /// Key within it whose value is the depth, as a decimal number.
+    pub key: String,
+    /// Unit of the value: `m` (default) or `ft`.
+    #[serde(default)]
+    pub unit: Option<String>,
+}
+
+/// A checked `[depth]`: record, key and the factor to metres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidDepth {
+    /// Metadata record name.
+    pub record: String,
+    /// Key.
+    pub key: String,
+    /// Metres per unit of the value.
+    pub to_m: f64,
+}
+
+impl ValidDepth {
+    /// The depth (m) from a file's Metadata records `(name, map)`, or why there is none; the
+    /// first record of that name that has the key counts.
+    pub fn find(
+        &self,
+        records: &[(String, std::collections::BTreeMap<String, String>)],
+    ) -> std::result::Result<f64, String> {
+        let Some(text) = records.iter().filter(|(n, _)| *n == self.record).find_map(|(_, m)| m.get(&self.key)) else {
+            let names: Vec<&str> = records.iter().map(|(n, _)| n.as_str()).collect();
+            return Err(format!(
+                "no depth: no Metadata record `{}` with key `{}` (records: {names:?})",
+                self.record, self.key
+            ));
+        };
+        match text.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => Ok(v * self.to_m),
+            _ => Err(format!(
+                "no depth: Metadata `{}` key `{}` is {text:?}, expected a depth > 0 as a decimal number",
+                self.record, self.key
+            )),
+        }
+    }
 }
 
 /// Affine conversion to SI: `si = raw * scale + offset`.
@@ -295,6 +348,25 @@ pub struct ValidMapping {
     pub alignment: AlignParams,
     /// Channel mappings, one per surface channel at most.
     pub channels: Vec<ValidChannel>,
+    /// Where the measured depth is, if configured.
+    pub depth: Option<ValidDepth>,
+}
+
+impl DepthSpec {
+    fn check(&self) -> Result<ValidDepth> {
+        if self.record.is_empty() {
+            return Err(bad("depth.record", "name the MCAP Metadata record that holds the depth"));
+        }
+        if self.key.is_empty() {
+            return Err(bad("depth.key", "name the key of the record whose value is the depth"));
+        }
+        let to_m = match self.unit.as_deref().unwrap_or("m") {
+            "m" => 1.0,
+            "ft" => 0.3048,
+            other => return Err(bad("depth.unit", format!("`{other}`: expected `m` or `ft`"))),
+        };
+        Ok(ValidDepth { record: self.record.clone(), key: self.key.clone(), to_m })
+    }
 }
 
 fn bad(key: impl Into<String>, reason: impl Into<String>) -> RecordingError {
@@ -414,6 +486,7 @@ impl MappingSpec {
                 anti_alias: a.anti_alias,
             },
             channels: out,
+            depth: self.depth.as_ref().map(DepthSpec::check).transpose()?,
         })
     }
 }

@@ -51,7 +51,8 @@ pub use error::{RecordingError, Result};
 pub use export::{ChannelSelection, ExportError, ExportOptions, ExportSeries, write_run};
 pub use ingest::{IngestFailure, IngestStatus, IngestedSurface, TripRule, ingest_recording};
 pub use mapping::{
-    AlignMethod, AlignParams, ChannelSpec, MappingSpec, SensorChannel, TimeSource, UnitConversion, ValidMapping,
+    AlignMethod, AlignParams, ChannelSpec, DepthSpec, MappingSpec, SensorChannel, TimeSource, UnitConversion,
+    ValidDepth, ValidMapping,
 };
 pub use mcap_file::{CountSource, McapFile, ReadPath, RecordingSummary, Recovery, RecoveryCause, TopicSummary};
 pub use plan::{ChannelAssignment, ReadPlan};

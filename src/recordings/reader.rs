@@ -99,6 +99,9 @@ pub struct Recording {
     pub failures: Vec<DecodeFailure>,
     /// Channels whose sample times run backwards in file order (their series were sorted).
     pub backwards: Vec<TimeBackwards>,
+    /// Measured depth from the file's metadata (m), when the mapping has `[depth]` and the
+    /// file has it; why not is in the summary's warnings.
+    pub depth_m: Option<f64>,
 }
 
 /// A channel whose sample times decrease somewhere in file order.
@@ -309,7 +312,18 @@ pub fn read_mcap(file: &McapFile, mapping: &ValidMapping) -> Result<Recording> {
         }
         series_out.push(ChannelSeries { channel, topic, t_s, value, nominal_rate_hz, stats });
     }
-    Ok(Recording { summary, plan, t0_ns, series: series_out, failures, backwards: backwards_out })
+    let mut summary = summary;
+    let depth_m = match &mapping.depth {
+        None => None,
+        Some(d) => match file.metadata().map_err(|e| e.to_string()).and_then(|records| d.find(&records)) {
+            Ok(v) => Some(v),
+            Err(why) => {
+                summary.warnings.push(why);
+                None
+            }
+        },
+    };
+    Ok(Recording { summary, plan, t0_ns, series: series_out, failures, backwards: backwards_out, depth_m })
 }
 
 /// Routes an MCAP channel to the mapping entries of its topic: one assignment each (decoder

@@ -200,6 +200,15 @@ pub struct TestChannel {
 
 /// Writes the channels (messages interleaved by time) into an MCAP byte vector.
 pub fn write_mcap(channels: &[TestChannel], layout: Layout) -> Vec<u8> {
+    write_mcap_with_metadata(channels, layout, &[])
+}
+
+/// [`write_mcap`] plus Metadata records `(name, key/value pairs)`.
+pub fn write_mcap_with_metadata(
+    channels: &[TestChannel],
+    layout: Layout,
+    metadata: &[(&str, &[(&str, &str)])],
+) -> Vec<u8> {
     let comp = match layout.comp {
         Comp::None => None,
         Comp::Zstd => Some(Compression::Zstd),
@@ -239,6 +248,10 @@ pub fn write_mcap(channels: &[TestChannel], layout: Layout) -> Vec<u8> {
     for (t, ci, seq, data) in all {
         let h = MessageHeader { channel_id: ids[ci], sequence: seq, log_time: t, publish_time: t };
         w.write_to_known_channel(&h, &data).expect("write");
+    }
+    for (name, pairs) in metadata {
+        let metadata = pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        w.write_metadata(&mcap::records::Metadata { name: name.to_string(), metadata }).expect("metadata");
     }
     w.finish().expect("finish");
     w.into_inner().into_inner()

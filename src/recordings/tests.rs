@@ -773,3 +773,22 @@ fn summary_less_file_lists_empty_channels_and_json_header_time() {
     let text = s.to_string();
     assert!(text.contains("/tq") && text.contains("Streamed"), "{text}");
 }
+
+#[test]
+fn depth_comes_from_a_metadata_key_in_metres_or_feet() {
+    let chan = "[[channels]]\nchannel = \"hook_load\"\ntopic = \"/hl\"\nfield = \"value\"\n";
+    let spec: MappingSpec =
+        toml::from_str(&format!("{chan}[depth]\nrecord = \"rig\"\nkey = \"bit_depth\"\nunit = \"ft\"\n")).unwrap();
+    let d = spec.check().unwrap().depth.unwrap();
+    let rec = |v: &str| vec![("rig".to_string(), [("bit_depth".to_string(), v.to_string())].into_iter().collect())];
+    // 1 ft = 0.3048 m exactly (international foot).
+    assert!((d.find(&rec("4500")).unwrap() - 1371.6).abs() < 1e-9);
+    assert!(d.find(&rec("-3")).unwrap_err().contains("expected a depth > 0"));
+    assert!(d.find(&[]).unwrap_err().contains("no Metadata record `rig` with key `bit_depth`"));
+    let bad: MappingSpec =
+        toml::from_str(&format!("{chan}[depth]\nrecord = \"rig\"\nkey = \"d\"\nunit = \"yd\"\n")).unwrap();
+    match bad.check() {
+        Err(RecordingError::Mapping { key, .. }) => assert_eq!(key, "depth.unit"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -12,7 +12,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Component, Path, PathBuf};
 
-use arrow_array::types::UInt64Type;
+use arrow_array::types::{Float64Type, UInt64Type};
 use arrow_array::{Array, cast::AsArray};
 use arrow_schema::{DataType, SchemaRef};
 use rayon::prelude::*;
@@ -149,6 +149,7 @@ struct RunInfo {
     seed: Option<u64>,
     run_index: Option<u64>,
     sample_rate_hz: Option<f64>,
+    string_length_m: Option<f64>,
 }
 
 /// One run's series: times and named columns.
@@ -171,6 +172,8 @@ fn read_runs_info(runs: &Dataset) -> Result<BTreeMap<String, RunInfo>, StageErro
             let rate = col_f64(&b, "sample_rate_hz", &what)?;
             let u = |name: &str| b.column_by_name(name).and_then(|c| c.as_primitive_opt::<UInt64Type>().cloned());
             let (seed, index) = (u("seed"), u("run_index"));
+            // Written since 0.2.1; older roots have no length.
+            let length = b.column_by_name("string_length_m").and_then(|c| c.as_primitive_opt::<Float64Type>().cloned());
             for i in 0..b.num_rows() {
                 out.insert(
                     id.value(i).to_string(),
@@ -181,6 +184,7 @@ fn read_runs_info(runs: &Dataset) -> Result<BTreeMap<String, RunInfo>, StageErro
                         seed: seed.as_ref().map(|c| c.value(i)),
                         run_index: index.as_ref().map(|c| c.value(i)),
                         sample_rate_hz: Some(rate.value(i)),
+                        string_length_m: length.as_ref().map(|c| c.value(i)),
                     },
                 );
             }
@@ -396,6 +400,11 @@ fn export_one(
         if let Some(v) = v {
             meta.insert(k.to_string(), v.to_string());
         }
+    }
+    // The measured depth of a run is its string's length (vertical well, bit on bottom); the
+    // mapping's [depth] reads it back (datasets/mappings/drilltwin_export.toml).
+    if let Some(l) = info.string_length_m {
+        meta.insert("measured_depth_m".to_string(), l.to_string());
     }
     if let Some(r) = info.sample_rate_hz {
         meta.insert("sample_rate_hz".to_string(), format!("{r}"));

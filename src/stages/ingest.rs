@@ -419,6 +419,17 @@ fn recordings_table() -> Table<[Outcome]> {
             ),
             |r| r.recovered_to_byte,
         )
+        .add_opt_f64(
+            field(
+                "depth_m",
+                DataType::Float64,
+                true,
+                Some("m"),
+                "measured depth from the file's metadata (mapping [depth]); null when not configured or not found \
+                 (see warnings)",
+            ),
+            |r| r.depth_m,
+        )
 }
 
 /// Schema of `recordings`.
@@ -531,6 +542,7 @@ struct Outcome {
     warnings: Vec<String>,
     statistics_messages: Option<i64>,
     recovered_to_byte: Option<i64>,
+    depth_m: Option<f64>,
 }
 
 impl Outcome {
@@ -557,6 +569,7 @@ impl Outcome {
             warnings: Vec::new(),
             statistics_messages: None,
             recovered_to_byte: None,
+            depth_m: None,
         }
     }
 
@@ -599,6 +612,7 @@ fn ingest_one(src: &Source, mapping: &ValidMapping) -> Outcome {
     out.messages = Some(ns(rec.summary.message_count));
     out.statistics_messages = rec.summary.statistics_message_count.map(ns);
     out.warnings = rec.summary.warnings.clone();
+    out.depth_m = rec.depth_m;
     out.recovered_to_byte = rec.summary.recovery.as_ref().and_then(|r| r.offset).map(ns);
     out.decode_failures = rec.failures.len() as i64;
     let ingested = match ingest_recording(&rec, mapping) {

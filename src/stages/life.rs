@@ -548,6 +548,8 @@ struct RecordingInfo {
     unrated: usize,
     /// Windows moved into the database's range (`outside = "nearest"`).
     clamped: usize,
+    /// Measured depth from the file's metadata (m), `recordings.depth_m`.
+    depth_m: Option<f64>,
 }
 
 /// A window as read: the window and its surface means (rotary speed rad/s, hook load N).
@@ -570,6 +572,8 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
             let trip = col_str(&b, "trip_id", &what)?;
             let start = col_i64(&b, "start_time_ns", &what)?;
             let dur = col_f64(&b, "duration_s", &what)?;
+            // Written since 0.2.1 (mapping [depth]); older roots have none.
+            let depth = b.column_by_name("depth_m").and_then(|c| c.as_primitive_opt::<Float64Type>().cloned());
             for i in 0..b.num_rows() {
                 if id.is_null(i) {
                     continue; // unreadable file: nothing to attribute damage to
@@ -581,6 +585,7 @@ fn read_recordings(ds: &Dataset) -> Result<Vec<RecordingInfo>, StageError> {
                     duration_s: dur.is_valid(i).then(|| dur.value(i)),
                     unrated: 0,
                     clamped: 0,
+                    depth_m: depth.as_ref().and_then(|d| d.is_valid(i).then(|| d.value(i))),
                 });
             }
         }
@@ -784,6 +789,7 @@ struct Rating {
 /// a rate are left out (and counted).
 fn rate_windows(
     windows: BTreeMap<String, Vec<ReadWindow>>,
+    depth_of: &BTreeMap<&str, f64>,
     db: &OpDb,
     cfg: &OperatingPointConfig,
     table: &DamageRateTable,
@@ -794,19 +800,19 @@ fn rate_windows(
         OutsideConfig::Refuse => OutsidePolicy::Refuse,
         OutsideConfig::Nearest => OutsidePolicy::Nearest,
     };
-    let weight = cfg
-        .depth_m
-        .map_or_else(|| (db.buoyed.len() == 1).then(|| db.buoyed[0].1), |d| interpolate_clamped(&db.buoyed, d));
     let labels = table.labels();
     let mut rating = Rating::default();
     let mut out = BTreeMap::new();
     for (id, ws) in windows {
+        // The recording's own depth (its metadata), else the pipeline's.
+        let depth = depth_of.get(id.as_str()).copied().or(cfg.depth_m);
+        let weight = depth
+            .map_or_else(|| (db.buoyed.len() == 1).then(|| db.buoyed[0].1), |d| interpolate_clamped(&db.buoyed, d));
         let mut kept = Vec::with_capacity(ws.len());
         let (mut unrated, mut clamped) = (0, 0);
         for rw in ws {
             let mut w = rw.window;
-            let point =
-                OperatingPoint::from_surface(rw.rotary_speed_mean_rad_s, rw.hook_load_mean_n, weight, cfg.depth_m);
+            let point = OperatingPoint::from_surface(rw.rotary_speed_mean_rad_s, rw.hook_load_mean_n, weight, depth);
             let needed = w.labels_used(labels, params);
             let mut was_clamped = false;
             let mut refused = None;
@@ -982,7 +988,9 @@ impl Stage for LifeStage {
         let windows: BTreeMap<String, Vec<RecordedWindow>> = match &op {
             None => read.into_iter().map(|(id, ws)| (id, ws.into_iter().map(|w| w.window).collect())).collect(),
             Some((cfg, db)) => {
-                let (windows, rating) = rate_windows(read, db, cfg, &table, &locations, &self.params);
+                let depth_of: BTreeMap<&str, f64> =
+                    recordings.iter().filter_map(|r| Some((r.id.as_str(), r.depth_m?))).collect();
+                let (windows, rating) = rate_windows(read, &depth_of, db, cfg, &table, &locations, &self.params);
                 let unrated: usize = rating.counts.values().map(|c| c.0).sum();
                 let clamped: usize = rating.counts.values().map(|c| c.1).sum();
                 if unrated > 0 {

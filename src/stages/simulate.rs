@@ -271,7 +271,7 @@ struct RunResult {
 }
 
 /// The `runs` columns, one row per run: identity, setpoints, timing, outcome, truth metrics.
-fn runs_table(string: &str, timing: RunTiming) -> Table<[RunResult]> {
+fn runs_table(string: &str, length_m: f64, timing: RunTiming) -> Table<[RunResult]> {
     let f = DataType::Float64;
     let string = string.to_string();
     let metric = |r: &RunResult, m: fn(&SeverityMetrics) -> f64| r.outcome.as_ref().ok().map(|d| m(&d.metrics));
@@ -288,6 +288,10 @@ fn runs_table(string: &str, timing: RunTiming) -> Table<[RunResult]> {
         .column(plain_field("string", DataType::Utf8, "string definition name"), move |rows| {
             repeated(rows.len(), &string)
         })
+        .add_f64(
+            si_field("string_length_m", f.clone(), "length of the built string: the measured depth of the run"),
+            move |_| length_m,
+        )
         .add_str(plain_field("scenario", DataType::Utf8, "scenario name"), |r| &r.sample.scenario)
         .add_opt_str(
             field("label", DataType::Utf8, true, None, "label measured from downhole truth (null if the run failed)"),
@@ -540,7 +544,8 @@ impl Stage for SimulateStage {
 
 impl SimulateStage {
     fn write_runs(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
-        let table = runs_table(&self.spec.name, self.cfg.timing());
+        let length_m = self.spec.build().map_err(|e| StageError::item("string", e))?.length();
+        let table = runs_table(&self.spec.name, length_m, self.cfg.timing());
         let mut w = ctx.writer("runs", table.schema(), &[])?;
         w.write(&[], &table.batch(results)?)?;
         ctx.commit(w)?;
