@@ -154,3 +154,107 @@ fn variable_fluid_model_gives_larger_low_speed_bending_fluctuation() {
         assert!(out.join("figures").join(f).is_file(), "missing figure {f}");
     }
 }
+
+fn column_bool(ds: &Dataset, name: &str) -> Vec<bool> {
+    ds.read_files(|_| true)
+        .unwrap()
+        .iter()
+        .flat_map(|b| {
+            let a =
+                b.column_by_name(name).unwrap().as_any().downcast_ref::<arrow_array::BooleanArray>().unwrap().clone();
+            (0..a.len()).map(move |i| a.value(i)).collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn shipped_rate_database_pipelines_load() {
+    for name in ["lab_rate_database", "field_rate_database", "field_label_map"] {
+        assert_eq!(load(&pipeline_text(name, &[])).stage_names(), vec!["rate_database"], "{name}");
+    }
+}
+
+/// The rate database on a reduced field grid: rows per (scenario, node, run, location), depths
+/// from the drill-pipe count (1555.4 m as defined: 150 × 9.94 m of pipe over 64.4 m of BHA;
+/// 1000 m asks for round(935.6 / 9.94) = 94 elements, 998.76 m), the buoyed weight growing with
+/// the pipe, and held-out points on a node reproducing the grid exactly (the same seeded runs:
+/// ratio 1), all independent of the thread count.
+#[test]
+fn rate_database_runs_the_grid_and_checks_itself_at_held_out_points() {
+    let wd = Workdir::new();
+    let text = pipeline_text(
+        "field_rate_database",
+        &[
+            (
+                "only = [\"field_normal\", \"field_bit_bounce_high\", \"field_whirl_high\"]",
+                "only = [\"field_whirl_high\"]",
+            ),
+            ("rpm = [110.0, 125.0, 140.0]", "rpm = [125.0, 140.0]"),
+            ("wob_n = [60000.0, 75000.0, 90000.0]", "wob_n = [75000.0]"),
+            ("runs_per_node = 2", "runs_per_node = 1"),
+            ("warmup_s = 5.0", "warmup_s = 1.0"),
+            ("duration_s = 10.0", "duration_s = 2.0"),
+            (
+                "{ rpm = 118.0, wob_n = 68000.0, string_length_m = 1300.0 },",
+                "{ rpm = 140.0, wob_n = 75000.0, string_length_m = 1000.0 },",
+            ),
+            ("{ rpm = 132.0, wob_n = 82000.0, string_length_m = 1555.0 },", ""),
+        ],
+    );
+    let mut hashes = Vec::new();
+    for threads in [1, 2] {
+        let out = wd.join(&format!("out{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| run(&load(&text), &RunOptions::new(&out)).unwrap());
+        hashes.push(
+            ["operating_point_rates", "operating_point_validation"]
+                .map(|d| Manifest::read(&out.join(d)).unwrap().content_hash),
+        );
+    }
+    assert_eq!(hashes[0], hashes[1], "rate database bytes depend on the thread count");
+    let out = wd.join("out1");
+    let rates = Dataset::open(&out.join("operating_point_rates")).unwrap();
+    let depth = column_f64(&rates, "depth_m");
+    // 1 scenario × 2 rpm × 1 WOB × 2 lengths × 1 run × 7 locations.
+    assert_eq!(depth.len(), 28);
+    let mut depths: Vec<f64> = depth.clone();
+    depths.sort_by(f64::total_cmp);
+    depths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    assert_eq!(depths.len(), 2);
+    assert!((depths[0] - 998.76).abs() < 1e-6 && (depths[1] - 1555.4).abs() < 1e-6, "{depths:?}");
+    let weight = column_f64(&rates, "buoyed_weight_n");
+    let at = |long: bool| weight[depth.iter().position(|d| (*d > 1200.0) == long).unwrap()];
+    let (w_short, w_long) = (at(false), at(true));
+    // The 56 pipe elements dropped weigh 556.64 m × (π/4)(0.0889² − 0.0702²) m² × 7850 kg/m³ ×
+    // 9.81 m/s², less buoyancy (1 − 1200/7850): 84.85 kN.
+    let pipe_area = std::f64::consts::FRAC_PI_4 * (0.0889f64.powi(2) - 0.0702f64.powi(2));
+    let expected = 556.64 * pipe_area * 7850.0 * 9.81 * (1.0 - 1200.0 / 7850.0);
+    assert!(((w_long - w_short) / expected - 1.0).abs() < 0.01, "{w_long} - {w_short} vs {expected}");
+    assert!(column_bool(&rates, "label_agrees").len() == 28);
+    let v = Dataset::open(&out.join("operating_point_validation")).unwrap();
+    let ratio = column_f64(&v, "ratio");
+    let status = column_str(&v, "status");
+    assert_eq!(ratio.len(), 7);
+    for (r, s) in ratio.iter().zip(&status) {
+        if s == "ok" {
+            assert_eq!(*r, 1.0, "a node held out is the grid's own run");
+        }
+    }
+}
+
+#[test]
+fn rate_database_config_errors_name_the_key() {
+    let bad = |from: &str, to: &str, key: &str| {
+        let text = pipeline_text("field_rate_database", &[(from, to)]);
+        let e = ValidPipeline::from_source(TomlSource { file: "p.toml".into(), text }, &StageRegistry::builtin())
+            .err()
+            .unwrap_or_else(|| panic!("{from} -> {to} accepted"))
+            .to_string();
+        assert!(e.contains(key), "{e}");
+    };
+    bad("rpm = [110.0, 125.0, 140.0]", "rpm = [110.0, 100.0]", "rpm");
+    bad("wob_n = [60000.0, 75000.0, 90000.0]", "wob_n = [0.0, 75000.0]", "wob_n");
+    bad("string_length_m = [1000.0, 1555.0]", "string_length_m = [10.0]", "string_length_m");
+    bad("runs_per_node = 2", "runs_per_node = 0", "runs_per_node");
+    bad("{ rpm = 118.0, wob_n = 68000.0, string_length_m = 1300.0 }", "{ rpm = 118.0, wob_n = 68000.0 }", "holdout");
+}
