@@ -250,6 +250,22 @@ mod tests {
     }
 
     #[test]
+    fn labels_used_follow_the_label_the_posterior_and_the_unknown_policy() {
+        let labels: Vec<String> = ["normal", "whirl_high", "stick_slip_high"].map(String::from).to_vec();
+        let p = LifeParams::default();
+        let hard = LifeParams { use_posterior: false, ..LifeParams::default() };
+        let win = w(1, 1.0, Some("whirl_high"), &[0.2, 0.8, 0.0]);
+        assert_eq!(win.labels_used(&labels, &hard), [false, true, false]);
+        assert_eq!(win.labels_used(&labels, &p), [true, true, false], "labels with posterior > 0");
+        let unknown = w(2, 1.0, None, &[0.5, 0.5, 0.0]);
+        assert_eq!(unknown.labels_used(&labels, &p), [false; 3], "conservative: the largest rate there is");
+        let as_normal = LifeParams { unknown: UnknownPolicy::AsLabel("normal".into()), ..LifeParams::default() };
+        assert_eq!(unknown.labels_used(&labels, &as_normal), [true, false, false]);
+        let posterior = LifeParams { unknown: UnknownPolicy::Posterior, ..LifeParams::default() };
+        assert_eq!(unknown.labels_used(&labels, &posterior), [true, true, false]);
+    }
+
+    #[test]
     fn hard_labels_sum_hours_times_rate() {
         let t = table();
         let labels = ["normal".to_string(), "stick_slip".to_string()];

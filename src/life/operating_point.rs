@@ -243,7 +243,9 @@ struct Surface {
 #[derive(Debug, Clone, PartialEq)]
 pub struct OperatingPointRates {
     grid: OpGrid,
-    surfaces: BTreeMap<(String, String), Surface>,
+    /// By label, then location (looked up by `&str` without allocating: `life` asks once per
+    /// window, location and label).
+    surfaces: BTreeMap<String, BTreeMap<String, Surface>>,
 }
 
 impl OperatingPointRates {
@@ -287,7 +289,7 @@ impl OperatingPointRates {
                 [grid.flat(idx)]
             .push(r);
         }
-        let mut surfaces = BTreeMap::new();
+        let mut surfaces: BTreeMap<String, BTreeMap<String, Surface>> = BTreeMap::new();
         for (key, nodes) in by_node {
             let mut mean = Vec::with_capacity(nodes.len());
             let mut relative_runs = Vec::new();
@@ -314,7 +316,7 @@ impl OperatingPointRates {
                 relative_runs.extend(agreeing.iter().map(|r| if m > 0.0 { r / m } else { 1.0 }));
                 mean.push(Some(m));
             }
-            surfaces.insert(key, Surface { mean, relative_runs });
+            surfaces.entry(key.0).or_insert_with(BTreeMap::new).insert(key.1, Surface { mean, relative_runs });
         }
         Ok(OperatingPointRates { grid, surfaces })
     }
@@ -326,12 +328,12 @@ impl OperatingPointRates {
 
     /// Whether the database has (label, location).
     pub fn has(&self, label: &str, location: &str) -> bool {
-        self.surfaces.contains_key(&(label.to_string(), location.to_string()))
+        self.surfaces.get(label).is_some_and(|m| m.contains_key(location))
     }
 
     /// Locations of the database, sorted.
     pub fn locations(&self) -> Vec<String> {
-        let mut l: Vec<String> = self.surfaces.keys().map(|(_, loc)| loc.clone()).collect();
+        let mut l: Vec<String> = self.surfaces.values().flat_map(|m| m.keys().cloned()).collect();
         l.sort();
         l.dedup();
         l
@@ -345,7 +347,8 @@ impl OperatingPointRates {
 
     fn surface(&self, label: &str, location: &str) -> Result<&Surface> {
         self.surfaces
-            .get(&(label.to_string(), location.to_string()))
+            .get(label)
+            .and_then(|m| m.get(location))
             .ok_or_else(|| LifeError::MissingRate { label: label.into(), location: location.into() })
     }
 
