@@ -316,7 +316,7 @@ impl OperatingPointRates {
                 relative_runs.extend(agreeing.iter().map(|r| if m > 0.0 { r / m } else { 1.0 }));
                 mean.push(Some(m));
             }
-            surfaces.entry(key.0).or_insert_with(BTreeMap::new).insert(key.1, Surface { mean, relative_runs });
+            surfaces.entry(key.0).or_default().insert(key.1, Surface { mean, relative_runs });
         }
         Ok(OperatingPointRates { grid, surfaces })
     }
