@@ -84,6 +84,11 @@ pub struct RateDatabaseConfig {
     /// Points simulated directly to measure the interpolation error.
     #[serde(default)]
     pub holdout: Vec<HoldoutPoint>,
+    /// Overrides every location's S–N tail rule (`cutoff`, `haibach`, `extrapolate`), as in
+    /// `study`: with a cut-off a rate jumps from 0 where the largest cycles cross the endurance
+    /// limit, which no interpolation follows.
+    #[serde(default)]
+    pub tail: Option<crate::fatigue::TailRule>,
 }
 
 fn default_runs() -> u64 {
@@ -176,7 +181,10 @@ impl RateDatabaseStage {
             bases
                 .push(read_base(spec, &files[0], &files[1], name).map_err(|e| spec.problem(&["only"], e.to_string()))?);
         }
-        let set = LocationSet::from_path(&files[2])?;
+        let mut set = LocationSet::from_path(&files[2])?;
+        if let Some(tail) = cfg.tail {
+            set = set.with_tail(tail).map_err(|(k, m)| spec.problem(&["tail"], format!("{k:?}: {m}")))?;
+        }
         let stage = RateDatabaseStage { cfg, seed, bases, sim, set, locations: Vec::new(), files };
         // Every length must build; the locations are those on the string.
         let first = stage

@@ -15,7 +15,7 @@ use arrow_schema::DataType;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fatigue::{LocationSet, setting_error};
+use super::fatigue::LocationSet;
 use super::io::{Table, write_atomic};
 use crate::dataset::units::{field, plain_field};
 use crate::doe::{
@@ -177,14 +177,7 @@ impl StudyStage {
         let base = read_base(spec, &files[0], &files[1], &cfg.scenario)?;
         let mut set = LocationSet::from_path(&files[2])?;
         if let Some(tail) = cfg.tail {
-            for loc in set.locations.values_mut() {
-                let mut c = loc.config.clone();
-                c.tail = Some(tail);
-                *loc = Location::new(&loc.name, c).map_err(|e| {
-                    let (k, m) = setting_error(e);
-                    spec.problem(&["tail"], format!("{k:?}: {m}"))
-                })?;
-            }
+            set = set.with_tail(tail).map_err(|(k, m)| spec.problem(&["tail"], format!("{k:?}: {m}")))?;
         }
         let (base_string, _) = base.patched(&[]).map_err(|e| spec.problem(&["string"], e.to_string()))?;
         let built = base_string.build().map_err(|e| spec.problem(&["string"], e.to_string()))?;

@@ -31,6 +31,18 @@ fn located(source: &TomlSource, key: &[&str], message: impl Into<String>) -> Pip
 }
 
 impl LocationSet {
+    /// Every location with its S–N tail rule replaced by `tail` (a study's or rate database's
+    /// override: damage below the endurance limit is what separates operating points whose
+    /// stresses all stay below it). The error is the location's key and message.
+    pub fn with_tail(mut self, tail: crate::fatigue::TailRule) -> Result<LocationSet, (Vec<&'static str>, String)> {
+        for loc in self.locations.values_mut() {
+            let mut c = loc.config.clone();
+            c.tail = Some(tail);
+            *loc = Location::new(&loc.name, c).map_err(setting_error)?;
+        }
+        Ok(self)
+    }
+
     /// Reads and checks a location file.
     pub fn from_path(path: &Path) -> Result<LocationSet, PipelineError> {
         let text = std::fs::read_to_string(path).map_err(|source| PipelineError::Read { path: path.into(), source })?;
