@@ -199,6 +199,7 @@ fn rate_database_runs_the_grid_and_checks_itself_at_held_out_points() {
                 "{ rpm = 140.0, wob_n = 75000.0, string_length_m = 1000.0 },",
             ),
             ("{ rpm = 132.0, wob_n = 82000.0, string_length_m = 1555.0 },", ""),
+            ("holdout = [", "tail = \"haibach\"\nholdout = ["),
         ],
     );
     let mut hashes = Vec::new();
@@ -231,6 +232,10 @@ fn rate_database_runs_the_grid_and_checks_itself_at_held_out_points() {
     let expected = 556.64 * pipe_area * 7850.0 * 9.81 * (1.0 - 1200.0 / 7850.0);
     assert!(((w_long - w_short) / expected - 1.0).abs() < 0.01, "{w_long} - {w_short} vs {expected}");
     assert!(column_bool(&rates, "label_agrees").len() == 28);
+    // The Haibach tail leaves no cycle without damage (with the location file's cut-off the
+    // pipe tool joint's rates are 0): the override reached every location.
+    let rate = column_f64(&rates, "damage_per_h");
+    assert!(rate.iter().all(|r| *r > 0.0), "{rate:?}");
     let v = Dataset::open(&out.join("operating_point_validation")).unwrap();
     let ratio = column_f64(&v, "ratio");
     let status = column_str(&v, "status");

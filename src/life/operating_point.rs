@@ -388,7 +388,10 @@ impl OperatingPointRates {
                     w *= 1.0 - u;
                 }
             }
-            if w == 0.0 && bits != 0 {
+            // A corner of weight 0 (the point on a node or a face) is not needed: its label may
+            // be absent there without making the point unrated. The weights sum to 1, so at
+            // least one corner stays.
+            if w == 0.0 {
                 continue;
             }
             match surface.mean[self.grid.flat(idx)] {
@@ -396,7 +399,9 @@ impl OperatingPointRates {
                 None => return Ok(Err(Unrated::LabelAbsent { node: self.grid.node(idx) })),
             }
         }
-        let rate_per_h = if corners.iter().all(|&(_, r)| r > 0.0) {
+        let rate_per_h = if let [(_, r)] = corners[..] {
+            r // on a node: the node's own rate, exactly
+        } else if corners.iter().all(|&(_, r)| r > 0.0) {
             corners.iter().map(|&(w, r)| w * r.ln()).sum::<f64>().exp()
         } else {
             corners.iter().map(|&(w, r)| w * r).sum()
@@ -554,8 +559,14 @@ mod tests {
             |rpm| db.rate("whirl_high", "bit_sub", &OperatingPoint::new(rpm, 100.0, 1000.0), OutsidePolicy::Refuse);
         assert_eq!(at(70.0).unwrap(), Err(Unrated::LabelAbsent { node: [60.0, 100.0, 1000.0] }));
         assert!(at(100.0).unwrap().is_ok());
-        // On the node next to it the absent node has weight 0 and is not needed.
-        assert!(at(90.0).unwrap().is_ok());
+        // On the nodes next to it the absent node has weight 0 and is not needed; on a node the
+        // rate is the node's own, exactly.
+        assert_eq!(at(90.0).unwrap().unwrap().rate_per_h, power_law([90.0, 100.0, 1000.0]));
+        let mut top = grid_runs(&[60.0, 90.0, 120.0], &[100.0], &[1000.0], power_law);
+        top[1].label_agrees = false; // absent at 90 rpm
+        let db = OperatingPointRates::from_runs(&top).unwrap();
+        let r = db.rate("whirl_high", "bit_sub", &OperatingPoint::new(120.0, 100.0, 1000.0), OutsidePolicy::Refuse);
+        assert_eq!(r.unwrap().unwrap().rate_per_h, power_law([120.0, 100.0, 1000.0]));
     }
 
     #[test]
