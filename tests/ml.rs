@@ -377,6 +377,21 @@ fn shipped_pipelines_load() {
     for s in ["features", "train", "evaluate"] {
         assert!(p.stage_names().iter().any(|n| n == s), "{s}");
     }
+    // Every shipped pipeline loads and passes its stages' checks (input files exist, keys known).
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let file = path.file_name().unwrap().to_string_lossy().into_owned();
+        ValidPipeline::from_source(TomlSource { file: file.clone().into(), text }, &StageRegistry::builtin())
+            .unwrap_or_else(|e| panic!("pipelines/{file}: {e}"));
+        n += 1;
+    }
+    assert!(n >= 10, "{n} pipelines");
     // The built-in quickstart runs every landed stage, the ML ones included.
     let q = ValidPipeline::quickstart(&StageRegistry::builtin()).unwrap();
     for s in ["simulate", "fatigue", "features", "train", "evaluate"] {

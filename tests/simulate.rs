@@ -278,10 +278,9 @@ locations = ["bit_sub"]
 
 /// Issue #4, field string: the calibrated field scenarios show their signatures in downhole truth
 /// (docs/stages/simulate.md, "Label agreement on the field string"), the auto-driller sets the
-/// mean WOB to the setpoint, and every run measures its intended label, whirl_high as backward whirl,
-/// except forward whirl: graded by wall interaction, its orbit clear of the wall (whirl_low) or riding
-/// on it (whirl_medium) is no whirl, and the field twin has no forward whirl that bounces off the
-/// wall without dragging the bit into stick-slip (docs/stages/simulate.md).
+/// mean WOB to the setpoint, and every run measures its intended label, the three whirl levels as
+/// forward whirl bouncing off the 1e8 N/m wall (issue #19 item 1: with the lab-scale 1e6 N/m wall
+/// no forward orbit bounced without stalling the bit, docs/stages/simulate.md).
 #[test]
 fn field_scenarios_show_their_signatures() {
     let w = Workdir::new();
@@ -296,16 +295,16 @@ fn field_scenarios_show_their_signatures() {
     for i in 0..runs.num_rows() {
         assert_eq!(agrees.value(i), labels[i] == intended[i], "label_agrees is the comparison");
         let int = intended[i].as_deref().unwrap();
-        let expected = if matches!(int, "whirl_low" | "whirl_medium") { "normal" } else { int };
-        assert_eq!(labels[i].as_deref(), Some(expected), "run {i}: field scenario {int} measured {:?}", labels[i]);
+        assert_eq!(labels[i].as_deref(), Some(int), "run {i}: field scenario {int} measured {:?}", labels[i]);
     }
-    // whirl_high is backward whirl (negative precession); low and medium whirl forward.
+    // Whirl driven by a collar imbalance is forward and synchronous: the imbalance force turns with
+    // the collar, so the orbit precesses forward at most at the spin rate (the bit's mean speed, the
+    // stiff BHA twisting little; 2 % for the estimate), slipping behind it at the impacts.
     let precession = floats(&runs, "precession_rate_rad_s");
-    for (int, p) in intended.iter().zip(&precession) {
-        match int.as_deref() {
-            Some("whirl_high") => assert!(*p < 0.0, "whirl_high precession {p} rad/s"),
-            Some("whirl_low" | "whirl_medium") => assert!(*p > 0.0, "{int:?} precession {p} rad/s"),
-            _ => {}
+    let spin = floats(&runs, "bit_speed_mean_rad_s");
+    for ((int, p), w) in intended.iter().zip(&precession).zip(&spin) {
+        if int.as_deref().is_some_and(|l| l.starts_with("whirl")) {
+            assert!(*p > 0.0 && *p <= 1.02 * w, "{int:?} precession {p} rad/s at spin {w} rad/s");
         }
     }
     // The auto-driller holds the hook load: mean WOB within 2 % of the setpoint (REFERENCE: the
@@ -322,16 +321,19 @@ fn field_scenarios_show_their_signatures() {
     assert!(ssi["stick_slip_low"] < ssi["stick_slip_medium"] && ssi["stick_slip_medium"] < ssi["stick_slip_high"]);
     assert!(wf["normal"] < 0.2 && wf["bit_bounce_low"] < wf["bit_bounce_medium"], "{wf:?}");
     assert!(wf["bit_bounce_medium"] < wf["bit_bounce_high"] && wf["bit_bounce_high"] >= 1.0, "{wf:?}");
-    // Clear of the wall (0), riding on it (its own centripetal shock, ≈ 1), rolling backwards (> 12).
-    assert!(wi["normal"] == 0.0 && wi["whirl_low"] == 0.0, "{wi:?}");
-    assert!(wi["whirl_medium"] > 0.8 && wi["whirl_medium"] < 2.0 && wi["whirl_high"] >= 12.0, "{wi:?}");
+    // Normal drilling stays clear of the wall (index 0); the whirl levels bounce ever harder.
+    assert!(wi["normal"] == 0.0 && wi["whirl_low"] < wi["whirl_medium"], "{wi:?}");
+    assert!(wi["whirl_medium"] < wi["whirl_high"] && wi["whirl_high"] >= 12.0, "{wi:?}");
     let shock = by_scenario(&s, "lateral_shock_rms_m_s2");
     assert!(shock["normal"] < shock["whirl_low"] && shock["whirl_low"] < shock["whirl_medium"], "{shock:?}");
     assert!(shock["whirl_medium"] < shock["whirl_high"], "{shock:?}");
 }
 
 /// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
-/// string's eq. 3.6 mud damping replaced by none, whirl_high runs roll backwards on the wall.
+/// string's eq. 3.6 mud damping replaced by none and the soft lab-scale wall (1e6 N/m, Table 4.1)
+/// in place of the string's 1e8 N/m, whirl_high runs roll backwards on the wall. (On the stiff
+/// wall the same scenario bounces forward, the calibrated whirl_high; the rolling bound below is
+/// a property of the wall-friction law whatever the stiffness, and this is where it is exercised.)
 ///
 /// Oracle: rolling without slip at the contact point. The whirl segment (lowest 6.5-in collar,
 /// contact radius R_c = 82.55 mm, radial clearance c = 25.4 mm in the 8.5-in hole) at orbit radius
@@ -354,8 +356,12 @@ fn field_scenarios_show_their_signatures() {
 fn field_backward_whirl_without_mud_rolls_at_most_at_the_pure_rolling_rate() {
     let w = Workdir::new();
     let string = std::fs::read_to_string(crate_path("datasets/strings/ch5_field_string.toml")).unwrap();
-    let undamped = string.replace(r#"lateral_damping = "eq36""#, r#"lateral_damping = "none""#);
-    assert_ne!(undamped, string, "the field string names its lateral damping model");
+    let undamped = string
+        .replace(r#"lateral_damping = "eq36""#, r#"lateral_damping = "none""#)
+        .replace("contact_stiffness = 1.0e8", "contact_stiffness = 1.0e6");
+    for key in [r#"lateral_damping = "eq36""#, "contact_stiffness = 1.0e8"] {
+        assert!(string.contains(key), "the field string names `{key}`");
+    }
     let string_path = w.write("undamped.toml", &undamped);
     let out = w.join("o");
     let text = field_pipeline(&string_path.display().to_string(), r#"labels = ["whirl_high"]"#);

@@ -477,9 +477,10 @@ mod tests {
                     mid(b.cam_lift_m) + mid(b.formation_amplitude_m) > mid(a.cam_lift_m) + mid(a.formation_amplitude_m)
                 );
                 let (a, b) = (by(Label::Whirl(w[0])), by(Label::Whirl(w[1])));
-                // Backward whirl (high) is driven by the wall friction that rolls the collar
-                // backwards (the lab's rubber skins); a larger imbalance instead holds the orbit in
-                // forward synchronous whirl (field string, docs/stages/simulate.md).
+                // The high level is driven by the wall friction: on the lab rig it rolls the collar
+                // backwards (the rubber skins), on the field string it makes the heavily eccentric
+                // collar hammer the wall; below it, the imbalance grades forward whirl
+                // (docs/stages/simulate.md).
                 if w[1] == Severity::High {
                     assert!(mid(b.wall_friction) > mid(a.wall_friction), "{} vs {}", a.name, b.name);
                 } else {
