@@ -329,6 +329,54 @@ fn field_scenarios_show_their_signatures() {
     assert!(shock["whirl_medium"] < shock["whirl_high"], "{shock:?}");
 }
 
+/// The top drive's output inertia (2900 kg·m² on the field string) belongs to the top segment
+/// alone. It used to be set on the whole first element line of the string file, i.e. on all 150
+/// drill-pipe elements of the field string: torsional waves then crawled up the pipe at ≈ 60 m/s,
+/// the surface torque stayed at zero for the first 26 s of every field run and the bit's
+/// stick-slip was an 8 Hz rattle of the BHA against a pipe that behaved as a flywheel.
+///
+/// Oracles: the inertias of the plain string (the element's 0.5·m·(r_o² + r_i²)) plus the drive's
+/// `output_inertia` on segment 0 only; and torque balance. In steady rotation the string's angular
+/// momentum is constant on average, so the top supplies the bit torque (no wall contact in normal
+/// drilling, and the mud model has no torsional drag): the mean surface torque over the record
+/// equals the mean bit torque up to what a residual torsional oscillation leaves in a 10 s mean
+/// (normal drilling, SSI ≤ 0.06: a few per cent of the torque over five 0.5 Hz periods, averaging
+/// to well under 1 %) — asserted within 2 %. With the inertia on every pipe element the surface
+/// torque over this record was 0 ± sensor noise.
+#[test]
+fn field_drive_inertia_is_on_the_top_segment_and_the_surface_carries_the_bit_torque() {
+    use drilltwin::physics::{IntegrationParams, StringSpec};
+    use drilltwin::scenario::{ScenarioSet, TopDriveParams, Twin, TwinSettings};
+    let spec: StringSpec =
+        toml::from_str(&std::fs::read_to_string(crate_path("datasets/strings/ch5_field_string.toml")).unwrap())
+            .unwrap();
+    let set: ScenarioSet =
+        toml::from_str(&std::fs::read_to_string(crate_path("datasets/scenarios/field_string.toml")).unwrap())
+            .unwrap();
+    let sample = set.scenarios.iter().find(|s| s.name == "field_normal").unwrap().sample(42, 0).unwrap();
+    let twin = Twin::build(&spec, &sample, &TwinSettings::default(), IntegrationParams::default()).unwrap();
+    let plain = spec.build().unwrap();
+    let (built, bare) = (twin.sim.string().segments(), plain.segments());
+    assert_eq!(built.len(), bare.len());
+    let drive = TopDriveParams::field().output_inertia();
+    assert!((built[0].polar_inertia - bare[0].polar_inertia - drive).abs() < 1e-9);
+    for (i, (a, b)) in built.iter().zip(bare).enumerate().skip(1) {
+        assert_eq!(a.polar_inertia, b.polar_inertia, "segment {i}");
+    }
+
+    let w = Workdir::new();
+    let out = w.join("o");
+    let text = field_pipeline(&crate_path("datasets/strings/ch5_field_string.toml"), r#"labels = ["normal"]"#)
+        .replace("runs_per_scenario = 2", "runs_per_scenario = 1");
+    simulate_into(&text, &out, 1);
+    let surface = floats(&table(&out, "surface"), "surface_torque_nm");
+    let bit = floats(&table(&out, "downhole"), "bit_torque_nm");
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    let (top, bottom) = (mean(&surface).abs(), mean(&bit).abs());
+    assert!(bottom > 1000.0, "bit torque {bottom} N·m");
+    assert!((top / bottom - 1.0).abs() < 0.02, "surface {top} N·m vs bit {bottom} N·m");
+}
+
 /// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
 /// string's eq. 3.6 mud damping replaced by none and the soft lab-scale wall (1e6 N/m, Table 4.1)
 /// in place of the string's 1e8 N/m, whirl_high runs roll backwards on the wall. (On the stiff

@@ -331,11 +331,23 @@ impl Twin {
             fl.density = sample.mud_density_kg_m3;
             fl.consistency = sample.mud_viscosity_pa_s;
         }
-        // The top element's inertia: its own (from the spec or geometry) plus the drive's output inertia.
+        // The top segment's inertia: its own (from the spec or geometry) plus the drive's output
+        // inertia. The first element line may repeat (`count`, e.g. the field string's 150 pipe
+        // elements): the drive sits on the top one only, so that line is split into the top element
+        // and the rest. (Setting the whole line's inertia gave every pipe element the 2900 kg·m² of
+        // the field drive, and torsional waves crawled up the pipe at ≈ 60 m/s.)
         let probe = spec.build()?;
         let top_j = probe.segments()[0].polar_inertia;
         let first = spec.elements.first_mut().ok_or_else(|| TwinError::String("no elements".into()))?;
-        first.polar_inertia = Some(top_j + td_params.output_inertia());
+        let mut top = first.clone();
+        if let Some(count) = first.count.filter(|&c| c > 1) {
+            first.count = Some(count - 1);
+            top.count = None;
+            top.polar_inertia = Some(top_j + td_params.output_inertia());
+            spec.elements.insert(0, top);
+        } else {
+            first.polar_inertia = Some(top_j + td_params.output_inertia());
+        }
         let string = spec.build()?;
         let n = string.n_segments();
         let kinds: Vec<ElementKind> = string.elements().iter().map(|e| e.kind).collect();
@@ -415,6 +427,9 @@ impl Twin {
         if !settings.start_from_rest {
             let mut start = sim.state().clone();
             start.set_spin_rate(omega);
+            if sample.rig == Rig::FieldString {
+                wind_up(&mut start, sim.string(), bit.torque(omega, sample.wob_n));
+            }
             sim.set_state(start)?;
         }
         let loads = TwinLoads {
@@ -432,7 +447,11 @@ impl Twin {
             ripple: (sample.bit_torque_ripple > 0.0)
                 .then_some(TorqueRipple { amplitude: sample.bit_torque_ripple, lobes: sample.bit_torque_lobes }),
             settle: (settings.settle_s > 0.0).then(|| {
-                Settle::critical(sim.string(), sim.state().t + settings.settle_s, omega, settings.settle_omega_n)
+                let (until, omega_n) = match sample.rig {
+                    Rig::LabRig => (settings.settle_s, settings.settle_omega_n),
+                    Rig::FieldString => field_settling(sim.string(), settings),
+                };
+                Settle::critical(sim.string(), sim.state().t + until, omega, omega_n)
             }),
             t_prev: 0.0,
         };
@@ -496,6 +515,43 @@ impl Twin {
             });
         }
         Ok(out)
+    }
+}
+
+/// Start-up settling of a long string: (length s, natural frequency rad/s). The default settling
+/// (0.5 s critically damping 30 rad/s) is tuned to the lab rig, whose first torsional mode is
+/// 4.1 Hz; the field string's is ≈ 0.5 Hz and its structural damping leaves that mode at
+/// ζ ≈ 0.3 % (measured: a start transient of ±4.7 rad/s of bit speed decayed to ±3.8 rad/s in
+/// 18 s), so any mismatch of the initial state rang through the whole recording. The dampers are
+/// tuned to the string's lowest elastic torsional mode and held for [`FIELD_SETTLE_S`] (capped by
+/// the warm-up, [`Twin::run`]): e^(−ω₁·t) ≈ 1e-6 at 0.5 Hz.
+fn field_settling(string: &DrillString, settings: &TwinSettings) -> (f64, f64) {
+    let first = crate::physics::modal::natural_frequencies(string, crate::physics::modal::Family::Torsional)
+        .ok()
+        .and_then(|f| f.into_iter().find(|&f| f > 1e-3))
+        .map(|f| std::f64::consts::TAU * f);
+    match first {
+        Some(w) => (FIELD_SETTLE_S.max(settings.settle_s), w.min(settings.settle_omega_n)),
+        None => (settings.settle_s, settings.settle_omega_n),
+    }
+}
+
+/// Settling time of a field run (s): long enough for the ≈ 0.5 Hz first torsional mode.
+pub const FIELD_SETTLE_S: f64 = 4.0;
+
+/// Twists the string into its steady state under a bit torque `torque` (N·m): every linear
+/// torsional spring between two segments carries `torque`, so segment `l` below interface `i`
+/// lags the segment above by `torque / k_i`. The field string's first torsional mode (≈ 0.5 Hz)
+/// is far below what the start-up settling damps (30 rad/s, 0.5 s; the lab rig's is 4.1 Hz):
+/// started unstrained, the 1.5 km of pipe rang at ±4 rad/s of bit speed for the whole run. A
+/// flexible coupling (nonlinear law) is left to the settling, as on the lab rig.
+fn wind_up(state: &mut crate::physics::StringState, string: &DrillString, torque: f64) {
+    for it in string.interfaces() {
+        if let (Some(u), Some(l), None) = (it.upper, it.lower, &it.coupling)
+            && it.k_torsion > 0.0
+        {
+            *state.pos_mut(l, DOF_SPIN) = state.pos(u, DOF_SPIN) - torque / it.k_torsion;
+        }
     }
 }
 
