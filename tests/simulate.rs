@@ -351,8 +351,7 @@ fn field_drive_inertia_is_on_the_top_segment_and_the_surface_carries_the_bit_tor
         toml::from_str(&std::fs::read_to_string(crate_path("datasets/strings/ch5_field_string.toml")).unwrap())
             .unwrap();
     let set: ScenarioSet =
-        toml::from_str(&std::fs::read_to_string(crate_path("datasets/scenarios/field_string.toml")).unwrap())
-            .unwrap();
+        toml::from_str(&std::fs::read_to_string(crate_path("datasets/scenarios/field_string.toml")).unwrap()).unwrap();
     let sample = set.scenarios.iter().find(|s| s.name == "field_normal").unwrap().sample(42, 0).unwrap();
     let twin = Twin::build(&spec, &sample, &TwinSettings::default(), IntegrationParams::default()).unwrap();
     let plain = spec.build().unwrap();
