@@ -387,8 +387,15 @@ fn shipped_pipelines_load() {
         }
         let text = std::fs::read_to_string(&path).unwrap();
         let file = path.file_name().unwrap().to_string_lossy().into_owned();
-        ValidPipeline::from_source(TomlSource { file: file.clone().into(), text }, &StageRegistry::builtin())
-            .unwrap_or_else(|e| panic!("pipelines/{file}: {e}"));
+        let loaded = ValidPipeline::from_source(TomlSource { file: file.clone(), text }, &StageRegistry::builtin());
+        if file == "your_rig.toml" {
+            // Simulates the rig that your_rig_calibration.toml calibrates into `out/my_rig`: until
+            // that has run, the check names the missing file.
+            let e = loaded.err().map(|e| e.to_string()).unwrap_or_default();
+            assert!(e.contains("calibrated_rigs"), "pipelines/{file}: {e}");
+        } else {
+            loaded.unwrap_or_else(|e| panic!("pipelines/{file}: {e}"));
+        }
         n += 1;
     }
     assert!(n >= 10, "{n} pipelines");
