@@ -376,6 +376,50 @@ fn field_drive_inertia_is_on_the_top_segment_and_the_surface_carries_the_bit_tor
     assert!((top / bottom - 1.0).abs() < 0.02, "surface {top} N·m vs bit {bottom} N·m");
 }
 
+/// A trip whose depth grows (`[stages.simulate.depth]`): run k, counted round-robin over the
+/// scenarios, is drilled on the field string with pipe added above the same BHA. Expected lengths
+/// by hand from the string file: the BHA (20 collars × 2.35 m + 4 × 3.6 m + 2 stabilizers ×
+/// 1.5 m = 64.4 m) plus round((depth − 64.4) / 9.94) pipe elements of 9.94 m. The locations are
+/// looked up on each run's own string, so every run has its bit-sub loads, and the exported
+/// recordings carry the depth.
+#[test]
+fn a_trip_deepens_run_by_run_with_pipe_added_above_the_bha() {
+    let w = Workdir::new();
+    let out = w.join("o");
+    let text = field_pipeline(
+        &crate_path("datasets/strings/ch5_field_string.toml"),
+        "labels = [\"normal\", \"bit_bounce_high\"]\n[stages.simulate.depth]\nstart_m = 1000.0\nstep_m = 28.5",
+    )
+    .replace("warmup_s = 5.0", "warmup_s = 1.0")
+    .replace("duration_s = 10.0", "duration_s = 1.0");
+    simulate_into(&text, &out, 2);
+    let runs = table(&out, "runs");
+    let (scenario, index) = (strings(&runs, "scenario"), runs.column_by_name("run_index").unwrap());
+    let index = index.as_any().downcast_ref::<arrow_array::UInt64Array>().unwrap();
+    let length = floats(&runs, "string_length_m");
+    assert_eq!(runs.num_rows(), 4);
+    for i in 0..4 {
+        let pos = match scenario[i].as_deref() {
+            Some("field_normal") => 0,
+            Some("field_bit_bounce_high") => 1,
+            other => panic!("{other:?}"),
+        };
+        let k = index.value(i) * 2 + pos;
+        let depth = 1000.0 + k as f64 * 28.5;
+        let expected = 64.4 + ((depth - 64.4) / 9.94).round() * 9.94;
+        assert!((length[i] - expected).abs() < 1e-6, "run {k}: {} m, expected {expected} m", length[i]);
+    }
+    let loads = table(&out, "loads");
+    let ids = strings(&loads, "run_id");
+    for id in strings(&runs, "run_id") {
+        assert!(ids.contains(&id), "no loads for run {id:?}");
+    }
+    // A depth whose string would be shorter than the BHA is refused, naming the key.
+    let bad = text.replace("start_m = 1000.0", "start_m = 10.0");
+    let e = pipeline(&bad).err().expect("refused").to_string();
+    assert!(e.contains("depth"), "{e}");
+}
+
 /// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
 /// string's eq. 3.6 mud damping replaced by none and the soft lab-scale wall (1e6 N/m, Table 4.1)
 /// in place of the string's 1e8 N/m, whirl_high runs roll backwards on the wall. (On the stiff

@@ -22,6 +22,7 @@ use crate::scenario::{
     TwinSettings, named_interface, simulate_run,
 };
 use crate::stages::io::{Table, bools, floats, read_rig_document, repeated};
+use crate::study::{patch_value, string_length_patch};
 
 /// `[stages.simulate]` configuration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -72,6 +73,25 @@ pub struct SimulateConfig {
     /// Settings of the severity metrics (`[stages.<name>.metric_settings]`), likewise.
     #[serde(default, skip_serializing_if = "is_default")]
     pub metric_settings: MetricSettings,
+    /// A drilling trip whose depth grows from run to run (`[stages.<name>.depth]`, default: every
+    /// run on the string as defined). Left out of the recorded configuration when absent, so run
+    /// ids of pipelines without it do not change.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<TripDepth>,
+}
+
+/// Measured depth growing over a trip: run `k` is simulated on the string lengthened to
+/// `start_m + k · step_m` by drill pipe added above the same BHA (the first `drill_pipe` line's
+/// count, [`string_length_patch`]; so the depth moves in whole pipe elements). `k` counts the runs
+/// round-robin over the selected scenarios (run 0 of every scenario in file order, then run 1, …),
+/// so every label is drilled over the whole depth range, as on a trip.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TripDepth {
+    /// Measured depth of the first run (m).
+    pub start_m: f64,
+    /// Depth added per run (m, ≥ 0), e.g. one stand of about 28 m.
+    pub step_m: f64,
 }
 
 fn is_default<T: Default + PartialEq>(v: &T) -> bool {
@@ -107,6 +127,9 @@ pub struct SimulateStage {
     /// SHA-256 of the string's (or the rig's, string inline) and the scenarios' content: what a
     /// run's identity depends on, not their paths.
     file_hashes: [String; 2],
+    /// With `depth`: the string file as TOML (patched per run) and the selected scenarios' names
+    /// in file order (a run's position in the trip).
+    trip: Option<(toml::Value, Vec<String>)>,
 }
 
 fn read_toml<T: serde::de::DeserializeOwned>(
@@ -228,8 +251,34 @@ impl SimulateStage {
         }
         let seed = cfg.seed.unwrap_or(spec.meta.seed);
         let file_hashes = [string_hash, hash("scenarios", &scenarios_file)?];
+        let trip = match (&cfg.depth, &rig) {
+            (None, _) => None,
+            (Some(_), Some(_)) => {
+                return Err(spec.problem(&["depth"], "needs `string`: a rig file's string is not lengthened"));
+            }
+            (Some(d), None) => {
+                if !(d.start_m.is_finite() && d.start_m > 0.0 && d.step_m.is_finite() && d.step_m >= 0.0) {
+                    return Err(spec.problem(
+                        &["depth"],
+                        format!("start_m must be a positive and step_m a non-negative length in m, got {d:?}"),
+                    ));
+                }
+                let raw: toml::Value = read_toml(spec, "string", &files[0])?;
+                let names: Vec<String> = set
+                    .scenarios
+                    .iter()
+                    .filter(|s| cfg.labels.as_ref().is_none_or(|l| l.iter().any(|l| l == s.intended_label.as_str())))
+                    .map(|s| s.name.clone())
+                    .collect();
+                let last = (names.len() as u64 * cfg.runs_per_scenario).saturating_sub(1) as f64;
+                for depth in [d.start_m, d.start_m + last * d.step_m] {
+                    string_at_depth(&raw, depth).map_err(|e| spec.problem(&["depth"], e))?;
+                }
+                Some((raw, names))
+            }
+        };
         files.push(scenarios_file);
-        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, rig, files, file_hashes }))
+        Ok(Box::new(SimulateStage { cfg, seed, spec: sspec, set, locations, rig, files, file_hashes, trip }))
     }
 
     fn samples(&self) -> Result<Vec<ScenarioSample>, StageError> {
@@ -263,15 +312,59 @@ impl SimulateStage {
     }
 }
 
+/// The string file `raw` lengthened (or shortened) to `depth_m` by its first drill-pipe line.
+fn string_at_depth(raw: &toml::Value, depth_m: f64) -> Result<StringSpec, String> {
+    let (path, value) = string_length_patch(raw, depth_m).map_err(|e| e.to_string())?;
+    let mut v = raw.clone();
+    patch_value(&mut v, &path, &value).map_err(|e| e.to_string())?;
+    let spec: StringSpec = v.try_into().map_err(|e: toml::de::Error| e.to_string())?;
+    spec.build().map_err(|e| format!("string at {depth_m} m: {e}"))?;
+    Ok(spec)
+}
+
+impl SimulateStage {
+    /// The trip depth of `sample` (m), with `depth`.
+    fn depth_of(&self, sample: &ScenarioSample) -> Option<f64> {
+        let (d, (_, names)) = (self.cfg.depth?, self.trip.as_ref()?);
+        let pos = names.iter().position(|n| *n == sample.scenario)? as u64;
+        Some(d.start_m + (sample.run_index * names.len() as u64 + pos) as f64 * d.step_m)
+    }
+
+    /// Simulates one run on its string (lengthened to its trip depth with `depth`), recording the
+    /// configured locations, which are looked up on that string (a longer pipe moves the BHA's
+    /// interface indices). Returns the outcome and the built string's length.
+    fn simulate(&self, sample: &ScenarioSample, options: &RunOptions) -> (Result<RunData, String>, f64) {
+        let spec = match (self.depth_of(sample), &self.trip) {
+            (Some(depth), Some((raw, _))) => match string_at_depth(raw, depth) {
+                Ok(s) => std::borrow::Cow::Owned(s),
+                Err(e) => return (Err(e), f64::NAN),
+            },
+            _ => std::borrow::Cow::Borrowed(&self.spec),
+        };
+        let string = match spec.build() {
+            Ok(s) => s,
+            Err(e) => return (Err(e.to_string()), f64::NAN),
+        };
+        let interfaces: Option<Vec<usize>> =
+            self.locations.iter().map(|(name, _)| named_interface(&string, name)).collect();
+        let Some(interfaces) = interfaces else {
+            return (Err("a location is missing on the lengthened string".into()), string.length());
+        };
+        (simulate_run(&spec, sample, options, &interfaces), string.length())
+    }
+}
+
 /// One finished (or failed) run.
 struct RunResult {
     run_id: String,
     sample: ScenarioSample,
     outcome: Result<RunData, String>,
+    /// Length of the run's built string: its measured depth (m).
+    length_m: f64,
 }
 
 /// The `runs` columns, one row per run: identity, setpoints, timing, outcome, truth metrics.
-fn runs_table(string: &str, length_m: f64, timing: RunTiming) -> Table<[RunResult]> {
+fn runs_table(string: &str, timing: RunTiming) -> Table<[RunResult]> {
     let f = DataType::Float64;
     let string = string.to_string();
     let metric = |r: &RunResult, m: fn(&SeverityMetrics) -> f64| r.outcome.as_ref().ok().map(|d| m(&d.metrics));
@@ -290,7 +383,7 @@ fn runs_table(string: &str, length_m: f64, timing: RunTiming) -> Table<[RunResul
         })
         .add_f64(
             si_field("string_length_m", f.clone(), "length of the built string: the measured depth of the run"),
-            move |_| length_m,
+            |r| r.length_m,
         )
         .add_str(plain_field("scenario", DataType::Utf8, "scenario name"), |r| &r.sample.scenario)
         .add_opt_str(
@@ -505,7 +598,6 @@ impl Stage for SimulateStage {
             samples.retain(|s| shard.contains(&self.run_id(s)));
         }
         let bar = crate::progress::bar(samples.len() as u64, "simulate");
-        let interfaces: Vec<usize> = self.locations.iter().map(|l| l.1).collect();
         let options = match &self.rig {
             Some(rig) => self
                 .cfg
@@ -516,9 +608,9 @@ impl Stage for SimulateStage {
         let mut results: Vec<RunResult> = samples
             .into_par_iter()
             .map(|sample| {
-                let outcome = simulate_run(&self.spec, &sample, &options, &interfaces);
+                let (outcome, length_m) = self.simulate(&sample, &options);
                 bar.inc(1);
-                RunResult { run_id: self.run_id(&sample), sample, outcome }
+                RunResult { run_id: self.run_id(&sample), sample, outcome, length_m }
             })
             .collect();
         bar.finish_and_clear();
@@ -544,8 +636,7 @@ impl Stage for SimulateStage {
 
 impl SimulateStage {
     fn write_runs(&self, ctx: &mut StageContext, results: &[RunResult]) -> Result<(), StageError> {
-        let length_m = self.spec.build().map_err(|e| StageError::item("string", e))?.length();
-        let table = runs_table(&self.spec.name, length_m, self.cfg.timing());
+        let table = runs_table(&self.spec.name, self.cfg.timing());
         let mut w = ctx.writer("runs", table.schema(), &[])?;
         w.write(&[], &table.batch(results)?)?;
         ctx.commit(w)?;
