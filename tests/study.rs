@@ -247,6 +247,52 @@ fn rate_database_runs_the_grid_and_checks_itself_at_held_out_points() {
     }
 }
 
+/// Per-scenario ranges: each label's grid spans its own scenario's rpm and WOB ranges
+/// (datasets/scenarios/field_string.toml: stick-slip high 22-25 rpm at 85-100 kN, whirl high
+/// 128-140 rpm at 60-90 kN), one WOB node is the range's geometric centre, and the held-out
+/// centre is simulated per label.
+#[test]
+fn rate_database_nodes_can_span_each_scenarios_own_ranges() {
+    let wd = Workdir::new();
+    let text = pipeline_text(
+        "field_rate_database",
+        &[
+            (
+                "only = [\"field_normal\", \"field_bit_bounce_high\", \"field_whirl_high\"]",
+                "only = [\"field_stick_slip_high\", \"field_whirl_high\"]",
+            ),
+            ("rpm = [110.0, 125.0, 140.0]", "rpm_nodes = 2"),
+            ("wob_n = [60000.0, 75000.0, 90000.0]", "wob_nodes = 1\nholdout_centre = true"),
+            ("string_length_m = [1000.0, 1555.0]", ""),
+            ("runs_per_node = 2", "runs_per_node = 1"),
+            ("warmup_s = 5.0", "warmup_s = 1.0"),
+            ("duration_s = 10.0", "duration_s = 2.0"),
+            ("{ rpm = 118.0, wob_n = 68000.0, string_length_m = 1300.0 },", ""),
+            ("{ rpm = 132.0, wob_n = 82000.0, string_length_m = 1555.0 },", ""),
+        ],
+    );
+    let out = wd.join("out");
+    run(&load(&text), &RunOptions::new(&out)).unwrap();
+    let rates = Dataset::open(&out.join("operating_point_rates")).unwrap();
+    let (label, rpm, wob) = (column_str(&rates, "label"), column_f64(&rates, "rpm"), column_f64(&rates, "wob_n"));
+    let nodes = |l: &str, col: &[f64]| {
+        let mut v: Vec<f64> = label.iter().zip(col).filter(|(x, _)| *x == l).map(|(_, r)| *r).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    assert_eq!(nodes("stick_slip_high", &rpm), [22.0, 25.0]);
+    assert_eq!(nodes("whirl_high", &rpm), [128.0, 140.0]);
+    assert_eq!(nodes("stick_slip_high", &wob), [(85e3f64 * 100e3).sqrt()]);
+    assert_eq!(nodes("whirl_high", &wob), [(60e3f64 * 90e3).sqrt()]);
+    let v = Dataset::open(&out.join("operating_point_validation")).unwrap();
+    let (vl, vr) = (column_str(&v, "label"), column_f64(&v, "rpm"));
+    let centre = |l: &str| vl.iter().zip(&vr).filter(|(x, _)| *x == l).map(|(_, r)| *r).collect::<Vec<_>>();
+    // One held-out centre per label, at every location on the string (7).
+    assert_eq!(centre("stick_slip_high"), vec![(22f64 * 25.0).sqrt(); 7]);
+    assert_eq!(centre("whirl_high"), vec![(128f64 * 140.0).sqrt(); 7]);
+}
+
 #[test]
 fn rate_database_config_errors_name_the_key() {
     let bad = |from: &str, to: &str, key: &str| {
@@ -261,5 +307,8 @@ fn rate_database_config_errors_name_the_key() {
     bad("wob_n = [60000.0, 75000.0, 90000.0]", "wob_n = [0.0, 75000.0]", "wob_n");
     bad("string_length_m = [1000.0, 1555.0]", "string_length_m = [10.0]", "string_length_m");
     bad("runs_per_node = 2", "runs_per_node = 0", "runs_per_node");
+    bad("rpm = [110.0, 125.0, 140.0]", "rpm = [110.0]\nrpm_nodes = 2", "not both");
+    bad("wob_n = [60000.0, 75000.0, 90000.0]", "wob_nodes = 0", "wob_nodes");
+    bad("rpm = [110.0, 125.0, 140.0]", "", "rpm");
     bad("{ rpm = 118.0, wob_n = 68000.0, string_length_m = 1300.0 }", "{ rpm = 118.0, wob_n = 68000.0 }", "holdout");
 }

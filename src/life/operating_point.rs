@@ -1,6 +1,7 @@
 //! The damage-rate database keyed by operating point: each (label, location)'s damage rate on a
 //! tensor grid of surface rotary speed, weight on bit and measured depth (string length),
-//! looked up at a window's own operating point.
+//! looked up at a window's own operating point. Each label has its own grid, spanning the part
+//! of the envelope where the twin produces that label.
 //!
 //! A label's damage rate depends on where it happens: cycles per hour scale with the rotary
 //! speed, stress amplitudes with WOB and with the string's length. Miner damage per hour of a
@@ -173,6 +174,11 @@ impl OpGrid {
         (idx[0] * self.axes[1].len() + idx[1]) * self.axes[2].len() + idx[2]
     }
 
+    fn unflat(&self, flat: usize) -> [usize; 3] {
+        let (n1, n2) = (self.axes[1].len(), self.axes[2].len());
+        [flat / (n1 * n2), flat / n2 % n1, flat % n2]
+    }
+
     fn node(&self, idx: [usize; 3]) -> [f64; 3] {
         [self.axes[0][idx[0]], self.axes[1][idx[1]], self.axes[2][idx[2]]]
     }
@@ -239,25 +245,34 @@ struct Surface {
     relative_runs: Vec<f64>,
 }
 
-/// The damage-rate database keyed by (label, location) and operating point.
+/// One label's grid and its surfaces by location.
+#[derive(Debug, Clone, PartialEq)]
+struct LabelRates {
+    grid: OpGrid,
+    /// By location (looked up by `&str` without allocating: `life` asks once per window,
+    /// location and label).
+    by_location: BTreeMap<String, Surface>,
+}
+
+/// The damage-rate database keyed by (label, location) and operating point. Each label has its
+/// own grid: a label exists only where the physics produces it (stick-slip at low rpm, whirl
+/// at high rpm), so its nodes span its own operating envelope.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OperatingPointRates {
-    grid: OpGrid,
-    /// By label, then location (looked up by `&str` without allocating: `life` asks once per
-    /// window, location and label).
-    surfaces: BTreeMap<String, BTreeMap<String, Surface>>,
+    labels: BTreeMap<String, LabelRates>,
 }
 
 impl OperatingPointRates {
-    /// Builds the database from the simulated runs. The nodes of each axis are the distinct
-    /// values the runs have; every (label, location) must have runs at every node of that
-    /// tensor grid (a node whose runs all missed the label is kept, as absent). Node values
-    /// must be finite and positive (the interpolation is in their logarithms).
+    /// Builds the database from the simulated runs. Each label's grid has, per axis, the
+    /// distinct values that label's runs have; every (label, location) must have runs at every
+    /// node of its label's tensor grid (a node whose runs all missed the label is kept, as
+    /// absent). Node values must be finite and positive (the interpolation is in their
+    /// logarithms).
     pub fn from_runs(runs: &[NodeRun]) -> Result<Self> {
         if runs.is_empty() {
             return Err(LifeError::InvalidDatabase("no runs".into()));
         }
-        let mut axes: [Vec<f64>; 3] = Default::default();
+        let mut axes_of: BTreeMap<&str, [Vec<f64>; 3]> = BTreeMap::new();
         for r in runs {
             if !(r.damage_per_h.is_finite() && r.damage_per_h >= 0.0) {
                 return Err(LifeError::InvalidDatabase(format!(
@@ -265,6 +280,7 @@ impl OperatingPointRates {
                     r.label, r.location, r.damage_per_h
                 )));
             }
+            let axes = axes_of.entry(&r.label).or_default();
             for k in 0..3 {
                 let v = r.point[k];
                 if !(v.is_finite() && v > 0.0) {
@@ -277,63 +293,61 @@ impl OperatingPointRates {
                 axes[k].push(v);
             }
         }
-        for a in &mut axes {
-            a.sort_by(f64::total_cmp);
-            a.dedup();
-        }
-        let grid = OpGrid { axes };
-        let mut by_node: BTreeMap<(String, String), Vec<Vec<&NodeRun>>> = BTreeMap::new();
-        for r in runs {
-            let idx = grid.index_of(r.point).expect("node values come from the runs");
-            by_node.entry((r.label.clone(), r.location.clone())).or_insert_with(|| vec![Vec::new(); grid.len()])
-                [grid.flat(idx)]
-            .push(r);
-        }
-        let mut surfaces: BTreeMap<String, BTreeMap<String, Surface>> = BTreeMap::new();
-        for (key, nodes) in by_node {
-            let mut mean = Vec::with_capacity(nodes.len());
-            let mut relative_runs = Vec::new();
-            for (flat, node_runs) in nodes.iter().enumerate() {
-                if node_runs.is_empty() {
-                    let idx = [
-                        flat / (grid.axes[1].len() * grid.axes[2].len()),
-                        flat / grid.axes[2].len() % grid.axes[1].len(),
-                        flat % grid.axes[2].len(),
-                    ];
-                    let n = grid.node(idx);
-                    return Err(LifeError::InvalidDatabase(format!(
-                        "`{}` at `{}` has no run at rpm = {}, wob_n = {}, depth_m = {}: the nodes must form a full \
-                         grid for every label",
-                        key.0, key.1, n[0], n[1], n[2]
-                    )));
-                }
-                let agreeing: Vec<f64> = node_runs.iter().filter(|r| r.label_agrees).map(|r| r.damage_per_h).collect();
-                if agreeing.is_empty() {
-                    mean.push(None);
-                    continue;
-                }
-                let m = agreeing.iter().sum::<f64>() / agreeing.len() as f64;
-                relative_runs.extend(agreeing.iter().map(|r| if m > 0.0 { r / m } else { 1.0 }));
-                mean.push(Some(m));
+        let mut labels = BTreeMap::new();
+        for (label, mut axes) in axes_of {
+            for a in &mut axes {
+                a.sort_by(f64::total_cmp);
+                a.dedup();
             }
-            surfaces.entry(key.0).or_default().insert(key.1, Surface { mean, relative_runs });
+            let grid = OpGrid { axes };
+            let mut by_node: BTreeMap<&str, Vec<Vec<&NodeRun>>> = BTreeMap::new();
+            for r in runs.iter().filter(|r| r.label == label) {
+                let idx = grid.index_of(r.point).expect("node values come from the label's runs");
+                by_node.entry(&r.location).or_insert_with(|| vec![Vec::new(); grid.len()])[grid.flat(idx)].push(r);
+            }
+            let mut by_location = BTreeMap::new();
+            for (location, nodes) in by_node {
+                let mut mean = Vec::with_capacity(nodes.len());
+                let mut relative_runs = Vec::new();
+                for (flat, node_runs) in nodes.iter().enumerate() {
+                    if node_runs.is_empty() {
+                        let n = grid.node(grid.unflat(flat));
+                        return Err(LifeError::InvalidDatabase(format!(
+                            "`{label}` at `{location}` has no run at rpm = {}, wob_n = {}, depth_m = {}: the nodes \
+                             must form a full grid for every label",
+                            n[0], n[1], n[2]
+                        )));
+                    }
+                    let agreeing: Vec<f64> =
+                        node_runs.iter().filter(|r| r.label_agrees).map(|r| r.damage_per_h).collect();
+                    if agreeing.is_empty() {
+                        mean.push(None);
+                        continue;
+                    }
+                    let m = agreeing.iter().sum::<f64>() / agreeing.len() as f64;
+                    relative_runs.extend(agreeing.iter().map(|r| if m > 0.0 { r / m } else { 1.0 }));
+                    mean.push(Some(m));
+                }
+                by_location.insert(location.to_string(), Surface { mean, relative_runs });
+            }
+            labels.insert(label.to_string(), LabelRates { grid, by_location });
         }
-        Ok(OperatingPointRates { grid, surfaces })
+        Ok(OperatingPointRates { labels })
     }
 
-    /// The grid.
-    pub fn grid(&self) -> &OpGrid {
-        &self.grid
+    /// The grid of `label`, if the database has it.
+    pub fn grid(&self, label: &str) -> Option<&OpGrid> {
+        self.labels.get(label).map(|l| &l.grid)
     }
 
     /// Whether the database has (label, location).
     pub fn has(&self, label: &str, location: &str) -> bool {
-        self.surfaces.get(label).is_some_and(|m| m.contains_key(location))
+        self.labels.get(label).is_some_and(|m| m.by_location.contains_key(location))
     }
 
     /// Locations of the database, sorted.
     pub fn locations(&self) -> Vec<String> {
-        let mut l: Vec<String> = self.surfaces.values().flat_map(|m| m.keys().cloned()).collect();
+        let mut l: Vec<String> = self.labels.values().flat_map(|m| m.by_location.keys().cloned()).collect();
         l.sort();
         l.dedup();
         l
@@ -342,13 +356,13 @@ impl OperatingPointRates {
     /// Each run's rate relative to its node's mean, over every node of (label, location): the
     /// run-to-run spread the Monte Carlo draws from (mean 1 at every node).
     pub fn relative_spread(&self, label: &str, location: &str) -> Result<&[f64]> {
-        Ok(&self.surface(label, location)?.relative_runs)
+        Ok(&self.surface(label, location)?.1.relative_runs)
     }
 
-    fn surface(&self, label: &str, location: &str) -> Result<&Surface> {
-        self.surfaces
+    fn surface(&self, label: &str, location: &str) -> Result<(&OpGrid, &Surface)> {
+        self.labels
             .get(label)
-            .and_then(|m| m.get(location))
+            .and_then(|m| Some((&m.grid, m.by_location.get(location)?)))
             .ok_or_else(|| LifeError::MissingRate { label: label.into(), location: location.into() })
     }
 
@@ -362,8 +376,8 @@ impl OperatingPointRates {
         point: &OperatingPoint,
         outside: OutsidePolicy,
     ) -> Result<std::result::Result<Rated, Unrated>> {
-        let surface = self.surface(label, location)?;
-        let cell = match self.grid.locate(point, outside) {
+        let (grid, surface) = self.surface(label, location)?;
+        let cell = match grid.locate(point, outside) {
             Ok(c) => c,
             Err(u) => return Ok(Err(u)),
         };
@@ -374,7 +388,7 @@ impl OperatingPointRates {
             let mut w = 1.0;
             for k in 0..3 {
                 let upper = bits >> k & 1 == 1;
-                if self.grid.axes[k].len() == 1 {
+                if grid.axes[k].len() == 1 {
                     if upper {
                         w = 0.0;
                     }
@@ -394,9 +408,9 @@ impl OperatingPointRates {
             if w == 0.0 {
                 continue;
             }
-            match surface.mean[self.grid.flat(idx)] {
+            match surface.mean[grid.flat(idx)] {
                 Some(r) => corners.push((w, r)),
-                None => return Ok(Err(Unrated::LabelAbsent { node: self.grid.node(idx) })),
+                None => return Ok(Err(Unrated::LabelAbsent { node: grid.node(idx) })),
             }
         }
         let rate_per_h = if let [(_, r)] = corners[..] {
@@ -412,10 +426,12 @@ impl OperatingPointRates {
 
 impl OperatingPointRates {
     /// The mean rate of every label of `labels` (in that order) at `location` for a window at
-    /// `point`, and the axes it was clamped on. A label the database lacks, or that is absent
-    /// at the point's cell, gets 0 unless `needed` says the window's damage uses it; then the
-    /// window is unrated. A point outside the range (with `Refuse`) or missing a key is unrated
-    /// whatever the label.
+    /// `point`, and the axes it was clamped on. Each label is looked up on its own grid. A
+    /// label the database lacks, or cannot rate at the point (outside its range, a key it
+    /// needs unknown, absent at the point's cell), gets 0 unless `needed` says the window's
+    /// damage uses it; then the window is unrated. A window that needs no label in particular
+    /// (the conservative rate of `unknown`: the largest of the labels) is unrated when no label
+    /// has a rate there, since the largest of none is not 0.
     pub fn window_rates(
         &self,
         labels: &[String],
@@ -424,21 +440,38 @@ impl OperatingPointRates {
         point: &OperatingPoint,
         outside: OutsidePolicy,
     ) -> std::result::Result<(Vec<f64>, Vec<AxisOutside>), Unrated> {
+        let any_needed = needed.iter().any(|&n| n);
         let mut rates = Vec::with_capacity(labels.len());
-        let mut clamped = Vec::new();
+        let mut clamped: Vec<AxisOutside> = Vec::new();
+        let mut rated = 0;
+        let mut first_reason = None;
         for (k, label) in labels.iter().enumerate() {
             let need = needed.get(k).copied().unwrap_or(false);
-            match self.rate(label, location, point, outside) {
-                Ok(Ok(r)) => {
+            let looked = match self.rate(label, location, point, outside) {
+                Ok(r) => r,
+                Err(_) => Err(Unrated::NotInDatabase(label.clone())),
+            };
+            match looked {
+                Ok(r) => {
+                    rated += 1;
                     rates.push(r.rate_per_h);
-                    clamped = r.clamped;
+                    if need || !any_needed {
+                        for c in r.clamped {
+                            if !clamped.iter().any(|x| x.axis == c.axis) {
+                                clamped.push(c);
+                            }
+                        }
+                    }
                 }
-                Ok(Err(u @ Unrated::LabelAbsent { .. })) if need => return Err(u),
-                Ok(Err(Unrated::LabelAbsent { .. })) => rates.push(0.0),
-                Ok(Err(u)) => return Err(u),
-                Err(_) if need => return Err(Unrated::NotInDatabase(label.clone())),
-                Err(_) => rates.push(0.0),
+                Err(u) if need => return Err(u),
+                Err(u) => {
+                    first_reason.get_or_insert(u);
+                    rates.push(0.0);
+                }
             }
+        }
+        if !any_needed && rated == 0 {
+            return Err(first_reason.unwrap_or_else(|| Unrated::NotInDatabase("any label".into())));
         }
         Ok((rates, clamped))
     }
@@ -613,6 +646,38 @@ mod tests {
             db.window_rates(&labels, &[false, false, true], "bit_sub", &p, OutsidePolicy::Refuse),
             Err(Unrated::NotInDatabase("normal".into()))
         );
+    }
+
+    #[test]
+    fn each_label_is_rated_on_its_own_grid() {
+        // Stick-slip exists only at 20-40 rpm, whirl only at 80-140 rpm: disjoint grids.
+        let mut runs = grid_runs(&[80.0, 140.0], &[60e3, 90e3], &[1000.0], power_law);
+        runs.extend(grid_runs(&[20.0, 40.0], &[60e3, 90e3], &[1000.0], |_| 1e-7).into_iter().map(|mut r| {
+            r.label = "stick_slip_high".into();
+            r
+        }));
+        let db = OperatingPointRates::from_runs(&runs).unwrap();
+        assert_eq!(db.grid("stick_slip_high").unwrap().nodes(0), [20.0, 40.0]);
+        assert_eq!(db.grid("whirl_high").unwrap().nodes(0), [80.0, 140.0]);
+        let labels: Vec<String> = ["whirl_high", "stick_slip_high"].map(String::from).to_vec();
+        let slow = OperatingPoint::new(30.0, 75e3, 1000.0);
+        let rates = |needed: &[bool], p: &OperatingPoint, o| db.window_rates(&labels, needed, "bit_sub", p, o);
+        // A stick-slip window at 30 rpm: whirl is outside its range but not needed.
+        let (r, clamped) = rates(&[false, true], &slow, OutsidePolicy::Refuse).unwrap();
+        assert_eq!(r[0], 0.0);
+        assert!((r[1] / 1e-7 - 1.0).abs() < 1e-12);
+        assert!(clamped.is_empty());
+        // A whirl window there is outside whirl's range: refused, or clamped to 80 rpm.
+        assert!(matches!(rates(&[true, false], &slow, OutsidePolicy::Refuse), Err(Unrated::Outside(_))));
+        let (r, clamped) = rates(&[true, false], &slow, OutsidePolicy::Nearest).unwrap();
+        assert!((r[0] / power_law([80.0, 75e3, 1000.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(clamped.len(), 1);
+        // The conservative rate (no label in particular) takes the labels that exist there, and
+        // a point where none does is unrated, not 0.
+        let (r, _) = rates(&[false, false], &slow, OutsidePolicy::Refuse).unwrap();
+        assert!(r[0] == 0.0 && (r[1] / 1e-7 - 1.0).abs() < 1e-12, "{r:?}");
+        let between = OperatingPoint::new(60.0, 75e3, 1000.0);
+        assert!(matches!(rates(&[false, false], &between, OutsidePolicy::Refuse), Err(Unrated::Outside(_))));
     }
 
     #[test]

@@ -56,10 +56,24 @@ pub struct RateDatabaseConfig {
     /// Scenarios to simulate (default: every scenario of the set).
     #[serde(default)]
     pub only: Vec<String>,
-    /// Rotary speed nodes (1/min, > 0, at least one).
+    /// Rotary speed nodes (1/min, > 0), the same for every scenario; or give `rpm_nodes`.
+    #[serde(default)]
     pub rpm: Vec<f64>,
-    /// WOB nodes (N, > 0, at least one).
+    /// WOB nodes (N, > 0), the same for every scenario; or give `wob_nodes`.
+    #[serde(default)]
     pub wob_n: Vec<f64>,
+    /// Instead of `rpm`: this many nodes per scenario, spaced geometrically over the scenario's
+    /// own rpm range (its ends included), so each label's grid spans the part of the envelope
+    /// where the scenario set draws it.
+    #[serde(default)]
+    pub rpm_nodes: Option<usize>,
+    /// Instead of `wob_n`: this many nodes per scenario over its own WOB range.
+    #[serde(default)]
+    pub wob_nodes: Option<usize>,
+    /// Also hold out each scenario's geometric centre (rpm, WOB and string length), the point
+    /// of a two-node cell farthest from its nodes.
+    #[serde(default)]
+    pub holdout_centre: bool,
     /// String lengths (m): the drill-pipe group's element count is set to reach each (nearest
     /// whole element); default the string as defined.
     #[serde(default)]
@@ -144,6 +158,34 @@ fn check_nodes(spec: &StageSpec, key: &str, v: &[f64], required: bool) -> Result
     Ok(())
 }
 
+/// One axis is either nodes shared by every scenario or a node count per scenario range.
+fn check_axis(spec: &StageSpec, key: &str, shared: &[f64], per_range: Option<usize>) -> Result<(), PipelineError> {
+    let count_key = if key == "rpm" { "rpm_nodes" } else { "wob_nodes" };
+    match per_range {
+        Some(_) if !shared.is_empty() => {
+            Err(spec.problem(&[key], format!("give `{key}` (shared nodes) or `{count_key}` (per scenario), not both")))
+        }
+        Some(0) => Err(spec.problem(&[count_key], "at least one node")),
+        Some(_) => Ok(()),
+        None => check_nodes(spec, key, shared, true),
+    }
+}
+
+/// `n` nodes spaced geometrically over `[min, max]` (ends included; one node when they
+/// coincide or `n` = 1: the geometric centre).
+fn range_nodes(min: f64, max: f64, n: usize) -> Vec<f64> {
+    if n <= 1 || min == max {
+        return vec![(min * max).sqrt()];
+    }
+    (0..n)
+        .map(|i| match i {
+            0 => min,
+            i if i == n - 1 => max,
+            i => min * (max / min).powf(i as f64 / (n - 1) as f64),
+        })
+        .collect()
+}
+
 impl RateDatabaseStage {
     /// Builds the stage: checks the keys and files, and that the string builds at every length.
     pub fn factory(spec: &StageSpec) -> Result<Box<dyn Stage>, PipelineError> {
@@ -154,8 +196,8 @@ impl RateDatabaseStage {
             spec.input_file(&["scenarios"], &cfg.scenarios)?,
             spec.input_file(&["locations"], &cfg.locations)?,
         ];
-        check_nodes(spec, "rpm", &cfg.rpm, true)?;
-        check_nodes(spec, "wob_n", &cfg.wob_n, true)?;
+        check_axis(spec, "rpm", &cfg.rpm, cfg.rpm_nodes)?;
+        check_axis(spec, "wob_n", &cfg.wob_n, cfg.wob_nodes)?;
         check_nodes(spec, "string_length_m", &cfg.string_length_m, false)?;
         if cfg.runs_per_node == 0 {
             return Err(spec.problem(&["runs_per_node"], "at least one run per node"));
@@ -186,14 +228,27 @@ impl RateDatabaseStage {
             set = set.with_tail(tail).map_err(|(k, m)| spec.problem(&["tail"], format!("{k:?}: {m}")))?;
         }
         let stage = RateDatabaseStage { cfg, seed, bases, sim, set, locations: Vec::new(), files };
+        for (s, base) in stage.bases.iter().enumerate() {
+            let [rpm, wob] = stage.nodes_of(s);
+            for (key, nodes) in [("rpm", rpm), ("wob_n", wob)] {
+                if nodes.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+                    return Err(spec.problem(
+                        &[if key == "rpm" { "rpm_nodes" } else { "wob_nodes" }],
+                        format!(
+                            "scenario `{}`: its {key} range gives nodes {nodes:?}; nodes must be finite and > 0 \
+                             (interpolated in logarithms)",
+                            base.scenario.name
+                        ),
+                    ));
+                }
+            }
+        }
         // Every length must build; the locations are those on the string.
-        let first = stage
-            .node(0, [stage.cfg.rpm[0], stage.cfg.wob_n[0]], stage.lengths()[0])
-            .map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
+        let op0 = stage.nodes_of(0).map(|v| v[0]);
+        let first =
+            stage.node(0, op0, stage.lengths()[0]).map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
         for &l in &stage.lengths()[1..] {
-            stage
-                .node(0, [stage.cfg.rpm[0], stage.cfg.wob_n[0]], l)
-                .map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
+            stage.node(0, op0, l).map_err(|e| spec.problem(&["string_length_m"], e.to_string()))?;
         }
         let built = first.string.build().map_err(|e| spec.problem(&["string"], e.to_string()))?;
         let locations: Vec<String> =
@@ -218,6 +273,41 @@ impl RateDatabaseStage {
             }
         }
         Ok(Box::new(RateDatabaseStage { locations, ..stage }))
+    }
+
+    /// Scenario `s`'s rpm and WOB nodes: the shared ones, or spaced over its own ranges.
+    fn nodes_of(&self, s: usize) -> [Vec<f64>; 2] {
+        let sc = &self.bases[s].scenario;
+        let axis = |shared: &[f64], count: Option<usize>, min: f64, max: f64| match count {
+            Some(n) => range_nodes(min, max, n),
+            None => shared.to_vec(),
+        };
+        [
+            axis(&self.cfg.rpm, self.cfg.rpm_nodes, sc.rpm.min, sc.rpm.max),
+            axis(&self.cfg.wob_n, self.cfg.wob_nodes, sc.wob_n.min, sc.wob_n.max),
+        ]
+    }
+
+    /// The held-out points of scenario `s`: the configured ones and, with `holdout_centre`, the
+    /// geometric centre of its ranges (rpm, WOB, string length).
+    fn holdouts_of(&self, s: usize) -> Vec<([f64; 2], Option<f64>)> {
+        let mut out: Vec<([f64; 2], Option<f64>)> = self
+            .cfg
+            .holdout
+            .iter()
+            .map(|h| ([h.rpm, h.wob_n], h.string_length_m.or_else(|| self.cfg.string_length_m.first().copied())))
+            .collect();
+        if self.cfg.holdout_centre {
+            let sc = &self.bases[s].scenario;
+            let centre = |a: f64, b: f64| (a * b).sqrt();
+            let length = match self.cfg.string_length_m[..] {
+                [] => None,
+                [one] => Some(one),
+                ref l => Some(centre(l[0], l[l.len() - 1])),
+            };
+            out.push(([centre(sc.rpm.min, sc.rpm.max), centre(sc.wob_n.min, sc.wob_n.max)], length));
+        }
+        out
     }
 
     /// The string lengths to run: the configured ones, or `None` (the string as defined).
@@ -430,8 +520,9 @@ impl Stage for RateDatabaseStage {
     fn run(&self, ctx: &mut StageContext) -> Result<(), StageError> {
         let mut tasks = Vec::new();
         for s in 0..self.bases.len() {
-            for &rpm in &self.cfg.rpm {
-                for &wob in &self.cfg.wob_n {
+            let [rpms, wobs] = self.nodes_of(s);
+            for &rpm in &rpms {
+                for &wob in &wobs {
                     for l in self.lengths() {
                         for r in 0..self.cfg.runs_per_node {
                             tasks.push((s, [rpm, wob], l, r));
@@ -475,10 +566,9 @@ impl Stage for RateDatabaseStage {
         // Held-out points: each scenario simulated there, compared with the interpolation.
         let mut htasks = Vec::new();
         for s in 0..self.bases.len() {
-            for h in &self.cfg.holdout {
-                let l = h.string_length_m.or_else(|| self.cfg.string_length_m.first().copied());
+            for (op, l) in self.holdouts_of(s) {
                 for r in 0..self.cfg.runs_per_node {
-                    htasks.push((s, [h.rpm, h.wob_n], l, r));
+                    htasks.push((s, op, l, r));
                 }
             }
         }
