@@ -82,6 +82,10 @@ pub struct IngestConfig {
     /// instead of recording it as failed. Default false.
     #[serde(default)]
     pub fail_on_error: bool,
+    /// Grid rate (Hz) in place of the mapping's `alignment.rate_hz`: one writer's mapping serves
+    /// rigs that log it at other rates (e.g. the drilltwin export of a 200 Hz simulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alignment_rate_hz: Option<f64>,
 }
 
 /// The ingest stage.
@@ -117,7 +121,13 @@ impl IngestStage {
             return Err(spec.problem(&["recordings"], "empty list; give a directory or at least one file"));
         }
         let mapping_path = spec.input_file(&["mapping"], &config.mapping)?;
-        let mapping = load_mapping(&mapping_path).map_err(|e| spec.problem(&["mapping"], e.to_string()))?;
+        let mut mapping = load_mapping(&mapping_path).map_err(|e| spec.problem(&["mapping"], e.to_string()))?;
+        if let Some(rate) = config.alignment_rate_hz {
+            if !(rate.is_finite() && rate > 0.0) {
+                return Err(spec.problem(&["alignment_rate_hz"], format!("got {rate}: a grid rate in Hz, > 0")));
+            }
+            mapping.alignment.rate_hz = rate;
+        }
         if mapping.channels.is_empty() {
             return Err(spec.problem(&["mapping"], "the mapping has no [[channels]]; nothing would be ingested"));
         }
