@@ -19,12 +19,9 @@ fn crate_path(p: &str) -> String {
 const RATE_HZ: f64 = 500.0;
 
 /// Three labels, one short run each, with sensor noise (so values are not smooth),
-/// exported with downhole truth and ingested back at the simulation rate.
-fn pipeline_text(wd: &Workdir, export_extra: &str) -> String {
-    let mapping = std::fs::read_to_string(crate_path("datasets/mappings/drilltwin_export.toml"))
-        .unwrap()
-        .replace("rate_hz = 1000.0", &format!("rate_hz = {RATE_HZ}"));
-    wd.write("export_map.toml", &mapping);
+/// exported with downhole truth and ingested back at the simulation rate: the shipped mapping
+/// (a 1 kHz grid) with `alignment_rate_hz` in its place.
+fn pipeline_text(_wd: &Workdir, export_extra: &str) -> String {
     format!(
         r#"[pipeline]
 name = "rt"
@@ -49,10 +46,11 @@ downhole = true
 [stages.ingest]
 recordings = {{ dataset = "exported_recordings" }}
 mapping = {:?}
+alignment_rate_hz = {RATE_HZ}
 "#,
         crate_path("datasets/strings/lab_rig.toml"),
         crate_path("datasets/scenarios/lab_rig.toml"),
-        wd.join("export_map.toml").display().to_string(),
+        crate_path("datasets/mappings/drilltwin_export.toml"),
     )
 }
 
@@ -306,7 +304,7 @@ unit = "rpm"
     )
     .replace("downhole = true\n", "")
     .replace(
-        &format!("{:?}", wd.join("export_map.toml").display().to_string()),
+        &format!("{:?}", crate_path("datasets/mappings/drilltwin_export.toml")),
         &format!("{:?}", wd.join("rpm_map.toml").display().to_string()),
     );
     let summary = run_text(&wd, &text);
@@ -382,4 +380,15 @@ fn a_rig_file_and_its_own_channel_list_together_are_refused() {
         .expect("bad config")
         .to_string();
     assert!(e.contains("stages.export_mcap.rig") && e.contains("remove `channels` and `units`"), "{e}");
+}
+
+#[test]
+fn a_bad_alignment_rate_override_names_the_key() {
+    let wd = Workdir::new();
+    let text = pipeline_text(&wd, "").replace(&format!("alignment_rate_hz = {RATE_HZ}"), "alignment_rate_hz = 0.0");
+    let e = ValidPipeline::from_source(TomlSource { file: "rt.toml".into(), text }, &StageRegistry::builtin())
+        .err()
+        .expect("a zero grid rate is refused")
+        .to_string();
+    assert!(e.contains("alignment_rate_hz") && e.contains("> 0"), "{e}");
 }
