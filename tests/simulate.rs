@@ -418,6 +418,16 @@ fn a_trip_deepens_run_by_run_with_pipe_added_above_the_bha() {
     let bad = text.replace("start_m = 1000.0", "start_m = 10.0");
     let e = pipeline(&bad).err().expect("refused").to_string();
     assert!(e.contains("depth"), "{e}");
+    // A trip that would shorten the string, and a rig file (whose string is not lengthened).
+    let e = pipeline(&text.replace("step_m = 28.5", "step_m = -1.0")).err().expect("refused").to_string();
+    assert!(e.contains("depth") && e.contains("non-negative"), "{e}");
+    let rig = text.replace(
+        &format!("string = \"{}\"", crate_path("datasets/strings/ch5_field_string.toml")),
+        &format!("rig = \"{}\"", crate_path("datasets/rigs/field_string.toml")),
+    );
+    assert!(rig.contains("rig = "), "the replacement reached the string key");
+    let e = pipeline(&rig).err().expect("refused").to_string();
+    assert!(e.contains("depth") && e.contains("needs `string`"), "{e}");
 }
 
 /// The contact mechanics of backward whirl on the field BHA (docs/stages/simulate.md): with the
