@@ -27,6 +27,24 @@ pub const AXIAL_ACCEL_RMS: &str = "axial_accel_rms_m_s2";
 pub const AXIAL_ACCEL_LOW_BAND_RMS: &str = "axial_accel_low_band_rms_m_s2";
 /// Derived channel: hook load minus its trailing moving mean, N.
 pub const HOOK_LOAD_DETRENDED: &str = "hook_load_detrended_n";
+/// Derived channel: trailing RMS of the hook load's deviation from its trailing mean, N.
+pub const HOOK_LOAD_VIBRATION_RMS: &str = "hook_load_vibration_rms_n";
+/// Derived channel: trailing RMS of the surface torque's deviation from its trailing mean, N·m.
+pub const SURFACE_TORQUE_VIBRATION_RMS: &str = "surface_torque_vibration_rms_nm";
+/// Derived channel: trailing RMS of the motor current's deviation from its trailing mean, A.
+pub const MOTOR_CURRENT_VIBRATION_RMS: &str = "motor_current_vibration_rms_a";
+
+/// The rig-floor channels a [`DerivedChannel::VibrationRms`] can be taken of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VibrationSource {
+    /// [`HOOK_LOAD`].
+    HookLoad,
+    /// [`SURFACE_TORQUE`].
+    SurfaceTorque,
+    /// [`MOTOR_CURRENT`].
+    MotorCurrent,
+}
 
 /// A channel computed from a raw channel over the whole signal, before windowing.
 ///
@@ -66,6 +84,20 @@ pub enum DerivedChannel {
         /// Moving-mean window, s.
         window_s: f64,
     },
+    /// [`HOOK_LOAD_VIBRATION_RMS`], [`SURFACE_TORQUE_VIBRATION_RMS`] or
+    /// [`MOTOR_CURRENT_VIBRATION_RMS`]: the RMS, over the trailing `window_s` seconds, of the
+    /// channel's deviation from its own trailing mean over `window_s`. It is the local vibration
+    /// energy in the band above about 1/`window_s`: the level of the axial oscillation bit bounce
+    /// sends up the string, or of the torque ripple of whirl, as one slowly varying value the
+    /// HMM's Gaussian states can tell apart by size, where the raw oscillation spreads the same
+    /// energy over both tails of every state. Computed after the block mean, so of the band below
+    /// the resampled Nyquist rate.
+    VibrationRms {
+        /// Source channel.
+        channel: VibrationSource,
+        /// Moving-mean and RMS window, s.
+        window_s: f64,
+    },
 }
 
 impl DerivedChannel {
@@ -76,6 +108,11 @@ impl DerivedChannel {
             Self::AxialAccelRms { .. } => AXIAL_ACCEL_RMS,
             Self::AxialAccelLowBandRms { .. } => AXIAL_ACCEL_LOW_BAND_RMS,
             Self::HookLoadDetrended { .. } => HOOK_LOAD_DETRENDED,
+            Self::VibrationRms { channel, .. } => match channel {
+                VibrationSource::HookLoad => HOOK_LOAD_VIBRATION_RMS,
+                VibrationSource::SurfaceTorque => SURFACE_TORQUE_VIBRATION_RMS,
+                VibrationSource::MotorCurrent => MOTOR_CURRENT_VIBRATION_RMS,
+            },
         }
     }
     /// Raw channel it is computed from.
@@ -84,6 +121,11 @@ impl DerivedChannel {
             Self::RotarySpeedDerivative => ROTARY_SPEED,
             Self::AxialAccelRms { .. } | Self::AxialAccelLowBandRms { .. } => AXIAL_ACCEL,
             Self::HookLoadDetrended { .. } => HOOK_LOAD,
+            Self::VibrationRms { channel, .. } => match channel {
+                VibrationSource::HookLoad => HOOK_LOAD,
+                VibrationSource::SurfaceTorque => SURFACE_TORQUE,
+                VibrationSource::MotorCurrent => MOTOR_CURRENT,
+            },
         }
     }
     /// Whether [`WindowValidParams::resample`] computes the channel at the source rate, before the
@@ -100,7 +142,8 @@ impl DerivedChannel {
             Self::RotarySpeedDerivative => Ok(()),
             Self::AxialAccelRms { window_s }
             | Self::AxialAccelLowBandRms { window_s }
-            | Self::HookLoadDetrended { window_s } => {
+            | Self::HookLoadDetrended { window_s }
+            | Self::VibrationRms { window_s, .. } => {
                 if window_s.is_finite() && *window_s > 0.0 {
                     Ok(())
                 } else {
@@ -136,6 +179,12 @@ impl DerivedChannel {
                 let n = seconds_to_samples(*window_s, sample_rate_hz).max(1);
                 let m = trailing_mean(x, n);
                 x.iter().zip(m).map(|(v, m)| v - m).collect()
+            }
+            Self::VibrationRms { window_s, .. } => {
+                let n = seconds_to_samples(*window_s, sample_rate_hz).max(1);
+                let m = trailing_mean(x, n);
+                let d2: Vec<f64> = x.iter().zip(m).map(|(v, m)| (v - m) * (v - m)).collect();
+                trailing_mean(&d2, n).into_iter().map(|v| v.max(0.0).sqrt()).collect()
             }
         }
     }
@@ -744,6 +793,33 @@ mod tests {
         assert!(matches!(e, FeatureError::NonUniformTime { row: 7, .. }), "{e}");
         let e = p.cut_run(&[1.0, 1.0], vec![HOOK_LOAD.into()], vec![vec![0.0; 2]], None).unwrap_err();
         assert_eq!(e, FeatureError::TimeNotIncreasing);
+    }
+
+    #[test]
+    fn vibration_rms_is_the_oscillation_amplitude_over_root_two_whatever_the_level() {
+        // A 220 kN hook load with a 3 kN, 5 Hz oscillation at 50 Hz: 10 samples a period, 5
+        // whole periods in the 1 s window. Once two windows have passed, the trailing mean is the level exactly, and the mean of sin² over whole
+        // periods of evenly spaced samples is 1/2: RMS = 3 kN/√2.
+        let fs = 50.0;
+        let d = DerivedChannel::VibrationRms { channel: VibrationSource::HookLoad, window_s: 1.0 };
+        assert_eq!((d.name(), d.source()), (HOOK_LOAD_VIBRATION_RMS, HOOK_LOAD));
+        assert!(!d.before_resampling());
+        for level in [220e3, 80e3] {
+            let x: Vec<f64> =
+                (0..300).map(|i| level + 3e3 * (std::f64::consts::TAU * 5.0 * i as f64 / fs).sin()).collect();
+            let r = d.compute(&x, fs);
+            assert_eq!(r.len(), x.len());
+            for v in &r[100..] {
+                assert!((v - 3e3 / 2f64.sqrt()).abs() < 1e-6, "{v}");
+            }
+        }
+        // A steady channel has none; the window is checked.
+        assert!(d.compute(&[5.0; 80], fs).iter().all(|v| v.abs() < 1e-9));
+        let bad = DerivedChannel::VibrationRms { channel: VibrationSource::SurfaceTorque, window_s: 0.0 };
+        assert!(bad.check().unwrap_err().to_string().contains(SURFACE_TORQUE_VIBRATION_RMS));
+        let parsed: DerivedChannel =
+            toml::from_str("kind = \"vibration_rms\"\nchannel = \"motor_current\"\nwindow_s = 0.5").unwrap();
+        assert_eq!(parsed.name(), MOTOR_CURRENT_VIBRATION_RMS);
     }
 
     #[test]
