@@ -39,7 +39,7 @@ pub use scaler::{ScalerRow, StandardScaler};
 pub use window::{
     AXIAL_ACCEL, AXIAL_ACCEL_LOW_BAND_RMS, AXIAL_ACCEL_RMS, DerivedChannel, GappedWindowSet, HOOK_LOAD,
     HOOK_LOAD_DETRENDED, HOOK_LOAD_VIBRATION_RMS, MOTOR_CURRENT, MOTOR_CURRENT_VIBRATION_RMS, ROTARY_SPEED,
-    ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE, SURFACE_TORQUE_VIBRATION_RMS, Signals,
-    VibrationSource, Window, WindowSet, uniform_rate_hz,
+    ROTARY_SPEED_DERIVATIVE, STANDARD_CHANNELS, SURFACE_TORQUE, SURFACE_TORQUE_VIBRATION_RMS, Signals, VibrationSource,
+    Window, WindowSet, uniform_rate_hz,
 };
 pub use window_spec::{WindowSpec, decimation_factor};
